@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.20)
+project(pathtracer CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(PT_NATIVE "Compile for the host CPU (-march=native)" ON)
+option(PT_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(PT_BUILD_TESTS "Build the doctest suite" ON)
+option(PT_BUILD_PERF "Build the benchmarks in perf/" ON)
+
+set(CMAKE_CXX_FLAGS_RELEASE "-O3")
+# No FMA contraction anywhere: the watertight edge functions and the RAYS.md generator rely on
+# exact a*b - c*d evaluation, and results must not depend on what the compiler chose to fuse.
+add_compile_options(-ffp-contract=off -Wall -Wextra -Wno-unused-parameter)
+if(PT_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(PT_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+include(third_party/deps.cmake)
+
+file(GLOB_RECURSE PT_LIB_SOURCES CONFIGURE_DEPENDS src/core/*.cpp src/scene/*.cpp src/accel/*.cpp
+     src/render/*.cpp src/io/*.cpp)
+add_library(ptcore STATIC ${PT_LIB_SOURCES} third_party/stb_impl.cpp)
+target_include_directories(ptcore PUBLIC src)
+target_link_libraries(ptcore PUBLIC pt_deps)
+
+add_executable(pathtracer src/app/main.cpp)
+target_link_libraries(pathtracer PRIVATE ptcore)
+set_target_properties(pathtracer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+add_executable(trace_rays src/app/trace_rays.cpp)
+target_link_libraries(trace_rays PRIVATE ptcore)
+set_target_properties(trace_rays PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+if(PT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(PT_BUILD_PERF)
+  add_subdirectory(perf)
+endif()

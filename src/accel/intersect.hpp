@@ -1,0 +1,121 @@
+#pragma once
+// Scalar reference ray/primitive tests. The SIMD leaf kernels compute bit-identical answers.
+#include "core/math.hpp"
+#include "scene/scene.hpp"
+
+#include <utility>
+
+namespace pt {
+
+inline constexpr uint32_t kNoHit = 0xffffffffu;
+inline constexpr uint32_t kSphereBit = 0x80000000u;  ///< prim id of sphere i: i | kSphereBit
+
+struct Hit {
+  float t = kInf;
+  uint32_t prim = kNoHit;
+  float b1 = 0.f, b2 = 0.f;  ///< barycentrics of vertices 1 and 2 (triangles)
+  bool valid() const { return prim != kNoHit; }
+};
+
+/// Closest-hit tie rule shared by every kernel: smaller t wins, equal t goes to the smaller id.
+inline bool closer(float t, uint32_t prim, const Hit& h) {
+  return t < h.t || (t == h.t && prim < h.prim);
+}
+
+/// Per-ray constants of the watertight test (Woop, Benthin, Wald 2013, JCGT 2(1)).
+struct WatertightRay {
+  int kx, ky, kz;
+  float sx, sy, sz;
+  explicit WatertightRay(const Vec3& d) {
+    Vec3 a = glm::abs(d);
+    kz = a.x > a.y ? (a.x > a.z ? 0 : 2) : (a.y > a.z ? 1 : 2);
+    kx = kz == 2 ? 0 : kz + 1;
+    ky = kx == 2 ? 0 : kx + 1;
+    if (d[kz] < 0.f) std::swap(kx, ky);
+    sx = d[kx] / d[kz];
+    sy = d[ky] / d[kz];
+    sz = 1.0f / d[kz];
+  }
+};
+
+/// Edge functions redone in double when a float one is exactly zero (the paper's fallback).
+inline void watertight_edges_double(float ax, float ay, float bx, float by, float cx, float cy,
+                                    float& u, float& v, float& w) {
+  u = float(double(cx) * double(by) - double(cy) * double(bx));
+  v = float(double(ax) * double(cy) - double(ay) * double(cx));
+  w = float(double(bx) * double(ay) - double(by) * double(ax));
+}
+
+/// Returns true and fills t, b1, b2 when the ray hits triangle (v0, v1, v2) with tmin <= t <= tmax.
+inline bool intersect_triangle(const Ray& r, const WatertightRay& w, const Vec3& v0, const Vec3& v1,
+                               const Vec3& v2, float& t_out, float& b1_out, float& b2_out) {
+  const Vec3 A = v0 - r.o, B = v1 - r.o, C = v2 - r.o;
+  const float ax = A[w.kx] - w.sx * A[w.kz], ay = A[w.ky] - w.sy * A[w.kz];
+  const float bx = B[w.kx] - w.sx * B[w.kz], by = B[w.ky] - w.sy * B[w.kz];
+  const float cx = C[w.kx] - w.sx * C[w.kz], cy = C[w.ky] - w.sy * C[w.kz];
+  float U = cx * by - cy * bx, V = ax * cy - ay * cx, W = bx * ay - by * ax;
+  if (U == 0.f || V == 0.f || W == 0.f) watertight_edges_double(ax, ay, bx, by, cx, cy, U, V, W);
+  if ((U < 0.f || V < 0.f || W < 0.f) && (U > 0.f || V > 0.f || W > 0.f)) return false;
+  const float det = U + V + W;
+  if (det == 0.f) return false;
+  const float az = w.sz * A[w.kz], bz = w.sz * B[w.kz], cz = w.sz * C[w.kz];
+  const float T = U * az + V * bz + W * cz;
+  const float inv = 1.0f / det;
+  const float t = T * inv;
+  if (!(t >= r.tmin && t <= r.tmax)) return false;
+  t_out = t;
+  b1_out = V * inv;
+  b2_out = W * inv;
+  return true;
+}
+
+/// Roots of a t^2 + b t + c = 0 without cancellation (Haines et al. 2019, Ray Tracing Gems ch. 7):
+/// q = -(b + sign(b) sqrt(D)) / 2, t0 = c / q, t1 = q / a; returns false when there is none.
+inline bool solve_quadratic_stable(double a, double b, double c, double& t0, double& t1) {
+  double disc = b * b - 4 * a * c;
+  if (disc < 0) return false;
+  double q = -0.5 * (b + std::copysign(std::sqrt(disc), b));
+  t0 = c / q;
+  t1 = q / a;
+  if (t0 > t1) std::swap(t0, t1);
+  return true;
+}
+
+/// Ray/sphere with the discriminant from r^2 - |f - (f.d/a) d|^2 (Ray Tracing Gems ch. 7, eq. 7.5).
+inline bool intersect_sphere(const Ray& r, const Vec3& c, float radius, float& t_out) {
+  const Vec3 f = r.o - c;
+  const float a = glm::dot(r.d, r.d);
+  const float b = -glm::dot(f, r.d);
+  const Vec3 l = f + (b / a) * r.d;
+  const float r2 = radius * radius;
+  const float disc = r2 - glm::dot(l, l);
+  if (disc < 0.f) return false;
+  const float cc = glm::dot(f, f) - r2;
+  const float q = b + std::copysign(std::sqrt(a * disc), b);
+  float t0 = cc / q, t1 = q / a;
+  if (q == 0.f) t0 = t1;
+  if (t0 > t1) std::swap(t0, t1);
+  if (t0 >= r.tmin && t0 <= r.tmax) { t_out = t0; return true; }
+  if (t1 >= r.tmin && t1 <= r.tmax) { t_out = t1; return true; }
+  return false;
+}
+
+/// Reject rays that no kernel can answer meaningfully (NaN/Inf origin or direction, zero direction).
+inline bool ray_is_valid(const Ray& r) {
+  return all_finite(r.o) && all_finite(r.d) && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f) &&
+         !std::isnan(r.tmin) && !std::isnan(r.tmax);
+}
+
+/// The brute-force oracle: every primitive, no acceleration structure.
+Hit brute_force_closest(const Scene& s, const Ray& r);
+bool brute_force_any(const Scene& s, const Ray& r);
+
+/// Where a hit landed: position, geometric normal (by winding, or outward for spheres) and
+/// shading normal (interpolated when the mesh has normals).
+struct SurfacePoint {
+  Vec3 p, ng, ns;
+  uint32_t material = 0;
+};
+SurfacePoint surface_point(const Scene& s, const Ray& r, const Hit& h);
+
+}  // namespace pt

@@ -1,0 +1,141 @@
+// The CLI: parse, load, render, write. Everything else lives in the library.
+#include "io/cli.hpp"
+#include "io/error.hpp"
+#include "io/image.hpp"
+#include "io/log.hpp"
+#include "io/progress.hpp"
+#include "render/integrator.hpp"
+#include "scene/scene.hpp"
+
+#include <tbb/global_control.h>
+
+#include <cstdio>
+#include <fstream>
+#include <unistd.h>
+
+using namespace pt;
+
+namespace {
+
+std::string default_output(const std::string& scene) {
+  std::string base = scene.substr(scene.find_last_of('/') == std::string::npos ? 0 : scene.find_last_of('/') + 1);
+  auto dot = base.find_last_of('.');
+  return (dot == std::string::npos ? base : base.substr(0, dot)) + ".png";
+}
+
+std::string rate_path(const std::string& out) {
+  std::string stem = out;
+  if (stem.size() > 4 && stem.substr(stem.size() - 4) == ".png") stem = stem.substr(0, stem.size() - 4);
+  return stem + "_rate.png";
+}
+
+void write_stats_json(const std::string& path, const RenderSettings& s, const RenderOutput& o) {
+  const TraceCounters& c = o.stats.counters;
+  std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) throw InputError(FileLoc{path, 0, ""}, "cannot write stats JSON");
+    const double rays = double(c.rays());
+    f << "{\n"
+      << "  \"scene\": \"" << s.scene_file << "\",\n"
+      << "  \"width\": " << s.width << ", \"height\": " << s.height << ", \"spp\": " << s.spp << ",\n"
+      << "  \"threads\": " << s.threads << ",\n"
+      << "  \"collect_seconds\": " << o.stats.collect_seconds << ",\n"
+      << "  \"build_seconds\": " << o.stats.build_seconds << ",\n"
+      << "  \"render_seconds\": " << o.stats.render_seconds << ",\n"
+      << "  \"rays\": " << c.rays() << ", \"camera_rays\": " << c.camera_rays << ", \"bounce_rays\": " << c.bounce_rays
+      << ", \"shadow_rays\": " << c.shadow_rays << ",\n"
+      << "  \"mrays_per_second\": " << (o.stats.render_seconds > 0 ? rays / o.stats.render_seconds / 1e6 : 0.0) << ",\n"
+      << "  \"nodes_visited\": " << c.nodes_visited << ", \"primitive_tests\": " << c.prim_tests << ",\n"
+      << "  \"nodes_per_ray\": " << (rays > 0 ? double(c.nodes_visited) / rays : 0.0) << ",\n"
+      << "  \"tests_per_ray\": " << (rays > 0 ? double(c.prim_tests) / rays : 0.0) << ",\n"
+      << "  \"samples\": " << o.stats.samples << ", \"nonfinite_samples\": " << c.nonfinite_samples
+      << ", \"rejected_rays\": " << c.rejected_rays << ",\n"
+      << "  \"bvh\": {\"nodes\": " << o.stats.bvh.nodes << ", \"leaves\": " << o.stats.bvh.leaves << ", \"depth\": " << o.stats.bvh.depth
+      << ", \"sah_cost\": " << o.stats.bvh.sah_cost << ", \"bytes\": " << o.stats.bvh.bytes() << "},\n"
+      << "  \"kernels\": \"" << o.stats.kernels << "\"\n"
+      << "}\n";
+    if (!f) throw InputError(FileLoc{path, 0, ""}, "cannot write stats JSON");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw InputError(FileLoc{path, 0, ""}, "cannot write stats JSON");
+}
+
+int run(int argc, char** argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  CliResult cli = parse_cli(args);
+  if (cli.help) {
+    std::fputs(usage_text().c_str(), stdout);
+    return 0;
+  }
+  RenderSettings s = cli.settings;
+  set_log_quiet(s.quiet);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(s.threads));
+  check_render_limits(s);
+  if (s.output.empty()) s.output = default_output(s.scene_file);
+  // Every output path is checked before the render starts.
+  check_output_writable(s.output);
+  if (s.adaptive) check_output_writable(rate_path(s.output));
+  if (!s.hdr_output.empty()) check_output_writable(s.hdr_output);
+  if (!s.stats_json.empty()) check_output_writable(s.stats_json);
+
+  log_line("Input scene file: %s", s.scene_file.c_str());
+  log_line("Rendering using %d threads", s.threads);
+  Scene scene = load_scene(s.scene_file);
+  log_line("Scene: %zu triangles, %zu spheres, %zu lights, %zu materials (%s)", scene.tris.size(), scene.spheres.size(),
+           scene.lights.size(), scene.materials.size(), scene.features.describe().c_str());
+  if (!s.env_map.empty()) warn("-e: environment maps are not supported; '" + s.env_map + "' ignored");
+  for (auto& m : scene.materials)
+    if (m.kind == MaterialKind::Microfacet) {
+      warn("microfacet material '" + m.name + "' is shaded as diffuse with its normal-incidence reflectance");
+      break;
+    }
+
+  Renderer renderer(scene, s);
+  log_line("Stages: %s", renderer.build_stats().kernels.c_str());
+  Progress prog(!s.quiet && s.progress, ::isatty(2));
+  RenderOutput out = renderer.render([&](size_t d, size_t t) { prog.update(d, t); });
+  prog.finish();
+  const TraceCounters& c = out.stats.counters;
+  const double rays = double(c.rays());
+  log_line("Rendering... 100%%! (%.4fs)", out.stats.render_seconds);
+  log_line("BVH traced %llu rays.", (unsigned long long)c.rays());
+  log_line("Average speed %.4f million rays per second.", out.stats.render_seconds > 0 ? rays / out.stats.render_seconds / 1e6 : 0.0);
+  log_line("Averaged %.6f intersection tests per ray.", rays > 0 ? double(c.prim_tests) / rays : 0.0);
+  log_line("Averaged %.6f BVH nodes visited per ray.", rays > 0 ? double(c.nodes_visited) / rays : 0.0);
+  if (c.nonfinite_samples) log_line("Dropped %llu non-finite samples.", (unsigned long long)c.nonfinite_samples);
+  if (c.rejected_rays) log_line("Rejected %llu rays with a NaN/Inf origin or direction.", (unsigned long long)c.rejected_rays);
+
+  if (!s.quiet) std::printf("[PathTracer] Saving to file: %s... ", s.output.c_str());
+  write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, s.tonemap));
+  if (!s.quiet) std::printf("Done!\n");
+  if (out.has_rate) {
+    std::string rp = rate_path(s.output);
+    write_png(rp, out.rate.width, out.rate.height, to_rgb8(out.rate, Tonemap::Srgb));
+    log_line("Saving sample rate to file: %s... Done!", rp.c_str());
+  }
+  if (!s.hdr_output.empty()) {
+    write_pfm(s.hdr_output, out.image);
+    log_line("Saving HDR to file: %s... Done!", s.hdr_output.c_str());
+  }
+  if (!s.stats_json.empty()) write_stats_json(s.stats_json, s, out);
+  log_line("Job completed.");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return run(argc, argv);
+  } catch (const InputError& e) {
+    std::fflush(stdout);
+    std::fprintf(stderr, "pathtracer: error: %s\n", e.what());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "pathtracer: error: out of memory\n");
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "pathtracer: error: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,101 @@
+// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N]: trace a ray file in the layout of
+// RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
+#include "accel/bvh4.hpp"
+#include "accel/traverse.hpp"
+#include "io/error.hpp"
+#include "scene/scene.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <thread>
+
+using namespace pt;
+
+int main(int argc, char** argv) {
+  try {
+    std::vector<std::string> pos;
+    bool occluded = false;
+    int threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    for (int i = 1; i < argc; ++i) {
+      std::string a = argv[i];
+      if (a == "--occluded") occluded = true;
+      else if (a == "-t" && i + 1 < argc) threads = std::max(1, std::atoi(argv[++i]));
+      else if (a == "-h" || a == "--help") {
+        std::puts("usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N]");
+        return 0;
+      } else pos.push_back(a);
+    }
+    if (pos.size() != 3) {
+      std::fprintf(stderr, "usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N]\n");
+      return 2;
+    }
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    Scene scene = load_obj(pos[0]);
+    std::ifstream in(pos[1], std::ios::binary);
+    if (!in) throw InputError(FileLoc{pos[1], 0, ""}, "cannot open ray file");
+    std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (bytes.size() % 40 != 0) throw InputError(FileLoc{pos[1], 0, ""}, "size is not a multiple of 40 bytes");
+    const size_t n = bytes.size() / 40;
+    Bvh4 bvh = build_bvh4(scene);
+    Accel accel(scene, bvh);
+    std::vector<Ray> rays(n);
+    for (size_t i = 0; i < n; ++i) {
+      float f[8];
+      std::memcpy(f, &bytes[i * 40], 32);
+      rays[i].o = Vec3(f[0], f[1], f[2]);
+      rays[i].d = Vec3(f[3], f[4], f[5]);
+      rays[i].tmin = f[6];
+      rays[i].tmax = f[7];
+    }
+    std::vector<Hit> hits(n);
+    ThreadCounters tc;
+    auto t0 = std::chrono::steady_clock::now();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+      TraceCounters& c = tc.local();
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        if (occluded) {
+          // The layout's hit fields hold the closest hit; --occluded only times the any-hit query.
+          hits[i] = accel.occluded(rays[i], c) ? accel.closest(rays[i], c) : Hit{};
+        } else {
+          hits[i] = accel.closest(rays[i], c);
+        }
+      }
+    });
+    double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (occluded) {
+      // Time the pure any-hit pass on its own for the rate line.
+      auto t1 = std::chrono::steady_clock::now();
+      std::vector<uint8_t> occ(n);
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+        TraceCounters& c = tc.local();
+        for (size_t i = r.begin(); i != r.end(); ++i) occ[i] = accel.occluded(rays[i], c);
+      });
+      secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+    }
+    for (size_t i = 0; i < n; ++i) {
+      float t = hits[i].valid() ? hits[i].t : kInf;
+      uint32_t id = hits[i].valid() ? hits[i].prim : 0xffffffffu;
+      std::memcpy(&bytes[i * 40 + 32], &t, 4);
+      std::memcpy(&bytes[i * 40 + 36], &id, 4);
+    }
+    std::string tmp = pos[2] + ".tmp";
+    {
+      std::ofstream out(tmp, std::ios::binary);
+      out.write(bytes.data(), std::streamsize(bytes.size()));
+      if (!out) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
+    }
+    if (std::rename(tmp.c_str(), pos[2].c_str()) != 0) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
+    std::printf("rays: %zu  triangles: %zu  threads: %d\n", n, scene.tris.size(), threads);
+    std::printf("Mrays/s: %.3f\n", secs > 0 ? double(n) / secs / 1e6 : 0.0);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "trace_rays: error: %s\n", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,96 @@
+#pragma once
+// Math vocabulary: GLM aliases and the float utilities the numerics rules of DESIGN.md need.
+#include <glm/glm.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+
+namespace pt {
+
+using Vec2 = glm::vec2;
+using Vec3 = glm::vec3;
+using Vec4 = glm::vec4;
+using DVec3 = glm::dvec3;
+using Mat4 = glm::dmat4;  // scene transforms are composed in double, applied once at load
+
+inline constexpr float kPi = 3.14159265358979323846f;
+inline constexpr float kInvPi = 0.31830988618379067154f;
+inline constexpr float kInf = std::numeric_limits<float>::infinity();
+
+/// Bound on the relative error of n chained float operations (pbrt-v3 3.9.1).
+constexpr float gamma(int n) {
+  constexpr float eps = std::numeric_limits<float>::epsilon() * 0.5f;
+  return (n * eps) / (1 - n * eps);
+}
+
+inline uint32_t float_to_bits(float f) {
+  uint32_t u;
+  std::memcpy(&u, &f, 4);
+  return u;
+}
+inline float bits_to_float(uint32_t u) {
+  float f;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+inline float next_float_up(float v) {
+  if (std::isinf(v) && v > 0.f) return v;
+  if (v == -0.f) v = 0.f;
+  uint32_t ui = float_to_bits(v);
+  ui = v >= 0 ? ui + 1 : ui - 1;
+  return bits_to_float(ui);
+}
+inline float next_float_down(float v) {
+  if (std::isinf(v) && v < 0.f) return v;
+  if (v == 0.f) v = -0.f;
+  uint32_t ui = float_to_bits(v);
+  ui = v > 0 ? ui - 1 : ui + 1;
+  return bits_to_float(ui);
+}
+
+inline bool all_finite(const Vec3& v) {
+  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+}
+inline float max_component(const Vec3& v) { return std::fmax(v.x, std::fmax(v.y, v.z)); }
+inline float luminance(const Vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+
+/// Move a surface point off the surface along the geometric normal n, by an amount that scales
+/// with the magnitude of p: Waechter & Binder, "A Fast and Robust Method for Avoiding
+/// Self-Intersection", Ray Tracing Gems ch. 6 (integer ulp offset, float fallback near 0).
+inline Vec3 offset_ray_origin(const Vec3& p, const Vec3& n) {
+  constexpr float kOrigin = 1.0f / 32.0f;
+  constexpr float kFloatScale = 1.0f / 65536.0f;
+  constexpr float kIntScale = 256.0f;
+  Vec3 out;
+  for (int i = 0; i < 3; ++i) {
+    int of_i = static_cast<int>(kIntScale * n[i]);
+    int32_t bits;
+    std::memcpy(&bits, &p[i], 4);
+    bits += (p[i] < 0) ? -of_i : of_i;
+    float p_i;
+    std::memcpy(&p_i, &bits, 4);
+    out[i] = std::fabs(p[i]) < kOrigin ? p[i] + kFloatScale * n[i] : p_i;
+  }
+  return out;
+}
+
+/// Orthonormal basis around a unit vector: Duff et al. 2017, "Building an Orthonormal Basis,
+/// Revisited", JCGT 6(1).
+inline void make_frame(const Vec3& n, Vec3& t, Vec3& b) {
+  float sign = std::copysign(1.0f, n.z);
+  float a = -1.0f / (sign + n.z);
+  float bb = n.x * n.y * a;
+  t = Vec3(1.0f + sign * n.x * n.x * a, sign * bb, -sign * n.x);
+  b = Vec3(bb, sign + n.y * n.y * a, -n.y);
+}
+
+struct Ray {
+  Vec3 o;
+  Vec3 d;
+  float tmin = 0.f;
+  float tmax = kInf;
+};
+
+}  // namespace pt

@@ -1,0 +1,187 @@
+#include "io/cli.hpp"
+
+#include "io/error.hpp"
+
+#include <thread>
+#include <unistd.h>
+
+namespace pt {
+
+std::string usage_text() {
+  return R"(Usage: pathtracer [options] <scenefile.dae|scenefile.obj>
+
+Course flags (UC Berkeley CS184 PathTracer):
+  -s <INT>        camera rays per pixel (default 1; the maximum with -a)
+  -l <INT>        samples per area light (default 1)
+  -t <INT>        render threads (default: all hardware threads)
+  -m <INT>        maximum ray depth (default 1)
+  -o <INT>        1: accumulate every bounce up to -m (default); 0: only the m-th bounce
+  -e <PATH>       environment map (not supported: warns and ignores)
+  -b <FLOAT>      lens radius (default 0: pinhole)
+  -d <FLOAT>      focal distance (default 4.7)
+  -f <FILE>       PNG output file; renders without a window
+  -r <W> <H>      output size (default 800 600)
+  -c <FILE>       camera settings file (the course's six-line format)
+  -a <N> <TOL>    adaptive sampling: batch of N samples, stop when 1.96 sigma/sqrt(n) <= TOL mean
+  -H              direct light by uniform hemisphere sampling (default: light importance sampling)
+  -p <X> <Y> <DX> <DY>  render only that cell of the image
+  -h, --help      this text
+
+Long options:
+  --mode <path|normals|bvh-cost>   what to render (default path)
+  --integrator <wavefront|path>    wavefront stages (default) or the per-path baseline loop
+  --spp <INT>                      same as -s
+  --rr <auto|off|P>                Russian roulette: throughput-based (default), off, or fixed
+                                   termination probability P (the course used 0.35)
+  --rr-depth <INT>                 bounces before throughput roulette starts (default 3)
+  --seed <INT>                     random seed (default 0)
+  --tonemap <srgb|cs184>           PNG tone map (default srgb)
+  --hdr <FILE.pfm>                 also write the linear radiance as PFM
+  --stats-json <FILE>              write the counters and timings as JSON
+  --file-camera                    use the .dae camera as written (default: the course framing)
+  --look-from X Y Z  --look-at X Y Z  --up X Y Z  --vfov DEG   camera override
+  --quiet                          no log lines and no progress
+  --no-progress                    log lines but no progress bar
+)";
+}
+
+namespace {
+
+struct ArgReader {
+  const std::vector<std::string>& a;
+  size_t i = 0;
+  std::string flag;
+  const std::string& next() {
+    if (i + 1 >= a.size()) throw InputError("option " + flag + " needs a value");
+    return a[++i];
+  }
+  long long integer(long long lo, long long hi) {
+    const std::string& v = next();
+    char* end = nullptr;
+    errno = 0;
+    long long x = std::strtoll(v.c_str(), &end, 10);
+    if (end == v.c_str() || *end || errno == ERANGE)
+      throw InputError("option " + flag + ": expected an integer, got '" + v + "'");
+    if (x < lo || x > hi)
+      throw InputError("option " + flag + ": " + v + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    return x;
+  }
+  float real(double lo, double hi) {
+    const std::string& v = next();
+    char* end = nullptr;
+    double x = std::strtod(v.c_str(), &end);
+    if (end == v.c_str() || *end || !std::isfinite(x)) throw InputError("option " + flag + ": expected a number, got '" + v + "'");
+    if (x < lo || x > hi) throw InputError("option " + flag + ": " + v + " is out of range");
+    return float(x);
+  }
+  Vec3 vec3() {
+    float x = real(-1e30, 1e30), y = real(-1e30, 1e30), z = real(-1e30, 1e30);
+    return Vec3(x, y, z);
+  }
+};
+
+}  // namespace
+
+CliResult parse_cli(const std::vector<std::string>& args) {
+  CliResult res;
+  RenderSettings& s = res.settings;
+  ArgReader r{args, 0, ""};
+  constexpr long long kMaxSpp = 1LL << 30;
+  bool have_look_from = false, have_look_at = false;
+  for (r.i = 0; r.i < args.size(); ++r.i) {
+    const std::string& a = args[r.i];
+    r.flag = a;
+    if (a == "-h" || a == "--help") res.help = true;
+    else if (a == "-s" || a == "--spp") s.spp = int(r.integer(1, kMaxSpp));
+    else if (a == "-l") s.light_samples = int(r.integer(1, 1 << 16));
+    else if (a == "-t") s.threads = int(r.integer(1, 4096));
+    else if (a == "-m") s.max_depth = int(r.integer(0, 1 << 20));
+    else if (a == "-o") s.accumulate_bounces = r.integer(0, 1 << 30) > 0;
+    else if (a == "-e") s.env_map = r.next();
+    else if (a == "-b") s.lens_radius = r.real(0, 1e30);
+    else if (a == "-d") s.focal_distance = r.real(1e-30, 1e30);
+    else if (a == "-f") s.output = r.next();
+    else if (a == "-r") {
+      s.width = int(r.integer(1, 1 << 20));
+      s.height = int(r.integer(1, 1 << 20));
+    } else if (a == "-c") s.camera.settings_file = r.next();
+    else if (a == "-a") {
+      s.adaptive = true;
+      s.batch = int(r.integer(1, kMaxSpp));
+      s.tolerance = r.real(0, 1e30);
+    } else if (a == "-H") s.hemisphere = true;
+    else if (a == "-p") {
+      s.has_cell = true;
+      s.cell_x = int(r.integer(0, 1 << 20));
+      s.cell_y = int(r.integer(0, 1 << 20));
+      s.cell_w = int(r.integer(1, 1 << 20));
+      s.cell_h = int(r.integer(1, 1 << 20));
+    } else if (a == "--mode") {
+      std::string m = r.next();
+      if (m == "path") s.mode = RenderMode::Path;
+      else if (m == "normals") s.mode = RenderMode::Normals;
+      else if (m == "bvh-cost") s.mode = RenderMode::BvhCost;
+      else throw InputError("option --mode: expected path, normals or bvh-cost, got '" + m + "'");
+    } else if (a == "--integrator") {
+      std::string m = r.next();
+      if (m == "wavefront") s.wavefront = true;
+      else if (m == "path") s.wavefront = false;
+      else throw InputError("option --integrator: expected wavefront or path, got '" + m + "'");
+    } else if (a == "--rr") {
+      std::string m = r.next();
+      if (m == "auto" || m == "throughput") s.rr = RouletteMode::Throughput;
+      else if (m == "off") s.rr = RouletteMode::Off;
+      else {
+        char* end = nullptr;
+        double p = std::strtod(m.c_str(), &end);
+        if (end == m.c_str() || *end || !(p >= 0 && p < 1))
+          throw InputError("option --rr: expected auto, off or a termination probability in [0, 1), got '" + m + "'");
+        s.rr = RouletteMode::Fixed;
+        s.rr_termination = float(p);
+      }
+    } else if (a == "--rr-depth") s.rr_min_depth = int(r.integer(1, 1 << 20));
+    else if (a == "--seed") s.seed = uint64_t(r.integer(0, std::numeric_limits<long long>::max()));
+    else if (a == "--tonemap") {
+      std::string m = r.next();
+      if (m == "srgb") s.tonemap = Tonemap::Srgb;
+      else if (m == "cs184") s.tonemap = Tonemap::Cs184;
+      else throw InputError("option --tonemap: expected srgb or cs184, got '" + m + "'");
+    } else if (a == "--hdr") s.hdr_output = r.next();
+    else if (a == "--stats-json") s.stats_json = r.next();
+    else if (a == "--file-camera") s.camera.file_camera = true;
+    else if (a == "--look-from") { s.camera.look_from = r.vec3(); have_look_from = true; }
+    else if (a == "--look-at") { s.camera.look_at = r.vec3(); have_look_at = true; }
+    else if (a == "--up") s.camera.up = r.vec3();
+    else if (a == "--vfov") s.camera.vfov = r.real(1e-3, 179.9);
+    else if (a == "--quiet") s.quiet = true;
+    else if (a == "--no-progress") s.progress = false;
+    else if (!a.empty() && a[0] == '-' && a.size() > 1) throw InputError("unknown option '" + a + "' (see --help)");
+    else if (s.scene_file.empty()) s.scene_file = a;
+    else throw InputError("more than one scene file given: '" + s.scene_file + "' and '" + a + "'");
+  }
+  if (have_look_from != have_look_at) throw InputError("--look-from and --look-at go together");
+  s.camera.has_look = have_look_from;
+  if (s.camera.has_look && glm::length(s.camera.look_at - s.camera.look_from) == 0.f)
+    throw InputError("--look-from and --look-at must differ");
+  if (!res.help && s.scene_file.empty()) throw InputError("no scene file given (see --help)");
+  if (s.threads == 0) s.threads = int(std::max(1u, std::thread::hardware_concurrency()));
+  if (s.adaptive && s.batch > s.spp) s.batch = s.spp;
+  return res;
+}
+
+void check_render_limits(const RenderSettings& s) {
+  const double pixels = double(s.width) * double(s.height);
+  // Film: 5 doubles + 1 count per pixel, plus a float RGB image and the 8-bit copy.
+  const double bytes = pixels * (5 * 8 + 4 + 12 + 3);
+  long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  const double mem = pages > 0 && page > 0 ? double(pages) * double(page) : 8.0 * (1ULL << 30);
+  if (bytes > 0.5 * mem)
+    throw InputError("resolution " + std::to_string(s.width) + "x" + std::to_string(s.height) + " needs " +
+                     std::to_string(uint64_t(bytes / (1 << 20))) + " MiB of film, more than half of this machine's " +
+                     std::to_string(uint64_t(mem / (1 << 20))) + " MiB");
+  if (pixels * double(s.spp) > 1e15)
+    throw InputError("-s " + std::to_string(s.spp) + " at " + std::to_string(s.width) + "x" + std::to_string(s.height) +
+                     " is more than 1e15 samples; refusing a render that cannot finish");
+}
+
+}  // namespace pt

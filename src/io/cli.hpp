@@ -1,0 +1,22 @@
+#pragma once
+// The command line: the course program's flags with its meanings, plus long options.
+#include "render/settings.hpp"
+
+#include <string>
+#include <vector>
+
+namespace pt {
+
+struct CliResult {
+  RenderSettings settings;
+  bool help = false;
+};
+
+/// Throws InputError with a message naming the flag on bad usage.
+CliResult parse_cli(const std::vector<std::string>& args);
+std::string usage_text();
+
+/// Absurd sizes are refused before anything is allocated (bytes the film would need, etc.).
+void check_render_limits(const RenderSettings& s);
+
+}  // namespace pt

@@ -1,0 +1,24 @@
+#pragma once
+// Progress: a bar with elapsed time, ETA and rays/s on a terminal, a plain line per 10% otherwise.
+#include <chrono>
+#include <cstddef>
+#include <mutex>
+
+namespace pt {
+
+class Progress {
+ public:
+  Progress(bool enabled, bool terminal);
+  /// Thread-safe; called once per finished tile.
+  void update(size_t done, size_t total);
+  void finish();
+
+ private:
+  bool enabled_, terminal_;
+  std::mutex m_;
+  std::chrono::steady_clock::time_point start_, last_;
+  int last_decile_ = 0;
+  bool drew_ = false;
+};
+
+}  // namespace pt

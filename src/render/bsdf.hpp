@@ -1,0 +1,107 @@
+#pragma once
+// BSDFs: diffuse (albedo / pi, cosine-sampled), ideal mirror, and smooth dielectric (glass,
+// refraction). Microfacet materials are parsed but shaded as diffuse with their normal-incidence
+// conductor reflectance (documented in the README).
+#include "core/math.hpp"
+#include "render/sampling.hpp"
+#include "scene/scene.hpp"
+
+namespace pt {
+
+struct BsdfSample {
+  Vec3 wi{0.f};
+  Vec3 weight{0.f};  ///< f * |cos| / pdf
+  bool delta = false;
+  bool valid = false;
+};
+
+/// The BSDF parameters the shade stage needs, resolved once per material.
+struct ShadingMaterial {
+  MaterialKind kind = MaterialKind::Diffuse;
+  Vec3 albedo{0.f};
+  Vec3 emission{0.f};
+  Vec3 reflectance{0.f}, transmittance{0.f};
+  float ior = 1.f;
+  bool emission_camera_only = false;
+  bool is_delta() const { return kind == MaterialKind::Mirror || kind == MaterialKind::Glass || kind == MaterialKind::Refraction; }
+  bool has_diffuse() const { return kind == MaterialKind::Diffuse || kind == MaterialKind::Microfacet; }
+};
+
+inline ShadingMaterial resolve_material(const Material& m) {
+  ShadingMaterial s;
+  s.kind = m.kind;
+  s.albedo = m.albedo;
+  s.emission = m.emission;
+  s.reflectance = m.reflectance;
+  s.transmittance = m.transmittance;
+  s.ior = m.ior > 0.f ? m.ior : 1.f;
+  s.emission_camera_only = m.emission_camera_only;
+  if (m.kind == MaterialKind::Emission) s.albedo = Vec3(0.f);
+  if (m.kind == MaterialKind::Microfacet) {
+    // Conductor Fresnel at normal incidence: ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2).
+    Vec3 e = m.eta, k = m.k;
+    s.albedo = ((e - 1.f) * (e - 1.f) + k * k) / ((e + 1.f) * (e + 1.f) + k * k);
+  }
+  return s;
+}
+
+/// Diffuse f = albedo / pi (zero for light arriving from below the shading hemisphere).
+inline Vec3 diffuse_f(const ShadingMaterial& m) { return m.albedo * kInvPi; }
+
+/// Unpolarized Fresnel reflectance of a smooth dielectric; cos_i > 0 on the side of eta_i.
+inline float fresnel_dielectric(float cos_i, float eta) {
+  float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
+  if (sin2_t >= 1.f) return 1.f;
+  float cos_t = std::sqrt(std::fmax(0.f, 1.f - sin2_t));
+  float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+  float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+  return 0.5f * (rs * rs + rp * rp);
+}
+
+/// Sample the BSDF. wo points away from the surface; n is the shading normal on wo's side
+/// (front = true when the ray arrived from the side the geometric normal points to).
+inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& n, bool front, float u1, float u2, float u3) {
+  BsdfSample s;
+  switch (m.kind) {
+    case MaterialKind::Diffuse:
+    case MaterialKind::Microfacet: {
+      Vec3 l = sample_cosine_hemisphere(u1, u2);
+      if (!(l.z > 0.f)) return s;
+      s.wi = to_world(l, n);
+      s.weight = m.albedo;  // (albedo/pi) cos / (cos/pi)
+      s.valid = true;
+      return s;
+    }
+    case MaterialKind::Emission:
+      return s;
+    case MaterialKind::Mirror: {
+      s.wi = 2.f * glm::dot(wo, n) * n - wo;
+      s.weight = m.reflectance;
+      s.delta = s.valid = true;
+      return s;
+    }
+    case MaterialKind::Glass:
+    case MaterialKind::Refraction: {
+      float eta = front ? m.ior : 1.f / m.ior;  // eta_t / eta_i
+      float cos_i = glm::dot(wo, n);
+      float F = fresnel_dielectric(cos_i, eta);
+      bool reflect_only = m.kind == MaterialKind::Glass ? (u3 < F) : (F >= 1.f);
+      if (reflect_only) {
+        s.wi = 2.f * cos_i * n - wo;
+        s.weight = m.kind == MaterialKind::Glass ? m.reflectance : Vec3(1.f);
+      } else {
+        float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
+        float cos_t = std::sqrt(std::fmax(0.f, 1.f - sin2_t));
+        s.wi = glm::normalize(-wo / eta + (cos_i / eta - cos_t) * n);
+        // Radiance scales by 1/eta^2 across the interface (Veach 1997, 5.2).
+        s.weight = m.transmittance / (eta * eta);
+        if (m.kind == MaterialKind::Refraction) s.weight *= (1.f - F) > 0.f ? 1.f : 0.f;
+      }
+      s.delta = s.valid = true;
+      return s;
+    }
+  }
+  return s;
+}
+
+}  // namespace pt

@@ -1,0 +1,277 @@
+#include "render/integrator.hpp"
+
+#include "io/log.hpp"
+#include "render/shade_vertex.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+
+namespace pt {
+
+namespace {
+constexpr int kTileSize = 16;
+constexpr size_t kPathsPerPass = 4096;  // a tile's queues stay in L2
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(scene), settings_(settings) {
+  auto t0 = std::chrono::steady_clock::now();
+  camera_ = make_camera(scene, settings_.width, settings_.height, settings_.camera);
+  // Camera-only emitters (CS184 light quads) get a tree of their own that only camera rays see.
+  std::vector<uint8_t> main_mask(scene.tris.size(), 1), cam_mask(scene.tris.size(), 0);
+  size_t cam_only = 0;
+  for (size_t t = 0; t < scene.tris.size(); ++t) {
+    const Material& m = scene.materials[scene.tris.material[t]];
+    if (m.emissive() && m.emission_camera_only) {
+      main_mask[t] = 0;
+      cam_mask[t] = 1;
+      ++cam_only;
+    }
+  }
+  ctx_.materials.reserve(scene.materials.size());
+  for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m));
+  lights_ = LightSet::build(scene, settings_.light_samples);
+  stats_.collect_seconds = seconds_since(t0);
+  log_line("Collecting primitives... Done! (%.4f sec)", stats_.collect_seconds);
+
+  const size_t nprims = scene.primitive_count() - cam_only;
+  auto t1 = std::chrono::steady_clock::now();
+  bvh_ = build_bvh4(scene, BuildOptions{}, cam_only ? &main_mask : nullptr);
+  if (cam_only) camera_bvh_ = build_bvh4(scene, BuildOptions{}, &cam_mask, false);
+  stats_.build_seconds = seconds_since(t1);
+  stats_.bvh = bvh_.stats;
+  log_line("Building BVH from %zu primitives... Done! (%.4f sec)", nprims, stats_.build_seconds);
+  log_line("BVH4: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive",
+           bvh_.stats.nodes, bvh_.stats.leaves, bvh_.stats.depth, bvh_.stats.avg_leaf_prims, bvh_.stats.max_leaf_prims,
+           bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0);
+
+  accel_ = std::make_unique<Accel>(scene, bvh_);
+  if (cam_only) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
+  ctx_.scene = &scene_;
+  ctx_.accel = accel_.get();
+  ctx_.camera_only = camera_accel_.get();
+  ctx_.lights = &lights_;
+  ctx_.camera = &camera_;
+  ctx_.settings = &settings_;
+  size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
+  ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
+  ctx_.direct_enabled = scene.features.can_light_sample();
+
+  std::string k;
+  if (settings_.mode == RenderMode::Normals) k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";
+  else if (settings_.mode == RenderMode::BvhCost) k = "bvh-cost: generate, intersect (" + std::string(accel_->kernel_name()) + ", counting)";
+  else {
+    k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
+    k += ", intersect (" + std::string(accel_->kernel_name()) + (cam_only ? " + camera-only emitters" : "") + ")";
+    k += ", shade (";
+    k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";
+    k += ")";
+    if (!ctx_.direct_enabled || settings_.max_depth == 0) k += ", no shadow stage";
+    else k += settings_.hemisphere ? ", shadow (hemisphere probes, closest-hit)" : ", shadow (light samples, any-hit)";
+    if (settings_.max_depth <= 1) k += ", no bounce loop";
+    else {
+      k += ", roulette (";
+      k += settings_.rr == RouletteMode::Off ? "off" : settings_.rr == RouletteMode::Fixed ? "fixed" : "throughput";
+      k += ")";
+    }
+    k += ", accumulate";
+    if (settings_.adaptive) k += ", adaptive";
+  }
+  stats_.kernels = k;
+}
+
+std::vector<Renderer::Tile> Renderer::tiles() const {
+  int x0 = 0, y0 = 0, x1 = settings_.width, y1 = settings_.height;
+  if (settings_.has_cell) {
+    x0 = std::clamp(settings_.cell_x, 0, settings_.width);
+    y0 = std::clamp(settings_.cell_y, 0, settings_.height);
+    x1 = std::clamp(settings_.cell_x + settings_.cell_w, x0, settings_.width);
+    y1 = std::clamp(settings_.cell_y + settings_.cell_h, y0, settings_.height);
+  }
+  std::vector<Tile> out;
+  for (int y = y0; y < y1; y += kTileSize)
+    for (int x = x0; x < x1; x += kTileSize) out.push_back(Tile{x, y, std::min(x + kTileSize, x1), std::min(y + kTileSize, y1)});
+  return out;
+}
+
+void Renderer::render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c) const {
+  std::vector<uint32_t> pixels;
+  for (int y = t.y0; y < t.y1; ++y)
+    for (int x = t.x0; x < t.x1; ++x) pixels.push_back(uint32_t(y) * uint32_t(settings_.width) + uint32_t(x));
+  PathQueue paths;
+  RayQueue rays, next;
+  HitQueue hits;
+  ShadowQueue shadows;
+  const uint32_t spp = uint32_t(settings_.spp);
+  uint32_t begin = 0;
+  while (begin < spp && !pixels.empty()) {
+    uint32_t pass = settings_.adaptive ? uint32_t(std::max(1, settings_.batch))
+                                       : uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
+    pass = std::min(pass, spp - begin);
+    generate_stage(ctx_, pixels, begin, pass, paths, rays);
+    bool camera = true;
+    while (!rays.empty()) {
+      intersect_stage(ctx_, rays, hits, camera, c);
+      shade_stage(ctx_, rays, hits, paths, next, shadows);
+      if (!shadows.empty()) shadow_stage(ctx_, shadows, paths, c);
+      if (!next.empty()) roulette_stage(ctx_, next, paths);
+      std::swap(rays, next);
+      camera = false;
+    }
+    accumulate_stage(paths, film, c);
+    begin += pass;
+    if (settings_.adaptive) adaptive_stage(film, settings_, pixels);
+  }
+}
+
+void Renderer::render_tile_path(const Tile& t, Film& film, TraceCounters& c) const {
+  PathQueue one;
+  one.reserve_slots(1);
+  one.count = 1;
+  const uint32_t spp = uint32_t(settings_.spp);
+  const uint32_t batch = settings_.adaptive ? uint32_t(std::max(1, settings_.batch)) : spp;
+  for (int y = t.y0; y < t.y1; ++y) {
+    for (int x = t.x0; x < t.x1; ++x) {
+      const uint32_t pixel = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
+      for (uint32_t s = 0; s < spp; ++s) {
+        one.beta_r[0] = one.beta_g[0] = one.beta_b[0] = 1.f;
+        one.L_r[0] = one.L_g[0] = one.L_b[0] = 0.f;
+        one.pixel[0] = pixel;
+        one.sample[0] = s;
+        one.depth[0] = 0;
+        one.specular[0] = 0;
+        Ray ray = camera_ray(ctx_, pixel, s);
+        bool camera = true;
+        while (true) {
+          Hit h = accel_->closest(ray, c);
+          if (camera && camera_accel_) {
+            Ray r2 = ray;
+            r2.tmax = h.valid() ? h.t : ray.tmax;
+            Hit h2 = camera_accel_->closest(r2, c);
+            if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
+          }
+          if (camera) ++c.camera_rays;
+          else ++c.bounce_rays;
+          bool has_next = false;
+          Ray next;
+          shade_vertex(
+              ctx_, ray, h, 0, one,
+              [&](const Ray& sr, const Vec3& contrib) {
+                ++c.shadow_rays;
+                if (settings_.hemisphere) {
+                  Hit ph = accel_->closest(sr, c);
+                  Vec3 Le = probe_radiance(ctx_, sr, ph);
+                  if (max_component(Le) > 0.f) one.add_radiance(0, contrib * Le);
+                } else if (!accel_->occluded(sr, c)) {
+                  one.add_radiance(0, contrib);
+                }
+              },
+              [&](const Ray& nr) {
+                has_next = true;
+                next = nr;
+              });
+          if (!has_next || !roulette_survives(ctx_, 0, one)) break;
+          ray = next;
+          camera = false;
+        }
+        const Vec3 L = one.radiance(0);
+        if (all_finite(L)) film.add(pixel, L);
+        else ++c.nonfinite_samples;
+        if (settings_.adaptive && (s + 1) % batch == 0 && film.converged(pixel, settings_.tolerance)) break;
+      }
+    }
+  }
+}
+
+void Renderer::render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const {
+  for (int y = t.y0; y < t.y1; ++y)
+    for (int x = t.x0; x < t.x1; ++x) {
+      const uint32_t pixel = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
+      Vec3 sum(0.f);
+      float csum = 0.f;
+      for (int s = 0; s < settings_.spp; ++s) {
+        Ray r = camera_ray(ctx_, pixel, uint32_t(s));
+        uint64_t before = c.nodes_visited + c.prim_tests;
+        Hit h = accel_->closest(r, c);
+        ++c.camera_rays;
+        csum += float(c.nodes_visited + c.prim_tests - before);
+        if (h.valid()) sum += surface_point(scene_, r, h).ns * 0.5f + Vec3(0.5f);
+      }
+      img.at(x, y) = sum / float(settings_.spp);
+      cost[pixel] = csum / float(settings_.spp);
+    }
+}
+
+RenderOutput Renderer::render(const ProgressFn& progress) {
+  RenderOutput out;
+  out.stats = stats_;
+  const int W = settings_.width, H = settings_.height;
+  out.image = RgbImage(W, H);
+  const std::vector<Tile> tl = tiles();
+  ThreadCounters tc;
+  std::atomic<size_t> done{0};
+  auto t0 = std::chrono::steady_clock::now();
+  if (settings_.mode != RenderMode::Path) {
+    std::vector<float> cost(size_t(W) * size_t(H), 0.f);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+      TraceCounters& c = tc.local();
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        render_tile_debug(tl[i], out.image, cost, c);
+        size_t d = ++done;
+        if (progress) progress(d, tl.size());
+      }
+    });
+    if (settings_.mode == RenderMode::BvhCost) {
+      float mx = 0.f;
+      double mean = 0;
+      for (float v : cost) {
+        mx = std::max(mx, v);
+        mean += v;
+      }
+      mean /= double(cost.size());
+      // Heat map: blue (0) -> cyan -> green -> yellow -> red (max).
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+          float v = mx > 0 ? cost[size_t(y) * size_t(W) + size_t(x)] / mx : 0.f;
+          float s4 = v * 4.f;
+          Vec3 col = s4 < 1 ? Vec3(0, s4, 1) : s4 < 2 ? Vec3(0, 1, 2 - s4) : s4 < 3 ? Vec3(s4 - 2, 1, 0) : Vec3(1, 4 - s4, 0);
+          out.image.at(x, y) = col;
+        }
+      log_line("BVH cost map: blue = 0, cyan = %.0f, green = %.0f, yellow = %.0f, red = %.0f node visits + primitive tests per camera ray (mean %.1f)",
+               mx * 0.25f, mx * 0.5f, mx * 0.75f, mx, mean);
+    }
+  } else {
+    Film film(W, H);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+      TraceCounters& c = tc.local();
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        if (settings_.wavefront) render_tile_wavefront(tl[i], film, c);
+        else render_tile_path(tl[i], film, c);
+        size_t d = ++done;
+        if (progress) progress(d, tl.size());
+      }
+    });
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) out.image.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
+    for (uint32_t k : film.n) out.stats.samples += k;
+    if (settings_.adaptive) {
+      out.has_rate = true;
+      out.rate = RgbImage(W, H);
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x)
+          out.rate.at(x, y) = rate_colour(float(film.n[size_t(y) * size_t(W) + size_t(x)]) / float(settings_.spp));
+    }
+    out.film = std::move(film);
+  }
+  out.stats.render_seconds = seconds_since(t0);
+  out.stats.counters = merge(tc);
+  return out;
+}
+
+}  // namespace pt

@@ -1,0 +1,61 @@
+#pragma once
+// The render driver: builds what the scene needs, then runs the wavefront stage loop per tile of
+// pixels (TBB parallel_for), or the per-path baseline, or a debug mode.
+#include "accel/bvh4.hpp"
+#include "accel/traverse.hpp"
+#include "io/image.hpp"
+#include "render/film.hpp"
+#include "render/stages.hpp"
+
+#include <memory>
+#include <string>
+
+namespace pt {
+
+struct RenderStats {
+  TraceCounters counters;
+  double collect_seconds = 0, build_seconds = 0, render_seconds = 0;
+  BuildStats bvh;
+  uint64_t samples = 0;
+  std::string kernels;  ///< the stages and kernels chosen, for the log
+};
+
+struct RenderOutput {
+  RgbImage image;
+  RgbImage rate;  ///< sample rate per pixel (adaptive), as colours
+  bool has_rate = false;
+  Film film;
+  RenderStats stats;
+};
+
+/// Called after each finished tile: (tiles done, tiles total, rays so far).
+using ProgressFn = std::function<void(size_t, size_t)>;
+
+class Renderer {
+ public:
+  Renderer(const Scene& scene, const RenderSettings& settings);
+  RenderOutput render(const ProgressFn& progress = {});
+  const StageContext& context() const { return ctx_; }
+  const Camera& camera() const { return camera_; }
+  const Bvh4& bvh() const { return bvh_; }
+  const RenderStats& build_stats() const { return stats_; }
+
+  struct Tile { int x0, y0, x1, y1; };
+  std::vector<Tile> tiles() const;
+  void render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c) const;
+  void render_tile_path(const Tile& t, Film& film, TraceCounters& c) const;
+
+ private:
+  void render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const;
+
+  const Scene& scene_;
+  RenderSettings settings_;
+  Camera camera_;
+  Bvh4 bvh_, camera_bvh_;
+  std::unique_ptr<Accel> accel_, camera_accel_;
+  LightSet lights_;
+  StageContext ctx_;
+  RenderStats stats_;
+};
+
+}  // namespace pt

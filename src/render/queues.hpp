@@ -1,0 +1,100 @@
+#pragma once
+// SoA queues of the wavefront. Each queue's fields are declared once, as an X-macro list, so the
+// arrays can never drift apart (STYLE.md).
+#include "core/math.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace pt {
+
+#define PT_DECLARE_FIELD(type, name) std::vector<type> name;
+#define PT_RESIZE_FIELD(type, name) name.resize(n);
+#define PT_COPY_FIELD(type, name) name[dst] = name[src];
+
+/// Defines clear/resize/move_element for a queue struct from its field list.
+#define PT_QUEUE_BODY(FIELDS)                                       \
+  FIELDS(PT_DECLARE_FIELD)                                          \
+  size_t count = 0;                                                 \
+  size_t size() const { return count; }                             \
+  bool empty() const { return count == 0; }                         \
+  void clear() { count = 0; }                                       \
+  void reserve_slots(size_t n) {                                    \
+    if (capacity_ >= n) return;                                     \
+    FIELDS(PT_RESIZE_FIELD)                                         \
+    capacity_ = n;                                                  \
+  }                                                                 \
+  size_t grow_one() {                                               \
+    if (count == capacity_) reserve_slots(capacity_ ? 2 * capacity_ : 256); \
+    return count++;                                                 \
+  }                                                                 \
+  void move_element(size_t src, size_t dst) { FIELDS(PT_COPY_FIELD) } \
+                                                                    \
+ private:                                                           \
+  size_t capacity_ = 0;                                             \
+                                                                    \
+ public:
+
+/// Rays to trace: origin, direction, tmax, and the path they belong to.
+#define PT_RAY_FIELDS(X) X(float, ox) X(float, oy) X(float, oz) X(float, dx) X(float, dy) X(float, dz) X(float, tmax) X(uint32_t, path)
+struct RayQueue {
+  PT_QUEUE_BODY(PT_RAY_FIELDS)
+  void push(const Ray& r, uint32_t p) {
+    size_t i = grow_one();
+    ox[i] = r.o.x; oy[i] = r.o.y; oz[i] = r.o.z;
+    dx[i] = r.d.x; dy[i] = r.d.y; dz[i] = r.d.z;
+    tmax[i] = r.tmax;
+    path[i] = p;
+  }
+  Ray ray(size_t i) const {
+    Ray r;
+    r.o = Vec3(ox[i], oy[i], oz[i]);
+    r.d = Vec3(dx[i], dy[i], dz[i]);
+    r.tmin = 0.f;
+    r.tmax = tmax[i];
+    return r;
+  }
+};
+
+/// Closest-hit answers, index-parallel to a RayQueue.
+#define PT_HIT_FIELDS(X) X(float, t) X(uint32_t, prim) X(float, b1) X(float, b2)
+struct HitQueue {
+  PT_QUEUE_BODY(PT_HIT_FIELDS)
+};
+
+/// Path state: throughput, radiance so far, where it came from and how deep it is.
+#define PT_PATH_FIELDS(X)                                                            \
+  X(float, beta_r) X(float, beta_g) X(float, beta_b) X(float, L_r) X(float, L_g) X(float, L_b) \
+  X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular)
+struct PathQueue {
+  PT_QUEUE_BODY(PT_PATH_FIELDS)
+  Vec3 beta(size_t i) const { return Vec3(beta_r[i], beta_g[i], beta_b[i]); }
+  Vec3 radiance(size_t i) const { return Vec3(L_r[i], L_g[i], L_b[i]); }
+  void set_beta(size_t i, const Vec3& b) { beta_r[i] = b.x; beta_g[i] = b.y; beta_b[i] = b.z; }
+  void add_radiance(size_t i, const Vec3& c) { L_r[i] += c.x; L_g[i] += c.y; L_b[i] += c.z; }
+};
+
+/// Shadow rays (any-hit: add `contrib` when unoccluded) and, with -H, probe rays (closest hit:
+/// add `contrib` times the emitted radiance found).
+#define PT_SHADOW_FIELDS(X) PT_RAY_FIELDS(X) X(float, cr) X(float, cg) X(float, cb)
+struct ShadowQueue {
+  PT_QUEUE_BODY(PT_SHADOW_FIELDS)
+  void push(const Ray& r, uint32_t p, const Vec3& c) {
+    size_t i = grow_one();
+    ox[i] = r.o.x; oy[i] = r.o.y; oz[i] = r.o.z;
+    dx[i] = r.d.x; dy[i] = r.d.y; dz[i] = r.d.z;
+    tmax[i] = r.tmax;
+    path[i] = p;
+    cr[i] = c.x; cg[i] = c.y; cb[i] = c.z;
+  }
+  Ray ray(size_t i) const {
+    Ray r;
+    r.o = Vec3(ox[i], oy[i], oz[i]);
+    r.d = Vec3(dx[i], dy[i], dz[i]);
+    r.tmax = tmax[i];
+    return r;
+  }
+  Vec3 contrib(size_t i) const { return Vec3(cr[i], cg[i], cb[i]); }
+};
+
+}  // namespace pt

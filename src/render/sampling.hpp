@@ -1,0 +1,50 @@
+#pragma once
+// Warps from [0,1)^2 to directions and points, each with its pdf.
+#include "core/math.hpp"
+
+namespace pt {
+
+/// Cosine-weighted hemisphere around +z (Malley's method): pdf = cos(theta) / pi.
+inline Vec3 sample_cosine_hemisphere(float u1, float u2) {
+  float r = std::sqrt(u1), phi = 2.f * kPi * u2;
+  return Vec3(r * std::cos(phi), r * std::sin(phi), std::sqrt(std::fmax(0.f, 1.f - u1)));
+}
+inline float cosine_hemisphere_pdf(float cos_theta) { return cos_theta > 0.f ? cos_theta * kInvPi : 0.f; }
+
+/// Uniform hemisphere around +z: pdf = 1 / (2 pi).
+inline Vec3 sample_uniform_hemisphere(float u1, float u2) {
+  float z = u1, r = std::sqrt(std::fmax(0.f, 1.f - z * z)), phi = 2.f * kPi * u2;
+  return Vec3(r * std::cos(phi), r * std::sin(phi), z);
+}
+inline constexpr float kUniformHemispherePdf = 0.5f * kInvPi;
+
+/// Uniform point on a disk of radius 1 (concentric map, Shirley & Chiu 1997).
+inline Vec2 sample_concentric_disk(float u1, float u2) {
+  float a = 2.f * u1 - 1.f, b = 2.f * u2 - 1.f;
+  if (a == 0.f && b == 0.f) return Vec2(0.f);
+  float r, theta;
+  if (std::fabs(a) > std::fabs(b)) {
+    r = a;
+    theta = (kPi / 4.f) * (b / a);
+  } else {
+    r = b;
+    theta = kPi / 2.f - (kPi / 4.f) * (a / b);
+  }
+  return Vec2(r * std::cos(theta), r * std::sin(theta));
+}
+
+/// Uniform barycentrics on a triangle: b0 = 1 - sqrt(u1), b1 = sqrt(u1) (1 - u2), b2 = sqrt(u1) u2.
+inline void sample_triangle(float u1, float u2, float& b1, float& b2) {
+  float s = std::sqrt(u1);
+  b1 = s * (1.f - u2);
+  b2 = s * u2;
+}
+
+/// Local frame to world around unit n.
+inline Vec3 to_world(const Vec3& local, const Vec3& n) {
+  Vec3 t, b;
+  make_frame(n, t, b);
+  return local.x * t + local.y * b + local.z * n;
+}
+
+}  // namespace pt

@@ -1,0 +1,45 @@
+#pragma once
+// Everything a render is told; the CLI fills it (io/cli.hpp), the stages read it.
+#include "scene/camera.hpp"
+
+#include <cstdint>
+#include <string>
+
+namespace pt {
+
+enum class RenderMode { Path, Normals, BvhCost };
+enum class RouletteMode { Throughput, Fixed, Off };
+enum class Tonemap { Srgb, Cs184 };
+
+struct RenderSettings {
+  int width = 800, height = 600;
+  int spp = 1;                 ///< -s: camera rays per pixel (the maximum with -a)
+  int light_samples = 1;       ///< -l: samples per area light
+  int max_depth = 1;           ///< -m
+  bool accumulate_bounces = true;  ///< -o 1: every bounce up to -m; -o 0: only the m-th
+  int threads = 0;             ///< -t; 0: all hardware threads
+  bool hemisphere = false;     ///< -H: direct light by uniform hemisphere sampling
+  float lens_radius = 0.f;     ///< -b
+  float focal_distance = 4.7f; ///< -d
+  bool adaptive = false;       ///< -a given
+  int batch = 32;              ///< -a BATCH
+  float tolerance = 0.05f;     ///< -a TOL
+  RenderMode mode = RenderMode::Path;
+  RouletteMode rr = RouletteMode::Throughput;
+  float rr_termination = 0.35f;  ///< --rr P: fixed termination probability
+  int rr_min_depth = 3;          ///< throughput roulette starts after this many bounces
+  uint64_t seed = 0;
+  bool has_cell = false;       ///< -p X Y DX DY: render only that cell
+  int cell_x = 0, cell_y = 0, cell_w = 0, cell_h = 0;
+  Tonemap tonemap = Tonemap::Srgb;
+  bool wavefront = true;       ///< --integrator wavefront|path (path: the per-path baseline)
+  CameraOverride camera;
+  std::string scene_file, output, hdr_output, stats_json, env_map;
+  std::string reference, error_log;
+  double time_budget = 0;      ///< --time seconds (0: none)
+  double target_error = 0;     ///< --target-error relMSE (0: none)
+  bool quiet = false;
+  bool progress = true;
+};
+
+}  // namespace pt

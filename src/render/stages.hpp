@@ -1,0 +1,70 @@
+#pragma once
+// The wavefront stages (DESIGN.md, data flow 3). Each is a function of its input queues and a
+// read-only context: no hidden state, so each can be unit-tested alone.
+#include "accel/traverse.hpp"
+#include "core/counters.hpp"
+#include "render/bsdf.hpp"
+#include "render/film.hpp"
+#include "render/lights.hpp"
+#include "render/queues.hpp"
+#include "render/settings.hpp"
+#include "scene/camera.hpp"
+
+#include <vector>
+
+namespace pt {
+
+/// Read-only state shared by the stages of one render.
+struct StageContext {
+  const Scene* scene = nullptr;
+  const Accel* accel = nullptr;         ///< everything secondary rays can hit
+  const Accel* camera_only = nullptr;   ///< camera-only emitters (CS184 light quads); may be null
+  const LightSet* lights = nullptr;
+  const Camera* camera = nullptr;
+  const RenderSettings* settings = nullptr;
+  std::vector<ShadingMaterial> materials;
+  int probe_count = 1;                  ///< -H: hemisphere samples per shading point
+  bool direct_enabled = true;           ///< false when nothing can be light-sampled
+};
+
+/// The rules that decide which bounce's light is recorded (-m, -o).
+inline bool bounce_recorded(const RenderSettings& s, int bounce) {
+  return s.accumulate_bounces ? bounce <= s.max_depth : bounce == s.max_depth;
+}
+
+/// RNG slots of one bounce (rand_at(key, bounce, slot)).
+enum RandSlot : uint32_t {
+  kSlotPixelX = 0, kSlotPixelY, kSlotLensU, kSlotLensV,
+  kSlotBsdf0, kSlotBsdf1, kSlotBsdf2, kSlotRoulette, kSlotLightBase
+};
+
+/// generate: one camera ray per (pixel, sample) with a uniform sub-pixel offset (and a thin lens
+/// when -b > 0). Paths are laid out pixel-major, samples in order.
+void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
+                    uint32_t sample_count, PathQueue& paths, RayQueue& rays);
+
+/// intersect: closest hit of every queued ray. camera_rays selects the counter and adds the
+/// camera-only emitters.
+void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays,
+                     TraceCounters& c);
+
+/// shade: emission, next-event (shadow queue) and the BSDF-sampled continuation (next queue).
+void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths,
+                 RayQueue& next, ShadowQueue& shadows);
+
+/// shadow: any-hit for light samples (adds the contribution when unoccluded); with -H, closest
+/// hit for hemisphere probes (adds the contribution times the emitter's radiance).
+void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue& paths, TraceCounters& c);
+
+/// roulette: terminate continuation rays (unbiased: survivors' throughput / survival probability)
+/// and compact the queue in place, keeping survivors in order.
+void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths);
+
+/// accumulate: add each finished path's radiance to its pixel, paths in queue (= sample) order.
+/// Non-finite radiance is dropped and counted.
+void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c);
+
+/// adaptive: keep the pixels that have not converged and still have samples left.
+void adaptive_stage(const Film& film, const RenderSettings& s, std::vector<uint32_t>& pixels);
+
+}  // namespace pt
