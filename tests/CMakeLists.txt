@@ -1,1 +1,33 @@
+# doctest suites, one executable per module/stage so ctest -j2 runs them side by side.
+find_package(doctest REQUIRED)
 
+add_library(pt_test_main OBJECT test_main.cpp)
+target_link_libraries(pt_test_main PUBLIC ptcore doctest::doctest)
+
+set(PT_TEST_DEFS
+    PT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    PT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
+    PT_PATHTRACER_BIN="$<TARGET_FILE:pathtracer>"
+    PT_TRACE_RAYS_BIN="$<TARGET_FILE:trace_rays>")
+
+function(pt_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE pt_test_main ptcore doctest::doctest)
+  target_compile_definitions(${name} PRIVATE ${PT_TEST_DEFS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  add_dependencies(${name} pathtracer trace_rays)
+  add_test(NAME ${name} COMMAND ${name})
+endfunction()
+
+file(GLOB PT_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+list(REMOVE_ITEM PT_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp)
+foreach(src ${PT_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  pt_add_test(${name} ${src})
+endforeach()
+
+file(GLOB PT_ROBUST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/robustness/test_*.cpp)
+foreach(src ${PT_ROBUST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  pt_add_test(robust_${name} ${src})
+endforeach()

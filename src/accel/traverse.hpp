@@ -89,6 +89,10 @@ inline uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay&
   return mask;
 }
 
+/// Entry distances are rounded like exit distances; culling against the closest hit allows for it
+/// so that hits at equal t (shared edges) in another subtree are still found (tie rule).
+inline constexpr float kCullScale = 1.0f + 2.0f * gamma(3);
+
 struct TraversalStack {
   static constexpr int kSize = 256;
   ChildRef ref[kSize];
@@ -181,7 +185,7 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
     do {
       if (sp == 0) goto done;
       --sp;
-    } while (st.tnear[sp] > tmax);
+    } while (st.tnear[sp] > tmax * kCullScale);
     cur = st.ref[sp];
   }
 done:

@@ -1,6 +1,9 @@
 #include "io/error.hpp"
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <sys/stat.h>
 #include <mutex>
 
 namespace pt {
@@ -9,6 +12,13 @@ namespace {
 std::mutex g_mutex;
 std::string g_warnings;
 }  // namespace
+
+void require_regular_file(const std::string& path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0)
+    throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) throw InputError(FileLoc{path, 0, ""}, "not a regular file");
+}
 
 void warn(const std::string& msg) {
   std::lock_guard<std::mutex> lock(g_mutex);

@@ -29,6 +29,9 @@ class InputError : public std::runtime_error {
   FileLoc loc_;
 };
 
+/// Throws InputError unless path names an existing regular file (not a folder or device).
+void require_regular_file(const std::string& path);
+
 /// Warnings go to stderr with a common prefix; a sink is kept so tests can read them.
 void warn(const std::string& msg);
 const std::string& warnings_so_far();

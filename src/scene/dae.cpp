@@ -18,6 +18,7 @@ namespace pt {
 namespace {
 
 std::string read_file(const std::string& path) {
+  require_regular_file(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
   std::ostringstream ss;

@@ -174,6 +174,7 @@ Scene load_obj_from_memory(const std::string& text, const std::string& name, con
 }
 
 Scene load_obj(const std::string& path) {
+  require_regular_file(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
   std::ostringstream ss;

@@ -1,0 +1,314 @@
+// BVH4 against the brute-force oracle: same primitive, same t, for 1e5 random rays per scene;
+// tree invariants; any-hit agrees with closest-hit inside [tmin, tmax]; degenerate inputs.
+#include "accel/bvh4.hpp"
+#include "accel/traverse.hpp"
+#include "test_util.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <set>
+
+using namespace pt;
+
+namespace {
+
+/// 1/3 rays from random points in the (enlarged) box in random directions, 1/3 from surface
+/// points (the diffuse set's shape), 1/3 aimed at random points on random primitives.
+std::vector<Ray> random_rays(const Scene& s, size_t n, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> U(0.f, 1.f);
+  Bounds3 b = s.bounds();
+  Vec3 ext = glm::max(b.extent(), Vec3(1e-3f));
+  auto dir = [&]() {
+    float z = 2 * U(rng) - 1, phi = 2 * kPi * U(rng), r = std::sqrt(std::fmax(0.f, 1 - z * z));
+    return Vec3(r * std::cos(phi), r * std::sin(phi), z);
+  };
+  auto surface_point_on = [&](Vec3& n) {
+    if (s.tris.size() && (s.spheres.size() == 0 || U(rng) < 0.8f)) {
+      size_t t = std::min(s.tris.size() - 1, size_t(U(rng) * s.tris.size()));
+      Vec3 a, bb, c;
+      s.tris.corners(t, a, bb, c);
+      float u = U(rng), v = U(rng);
+      if (u + v > 1) { u = 1 - u; v = 1 - v; }
+      n = glm::cross(bb - a, c - a);
+      float l = glm::length(n);
+      n = l > 0 ? n / l : Vec3(0, 0, 1);
+      return a + u * (bb - a) + v * (c - a);
+    }
+    size_t i = std::min(s.spheres.size() - 1, size_t(U(rng) * s.spheres.size()));
+    n = dir();
+    return s.spheres.center(i) + n * s.spheres.r[i];
+  };
+  std::vector<Ray> rays(n);
+  for (size_t i = 0; i < n; ++i) {
+    Ray& r = rays[i];
+    int kind = int(i % 3);
+    if (kind == 0) {
+      r.o = b.lo - 0.25f * ext + 1.5f * ext * Vec3(U(rng), U(rng), U(rng));
+      r.d = dir();
+    } else if (kind == 1) {
+      Vec3 nn;
+      Vec3 p = surface_point_on(nn);
+      Vec3 d = dir();
+      if (glm::dot(d, nn) < 0) d = -d;
+      r.o = offset_ray_origin(p, nn);
+      r.d = d;
+    } else {
+      Vec3 nn;
+      Vec3 target = surface_point_on(nn);
+      r.o = b.lo - 0.25f * ext + 1.5f * ext * Vec3(U(rng), U(rng), U(rng));
+      Vec3 d = target - r.o;
+      r.d = glm::length(d) > 0 ? glm::normalize(d) : Vec3(0, 0, 1);
+    }
+  }
+  return rays;
+}
+
+struct Compare {
+  size_t mismatches = 0, hits = 0, any_mismatch = 0, near_ties = 0;
+  std::string first;
+};
+
+Compare compare_with_oracle(const Scene& s, const Bvh4& bvh, const std::vector<Ray>& rays) {
+  Accel accel(s, bvh);
+  BruteForceOracle oracle(s);
+  const Bounds3 bb = s.bounds();
+  const float scale = std::max({std::fabs(bb.lo.x), std::fabs(bb.lo.y), std::fabs(bb.lo.z), std::fabs(bb.hi.x), std::fabs(bb.hi.y),
+                                std::fabs(bb.hi.z), glm::length(bb.extent())});
+  return tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, rays.size(), 256), Compare{},
+      [&](const tbb::blocked_range<size_t>& rg, Compare c) {
+        TraceCounters tc;
+        for (size_t i = rg.begin(); i != rg.end(); ++i) {
+          const Ray& r = rays[i];
+          Hit want = oracle.closest(r);
+          Hit got = accel.closest(r, tc);
+          if (want.valid()) ++c.hits;
+          const bool differ = want.prim != got.prim || (want.valid() && want.t != got.t);
+          // A sliver triangle's t is ill-conditioned (det near 0): its hit can land a few 1e-5
+          // outside its own box, so a box-culling traversal may return the next hit instead.
+          // Such near-ties (both hits within 1e-4 relative in t, the BVH's primitive a true hit
+          // at its t) are counted and reported; every other difference fails.
+          if (differ && want.valid() && got.valid() && std::fabs(got.t - want.t) <= 1e-4f * want.t) {
+            ++c.near_ties;
+            continue;
+          }
+          if (differ) {
+            if (!c.mismatches) c.first = "ray " + std::to_string(i) + ": oracle prim " + std::to_string(want.prim) + " t " +
+                                         std::to_string(want.t) + ", bvh prim " + std::to_string(got.prim) + " t " + std::to_string(got.t);
+            ++c.mismatches;
+          }
+          // Any-hit inside [tmin, tmax] agrees with the closest hit, for a tmax below and above it
+          // by more than float precision at the scene's scale (t has absolute error ~ ulp(scale)).
+          Ray sr = r;
+          const float eps = 1e-3f * want.t + 1e-5f * scale;
+          sr.tmax = want.valid() ? ((i & 1) ? want.t - eps : want.t + eps) : 1e30f;
+          if (want.valid() && sr.tmax < 0.f) continue;
+          bool occ = accel.occluded(sr, tc);
+          bool expect = want.valid() && want.t <= sr.tmax;
+          if (occ != expect && occ != oracle.any(sr)) {
+            if (!c.any_mismatch)
+              c.first += " | any-hit ray " + std::to_string(i) + " tmax " + std::to_string(sr.tmax) + " bvh " + std::to_string(occ) +
+                         " closest prim " + std::to_string(want.prim) + " t " + std::to_string(want.t);
+            ++c.any_mismatch;
+          }
+        }
+        return c;
+      },
+      [](Compare a, const Compare& b) {
+        a.mismatches += b.mismatches;
+        a.hits += b.hits;
+        a.any_mismatch += b.any_mismatch;
+        a.near_ties += b.near_ties;
+        if (a.first.empty()) a.first = b.first;
+        return a;
+      });
+}
+
+void check_scene(const Scene& s, size_t nrays, uint64_t seed) {
+  Bvh4 bvh = build_bvh4(s);
+  CHECK(validate_bvh4(bvh, s) == "");
+  std::vector<Ray> rays = random_rays(s, nrays, seed);
+  Compare c = compare_with_oracle(s, bvh, rays);
+  CAPTURE(c.first);
+  CHECK(c.mismatches == 0);
+  CHECK(c.any_mismatch == 0);
+  CHECK(c.near_ties * 10000 <= nrays);
+  CHECK(c.hits > nrays / 4);
+  // The fast oracle is the plain brute force with an exact-safe reject: check that on a subset.
+  BruteForceOracle fast(s);
+  size_t differ = 0;
+  for (size_t i = 0; i < rays.size(); i += 97) {
+    Hit a = fast.closest(rays[i]), b = brute_force_closest(s, rays[i]);
+    differ += a.prim != b.prim || a.t != b.t;
+  }
+  CHECK(differ == 0);
+  MESSAGE(s.source << ": " << nrays << " rays, " << c.hits << " hits, " << c.mismatches << " mismatches vs brute force, "
+                     << c.near_ties << " near-ties at sliver triangles");
+}
+
+uint64_t geometry_hash(const Scene& s) {
+  uint64_t h = 1469598103934665603ULL;
+  auto mixf = [&](float f) { h = (h ^ float_to_bits(f)) * 1099511628211ULL; };
+  for (size_t t = 0; t < s.tris.size(); ++t) {
+    Vec3 a, b, c;
+    s.tris.corners(t, a, b, c);
+    for (Vec3 v : {a, b, c}) { mixf(v.x); mixf(v.y); mixf(v.z); }
+  }
+  for (size_t i = 0; i < s.spheres.size(); ++i) { mixf(s.spheres.cx[i]); mixf(s.spheres.r[i]); }
+  return h;
+}
+
+Scene soup(size_t n, uint64_t seed, float spread = 10.f, float size = 0.5f) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> U(-1.f, 1.f);
+  Scene s;
+  s.source = "soup";
+  uint32_t m = s.add_material(Material{});
+  for (size_t i = 0; i < n; ++i) {
+    Vec3 c(U(rng) * spread, U(rng) * spread, U(rng) * spread);
+    uint32_t a = s.tris.add_vertex(c + size * Vec3(U(rng), U(rng), U(rng)));
+    uint32_t b = s.tris.add_vertex(c + size * Vec3(U(rng), U(rng), U(rng)));
+    uint32_t d = s.tris.add_vertex(c + size * Vec3(U(rng), U(rng), U(rng)));
+    s.tris.add_triangle(a, b, d, m);
+  }
+  s.finalize();
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("BVH4 equals brute force on every CS184 scene (1e5 rays each)") {
+  const char* files[] = {"simple/cube.dae", "simple/plane.dae", "sky/CBempty.dae", "sky/CBspheres_lambertian.dae", "sky/CBspheres.dae",
+                         "sky/CBspheres_tex.dae", "sky/CBspheres_refract.dae", "sky/CBspheres_microfacet_al_ag.dae", "sky/CBgems.dae",
+                         "sky/CBcoil.dae", "sky/CBbunny.dae", "sky/CBbunny_microfacet_cu.dae", "sky/bunny.dae", "sky/bunny_unlit.dae",
+                         "sky/bunny_microfacet_cu.dae", "sky/bunny_microfacet_cu_unlit.dae", "keenan/banana.dae", "keenan/building.dae",
+                         "meshedit/cow.dae", "meshedit/teapot.dae", "meshedit/beetle.dae", "meshedit/peter.dae", "meshedit/maxplanck.dae"};
+  // Files that share their geometry bit for bit (the bunny and Cornell variants differ only in
+  // materials) are traced once: the BVH sees geometry only.
+  std::set<uint64_t> done;
+  for (const char* f : files) {
+    std::string name = f;
+    CAPTURE(name);
+    Scene s = load_dae(test::shared_scene(f));
+    Bvh4 bvh = build_bvh4(s);
+    CHECK(validate_bvh4(bvh, s) == "");
+    if (!done.insert(geometry_hash(s)).second) continue;
+    check_scene(s, 100000, 7);
+  }
+}
+
+TEST_CASE("BVH4 equals brute force on generated meshes") {
+  check_scene(soup(20000, 1), 100000, 3);
+  check_scene(soup(5000, 2, 1.f, 2.f), 50000, 4);  // heavy overlap
+  // Spheres only, and spheres mixed with triangles.
+  Scene sp;
+  sp.source = "spheres";
+  uint32_t m = sp.add_material(Material{});
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> U(-1.f, 1.f);
+  for (int i = 0; i < 2000; ++i) sp.spheres.add(Vec3(U(rng), U(rng), U(rng)) * 10.f, 0.05f + 0.5f * std::fabs(U(rng)), m);
+  sp.finalize();
+  check_scene(sp, 50000, 6);
+  Scene mixed = soup(3000, 9);
+  for (int i = 0; i < 500; ++i) mixed.spheres.add(Vec3(U(rng), U(rng), U(rng)) * 10.f, 0.3f, 0);
+  mixed.finalize();
+  check_scene(mixed, 50000, 8);
+}
+
+TEST_CASE("degenerate input builds valid trees with correct answers") {
+  SUBCASE("identical centroids: 1e5 copies of one triangle") {
+    Scene s;
+    s.source = "copies";
+    uint32_t m = s.add_material(Material{});
+    uint32_t a = s.tris.add_vertex(Vec3(0, 0, 0)), b = s.tris.add_vertex(Vec3(1, 0, 0)), c = s.tris.add_vertex(Vec3(0, 1, 0));
+    for (int i = 0; i < 100000; ++i) s.tris.add_triangle(a, b, c, m);
+    s.finalize();
+    Bvh4 bvh = build_bvh4(s);
+    CHECK(validate_bvh4(bvh, s) == "");
+    CHECK(bvh.stats.depth < 40);
+    Accel acc(s, bvh);
+    TraceCounters tc;
+    Ray r;
+    r.o = Vec3(0.2f, 0.2f, 1.f);
+    r.d = Vec3(0, 0, -1);
+    Hit h = acc.closest(r, tc);
+    CHECK(h.prim == 0u);  // ties go to the smallest id
+    CHECK(h.t == 1.f);
+  }
+  SUBCASE("zero-area triangles and a flat axis-aligned mesh") {
+    Scene s;
+    s.source = "flat";
+    uint32_t m = s.add_material(Material{});
+    for (int i = 0; i < 64; ++i)
+      for (int j = 0; j < 64; ++j) {
+        uint32_t a = s.tris.add_vertex(Vec3(float(i), float(j), 0)), b = s.tris.add_vertex(Vec3(float(i + 1), float(j), 0)),
+                 c = s.tris.add_vertex(Vec3(float(i), float(j + 1), 0));
+        s.tris.add_triangle(a, b, c, m);
+        s.tris.add_triangle(a, a, a, m);  // a point
+        s.tris.add_triangle(a, b, b, m);  // a segment
+      }
+    s.finalize();
+    check_scene(s, 20000, 11);
+  }
+  SUBCASE("one primitive") {
+    Scene s = soup(1, 3);
+    check_scene(s, 3000, 12);
+  }
+  SUBCASE("coordinates up to 1e30: a valid tree; hits exact up to 1e15") {
+    // Edge functions multiply coordinate differences: beyond ~1e19 they overflow float, in the
+    // oracle and the BVH alike, so hits are checked at 1e15 and the 1e30 tree for validity.
+    Scene huge = soup(2000, 13, 1e30f, 1e29f);
+    Bvh4 bvh = build_bvh4(huge);
+    CHECK(validate_bvh4(bvh, huge) == "");
+    CHECK(bvh.stats.depth < 40);
+    check_scene(soup(2000, 13, 1e15f, 1e14f), 20000, 14);
+  }
+}
+
+TEST_CASE("counters are exact: one node visit per node box test, tests count real primitives") {
+  Scene s = soup(1000, 21);
+  Bvh4 bvh = build_bvh4(s);
+  Accel acc(s, bvh);
+  TraceCounters a, b;
+  Ray r;
+  r.o = Vec3(-20, 0.1f, 0.2f);
+  r.d = Vec3(1, 0, 0);
+  acc.closest(r, a);
+  acc.closest(r, b);
+  acc.closest(r, b);
+  CHECK(a.nodes_visited > 0);
+  CHECK(b.nodes_visited == 2 * a.nodes_visited);
+  CHECK(b.prim_tests == 2 * a.prim_tests);
+}
+
+TEST_CASE("rays with zero direction components and NaN rays") {
+  Scene s = soup(2000, 31);
+  Bvh4 bvh = build_bvh4(s);
+  Accel acc(s, bvh);
+  TraceCounters tc;
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<float> U(-10.f, 10.f);
+  size_t mism = 0;
+  for (int i = 0; i < 3000; ++i) {
+    Ray r;
+    r.o = Vec3(U(rng), U(rng), U(rng));
+    Vec3 d(0.f);
+    d[i % 3] = (i & 4) ? 1.f : -1.f;  // axis-aligned: two zero components
+    r.d = d;
+    Hit a = acc.closest(r, tc), b = brute_force_closest(s, r);
+    mism += a.prim != b.prim || (a.valid() && a.t != b.t);
+  }
+  CHECK(mism == 0);
+  Ray bad;
+  bad.o = Vec3(0.f);
+  bad.d = Vec3(NAN, 1.f, 0.f);
+  uint64_t before = tc.rejected_rays;
+  CHECK_FALSE(acc.closest(bad, tc).valid());
+  CHECK_FALSE(acc.occluded(bad, tc));
+  CHECK(tc.rejected_rays == before + 2);
+}

@@ -1,0 +1,169 @@
+// The CLI end to end: help, log lines, and every bad input -> one clear message, non-zero exit,
+// no image written.
+#include "test_util.hpp"
+
+#include <doctest/doctest.h>
+
+using namespace pt;
+
+namespace {
+
+struct Case {
+  std::string dir, out;
+  Case() : dir(test::temp_dir()), out(dir + "/out.png") {}
+  test::RunResult run(const std::string& scene_and_flags) {
+    return test::run_cli("--quiet -r 16 12 -f " + out + " " + scene_and_flags);
+  }
+  std::string write(const std::string& name, const std::string& text) {
+    test::write_text(dir + "/" + name, text);
+    return dir + "/" + name;
+  }
+};
+
+void expect_failure(Case& c, const test::RunResult& r, const std::vector<std::string>& needles) {
+  CAPTURE(r.output);
+  CHECK(r.exit_code != 0);
+  CHECK(r.exit_code != -1);  // exited, did not crash
+  for (auto& n : needles) CHECK(r.output.find(n) != std::string::npos);
+  CHECK(r.output.find("error") != std::string::npos);
+  CHECK_FALSE(test::file_exists(c.out));
+  CHECK_FALSE(test::file_exists(c.out + ".tmp"));
+}
+
+}  // namespace
+
+TEST_CASE("-h prints usage listing every flag and exits 0") {
+  auto r = test::run_cli("-h");
+  CHECK(r.exit_code == 0);
+  for (const char* f : {"-s ", "-l ", "-t ", "-m ", "-o ", "-e ", "-b ", "-d ", "-f ", "-r ", "-c ", "-a ", "-H ", "-p ", "-h",
+                        "--mode", "--hdr", "--stats-json", "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet"})
+    CHECK(r.output.find(f) != std::string::npos);
+}
+
+TEST_CASE("a normal render prints the course's log lines in order") {
+  Case c;
+  auto r = test::run_cli("--no-progress -t 2 -r 32 24 -s 2 -f " + c.out + " " + test::source_path("scenes/cornell_spheres.dae"));
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  const char* lines[] = {"[PathTracer] Input scene file: ", "[PathTracer] Rendering using 2 threads",
+                         "[PathTracer] Collecting primitives... Done! (", "[PathTracer] Building BVH from ",
+                         "[PathTracer] Rendering... 100%! (", "[PathTracer] BVH traced ", "[PathTracer] Average speed ",
+                         "[PathTracer] Averaged ", "[PathTracer] Saving to file: ", "[PathTracer] Job completed."};
+  size_t at = 0;
+  for (const char* l : lines) {
+    CAPTURE(l);
+    size_t p = r.output.find(l, at);
+    CHECK(p != std::string::npos);
+    if (p != std::string::npos) at = p;
+  }
+  CHECK(test::file_exists(c.out));
+}
+
+TEST_CASE("bad input: missing file") {
+  Case c;
+  expect_failure(c, c.run(c.dir + "/nope.dae"), {"nope.dae", "cannot open"});
+}
+
+TEST_CASE("bad input: unreadable file (a folder)") {
+  Case c;
+  std::string d = c.dir + "/folder.dae";
+  ::mkdir(d.c_str(), 0755);
+  expect_failure(c, c.run(d), {"folder.dae", "not a regular file"});
+}
+
+TEST_CASE("bad input: not XML") {
+  Case c;
+  expect_failure(c, c.run(c.write("junk.dae", "\x01\x02 this is <<< not xml")), {"junk.dae:1", "not valid XML"});
+}
+
+TEST_CASE("bad input: XML with no scene") {
+  Case c;
+  test::DaeParts d;
+  d.with_scene = false;
+  expect_failure(c, c.run(c.write("noscene.dae", test::make_dae(d))), {"noscene.dae", "no scene"});
+}
+
+TEST_CASE("bad input: mesh index out of range") {
+  Case c;
+  test::DaeParts d;
+  d.p = "0 1 2 0 2 4";
+  expect_failure(c, c.run(c.write("idx.dae", test::make_dae(d))), {"idx.dae:", "position index 4 out of range"});
+}
+
+TEST_CASE("bad input: a count that does not match its data") {
+  Case c;
+  test::DaeParts d;
+  d.vcount = "3 3 3";
+  expect_failure(c, c.run(c.write("count.dae", test::make_dae(d))), {"count.dae:", "vcount has 3 entries"});
+}
+
+TEST_CASE("bad input: NaN or Inf in a coordinate (COLLADA and OBJ)") {
+  Case c;
+  test::DaeParts d;
+  d.positions = "-1 -1 0 1 -1 0 1 1 0 -1 nan 0";
+  expect_failure(c, c.run(c.write("nan.dae", test::make_dae(d))), {"nan.dae:", "NaN or Inf"});
+  Case c2;
+  expect_failure(c2, c2.run(c2.write("nan.obj", "v 0 0 0\nv 1 0 0\nv 0 inf 0\nf 1 2 3\n")), {"nan.obj:3", "NaN or Inf"});
+}
+
+TEST_CASE("bad input: a matrix with the wrong number of values") {
+  Case c;
+  test::DaeParts d;
+  d.matrix = "1 0 0 0 0 1 0 0";
+  expect_failure(c, c.run(c.write("mat.dae", test::make_dae(d))), {"mat.dae:", "16 values, found 8"});
+  // 15 values (CBgems' camera) is padded with a warning and renders.
+  Case ok;
+  test::DaeParts d15;
+  d15.camera_matrix = "1 0 0 0 0 1 0 0 0 0 1 3 0 0 0";
+  auto r = ok.run(ok.write("mat15.dae", test::make_dae(d15)));
+  CAPTURE(r.output);
+  CHECK(r.exit_code == 0);
+  CHECK(r.output.find("15 values instead of 16; padded") != std::string::npos);
+  CHECK(test::file_exists(ok.out));
+}
+
+TEST_CASE("bad input: unknown light or material kind warns, falls back, renders") {
+  Case c;
+  test::DaeParts d;
+  d.light = "<laser><color>1 1 1</color></laser>";
+  d.effect_extra = "<extra><technique profile=\"CGL\"><velvet/></technique></extra>";
+  auto r = c.run(c.write("unknown.dae", test::make_dae(d)));
+  CAPTURE(r.output);
+  CHECK(r.exit_code == 0);
+  CHECK(r.output.find("unknown light kind 'laser'; light ignored") != std::string::npos);
+  CHECK(r.output.find("unknown CGL material kind 'velvet'") != std::string::npos);
+}
+
+TEST_CASE("bad input: an output path that cannot be written is refused before rendering") {
+  Case c;
+  auto r = test::run_cli("--quiet -r 16 12 -f /nonexistent-dir/out.png " + test::source_path("scenes/cornell_spheres.dae"));
+  CAPTURE(r.output);
+  CHECK(r.exit_code != 0);
+  CHECK(r.output.find("/nonexistent-dir/out.png") != std::string::npos);
+  CHECK(r.output.find("cannot write output") != std::string::npos);
+  CHECK(r.output.find("Rendering...") == std::string::npos);
+  auto r2 = test::run_cli("--quiet -r 16 12 -f " + c.out + " --hdr /nonexistent-dir/x.pfm " + test::source_path("scenes/cornell_spheres.dae"));
+  CHECK(r2.exit_code != 0);
+  CHECK_FALSE(test::file_exists(c.out));
+}
+
+TEST_CASE("bad input: resolution or sample count too large") {
+  Case c;
+  auto r = test::run_cli("-r 1000000 1000000 -f " + c.out + " " + test::source_path("scenes/cornell_spheres.dae"));
+  expect_failure(c, r, {"resolution 1000000x1000000", "MiB"});
+  Case c2;
+  auto r2 = test::run_cli("-s 100000000000 -f " + c2.out + " " + test::source_path("scenes/cornell_spheres.dae"));
+  expect_failure(c2, r2, {"-s", "out of range"});
+  Case c3;
+  auto r3 = test::run_cli("-r 10000 10000 -s 1000000000 -f " + c3.out + " " + test::source_path("scenes/cornell_spheres.dae"));
+  expect_failure(c3, r3, {"1e15 samples"});
+}
+
+TEST_CASE("bad usage: unknown flag, missing value, bad number") {
+  for (const char* a : {"--frobnicate x.dae", "-s", "-s abc x.dae", "-r 10 x.dae", "--mode fancy x.dae", ""}) {
+    CAPTURE(a);
+    auto r = test::run_cli(a);
+    CHECK(r.exit_code != 0);
+    CHECK(r.output.find("error") != std::string::npos);
+  }
+}
