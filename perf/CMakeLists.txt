@@ -1,1 +1,33 @@
+# Benchmarks (not tests). Embree 3 is an optional baseline, never linked into the renderer.
+find_package(embree 3 QUIET)
 
+# The RAYS.md generator must evaluate exactly as specified: no FMA contraction, no SLP
+# vectorization (g++ 12 drops a float rounding there, see RAYS.md).
+add_library(pt_raysets STATIC raysets.cpp)
+target_link_libraries(pt_raysets PUBLIC ptcore)
+target_compile_options(pt_raysets PRIVATE -fno-tree-vectorize -ffp-contract=off)
+
+add_executable(bench_traverse bench_traverse.cpp)
+target_link_libraries(bench_traverse PRIVATE pt_raysets ptcore)
+if(embree_FOUND)
+  target_compile_definitions(bench_traverse PRIVATE PT_HAVE_EMBREE=1)
+  target_link_libraries(bench_traverse PRIVATE embree)
+  message(STATUS "bench_traverse: Embree ${embree_VERSION} baseline enabled")
+endif()
+
+add_executable(make_rays make_rays.cpp)
+target_link_libraries(make_rays PRIVATE pt_raysets ptcore)
+
+add_executable(bench_render bench_render.cpp)
+target_link_libraries(bench_render PRIVATE ptcore)
+
+string(TOUPPER "${CMAKE_BUILD_TYPE}" PT_BT)
+set(PT_FLAGS_STR "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${PT_BT}} -ffp-contract=off")
+if(PT_NATIVE)
+  string(APPEND PT_FLAGS_STR " -march=native")
+endif()
+foreach(t bench_traverse bench_render)
+  target_compile_definitions(${t} PRIVATE PT_BENCH_FLAGS="${PT_FLAGS_STR}" PT_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
+  target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+endforeach()
+set_target_properties(bench_traverse make_rays bench_render PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/perf)

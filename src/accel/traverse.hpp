@@ -29,7 +29,7 @@ struct BoxRay {
 };
 
 /// Distances to the four child boxes; returns the mask of boxes the ray overlaps in [tmin, tmax].
-inline uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloat4& tnear) {
+PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloat4& tnear) {
   constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
   const vfloat4 ox(br.org[0]), oy(br.org[1]), oz(br.org[2]);
   const vfloat4 ix(br.inv[0]), iy(br.inv[1]), iz(br.inv[2]);
@@ -47,7 +47,7 @@ inline uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, flo
 /// Watertight test of one ray against a Tri4 pack: mask of hits in [tmin, tmax], with t and
 /// barycentrics per lane. Lanes whose float edge function is exactly 0 are redone by the scalar
 /// reference (its double fallback), so answers match intersect_triangle bit for bit.
-inline uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay& w, float tmax,
+PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay& w, float tmax,
                                float* t_out, float* b1_out, float* b2_out) {  // 16-byte aligned arrays of 4
   const vfloat4 ox(r.o[w.kx]), oy(r.o[w.ky]), oz(r.o[w.kz]);
   const vfloat4 sx(w.sx), sy(w.sy), sz(w.sz);
@@ -218,14 +218,29 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
       vfloat4 tn;
       uint32_t mask = intersect_node(n, br, ray.tmin, ray.tmax, tn);
       if (mask) {
-        int first = __builtin_ctz(mask);
-        mask &= mask - 1;
-        while (mask) {
-          int i = __builtin_ctz(mask);
-          mask &= mask - 1;
-          st.ref[sp++] = n.child[i];
+        if (!(mask & (mask - 1))) {
+          cur = n.child[__builtin_ctz(mask)];
+          continue;
         }
-        cur = n.child[first];
+        // Nearest child first: occluders near the origin (the usual case) are found sooner.
+        alignas(16) float d[4];
+        tn.store_aligned(d);
+        ChildRef cr[4];
+        float cd[4];
+        int k = 0;
+        for (int i = 0; i < 4; ++i) {
+          if (!(mask >> i & 1)) continue;
+          int j = k++;
+          while (j > 0 && cd[j - 1] > d[i]) {
+            cd[j] = cd[j - 1];
+            cr[j] = cr[j - 1];
+            --j;
+          }
+          cd[j] = d[i];
+          cr[j] = n.child[i];
+        }
+        for (int i = k - 1; i >= 1; --i) st.ref[sp++] = cr[i];
+        cur = cr[0];
         continue;
       }
     } else {

@@ -6,6 +6,8 @@
 
 #include <cstdint>
 
+#define PT_FORCEINLINE inline __attribute__((always_inline))
+
 namespace pt {
 
 using vfloat4 = xsimd::make_sized_batch_t<float, 4>;

@@ -1,0 +1,280 @@
+// bench_traverse: the RAYS.md ray sets (primary, diffuse, shadow) through our BVH4 and, when
+// libembree-dev is installed, Embree 3 (rtcIntersect1 / rtcOccluded1, build quality high), in the
+// same run: build time, bytes per triangle, Mrays/s with 1 and 2 threads (median of 5 after a
+// warm-up), our/Embree ratios, and a ray-by-ray agreement check against Embree.
+#include "accel/bvh4.hpp"
+#include "accel/traverse.hpp"
+#include "bench_common.hpp"
+#include "core/rng.hpp"
+#include "raysets.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#ifdef PT_HAVE_EMBREE
+#include <embree3/rtcore.h>
+#endif
+
+#include <cstring>
+
+using namespace pt;
+
+namespace {
+
+struct Options {
+  size_t n = 1000000;
+  int w = 1024, h = 768;
+  int reps = 5;
+  size_t gen_tris = 1000000;
+  std::vector<std::string> only;
+};
+
+Scene generated_mesh(size_t target_tris) {
+  // A displaced lat-long sphere: nt x np quads, 2 triangles each.
+  size_t np = size_t(std::sqrt(double(target_tris)));
+  size_t nt = (target_tris + 2 * np - 1) / (2 * np);
+  Scene s;
+  s.source = "generated";
+  uint32_t m = s.add_material(Material{});
+  for (size_t i = 0; i <= nt; ++i)
+    for (size_t j = 0; j < np; ++j) {
+      double th = kPi * double(i) / double(nt), ph = 2 * kPi * double(j) / double(np);
+      double r = 1.0 + 0.08 * std::sin(7 * th) * std::sin(9 * ph) + 0.03 * std::sin(31 * th + 3 * ph);
+      s.tris.add_vertex(Vec3(float(r * std::sin(th) * std::cos(ph)), float(r * std::cos(th)), float(r * std::sin(th) * std::sin(ph))));
+    }
+  for (size_t i = 0; i < nt; ++i)
+    for (size_t j = 0; j < np; ++j) {
+      uint32_t a = uint32_t(i * np + j), b = uint32_t(i * np + (j + 1) % np), c = uint32_t((i + 1) * np + j),
+               d = uint32_t((i + 1) * np + (j + 1) % np);
+      s.tris.add_triangle(a, c, b, m);
+      s.tris.add_triangle(b, c, d, m);
+    }
+  s.finalize();
+  return s;
+}
+
+std::vector<Ray> to_rays(const std::vector<RayRecord>& rec) {
+  std::vector<Ray> r(rec.size());
+  for (size_t i = 0; i < rec.size(); ++i) {
+    r[i].o = Vec3(rec[i].org[0], rec[i].org[1], rec[i].org[2]);
+    r[i].d = Vec3(rec[i].dir[0], rec[i].dir[1], rec[i].dir[2]);
+    r[i].tmin = rec[i].tnear;
+    r[i].tmax = rec[i].tfar;
+  }
+  return r;
+}
+
+#ifdef PT_HAVE_EMBREE
+struct EmbreeScene {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  void build(const Scene& s, int threads) {
+    release();
+    std::string cfg = "threads=" + std::to_string(threads);
+    device = rtcNewDevice(cfg.c_str());
+    scene = rtcNewScene(device);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetGeometryBuildQuality(g, RTC_BUILD_QUALITY_HIGH);
+    float* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, s.tris.vertex_count()));
+    for (size_t i = 0; i < s.tris.vertex_count(); ++i) {
+      v[3 * i] = s.tris.px[i];
+      v[3 * i + 1] = s.tris.py[i];
+      v[3 * i + 2] = s.tris.pz[i];
+    }
+    uint32_t* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, s.tris.size()));
+    for (size_t t = 0; t < s.tris.size(); ++t) {
+      idx[3 * t] = s.tris.i0[t];
+      idx[3 * t + 1] = s.tris.i1[t];
+      idx[3 * t + 2] = s.tris.i2[t];
+    }
+    rtcCommitGeometry(g);
+    rtcAttachGeometry(scene, g);
+    rtcReleaseGeometry(g);
+    rtcCommitScene(scene);
+  }
+  void release() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+    scene = nullptr;
+    device = nullptr;
+  }
+  ~EmbreeScene() { release(); }
+  Hit closest(const Ray& r) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    rh.ray.org_x = r.o.x; rh.ray.org_y = r.o.y; rh.ray.org_z = r.o.z;
+    rh.ray.dir_x = r.d.x; rh.ray.dir_y = r.d.y; rh.ray.dir_z = r.d.z;
+    rh.ray.tnear = r.tmin;
+    rh.ray.tfar = r.tmax;
+    rh.ray.mask = 0xffffffffu;
+    rh.ray.flags = 0;
+    rh.ray.time = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &ctx, &rh);
+    Hit h;
+    if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+      h.t = rh.ray.tfar;
+      h.prim = rh.hit.primID;
+    }
+    return h;
+  }
+  bool occluded(const Ray& r) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRay ray;
+    ray.org_x = r.o.x; ray.org_y = r.o.y; ray.org_z = r.o.z;
+    ray.dir_x = r.d.x; ray.dir_y = r.d.y; ray.dir_z = r.d.z;
+    ray.tnear = r.tmin;
+    ray.tfar = r.tmax;
+    ray.mask = 0xffffffffu;
+    ray.flags = 0;
+    ray.time = 0;
+    rtcOccluded1(scene, &ctx, &ray);
+    return ray.tfar < 0.f;
+  }
+};
+#endif
+
+template <class F>
+double mrays(size_t n, int reps, F&& trace_all) {
+  trace_all();  // warm-up, untimed
+  std::vector<double> rates;
+  for (int i = 0; i < reps; ++i) rates.push_back(double(n) / bench::time_seconds(trace_all) / 1e6);
+  return bench::median(rates);
+}
+
+void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& cam, const Options& opt) {
+  std::printf("\n== %s: %zu triangles\n", name.c_str(), mesh.tris.size());
+  std::vector<double> builds;
+  Bvh4 bvh;
+  {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
+    for (int i = 0; i < opt.reps; ++i) builds.push_back(bench::time_seconds([&] { bvh = build_bvh4(mesh); }));
+  }
+  double our_build = bench::median(builds);
+  double bpt = double(bvh.stats.bytes()) / double(mesh.tris.size());
+  std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f\n", opt.reps, our_build, bpt,
+              bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost);
+  Accel accel(mesh, bvh);
+#ifdef PT_HAVE_EMBREE
+  EmbreeScene es;
+  std::vector<double> eb;
+  for (int i = 0; i < opt.reps; ++i) eb.push_back(bench::time_seconds([&] { es.build(mesh, 2); }));
+  double emb_build = bench::median(eb);
+  std::printf("build (2 threads, median of %d): Embree %.3f s -> ours/Embree build time %.2fx\n", opt.reps, emb_build, our_build / emb_build);
+#endif
+  auto primary = make_primary(mesh, cam, opt.w, opt.h);
+  auto diffuse = make_diffuse(mesh, opt.n);
+  auto shadow = make_shadow(mesh, diffuse);
+  struct Set {
+    const char* name;
+    std::vector<Ray> rays;
+    bool occ;
+  } sets[] = {{"primary", to_rays(primary), false}, {"diffuse", to_rays(diffuse), false}, {"shadow", to_rays(shadow), true}};
+  std::printf("%-8s %7s %10s %10s %8s %10s %10s\n", "rays", "threads", "ours Mr/s", "Embree", "ratio", "nodes/ray", "tests/ray");
+  for (auto& set : sets) {
+    const size_t n = set.rays.size();
+    std::vector<Hit> hits(n);
+    std::vector<uint8_t> occ(n);
+    ThreadCounters tc;
+    for (int threads : {1, 2}) {
+      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
+      auto ours = [&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
+          TraceCounters& c = tc.local();
+          for (size_t i = r.begin(); i != r.end(); ++i) {
+            if (set.occ) occ[i] = accel.occluded(set.rays[i], c);
+            else hits[i] = accel.closest(set.rays[i], c);
+          }
+        });
+      };
+      double our_rate = mrays(n, opt.reps, ours);
+      TraceCounters tot = merge(tc);
+      double nodes = double(tot.nodes_visited), tests = double(tot.prim_tests);
+      double traced = double(n) * double(opt.reps + 1);
+      double emb_rate = 0;
+#ifdef PT_HAVE_EMBREE
+      std::vector<Hit> eh(n);
+      std::vector<uint8_t> eo(n);
+      auto emb = [&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
+          for (size_t i = r.begin(); i != r.end(); ++i) {
+            if (set.occ) eo[i] = es.occluded(set.rays[i]);
+            else eh[i] = es.closest(set.rays[i]);
+          }
+        });
+      };
+      emb_rate = mrays(n, opt.reps, emb);
+      if (threads == 2) {
+        size_t prim_diff = 0, hit_diff = 0;
+        double max_rel = 0;
+        for (size_t i = 0; i < n; ++i) {
+          if (set.occ) {
+            hit_diff += occ[i] != eo[i];
+            continue;
+          }
+          hit_diff += hits[i].valid() != eh[i].valid();
+          if (hits[i].valid() && eh[i].valid()) {
+            prim_diff += hits[i].prim != eh[i].prim;
+            max_rel = std::max(max_rel, double(std::fabs(hits[i].t - eh[i].t) / std::max(1e-30f, eh[i].t)));
+          }
+        }
+        std::printf("         check vs Embree: %zu hit/miss differences, %zu different primitives, max relative t difference %.2e (of %zu rays)\n",
+                    hit_diff, prim_diff, max_rel, n);
+      }
+#endif
+      std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f\n", set.name, threads, our_rate, emb_rate, emb_rate > 0 ? our_rate / emb_rate : 0.0,
+                  nodes / traced, tests / traced);
+      tc.clear();
+    }
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--n" && i + 1 < argc) opt.n = std::strtoull(argv[++i], nullptr, 10);
+    else if (a == "--reps" && i + 1 < argc) opt.reps = std::max(1, std::atoi(argv[++i]));
+    else if (a == "--size" && i + 2 < argc) { opt.w = std::atoi(argv[++i]); opt.h = std::atoi(argv[++i]); }
+    else if (a == "--gen" && i + 1 < argc) opt.gen_tris = std::strtoull(argv[++i], nullptr, 10);
+    else if (a == "--only" && i + 1 < argc) opt.only.push_back(argv[++i]);
+    else {
+      std::printf("usage: bench_traverse [--n RAYS] [--reps K] [--size W H] [--gen TRIANGLES] [--only MESH]...\n");
+      return a == "-h" || a == "--help" ? 0 : 2;
+    }
+  }
+  bench::print_banner("bench_traverse: RAYS.md ray sets, BVH4 vs Embree");
+#ifdef PT_HAVE_EMBREE
+  std::printf("baseline: Embree %d.%d.%d\n", RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH);
+#else
+  std::printf("baseline: Embree not installed (apt-get install libembree-dev, then rebuild)\n");
+#endif
+  {
+    Pcg32 a(42, 1), b(42, 2);
+    uint32_t wa[4] = {0x4df1ccf9, 0xe5838752, 0x58ed9e10, 0xf3e37b51}, wb[4] = {0xff85ecc9, 0x4de4d2f6, 0x72eb3394, 0x16ee6127};
+    bool ok = true;
+    for (int i = 0; i < 4; ++i) ok &= a.next() == wa[i] && b.next() == wb[i];
+    std::printf("PCG32 check values: %s\n", ok ? "ok" : "MISMATCH");
+  }
+  std::printf("rays: primary %dx%d, diffuse %zu, shadow %zu; median of %d after a warm-up\n", opt.w, opt.h, opt.n, opt.n, opt.reps);
+  auto want = [&](const std::string& n) { return opt.only.empty() || std::find(opt.only.begin(), opt.only.end(), n) != opt.only.end(); };
+  const std::string dir = std::string(PT_SHARED_DIR) + "/scenes/cs184-obj/";
+  for (const char* m : {"CBbunny", "building", "maxplanck"}) {
+    if (!want(m)) continue;
+    Scene mesh = load_obj(dir + m + ".obj");
+    PrimaryCamera cam = default_primary_camera(mesh);
+    read_cam_file(dir + m + ".cam", cam);
+    run_mesh(m, mesh, cam, opt);
+  }
+  if (want("generated")) {
+    Scene g = generated_mesh(opt.gen_tris);
+    run_mesh("generated", g, default_primary_camera(g), opt);
+  }
+  return 0;
+}
