@@ -7,6 +7,8 @@
 #include "core/counters.hpp"
 #include "core/simd.hpp"
 
+#include <stdexcept>
+
 namespace pt {
 
 /// Per-ray constants for box tests.
@@ -93,6 +95,9 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
 /// so that hits at equal t (shared edges) in another subtree are still found (tie rule).
 inline constexpr float kCullScale = 1.0f + 2.0f * gamma(3);
 
+/// The leaf record every leaf of a triangle-only tree shares: one pack, no spheres.
+inline constexpr LeafRecord kOnePackLeaf{0, 1, 0, 0};
+
 struct TraversalStack {
   static constexpr int kSize = 256;
   ChildRef ref[kSize];
@@ -146,13 +151,19 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
           ++sp;
         }
         cur = cr[0];
+        if (!(cur & kLeafBit)) {
+          __builtin_prefetch(&bvh.nodes[cur]);
+          __builtin_prefetch(reinterpret_cast<const char*>(&bvh.nodes[cur]) + 64);
+        }
         continue;
       }
     } else {
-      const LeafRecord& L = bvh.leaves[cur & ~kLeafBit];
+      // Triangle-only trees hold one Tri4 pack per leaf, stored at the leaf's index.
+      const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaves[cur & ~kLeafBit];
+      const uint32_t first = (Tris && !Spheres) ? (cur & ~kLeafBit) : L.tri_first;
       if constexpr (Tris) {
         for (uint32_t k = 0; k < L.tri_count; ++k) {
-          const Tri4& p = bvh.tri_packs[L.tri_first + k];
+          const Tri4& p = bvh.tri_packs[first + k];
           alignas(16) float t[4], b1[4], b2[4];
           uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
           if constexpr (Stats)
@@ -244,10 +255,11 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
         continue;
       }
     } else {
-      const LeafRecord& L = bvh.leaves[cur & ~kLeafBit];
+      const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaves[cur & ~kLeafBit];
+      const uint32_t first = (Tris && !Spheres) ? (cur & ~kLeafBit) : L.tri_first;
       if constexpr (Tris) {
         for (uint32_t k = 0; k < L.tri_count; ++k) {
-          const Tri4& p = bvh.tri_packs[L.tri_first + k];
+          const Tri4& p = bvh.tri_packs[first + k];
           alignas(16) float t[4], b1[4], b2[4];
           uint32_t m = intersect_tri4(p, ray, wr, ray.tmax, t, b1, b2);
           if constexpr (Stats)
@@ -280,6 +292,8 @@ done:
 class Accel {
  public:
   Accel(const Scene& scene, const Bvh4& bvh) : scene_(&scene), bvh_(&bvh) {
+    if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs.size() != bvh.leaves.size())
+      throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
     const int kind = (bvh.has_tris ? 1 : 0) | (bvh.has_spheres ? 2 : 0);
     switch (kind) {
       case 1: closest_ = &closest_hit<true, false, true>; any_ = &any_hit<true, false, true>; break;

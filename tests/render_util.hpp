@@ -1,0 +1,58 @@
+#pragma once
+// Small programmatic scenes for the integrator tests: spheres of triangles facing inward.
+#include "render/integrator.hpp"
+
+#include <cmath>
+
+namespace pt::test {
+
+/// Closed tessellated sphere; winding makes the front face point inward (toward the centre).
+inline void add_inward_sphere(Scene& s, const Vec3& c, float R, int nt, int np, uint32_t material) {
+  const uint32_t base = uint32_t(s.tris.vertex_count());
+  s.tris.add_vertex(c + Vec3(0, R, 0));
+  for (int i = 1; i < nt; ++i)
+    for (int j = 0; j < np; ++j) {
+      float th = kPi * float(i) / float(nt), ph = 2 * kPi * float(j) / float(np);
+      s.tris.add_vertex(c + R * Vec3(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)));
+    }
+  s.tris.add_vertex(c + Vec3(0, -R, 0));
+  const uint32_t south = uint32_t(s.tris.vertex_count() - 1);
+  auto ring = [&](int i, int j) { return base + 1 + uint32_t((i - 1) * np + (j % np)); };
+  for (int j = 0; j < np; ++j) s.tris.add_triangle(base, ring(1, j + 1), ring(1, j), material);
+  for (int i = 1; i + 1 < nt; ++i)
+    for (int j = 0; j < np; ++j) {
+      s.tris.add_triangle(ring(i, j), ring(i, j + 1), ring(i + 1, j), material);
+      s.tris.add_triangle(ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j), material);
+    }
+  for (int j = 0; j < np; ++j) s.tris.add_triangle(south, ring(nt - 1, j), ring(nt - 1, j + 1), material);
+}
+
+/// Mean and standard error of the image's luminance (pixels are independent estimates).
+struct ImageMean {
+  double mean = 0, stderr_ = 0;
+};
+inline ImageMean image_mean(const RgbImage& img) {
+  double s = 0, s2 = 0;
+  const double n = double(img.px.size());
+  for (auto& p : img.px) {
+    double y = luminance(p);
+    s += y;
+    s2 += y * y;
+  }
+  ImageMean m;
+  m.mean = s / n;
+  m.stderr_ = std::sqrt(std::max(0.0, (s2 / n - m.mean * m.mean) / (n - 1)));
+  return m;
+}
+
+inline RenderSettings small_settings(int w, int h, int spp) {
+  RenderSettings s;
+  s.width = w;
+  s.height = h;
+  s.spp = spp;
+  s.quiet = true;
+  s.progress = false;
+  return s;
+}
+
+}  // namespace pt::test

@@ -1,0 +1,83 @@
+// roulette: the expectation of the throughput is preserved; compaction keeps exactly the survivors.
+#include "render/integrator.hpp"
+#include "render/shade_vertex.hpp"
+#include "render_util.hpp"
+#include "test_util.hpp"
+
+#include <doctest/doctest.h>
+
+using namespace pt;
+
+namespace {
+void fill(PathQueue& paths, RayQueue& rays, size_t n, float beta, uint16_t depth) {
+  paths.clear();
+  rays.clear();
+  for (size_t k = 0; k < n; ++k) {
+    size_t i = paths.grow_one();
+    paths.beta_r[i] = paths.beta_g[i] = paths.beta_b[i] = beta;
+    paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
+    paths.pixel[i] = uint32_t(k % 1024);
+    paths.sample[i] = uint32_t(k / 1024);
+    paths.depth[i] = depth;
+    paths.specular[i] = 0;
+    Ray r;
+    r.o = Vec3(float(k), 0, 0);
+    r.d = Vec3(0, 0, 1);
+    rays.push(r, uint32_t(i));
+  }
+}
+}  // namespace
+
+TEST_CASE("roulette keeps the expected throughput over 1e6 paths (throughput and fixed)") {
+  Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
+  for (RouletteMode mode : {RouletteMode::Throughput, RouletteMode::Fixed}) {
+    RenderSettings s = test::small_settings(32, 32, 1);
+    s.rr = mode;
+    Renderer r(scene, s);
+    PathQueue paths;
+    RayQueue rays;
+    const size_t n = 1000000;
+    const float beta = 0.3f;
+    fill(paths, rays, n, beta, 5);
+    roulette_stage(r.context(), rays, paths);
+    const double p = mode == RouletteMode::Fixed ? 0.65 : 0.3;
+    double sum = 0;
+    for (size_t i = 0; i < rays.size(); ++i) sum += paths.beta_r[rays.path[i]];
+    const double mean = sum / n;
+    // Each path contributes beta/p with probability p: variance beta^2 (1 - p) / p.
+    const double se = beta * std::sqrt((1 - p) / p / n);
+    MESSAGE("mode " << int(mode) << ": kept " << rays.size() << " of " << n << ", mean throughput " << mean << " (expected " << beta << " +- " << se << ")");
+    CHECK(std::fabs(mean - beta) < 5 * se);
+    CHECK(std::fabs(double(rays.size()) / n - p) < 5 * std::sqrt(p * (1 - p) / n));
+  }
+}
+
+TEST_CASE("roulette compaction keeps exactly the survivors, in order") {
+  Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
+  RenderSettings s = test::small_settings(32, 32, 1);
+  Renderer r(scene, s);
+  PathQueue paths;
+  RayQueue rays;
+  fill(paths, rays, 5000, 0.2f, 6);
+  // Expected survivors from the same rule, path by path.
+  PathQueue copy = paths;
+  std::vector<uint32_t> expect;
+  for (size_t i = 0; i < rays.size(); ++i)
+    if (roulette_survives(r.context(), rays.path[i], copy)) expect.push_back(rays.path[i]);
+  roulette_stage(r.context(), rays, paths);
+  REQUIRE(rays.size() == expect.size());
+  for (size_t i = 0; i < rays.size(); ++i) {
+    CHECK(rays.path[i] == expect[i]);
+    CHECK(rays.ray(i).o.x == float(expect[i]));  // the ray moved with its path
+  }
+  // Before the minimum depth nothing is terminated.
+  fill(paths, rays, 1000, 0.01f, 1);
+  roulette_stage(r.context(), rays, paths);
+  CHECK(rays.size() == 1000);
+  RenderSettings off = s;
+  off.rr = RouletteMode::Off;
+  Renderer r2(scene, off);
+  fill(paths, rays, 1000, 0.01f, 50);
+  roulette_stage(r2.context(), rays, paths);
+  CHECK(rays.size() == 1000);
+}
