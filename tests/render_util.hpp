@@ -18,13 +18,13 @@ inline void add_inward_sphere(Scene& s, const Vec3& c, float R, int nt, int np, 
   s.tris.add_vertex(c + Vec3(0, -R, 0));
   const uint32_t south = uint32_t(s.tris.vertex_count() - 1);
   auto ring = [&](int i, int j) { return base + 1 + uint32_t((i - 1) * np + (j % np)); };
-  for (int j = 0; j < np; ++j) s.tris.add_triangle(base, ring(1, j + 1), ring(1, j), material);
+  for (int j = 0; j < np; ++j) s.tris.add_triangle(base, ring(1, j), ring(1, j + 1), material);
   for (int i = 1; i + 1 < nt; ++i)
     for (int j = 0; j < np; ++j) {
-      s.tris.add_triangle(ring(i, j), ring(i, j + 1), ring(i + 1, j), material);
-      s.tris.add_triangle(ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j), material);
+      s.tris.add_triangle(ring(i, j), ring(i + 1, j), ring(i, j + 1), material);
+      s.tris.add_triangle(ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1), material);
     }
-  for (int j = 0; j < np; ++j) s.tris.add_triangle(south, ring(nt - 1, j), ring(nt - 1, j + 1), material);
+  for (int j = 0; j < np; ++j) s.tris.add_triangle(south, ring(nt - 1, j + 1), ring(nt - 1, j), material);
 }
 
 /// Mean and standard error of the image's luminance (pixels are independent estimates).

@@ -1,0 +1,135 @@
+// Whole renders with analytic answers, bounds from the estimator's variance (5 sigma).
+#include "render_util.hpp"
+#include "test_util.hpp"
+
+#include <doctest/doctest.h>
+
+using namespace pt;
+
+namespace {
+
+struct PixelStats {
+  double mean = 0, se = 0;   ///< image mean and its standard error
+  double worst_z = 0;        ///< largest |pixel - expected| / pooled pixel standard error
+};
+
+PixelStats stats_against(const RenderOutput& out, double expected) {
+  PixelStats st;
+  const Film& f = out.film;
+  double sum = 0, var = 0;
+  size_t np = 0;
+  for (size_t p = 0; p < f.pixels(); ++p) {
+    uint32_t n = f.n[p];
+    if (n < 2) continue;
+    double mu = f.sum_y[p] / n;
+    sum += mu;
+    var += std::max(0.0, (f.sum_y2[p] - n * mu * mu) / (n - 1)) / n;
+    ++np;
+  }
+  st.mean = sum / double(np);
+  st.se = std::sqrt(var) / double(np);
+  // Every pixel of a furnace estimates the same value: pool the per-pixel variances.
+  const double pixel_se = std::sqrt(var / double(np));
+  for (size_t p = 0; p < f.pixels(); ++p)
+    if (f.n[p] >= 2) st.worst_z = std::max(st.worst_z, std::fabs(f.sum_y[p] / f.n[p] - expected) / pixel_se);
+  return st;
+}
+
+RenderSettings inside_camera(int w, int h, int spp, int depth) {
+  RenderSettings s = test::small_settings(w, h, spp);
+  s.max_depth = depth;
+  s.camera.has_look = true;
+  s.camera.look_from = Vec3(0.f);
+  s.camera.look_at = Vec3(0.3f, 0.2f, -1.f);
+  s.camera.vfov = 90.f;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("furnace: inside a closed diffuse sphere emitting Le, every pixel converges to Le / (1 - albedo)") {
+  for (float albedo : {0.5f, 0.9f}) {
+    Scene s;
+    s.source = "furnace";
+    Material m;
+    m.albedo = Vec3(albedo);
+    m.emission = Vec3(1.f);
+    uint32_t mid = s.add_material(m);
+    test::add_inward_sphere(s, Vec3(0.f), 1.f, 12, 24, mid);
+    s.finalize();
+    REQUIRE(s.features.emissive_triangle_lights);
+    RenderSettings set = inside_camera(16, 12, 64, 10000);
+    Renderer r(s, set);
+    RenderOutput out = r.render();
+    const double expected = 1.0 / (1.0 - albedo);
+    PixelStats st = stats_against(out, expected);
+    const double rays_per_path = double(out.stats.counters.rays()) / double(out.stats.samples);
+    MESSAGE("albedo " << albedo << ": mean " << st.mean << " +- " << st.se << " (expected " << expected << "), worst pixel z "
+                      << st.worst_z << ", " << rays_per_path << " rays per path");
+    CHECK(std::fabs(st.mean - expected) < 5 * st.se);
+    CHECK(st.worst_z < 6.0);
+    CHECK(out.stats.counters.nonfinite_samples == 0);
+  }
+}
+
+TEST_CASE("point light at the centre of a diffuse sphere: albedo I / (pi R^2 (1 - albedo))") {
+  const float R = 2.f, I = 5.f, albedo = 0.6f;
+  Scene s;
+  s.source = "point-furnace";
+  Material m;
+  m.albedo = Vec3(albedo);
+  uint32_t mid = s.add_material(m);
+  s.spheres.add(Vec3(0.f), R, mid);
+  Light L;
+  L.kind = LightKind::Point;
+  L.position = Vec3(0.f);
+  L.radiance = Vec3(I);
+  s.lights.push_back(L);
+  s.finalize();
+  RenderSettings set = inside_camera(16, 12, 64, 10000);
+  Renderer r(s, set);
+  RenderOutput out = r.render();
+  const double expected = albedo * I / (kPi * R * R * (1 - albedo));
+  PixelStats st = stats_against(out, expected);
+  MESSAGE("mean " << st.mean << " +- " << st.se << " (expected " << expected << "), worst pixel z " << st.worst_z);
+  CHECK(std::fabs(st.mean - expected) < 5 * st.se);
+  CHECK(st.worst_z < 6.0);
+}
+
+TEST_CASE("hemisphere and light importance sampling converge to the same image of CBspheres_lambertian") {
+  Scene scene = load_dae(test::shared_scene("sky/CBspheres_lambertian.dae"));
+  for (int depth : {1, 3}) {
+    RenderSettings is = test::small_settings(32, 24, 64);
+    is.camera.file_camera = true;
+    is.max_depth = depth;
+    is.light_samples = 2;
+    RenderSettings hs = is;
+    hs.hemisphere = true;
+    hs.spp = 256;
+    hs.light_samples = 4;
+    RenderOutput a = Renderer(scene, is).render();
+    RenderOutput b = Renderer(scene, hs).render();
+    double diff = 0, var = 0, sum_a = 0;
+    int outliers = 0;
+    const size_t np = a.film.pixels();
+    for (size_t p = 0; p < np; ++p) {
+      auto mv = [&](const Film& f, double& mu, double& v) {
+        uint32_t n = f.n[p];
+        mu = f.sum_y[p] / n;
+        v = std::max(0.0, (f.sum_y2[p] - n * mu * mu) / (n - 1)) / n;
+      };
+      double ma, va, mb, vb;
+      mv(a.film, ma, va);
+      mv(b.film, mb, vb);
+      diff += ma - mb;
+      var += va + vb;
+      sum_a += ma;
+      if (std::fabs(ma - mb) > 5 * std::sqrt(va + vb) + 1e-6) ++outliers;
+    }
+    const double se = std::sqrt(var);
+    MESSAGE("-m " << depth << ": image mean difference " << diff / np << " (importance mean " << sum_a / np << "), 1 sigma " << se / np
+                  << ", pixels beyond 5 sigma: " << outliers << " of " << np);
+    CHECK(std::fabs(diff) < 5 * se);
+    CHECK(outliers <= int(np / 200));
+  }
+}

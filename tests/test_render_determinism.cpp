@@ -1,0 +1,51 @@
+// Same command, same image, whatever the thread count; the wavefront and the per-path baseline
+// draw the same numbers and produce the same film.
+#include "render_util.hpp"
+#include "test_util.hpp"
+
+#include <doctest/doctest.h>
+
+#include <fstream>
+#include <iterator>
+
+using namespace pt;
+
+namespace {
+std::string slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+}  // namespace
+
+TEST_CASE("-t 1 and -t 2 give bit-identical PNG and HDR files") {
+  std::string dir = test::temp_dir();
+  for (const char* extra : {"-m 4", "-m 4 -a 8 0.05 -s 64", "-H -m 2"}) {
+    CAPTURE(extra);
+    std::string common = std::string("--quiet -r 48 36 -s 16 -l 2 ") + extra + " " + test::source_path("scenes/cornell_spheres.dae");
+    auto r1 = test::run_cli("-t 1 -f " + dir + "/a.png --hdr " + dir + "/a.pfm " + common);
+    auto r2 = test::run_cli("-t 2 -f " + dir + "/b.png --hdr " + dir + "/b.pfm " + common);
+    REQUIRE(r1.exit_code == 0);
+    REQUIRE(r2.exit_code == 0);
+    std::string pa = slurp(dir + "/a.png"), pb = slurp(dir + "/b.png");
+    CHECK(pa.size() > 100);
+    CHECK(pa == pb);
+    CHECK(slurp(dir + "/a.pfm") == slurp(dir + "/b.pfm"));
+  }
+  CHECK(test::file_exists(dir + "/a_rate.png"));
+}
+
+TEST_CASE("wavefront and per-path integrators produce the same film") {
+  Scene scene = load_dae(test::shared_scene("sky/CBspheres_lambertian.dae"));
+  RenderSettings s = test::small_settings(24, 18, 8);
+  s.camera.file_camera = true;
+  s.max_depth = 5;
+  s.light_samples = 2;
+  RenderOutput w = Renderer(scene, s).render();
+  RenderSettings p = s;
+  p.wavefront = false;
+  RenderOutput q = Renderer(scene, p).render();
+  CHECK(w.stats.counters.rays() == q.stats.counters.rays());
+  size_t differ = 0;
+  for (size_t i = 0; i < w.film.pixels(); ++i) differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.n[i] != q.film.n[i];
+  CHECK(differ == 0);
+}
