@@ -52,6 +52,7 @@ inline RenderSettings small_settings(int w, int h, int spp) {
   s.spp = spp;
   s.quiet = true;
   s.progress = false;
+  s.pixel_variance = true;
   return s;
 }
 

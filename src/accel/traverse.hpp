@@ -291,10 +291,11 @@ done:
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
 class Accel {
  public:
-  Accel(const Scene& scene, const Bvh4& bvh) : scene_(&scene), bvh_(&bvh) {
+  /// generic: always the triangle+sphere kernel (to measure what specialization saves).
+  Accel(const Scene& scene, const Bvh4& bvh, bool generic = false) : scene_(&scene), bvh_(&bvh) {
     if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs.size() != bvh.leaves.size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
-    const int kind = (bvh.has_tris ? 1 : 0) | (bvh.has_spheres ? 2 : 0);
+    const int kind = generic ? 3 : (bvh.has_tris ? 1 : 0) | (bvh.has_spheres ? 2 : 0);
     switch (kind) {
       case 1: closest_ = &closest_hit<true, false, true>; any_ = &any_hit<true, false, true>; break;
       case 2: closest_ = &closest_hit<false, true, true>; any_ = &any_hit<false, true, true>; break;
@@ -304,7 +305,7 @@ class Accel {
   Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
   bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
   const char* kernel_name() const {
-    return bvh_->has_tris && bvh_->has_spheres ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
+    return closest_ == &closest_hit<true, true, true> ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
   }
   const Scene& scene() const { return *scene_; }
   const Bvh4& bvh() const { return *bvh_; }

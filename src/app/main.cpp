@@ -102,6 +102,20 @@ int run(int argc, char** argv) {
   log_line("Average speed %.4f million rays per second.", out.stats.render_seconds > 0 ? rays / out.stats.render_seconds / 1e6 : 0.0);
   log_line("Averaged %.6f intersection tests per ray.", rays > 0 ? double(c.prim_tests) / rays : 0.0);
   log_line("Averaged %.6f BVH nodes visited per ray.", rays > 0 ? double(c.nodes_visited) / rays : 0.0);
+  {
+    uint64_t total = 0;
+    for (uint64_t ns : c.stage_ns) total += ns;
+    if (total > 0) {
+      std::string line;
+      for (int i = 0; i < TraceCounters::kStageCount; ++i) {
+        if (!c.stage_ns[i]) continue;
+        char buf[64];
+        std::snprintf(buf, sizeof buf, "%s%s %.1f%%", line.empty() ? "" : ", ", TraceCounters::stage_name(i), 100.0 * double(c.stage_ns[i]) / double(total));
+        line += buf;
+      }
+      log_line("Stage time: %s", line.c_str());
+    }
+  }
   if (c.nonfinite_samples) log_line("Dropped %llu non-finite samples.", (unsigned long long)c.nonfinite_samples);
   if (c.rejected_rays) log_line("Rejected %llu rays with a NaN/Inf origin or direction.", (unsigned long long)c.rejected_rays);
 

@@ -40,6 +40,7 @@ Long options:
   --stats-json <FILE>              write the counters and timings as JSON
   --file-camera                    use the .dae camera as written (default: the course framing)
   --look-from X Y Z  --look-at X Y Z  --up X Y Z  --vfov DEG   camera override
+  --generic-kernels                no kernel specialization (benchmarks what it saves)
   --quiet                          no log lines and no progress
   --no-progress                    log lines but no progress bar
 )";
@@ -154,6 +155,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     else if (a == "--up") s.camera.up = r.vec3();
     else if (a == "--vfov") s.camera.vfov = r.real(1e-3, 179.9);
     else if (a == "--quiet") s.quiet = true;
+    else if (a == "--generic-kernels") s.generic_kernels = true;
     else if (a == "--no-progress") s.progress = false;
     else if (!a.empty() && a[0] == '-' && a.size() > 1) throw InputError("unknown option '" + a + "' (see --help)");
     else if (s.scene_file.empty()) s.scene_file = a;

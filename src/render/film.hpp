@@ -11,9 +11,10 @@ struct Film {
   int width = 0, height = 0;
   std::vector<double> sum_r, sum_g, sum_b, sum_y, sum_y2;
   std::vector<uint32_t> n;
+  bool moments = true;  ///< keep the illuminance moments (only the adaptive stage needs them)
 
   Film() = default;
-  Film(int w, int h) : width(w), height(h) {
+  Film(int w, int h, bool with_moments = true) : width(w), height(h), moments(with_moments) {
     size_t np = size_t(w) * size_t(h);
     sum_r.assign(np, 0.0); sum_g.assign(np, 0.0); sum_b.assign(np, 0.0);
     sum_y.assign(np, 0.0); sum_y2.assign(np, 0.0);
@@ -22,10 +23,11 @@ struct Film {
   size_t pixels() const { return n.size(); }
   void add(uint32_t p, const Vec3& L) {
     sum_r[p] += L.x; sum_g[p] += L.y; sum_b[p] += L.z;
+    ++n[p];
+    if (!moments) return;
     double y = luminance(L);
     sum_y[p] += y;
     sum_y2[p] += y * y;
-    ++n[p];
   }
   Vec3 mean(uint32_t p) const {
     if (n[p] == 0) return Vec3(0.f);

@@ -51,7 +51,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
            bvh_.stats.nodes, bvh_.stats.leaves, bvh_.stats.depth, bvh_.stats.avg_leaf_prims, bvh_.stats.max_leaf_prims,
            bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0);
 
-  accel_ = std::make_unique<Accel>(scene, bvh_);
+  accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels);
   if (cam_only) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
   ctx_.scene = &scene_;
   ctx_.accel = accel_.get();
@@ -82,6 +82,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
     }
     k += ", accumulate";
     if (settings_.adaptive) k += ", adaptive";
+    else if (!settings_.generic_kernels && !settings_.pixel_variance) k += " (no adaptive moments)";
   }
   stats_.kernels = k;
 }
@@ -100,33 +101,56 @@ std::vector<Renderer::Tile> Renderer::tiles() const {
   return out;
 }
 
-void Renderer::render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c) const {
-  std::vector<uint32_t> pixels;
+void Renderer::render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c, WavefrontQueues& q) const {
+  std::vector<uint32_t>& pixels = q.pixels;
+  pixels.clear();
   for (int y = t.y0; y < t.y1; ++y)
     for (int x = t.x0; x < t.x1; ++x) pixels.push_back(uint32_t(y) * uint32_t(settings_.width) + uint32_t(x));
-  PathQueue paths;
-  RayQueue rays, next;
-  HitQueue hits;
-  ShadowQueue shadows;
+  PathQueue& paths = q.paths;
+  RayQueue& rays = q.rays;
+  RayQueue& next = q.next;
+  HitQueue& hits = q.hits;
+  ShadowQueue& shadows = q.shadows;
   const uint32_t spp = uint32_t(settings_.spp);
   uint32_t begin = 0;
   while (begin < spp && !pixels.empty()) {
     uint32_t pass = settings_.adaptive ? uint32_t(std::max(1, settings_.batch))
                                        : uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
     pass = std::min(pass, spp - begin);
-    generate_stage(ctx_, pixels, begin, pass, paths, rays);
+    {
+      StageTimer t(c, TraceCounters::kGenerate);
+      generate_stage(ctx_, pixels, begin, pass, paths, rays);
+    }
     bool camera = true;
     while (!rays.empty()) {
-      intersect_stage(ctx_, rays, hits, camera, c);
-      shade_stage(ctx_, rays, hits, paths, next, shadows);
-      if (!shadows.empty()) shadow_stage(ctx_, shadows, paths, c);
-      if (!next.empty()) roulette_stage(ctx_, next, paths);
+      {
+        StageTimer t(c, TraceCounters::kIntersect);
+        intersect_stage(ctx_, rays, hits, camera, c);
+      }
+      {
+        StageTimer t(c, TraceCounters::kShade);
+        shade_stage(ctx_, rays, hits, paths, next, shadows);
+      }
+      if (!shadows.empty()) {
+        StageTimer t(c, TraceCounters::kShadow);
+        shadow_stage(ctx_, shadows, paths, c);
+      }
+      if (!next.empty()) {
+        StageTimer t(c, TraceCounters::kRoulette);
+        roulette_stage(ctx_, next, paths);
+      }
       std::swap(rays, next);
       camera = false;
     }
-    accumulate_stage(paths, film, c);
+    {
+      StageTimer t(c, TraceCounters::kAccumulate);
+      accumulate_stage(paths, film, c);
+    }
     begin += pass;
-    if (settings_.adaptive) adaptive_stage(film, settings_, pixels);
+    if (settings_.adaptive) {
+      StageTimer t(c, TraceCounters::kAdaptive);
+      adaptive_stage(film, settings_, pixels);
+    }
   }
 }
 
@@ -247,11 +271,13 @@ RenderOutput Renderer::render(const ProgressFn& progress) {
                mx * 0.25f, mx * 0.5f, mx * 0.75f, mx, mean);
     }
   } else {
-    Film film(W, H);
+    Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels);
+    tbb::enumerable_thread_specific<WavefrontQueues> queues;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
       TraceCounters& c = tc.local();
+      WavefrontQueues& q = queues.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
-        if (settings_.wavefront) render_tile_wavefront(tl[i], film, c);
+        if (settings_.wavefront) render_tile_wavefront(tl[i], film, c, q);
         else render_tile_path(tl[i], film, c);
         size_t d = ++done;
         if (progress) progress(d, tl.size());

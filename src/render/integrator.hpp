@@ -31,6 +31,15 @@ struct RenderOutput {
 /// Called after each finished tile: (tiles done, tiles total, rays so far).
 using ProgressFn = std::function<void(size_t, size_t)>;
 
+/// One thread's queues, reused from tile to tile (no allocation or page faults in the loop).
+struct WavefrontQueues {
+  PathQueue paths;
+  RayQueue rays, next;
+  HitQueue hits;
+  ShadowQueue shadows;
+  std::vector<uint32_t> pixels;
+};
+
 class Renderer {
  public:
   Renderer(const Scene& scene, const RenderSettings& settings);
@@ -42,7 +51,7 @@ class Renderer {
 
   struct Tile { int x0, y0, x1, y1; };
   std::vector<Tile> tiles() const;
-  void render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c) const;
+  void render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c, WavefrontQueues& q) const;
   void render_tile_path(const Tile& t, Film& film, TraceCounters& c) const;
 
  private:

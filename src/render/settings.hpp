@@ -33,6 +33,8 @@ struct RenderSettings {
   int cell_x = 0, cell_y = 0, cell_w = 0, cell_h = 0;
   Tonemap tonemap = Tonemap::Srgb;
   bool wavefront = true;       ///< --integrator wavefront|path (path: the per-path baseline)
+  bool pixel_variance = false; ///< keep per-pixel illuminance moments without -a (tests, error bars)
+  bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;
