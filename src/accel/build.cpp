@@ -57,6 +57,7 @@ class Builder {
     const int nb = opt_.bins;
     int best_axis = -1, best_bin = -1;
     double best_cost = std::numeric_limits<double>::infinity();
+    uint32_t best_imbalance = 0xffffffffu;
     const bool sah = depth < 48;  // beyond that, medians keep the depth logarithmic
     if (sah) {
       for (int axis = 0; axis < 3; ++axis) {
@@ -89,7 +90,11 @@ class Builder {
           if (n == 0 || right_cnt[b + 1] == 0) continue;
           // Leaves are tested 4 primitives at a time: count in packs.
           double cost = half_area_d(acc) * ((n + 3) / 4) + right_area[b + 1] * ((right_cnt[b + 1] + 3) / 4);
-          if (cost < best_cost) {
+          // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
+          // degenerate input still gets a shallow tree.
+          const uint32_t imbalance = n > right_cnt[b + 1] ? n - right_cnt[b + 1] : right_cnt[b + 1] - n;
+          if (cost < best_cost || (cost == best_cost && imbalance < best_imbalance)) {
+            best_imbalance = imbalance;
             best_cost = cost;
             best_axis = axis;
             best_bin = b;
@@ -134,11 +139,15 @@ class Builder {
     while (nk < 4) {
       int pick = -1;
       double best = -1;
-      for (int i = 0; i < nk; ++i)
-        if (kids[i].size() > uint32_t(opt_.max_leaf) && half_area_d(kids[i].box) > best) {
-          best = half_area_d(kids[i].box);
+      for (int i = 0; i < nk; ++i) {
+        if (kids[i].size() <= uint32_t(opt_.max_leaf)) continue;
+        const double a = half_area_d(kids[i].box);
+        // Largest box first; equal boxes (identical or zero-area input): the largest range.
+        if (a > best || (a == best && pick >= 0 && kids[i].size() > kids[pick].size())) {
+          best = a;
           pick = i;
         }
+      }
       if (pick < 0) break;
       Range a, b;
       split(kids[pick], depth, a, b);

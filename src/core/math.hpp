@@ -59,9 +59,12 @@ inline float luminance(const Vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0
 /// Move a surface point off the surface along the geometric normal n, by an amount that scales
 /// with the magnitude of p: Waechter & Binder, "A Fast and Robust Method for Avoiding
 /// Self-Intersection", Ray Tracing Gems ch. 6 (integer ulp offset, float fallback near 0).
-inline Vec3 offset_ray_origin(const Vec3& p, const Vec3& n) {
-  constexpr float kOrigin = 1.0f / 32.0f;
-  constexpr float kFloatScale = 1.0f / 65536.0f;
+/// `scale` is the scene's coordinate magnitude: the paper's constants assume scenes of size ~1, so
+/// the near-zero threshold and the float fallback scale with it (a scene scaled by 1e-4 would
+/// otherwise be offset by 1e-5, a tenth of its size).
+inline Vec3 offset_ray_origin(const Vec3& p, const Vec3& n, float scale = 1.f) {
+  const float kOrigin = (1.0f / 32.0f) * scale;
+  const float kFloatScale = (1.0f / 65536.0f) * scale;
   constexpr float kIntScale = 256.0f;
   Vec3 out;
   for (int i = 0; i < 3; ++i) {
@@ -74,6 +77,13 @@ inline Vec3 offset_ray_origin(const Vec3& p, const Vec3& n) {
     out[i] = std::fabs(p[i]) < kOrigin ? p[i] + kFloatScale * n[i] : p_i;
   }
   return out;
+}
+
+/// The `scale` argument of offset_ray_origin for a scene with these bounds.
+inline float offset_scale(const Vec3& lo, const Vec3& hi) {
+  float m = 0.f;
+  for (int i = 0; i < 3; ++i) m = std::fmax(m, std::fmax(std::fabs(lo[i]), std::fabs(hi[i])));
+  return std::isfinite(m) && m > 1e-30f ? m : 1.f;
 }
 
 /// Orthonormal basis around a unit vector: Duff et al. 2017, "Building an Orthonormal Basis,

@@ -62,6 +62,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
   ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
   ctx_.direct_enabled = scene.features.can_light_sample();
+  ctx_.offset_scale = lights_.offset_scale;
 
   std::string k;
   if (settings_.mode == RenderMode::Normals) k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";

@@ -8,6 +8,8 @@ namespace pt {
 
 LightSet LightSet::build(const Scene& scene, int light_samples) {
   LightSet ls;
+  const Bounds3 b = scene.bounds();
+  ls.offset_scale = b.valid() ? pt::offset_scale(b.lo, b.hi) : 1.f;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;
   for (size_t i = 0; i < scene.lights.size(); ++i) {
@@ -50,7 +52,7 @@ LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3&
     float cos_l = -glm::dot(wi, nl);
     if (!(cos_l > 0.f)) return;  // one-sided emitters
     s.wi = wi;
-    s.target = offset_ray_origin(q, nl);
+    s.target = offset_ray_origin(q, nl, offset_scale);
     s.dist = glm::length(s.target - p);
     // Area pdf to solid angle: pdf_w = pdf_A * d^2 / cos_l.
     s.value = radiance * (cos_l / (pdf_area * d2));

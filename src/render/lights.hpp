@@ -35,6 +35,7 @@ struct LightSet {
   std::vector<int> area_rects;         ///< indices of area lights (for probe/specular hits)
   bool has_ambient = false;
   Vec3 ambient{0.f};
+  float offset_scale = 1.f;            ///< scene magnitude for offset_ray_origin
 
   static LightSet build(const Scene& scene, int light_samples);
   /// Sample light unit u from point p (ng: geometric normal toward the side being lit).

@@ -59,7 +59,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
 
   if (mat.has_diffuse() && ctx.direct_enabled && bounce_recorded(S, depth + 1)) {
     const Vec3 f = diffuse_f(mat);
-    const Vec3 origin = offset_ray_origin(sp.p, ng);
+    const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.offset_scale);
     if (!S.hemisphere) {
       uint32_t slot = kSlotLightBase;
       for (const LightUnit& u : ctx.lights->units) {
@@ -110,7 +110,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   const Vec3 nb = beta * bs.weight;
   if (!(max_component(nb) > 0.f)) return;
   Ray nr;
-  nr.o = offset_ray_origin(sp.p, cos_g > 0.f ? ng : -ng);
+  nr.o = offset_ray_origin(sp.p, cos_g > 0.f ? ng : -ng, ctx.offset_scale);
   nr.d = bs.wi;
   paths.set_beta(p, nb);
   paths.depth[p] = uint16_t(depth + 1);

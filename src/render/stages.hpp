@@ -25,6 +25,7 @@ struct StageContext {
   std::vector<ShadingMaterial> materials;
   int probe_count = 1;                  ///< -H: hemisphere samples per shading point
   bool direct_enabled = true;           ///< false when nothing can be light-sampled
+  float offset_scale = 1.f;             ///< scene magnitude for offset_ray_origin
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o).
