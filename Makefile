@@ -34,8 +34,28 @@ bench: build
 	./$(BUILD)/perf/bench_traverse
 	./$(BUILD)/perf/bench_render
 
-test-asan:
-	$(MAKE) BUILD=build-asan CMAKE_FLAGS="-DPT_SANITIZE=ON -DPT_BUILD_PERF=OFF" test
+# AddressSanitizer + UndefinedBehaviorSanitizer build of the suite. The 1e7-triangle memory case
+# and the 23-scene BVH-vs-brute-force sweep are left to the Release run (ASan makes them minutes).
+test-asan: deps
+	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPT_SANITIZE=ON -DPT_BUILD_PERF=OFF -DPT_NATIVE=$(NATIVE) > build-asan.configure.log 2>&1 || (cat build-asan.configure.log; exit 1)
+	cmake --build build-asan -j $(JOBS)
+	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) -E 'robust_test_memory|test_bvh'
+
+# libFuzzer (clang) on the COLLADA loader, the OBJ loader and the camera-settings parser, each for
+# FUZZ_SECONDS; seeds are the CS184 scenes and tests/fuzz/regressions. Crashes land in build-fuzz/.
+FUZZ_SECONDS ?= 60
+fuzz:
+	@for p in clang libclang-rt-14-dev; do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || { echo "Installing $$p"; $(SUDO) apt-get install -y -qq $$p; }; done
+	@CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPT_FUZZ=ON -DPT_NATIVE=$(NATIVE) > build-fuzz.configure.log 2>&1 || (cat build-fuzz.configure.log; exit 1)
+	cmake --build build-fuzz -j $(JOBS) --target fuzz_dae fuzz_obj fuzz_camera
+	@mkdir -p build-fuzz/corpus/dae build-fuzz/corpus/obj build-fuzz/corpus/camera
+	@cp -n tests/fuzz/regressions/dae/* scenes/*.dae build-fuzz/corpus/dae/ 2>/dev/null || true
+	@cp -n ../shared/scenes/cs184/simple/*.dae build-fuzz/corpus/dae/ 2>/dev/null || true
+	@cp -n tests/fuzz/regressions/obj/* build-fuzz/corpus/obj/ 2>/dev/null || true
+	@cp -n tests/fuzz/regressions/camera/* build-fuzz/corpus/camera/ 2>/dev/null || true
+	cd build-fuzz && for t in dae obj camera; do \
+	  ./tests/fuzz/fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=4096 -max_len=65536 -artifact_prefix=fuzz_$$t- corpus/$$t || exit 1; \
+	done
 
 clean:
-	rm -rf build build-asan build.configure.log build-asan.configure.log
+	rm -rf build build-asan build-fuzz build*.configure.log

@@ -4,6 +4,7 @@
 #include "io/image.hpp"
 #include "io/log.hpp"
 #include "io/progress.hpp"
+#include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
 #include "scene/scene.hpp"
 
@@ -77,6 +78,14 @@ int run(int argc, char** argv) {
   if (s.adaptive) check_output_writable(rate_path(s.output));
   if (!s.hdr_output.empty()) check_output_writable(s.hdr_output);
   if (!s.stats_json.empty()) check_output_writable(s.stats_json);
+  if (!s.error_log.empty()) check_output_writable(s.error_log);
+  RgbImage reference;
+  if (!s.reference.empty()) {
+    reference = read_pfm(s.reference);
+    if (reference.width != s.width || reference.height != s.height)
+      throw InputError(FileLoc{s.reference, 0, ""}, "reference is " + std::to_string(reference.width) + "x" + std::to_string(reference.height) +
+                                                        ", the render is " + std::to_string(s.width) + "x" + std::to_string(s.height));
+  }
 
   log_line("Input scene file: %s", s.scene_file.c_str());
   log_line("Rendering using %d threads", s.threads);
@@ -93,8 +102,31 @@ int run(int argc, char** argv) {
   Renderer renderer(scene, s);
   log_line("Stages: %s", renderer.build_stats().kernels.c_str());
   Progress prog(!s.quiet && s.progress, ::isatty(2));
-  RenderOutput out = renderer.render([&](size_t d, size_t t) { prog.update(d, t); });
+  std::string csv = "seconds,spp,rays,rmse,relmse,mae,converged_fraction\n";
+  PassFn on_pass;
+  const bool progressive = !reference.px.empty() || s.time_budget > 0;
+  if (progressive) {
+    on_pass = [&](const PassReport& rep, const RgbImage& img) {
+      if (reference.px.empty()) return true;
+      ImageError e = image_error(img, reference);
+      char row[256];
+      std::snprintf(row, sizeof row, "%.4f,%u,%llu,%.6e,%.6e,%.6e,%.4f\n", rep.seconds, rep.spp, (unsigned long long)rep.rays, e.rmse, e.relmse,
+                    e.mae, rep.converged);
+      csv += row;
+      return !(s.target_error > 0 && e.relmse <= s.target_error);
+    };
+  }
+  RenderOutput out = renderer.render([&](size_t d, size_t t) { prog.update(d, t); }, on_pass);
   prog.finish();
+  if (progressive) {
+    uint32_t spp_reached = 0;
+    for (uint32_t n : out.film.n) spp_reached = std::max(spp_reached, n);
+    log_line("Progressive: %u samples per pixel reached in %.3f s", spp_reached, out.stats.render_seconds);
+  }
+  if (!reference.px.empty()) {
+    ImageError e = image_error(out.image, reference);
+    log_line("Error against %s: RMSE %.4e, relMSE %.4e, MAE %.4e", s.reference.c_str(), e.rmse, e.relmse, e.mae);
+  }
   const TraceCounters& c = out.stats.counters;
   const double rays = double(c.rays());
   log_line("Rendering... 100%%! (%.4fs)", out.stats.render_seconds);
@@ -132,6 +164,16 @@ int run(int argc, char** argv) {
     log_line("Saving HDR to file: %s... Done!", s.hdr_output.c_str());
   }
   if (!s.stats_json.empty()) write_stats_json(s.stats_json, s, out);
+  if (!s.error_log.empty()) {
+    std::string tmp = s.error_log + ".tmp";
+    {
+      std::ofstream f(tmp);
+      f << csv;
+      if (!f) throw InputError(FileLoc{s.error_log, 0, ""}, "cannot write error log");
+    }
+    if (std::rename(tmp.c_str(), s.error_log.c_str()) != 0) throw InputError(FileLoc{s.error_log, 0, ""}, "cannot write error log");
+    log_line("Saving error log to file: %s... Done!", s.error_log.c_str());
+  }
   log_line("Job completed.");
   return 0;
 }

@@ -41,6 +41,10 @@ Long options:
   --file-camera                    use the .dae camera as written (default: the course framing)
   --look-from X Y Z  --look-at X Y Z  --up X Y Z  --vfov DEG   camera override
   --generic-kernels                no kernel specialization (benchmarks what it saves)
+  --reference <REF.pfm>            reference image: report error after each pass
+  --error-log <FILE.csv>           rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction
+  --time <SECONDS>                 stop after the pass that reaches this wall-clock budget
+  --target-error <E>               stop when relMSE against --reference reaches E
   --quiet                          no log lines and no progress
   --no-progress                    log lines but no progress bar
 )";
@@ -88,12 +92,12 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   RenderSettings& s = res.settings;
   ArgReader r{args, 0, ""};
   constexpr long long kMaxSpp = 1LL << 30;
-  bool have_look_from = false, have_look_at = false;
+  bool have_look_from = false, have_look_at = false, spp_given = false;
   for (r.i = 0; r.i < args.size(); ++r.i) {
     const std::string& a = args[r.i];
     r.flag = a;
     if (a == "-h" || a == "--help") res.help = true;
-    else if (a == "-s" || a == "--spp") s.spp = int(r.integer(1, kMaxSpp));
+    else if (a == "-s" || a == "--spp") { s.spp = int(r.integer(1, kMaxSpp)); spp_given = true; }
     else if (a == "-l") s.light_samples = int(r.integer(1, 1 << 16));
     else if (a == "-t") s.threads = int(r.integer(1, 4096));
     else if (a == "-m") s.max_depth = int(r.integer(0, 1 << 20));
@@ -156,6 +160,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     else if (a == "--vfov") s.camera.vfov = r.real(1e-3, 179.9);
     else if (a == "--quiet") s.quiet = true;
     else if (a == "--generic-kernels") s.generic_kernels = true;
+    else if (a == "--reference") s.reference = r.next();
+    else if (a == "--error-log") s.error_log = r.next();
+    else if (a == "--time") s.time_budget = r.real(1e-3, 1e9);
+    else if (a == "--target-error") s.target_error = r.real(1e-12, 1e9);
     else if (a == "--no-progress") s.progress = false;
     else if (!a.empty() && a[0] == '-' && a.size() > 1) throw InputError("unknown option '" + a + "' (see --help)");
     else if (s.scene_file.empty()) s.scene_file = a;
@@ -166,6 +174,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   if (s.camera.has_look && glm::length(s.camera.look_at - s.camera.look_from) == 0.f)
     throw InputError("--look-from and --look-at must differ");
   if (!res.help && s.scene_file.empty()) throw InputError("no scene file given (see --help)");
+  if (s.target_error > 0 && s.reference.empty()) throw InputError("--target-error needs --reference");
+  if (!s.error_log.empty() && s.reference.empty()) throw InputError("--error-log needs --reference");
+  // A time or error budget without -s: samples are limited by the budget alone.
+  if ((s.time_budget > 0 || s.target_error > 0) && !spp_given) s.spp = 1 << 20;
   if (s.threads == 0) s.threads = int(std::max(1u, std::thread::hardware_concurrency()));
   if (s.adaptive && s.batch > s.spp) s.batch = s.spp;
   return res;

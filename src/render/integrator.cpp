@@ -102,69 +102,81 @@ std::vector<Renderer::Tile> Renderer::tiles() const {
   return out;
 }
 
-void Renderer::render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c, WavefrontQueues& q) const {
+void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
+                                     TraceCounters& c, WavefrontQueues& q) const {
   std::vector<uint32_t>& pixels = q.pixels;
   pixels.clear();
   for (int y = t.y0; y < t.y1; ++y)
-    for (int x = t.x0; x < t.x1; ++x) pixels.push_back(uint32_t(y) * uint32_t(settings_.width) + uint32_t(x));
+    for (int x = t.x0; x < t.x1; ++x) {
+      const uint32_t p = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
+      if (!done[p]) pixels.push_back(p);
+    }
   PathQueue& paths = q.paths;
   RayQueue& rays = q.rays;
   RayQueue& next = q.next;
   HitQueue& hits = q.hits;
   ShadowQueue& shadows = q.shadows;
-  const uint32_t spp = uint32_t(settings_.spp);
-  uint32_t begin = 0;
-  while (begin < spp && !pixels.empty()) {
-    uint32_t pass = settings_.adaptive ? uint32_t(std::max(1, settings_.batch))
-                                       : uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
-    pass = std::min(pass, spp - begin);
+  const uint32_t batch = uint32_t(std::max(1, settings_.batch));
+  uint32_t begin = s0;
+  while (begin < s1 && !pixels.empty()) {
+    // Adaptive: chunks end on batch boundaries, where the convergence test runs.
+    uint32_t pass = settings_.adaptive ? batch - begin % batch : uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
+    pass = std::min(pass, s1 - begin);
     {
-      StageTimer t(c, TraceCounters::kGenerate);
+      StageTimer tm(c, TraceCounters::kGenerate);
       generate_stage(ctx_, pixels, begin, pass, paths, rays);
     }
     bool camera = true;
     while (!rays.empty()) {
       {
-        StageTimer t(c, TraceCounters::kIntersect);
+        StageTimer tm(c, TraceCounters::kIntersect);
         intersect_stage(ctx_, rays, hits, camera, c);
       }
       {
-        StageTimer t(c, TraceCounters::kShade);
+        StageTimer tm(c, TraceCounters::kShade);
         shade_stage(ctx_, rays, hits, paths, next, shadows);
       }
       if (!shadows.empty()) {
-        StageTimer t(c, TraceCounters::kShadow);
+        StageTimer tm(c, TraceCounters::kShadow);
         shadow_stage(ctx_, shadows, paths, c);
       }
       if (!next.empty()) {
-        StageTimer t(c, TraceCounters::kRoulette);
+        StageTimer tm(c, TraceCounters::kRoulette);
         roulette_stage(ctx_, next, paths);
       }
       std::swap(rays, next);
       camera = false;
     }
     {
-      StageTimer t(c, TraceCounters::kAccumulate);
+      StageTimer tm(c, TraceCounters::kAccumulate);
       accumulate_stage(paths, film, c);
     }
     begin += pass;
-    if (settings_.adaptive) {
-      StageTimer t(c, TraceCounters::kAdaptive);
+    if (settings_.adaptive && (begin % batch == 0 || begin == uint32_t(settings_.spp))) {
+      StageTimer tm(c, TraceCounters::kAdaptive);
+      // The stage compacts the list in order; what it drops is done.
+      std::vector<uint32_t> before = pixels;
       adaptive_stage(film, settings_, pixels);
+      size_t k = 0;
+      for (uint32_t p : before) {
+        if (k < pixels.size() && pixels[k] == p) ++k;
+        else done[p] = 1;
+      }
     }
   }
 }
 
-void Renderer::render_tile_path(const Tile& t, Film& film, TraceCounters& c) const {
+void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
+                                TraceCounters& c) const {
   PathQueue one;
   one.reserve_slots(1);
   one.count = 1;
-  const uint32_t spp = uint32_t(settings_.spp);
-  const uint32_t batch = settings_.adaptive ? uint32_t(std::max(1, settings_.batch)) : spp;
+  const uint32_t batch = uint32_t(std::max(1, settings_.batch));
   for (int y = t.y0; y < t.y1; ++y) {
     for (int x = t.x0; x < t.x1; ++x) {
       const uint32_t pixel = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
-      for (uint32_t s = 0; s < spp; ++s) {
+      if (done[pixel]) continue;
+      for (uint32_t s = s0; s < s1; ++s) {
         one.beta_r[0] = one.beta_g[0] = one.beta_b[0] = 1.f;
         one.L_r[0] = one.L_g[0] = one.L_b[0] = 0.f;
         one.pixel[0] = pixel;
@@ -208,7 +220,11 @@ void Renderer::render_tile_path(const Tile& t, Film& film, TraceCounters& c) con
         const Vec3 L = one.radiance(0);
         if (all_finite(L)) film.add(pixel, L);
         else ++c.nonfinite_samples;
-        if (settings_.adaptive && (s + 1) % batch == 0 && film.converged(pixel, settings_.tolerance)) break;
+        if (settings_.adaptive && ((s + 1) % batch == 0 || s + 1 == uint32_t(settings_.spp)) &&
+            (film.converged(pixel, settings_.tolerance) || film.n[pixel] >= uint32_t(settings_.spp))) {
+          done[pixel] = 1;
+          break;
+        }
       }
     }
   }
@@ -233,14 +249,14 @@ void Renderer::render_tile_debug(const Tile& t, RgbImage& img, std::vector<float
     }
 }
 
-RenderOutput Renderer::render(const ProgressFn& progress) {
+RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass) {
   RenderOutput out;
   out.stats = stats_;
   const int W = settings_.width, H = settings_.height;
   out.image = RgbImage(W, H);
   const std::vector<Tile> tl = tiles();
   ThreadCounters tc;
-  std::atomic<size_t> done{0};
+  std::atomic<size_t> done{0}, done_tiles{0};
   auto t0 = std::chrono::steady_clock::now();
   if (settings_.mode != RenderMode::Path) {
     std::vector<float> cost(size_t(W) * size_t(H), 0.f);
@@ -273,19 +289,62 @@ RenderOutput Renderer::render(const ProgressFn& progress) {
     }
   } else {
     Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels);
+    std::vector<uint8_t> done(film.pixels(), 0);
     tbb::enumerable_thread_specific<WavefrontQueues> queues;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
-      TraceCounters& c = tc.local();
-      WavefrontQueues& q = queues.local();
-      for (size_t i = r.begin(); i != r.end(); ++i) {
-        if (settings_.wavefront) render_tile_wavefront(tl[i], film, c, q);
-        else render_tile_path(tl[i], film, c);
-        size_t d = ++done;
-        if (progress) progress(d, tl.size());
+    const uint32_t spp = uint32_t(settings_.spp);
+    auto sweep = [&](uint32_t s0, uint32_t s1) {
+      done_tiles = 0;
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
+        TraceCounters& c = tc.local();
+        WavefrontQueues& q = queues.local();
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+          if (settings_.wavefront) render_tile_wavefront(tl[i], s0, s1, film, done, c, q);
+          else render_tile_path(tl[i], s0, s1, film, done, c);
+          size_t d = ++done_tiles;
+          if (progress && !on_pass) progress(d, tl.size());
+        }
+      });
+    };
+    auto mean_image = [&](RgbImage& img) {
+      for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) img.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
+    };
+    if (!on_pass) {
+      sweep(0, spp);
+    } else {
+      uint32_t end = 0;
+      double last_pass = 0;
+      uint32_t last_count = 0;
+      while (end < spp) {
+        uint32_t next = std::min<uint32_t>(spp, std::max<uint32_t>(1, 2 * end));
+        if (last_count > 0) {
+          // Keep passes to about 2 s (a row every few seconds) and inside --time.
+          const double per_sample = last_pass / last_count;
+          double cap = 2.0;
+          if (settings_.time_budget > 0) cap = std::min(cap, settings_.time_budget - seconds_since(t0));
+          const uint32_t most = uint32_t(std::max(1.0, cap / std::max(per_sample, 1e-9)));
+          next = std::min(next, end + most);
+        }
+        auto tp = std::chrono::steady_clock::now();
+        sweep(end, next);
+        last_pass = seconds_since(tp);
+        last_count = next - end;
+        end = next;
+        mean_image(out.image);
+        PassReport rep;
+        rep.seconds = seconds_since(t0);
+        rep.spp = end;
+        rep.rays = merge(tc).rays();
+        size_t nd = 0;
+        for (uint8_t d : done) nd += d;
+        rep.converged = settings_.adaptive ? double(nd) / double(done.size()) : 0.0;
+        if (progress) progress(size_t(end), size_t(spp));
+        if (!on_pass(rep, out.image)) break;
+        if (settings_.time_budget > 0 && rep.seconds >= settings_.time_budget) break;
+        if (settings_.adaptive && nd == done.size()) break;
       }
-    });
-    for (int y = 0; y < H; ++y)
-      for (int x = 0; x < W; ++x) out.image.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
+    }
+    mean_image(out.image);
     for (uint32_t k : film.n) out.stats.samples += k;
     if (settings_.adaptive) {
       out.has_rate = true;

@@ -28,8 +28,18 @@ struct RenderOutput {
   RenderStats stats;
 };
 
-/// Called after each finished tile: (tiles done, tiles total, rays so far).
+/// Called after each finished tile: (tiles done, tiles total).
 using ProgressFn = std::function<void(size_t, size_t)>;
+
+/// What a progressive pass reached.
+struct PassReport {
+  double seconds = 0;        ///< since the render started
+  uint32_t spp = 0;          ///< samples per pixel so far (the maximum, with -a)
+  uint64_t rays = 0;
+  double converged = 0;      ///< fraction of pixels finished early by adaptive sampling
+};
+/// Called after each progressive pass with the image so far; return false to stop there.
+using PassFn = std::function<bool(const PassReport&, const RgbImage&)>;
 
 /// One thread's queues, reused from tile to tile (no allocation or page faults in the loop).
 struct WavefrontQueues {
@@ -43,7 +53,10 @@ struct WavefrontQueues {
 class Renderer {
  public:
   Renderer(const Scene& scene, const RenderSettings& settings);
-  RenderOutput render(const ProgressFn& progress = {});
+  /// Renders every sample in one sweep, or, with on_pass, in passes of 1, 2, 4, ... samples per
+  /// pixel (at most ~2 s each; --time caps them too) calling on_pass after each. Both give the
+  /// same image for the same samples: each pixel adds its samples in sample order either way.
+  RenderOutput render(const ProgressFn& progress = {}, const PassFn& on_pass = {});
   const StageContext& context() const { return ctx_; }
   const Camera& camera() const { return camera_; }
   const Bvh4& bvh() const { return bvh_; }
@@ -51,8 +64,11 @@ class Renderer {
 
   struct Tile { int x0, y0, x1, y1; };
   std::vector<Tile> tiles() const;
-  void render_tile_wavefront(const Tile& t, Film& film, TraceCounters& c, WavefrontQueues& q) const;
-  void render_tile_path(const Tile& t, Film& film, TraceCounters& c) const;
+  /// Samples [s0, s1) of the tile's pixels that are not done; marks pixels done when adaptive
+  /// sampling stops them.
+  void render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
+                             WavefrontQueues& q) const;
+  void render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c) const;
 
  private:
   void render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const;
