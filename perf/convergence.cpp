@@ -1,0 +1,176 @@
+// convergence: renders a scene with each sampling strategy against a high-sample reference
+// (rendered once and cached under perf/cache, keyed by the scene's bytes and the settings) and
+// writes error against time: a CSV, a markdown table (time to relMSE 1e-2 and 1e-3, error at equal
+// time) and, through plot_convergence.py (Debian's python3-matplotlib), a log-log plot.
+#include "bench_common.hpp"
+#include "io/error.hpp"
+#include "io/log.hpp"
+#include "render/error_metrics.hpp"
+#include "render/integrator.hpp"
+
+#include <tbb/global_control.h>
+
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <sys/stat.h>
+
+using namespace pt;
+
+namespace {
+
+struct Strategy {
+  std::string name;
+  std::function<void(RenderSettings&)> apply;
+};
+
+struct Curve {
+  std::string name;
+  std::vector<PassReport> passes;
+  std::vector<double> relmse;
+};
+
+std::string slurp(const std::string& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+/// Time at which the curve first reaches `target` (log-log interpolation between passes); -1 if never.
+double time_to(const Curve& c, double target) {
+  for (size_t i = 0; i < c.relmse.size(); ++i) {
+    if (c.relmse[i] > target) continue;
+    if (i == 0) return c.passes[0].seconds;
+    double t0 = std::log(c.passes[i - 1].seconds), t1 = std::log(c.passes[i].seconds);
+    double e0 = std::log(c.relmse[i - 1]), e1 = std::log(c.relmse[i]);
+    double f = (std::log(target) - e0) / (e1 - e0);
+    return std::exp(t0 + f * (t1 - t0));
+  }
+  return -1;
+}
+
+/// relMSE at time t (log-log interpolation); -1 if the curve does not reach t.
+double error_at(const Curve& c, double t) {
+  for (size_t i = 1; i < c.passes.size(); ++i) {
+    if (c.passes[i].seconds < t) continue;
+    double t0 = std::log(c.passes[i - 1].seconds), t1 = std::log(c.passes[i].seconds);
+    double f = (std::log(t) - t0) / (t1 - t0);
+    return std::exp(std::log(c.relmse[i - 1]) + f * (std::log(c.relmse[i]) - std::log(c.relmse[i - 1])));
+  }
+  return -1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string scene_path, out_dir = "perf/results", cache_dir = "perf/cache", only;
+  int w = 240, h = 180, depth = 5, ref_spp = 4096, max_spp = 1 << 16;
+  double budget = 8.0;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
+    if (a == "--size") { w = std::atoi(next().c_str()); h = std::atoi(next().c_str()); }
+    else if (a == "-m") depth = std::atoi(next().c_str());
+    else if (a == "--time") budget = std::atof(next().c_str());
+    else if (a == "--ref-spp") ref_spp = std::atoi(next().c_str());
+    else if (a == "--max-spp") max_spp = std::atoi(next().c_str());
+    else if (a == "--out") out_dir = next();
+    else if (a == "--cache") cache_dir = next();
+    else if (a == "--only") only = next();
+    else if (a == "-h" || a == "--help") {
+      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME]\n");
+      return 0;
+    } else scene_path = a;
+  }
+  if (scene_path.empty()) {
+    std::fprintf(stderr, "convergence: no scene given (see --help)\n");
+    return 2;
+  }
+  try {
+    set_log_quiet(true);
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
+    bench::print_banner("convergence: relMSE against time, 2 threads");
+    Scene scene = load_scene(scene_path);
+    RenderSettings base;
+    base.width = w;
+    base.height = h;
+    base.max_depth = depth;
+    base.light_samples = 1;
+    base.threads = 2;
+    base.quiet = true;
+    base.progress = false;
+    ::mkdir(out_dir.c_str(), 0755);
+    ::mkdir(cache_dir.c_str(), 0755);
+    // Reference: light importance sampling, -l 4, ref_spp samples, seed 1000 (independent).
+    RenderSettings rs = base;
+    rs.spp = ref_spp;
+    rs.light_samples = 4;
+    rs.seed = 1000;
+    const std::string key = reference_cache_key(slurp(scene_path), rs);
+    const std::string ref_path = cache_dir + "/" + key + ".pfm";
+    RgbImage ref;
+    struct stat st;
+    if (::stat(ref_path.c_str(), &st) == 0) {
+      ref = read_pfm(ref_path);
+      std::printf("reference: cached %s\n", ref_path.c_str());
+    } else {
+      RenderOutput r = Renderer(scene, rs).render();
+      write_pfm(ref_path, r.image);
+      ref = r.image;
+      std::printf("reference: rendered %d spp in %.1f s -> %s\n", ref_spp, r.stats.render_seconds, ref_path.c_str());
+    }
+    std::vector<Strategy> strategies = {
+        {"hemisphere -l 1", [](RenderSettings& s) { s.hemisphere = true; }},
+        {"importance -l 1", [](RenderSettings&) {}},
+        {"importance -l 4", [](RenderSettings& s) { s.light_samples = 4; }},
+        {"importance -l 16", [](RenderSettings& s) { s.light_samples = 16; }},
+        {"rr fixed 0.35", [](RenderSettings& s) { s.rr = RouletteMode::Fixed; }},
+        {"rr off", [](RenderSettings& s) { s.rr = RouletteMode::Off; }},
+        {"adaptive 32 0.05", [](RenderSettings& s) { s.adaptive = true; s.batch = 32; s.tolerance = 0.05f; }},
+    };
+    std::vector<Curve> curves;
+    std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
+    name = name.substr(0, name.find_last_of('.'));
+    std::ofstream csv(out_dir + "/" + name + "_convergence.csv");
+    csv << "strategy,seconds,spp,rays,relmse,converged_fraction\n";
+    for (auto& strat : strategies) {
+      if (!only.empty() && strat.name.find(only) == std::string::npos) continue;
+      RenderSettings s = base;
+      s.spp = max_spp;
+      s.time_budget = budget;
+      s.seed = 1;
+      strat.apply(s);
+      Curve c;
+      c.name = strat.name;
+      Renderer r(scene, s);
+      r.render({}, [&](const PassReport& rep, const RgbImage& img) {
+        c.passes.push_back(rep);
+        c.relmse.push_back(image_error(img, ref).relmse);
+        return true;
+      });
+      for (size_t i = 0; i < c.passes.size(); ++i)
+        csv << strat.name << "," << c.passes[i].seconds << "," << c.passes[i].spp << "," << c.passes[i].rays << "," << c.relmse[i] << ","
+            << c.passes[i].converged << "\n";
+      std::printf("%-18s %6u spp in %5.2f s, relMSE %.3e\n", strat.name.c_str(), c.passes.back().spp, c.passes.back().seconds, c.relmse.back());
+      curves.push_back(std::move(c));
+    }
+    std::ofstream md(out_dir + "/" + name + "_convergence.md");
+    md << "| strategy | time to relMSE 1e-2 (s) | time to 1e-3 (s) | relMSE at " << budget / 4 << " s | relMSE at " << budget << " s |\n";
+    md << "|---|---|---|---|---|\n";
+    auto fmt = [](double v, const char* f) {
+      if (v < 0) return std::string("not reached");
+      char b[32];
+      std::snprintf(b, sizeof b, f, v);
+      return std::string(b);
+    };
+    for (auto& c : curves)
+      md << "| " << c.name << " | " << fmt(time_to(c, 1e-2), "%.3f") << " | " << fmt(time_to(c, 1e-3), "%.3f") << " | "
+         << fmt(error_at(c, budget / 4), "%.2e") << " | " << fmt(c.relmse.back(), "%.2e") << " |\n";
+    std::printf("wrote %s/%s_convergence.{csv,md}\n", out_dir.c_str(), name.c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "convergence: error: %s\n", e.what());
+    return 1;
+  }
+}
