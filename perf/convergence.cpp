@@ -66,6 +66,7 @@ double error_at(const Curve& c, double t) {
 int main(int argc, char** argv) {
   std::string scene_path, out_dir = "perf/results", cache_dir = "perf/cache", only;
   int w = 240, h = 180, depth = 5, ref_spp = 4096, max_spp = 1 << 16;
+  PixelFilter filter = PixelFilter::Box;
   double budget = 8.0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -78,8 +79,9 @@ int main(int argc, char** argv) {
     else if (a == "--out") out_dir = next();
     else if (a == "--cache") cache_dir = next();
     else if (a == "--only") only = next();
+    else if (a == "--filter") filter = next() == "bh" ? PixelFilter::BlackmanHarris : PixelFilter::Box;
     else if (a == "-h" || a == "--help") {
-      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME]\n");
+      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--filter box|bh]\n");
       return 0;
     } else scene_path = a;
   }
@@ -100,6 +102,7 @@ int main(int argc, char** argv) {
     base.threads = 2;
     base.quiet = true;
     base.progress = false;
+    base.filter = filter;
     ::mkdir(out_dir.c_str(), 0755);
     ::mkdir(cache_dir.c_str(), 0755);
     // Reference: light importance sampling, -l 4, ref_spp samples, seed 1000 (independent).
@@ -123,6 +126,8 @@ int main(int argc, char** argv) {
     std::vector<Strategy> strategies = {
         {"hemisphere -l 1", [](RenderSettings& s) { s.hemisphere = true; }},
         {"importance -l 1", [](RenderSettings&) {}},
+        {"importance -l 1 random", [](RenderSettings& s) { s.sampler = SamplerKind::Random; }},
+        {"importance -l 1 no MIS", [](RenderSettings& s) { s.mis = false; }},
         {"importance -l 4", [](RenderSettings& s) { s.light_samples = 4; }},
         {"importance -l 16", [](RenderSettings& s) { s.light_samples = 16; }},
         {"rr fixed 0.35", [](RenderSettings& s) { s.rr = RouletteMode::Fixed; }},

@@ -26,6 +26,102 @@ inline float rand_at(uint64_t key, uint32_t bounce, uint32_t slot) {
   return u01_from_bits(mix64(key ^ mix64((uint64_t(bounce) << 32) | slot)));
 }
 
+/// 32-bit integer hash (Wellons' "lowbias32", 2018).
+inline uint32_t hash32(uint32_t x) {
+  x ^= x >> 16;
+  x *= 0x7feb352dU;
+  x ^= x >> 15;
+  x *= 0x846ca68bU;
+  x ^= x >> 16;
+  return x;
+}
+
+inline uint32_t reverse_bits32(uint32_t x) {
+  x = __builtin_bswap32(x);
+  x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+  x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+  return ((x >> 4) & 0x0f0f0f0fu) | ((x & 0x0f0f0f0fu) << 4);
+}
+
+/// Laine-Karras permutation: applied to bit-reversed values it is a nested uniform (Owen) scramble
+/// of the original bits. Burley 2020, "Practical Hash-based Owen Scrambling", JCGT 9(4), listing 2.
+inline uint32_t laine_karras(uint32_t x, uint32_t seed) {
+  x += seed;
+  x ^= x * 0x6c50b47cu;
+  x ^= x * 0xb82f1e52u;
+  x ^= x * 0xc7afe638u;
+  x ^= x * 0x8d22f6e6u;
+  return x;
+}
+inline uint32_t owen_scramble(uint32_t x, uint32_t seed) { return reverse_bits32(laine_karras(reverse_bits32(x), seed)); }
+
+/// The second Sobol dimension (the x+1 polynomial: direction numbers v_k = v_{k-1} ^ (v_{k-1} >> 1)),
+/// bit-reversed (the domain the scrambler works in), as 4 byte tables: 4 lookups per index.
+struct SobolDim1Tables {
+  uint32_t t[4][256];
+  SobolDim1Tables() {
+    uint32_t v[32];
+    v[0] = 0x80000000u;
+    for (int k = 1; k < 32; ++k) v[k] = v[k - 1] ^ (v[k - 1] >> 1);
+    for (int b = 0; b < 4; ++b)
+      for (uint32_t byte = 0; byte < 256; ++byte) {
+        uint32_t x = 0;
+        for (int bit = 0; bit < 8; ++bit)
+          if (byte >> bit & 1u) x ^= v[8 * b + bit];
+        t[b][byte] = reverse_bits32(x);
+      }
+  }
+};
+inline const SobolDim1Tables& sobol_dim1_tables() {
+  static const SobolDim1Tables tables;
+  return tables;
+}
+inline uint32_t sobol_dim1_reversed(uint32_t index) {
+  const SobolDim1Tables& T = sobol_dim1_tables();
+  return T.t[0][index & 255u] ^ T.t[1][(index >> 8) & 255u] ^ T.t[2][(index >> 16) & 255u] ^ T.t[3][index >> 24];
+}
+
+enum class SamplerKind : uint8_t { Sobol, Random };
+
+/// Per-pixel sample stream. Sobol: each (bounce, slot) pair of dimensions is an Owen-scrambled
+/// (0,2)-sequence over the pixel's sample indices, with the index itself shuffled per pair so the
+/// pairs are decorrelated (Burley 2020, sec. 4); Random: independent hashed numbers. Both are pure
+/// functions of (seed, pixel, sample, bounce, slot).
+struct PixelSampler {
+  uint64_t key = 0;
+  uint32_t seed = 0, rev_index = 0;
+  SamplerKind kind = SamplerKind::Sobol;
+  static PixelSampler make(SamplerKind kind, uint64_t render_seed, uint32_t pixel, uint32_t sample) {
+    PixelSampler s;
+    s.kind = kind;
+    s.key = sample_key(render_seed, pixel, sample);
+    s.seed = hash32(uint32_t(render_seed * 0x9e3779b9u) ^ hash32(pixel + 0x632be5abu));
+    s.rev_index = reverse_bits32(sample);
+    return s;
+  }
+  uint32_t dim_seed(uint32_t bounce, uint32_t slot) const { return hash32(seed ^ (bounce * 0x9e3779b9u + slot * 0x85ebca6bu + 1u)); }
+  /// The pair's shuffled sample index: i = owen_scramble(sample, ds) (Burley 2020, sec. 4).
+  uint32_t shuffled(uint32_t ds) const { return reverse_bits32(laine_karras(rev_index, ds)); }
+  static float to_unit(uint32_t x) { return float(x >> 8) * 0x1p-24f; }
+  float get1(uint32_t bounce, uint32_t slot) const {
+    if (kind == SamplerKind::Random) return rand_at(key, bounce, slot);
+    const uint32_t ds = dim_seed(bounce, slot);
+    // Sobol dimension 0 is the van der Corput radical inverse: reversed, it is the index itself.
+    return to_unit(reverse_bits32(laine_karras(shuffled(ds), ds * 0x2c1b3c6du + 1u)));
+  }
+  void get2(uint32_t bounce, uint32_t slot, float& u, float& v) const {
+    if (kind == SamplerKind::Random) {
+      u = rand_at(key, bounce, slot);
+      v = rand_at(key, bounce, slot + 1);
+      return;
+    }
+    const uint32_t ds = dim_seed(bounce, slot);
+    const uint32_t i = shuffled(ds);
+    u = to_unit(reverse_bits32(laine_karras(i, ds * 0x2c1b3c6du + 1u)));
+    v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(i), ds * 0x297a2d39u + 3u)));
+  }
+};
+
 /// O'Neill's PCG32 (XSH-RR), as RAYS.md specifies it for the benchmark ray sets.
 struct Pcg32 {
   uint64_t state = 0, inc = 1;

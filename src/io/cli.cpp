@@ -35,6 +35,10 @@ Long options:
                                    termination probability P (the course used 0.35)
   --rr-depth <INT>                 bounces before throughput roulette starts (default 3)
   --seed <INT>                     random seed (default 0)
+  --mis <on|off>                   combine light and BSDF sampling by the power heuristic (default on;
+                                   with -H there is no MIS)
+  --filter <box|bh>                pixel filter: box (the course's, default) or Blackman-Harris 1.5 px
+  --sampler <sobol|random>         Owen-scrambled Sobol per pixel (default) or independent numbers
   --tonemap <srgb|cs184>           PNG tone map (default srgb)
   --hdr <FILE.pfm>                 also write the linear radiance as PFM
   --stats-json <FILE>              write the counters and timings as JSON
@@ -160,6 +164,22 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     else if (a == "--vfov") s.camera.vfov = r.real(1e-3, 179.9);
     else if (a == "--quiet") s.quiet = true;
     else if (a == "--generic-kernels") s.generic_kernels = true;
+    else if (a == "--mis") {
+      std::string m = r.next();
+      if (m == "on") s.mis = true;
+      else if (m == "off") s.mis = false;
+      else throw InputError("option --mis: expected on or off, got '" + m + "'");
+    } else if (a == "--filter") {
+      std::string m = r.next();
+      if (m == "box") s.filter = PixelFilter::Box;
+      else if (m == "bh" || m == "blackman-harris") s.filter = PixelFilter::BlackmanHarris;
+      else throw InputError("option --filter: expected box or bh, got '" + m + "'");
+    } else if (a == "--sampler") {
+      std::string m = r.next();
+      if (m == "sobol") s.sampler = SamplerKind::Sobol;
+      else if (m == "random") s.sampler = SamplerKind::Random;
+      else throw InputError("option --sampler: expected sobol or random, got '" + m + "'");
+    }
     else if (a == "--reference") s.reference = r.next();
     else if (a == "--error-log") s.error_log = r.next();
     else if (a == "--time") s.time_budget = r.real(1e-3, 1e9);

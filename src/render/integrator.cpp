@@ -183,6 +183,7 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
         one.sample[0] = s;
         one.depth[0] = 0;
         one.specular[0] = 0;
+        one.bsdf_pdf[0] = 0.f;
         Ray ray = camera_ray(ctx_, pixel, s);
         bool camera = true;
         while (true) {

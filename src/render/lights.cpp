@@ -32,6 +32,9 @@ LightSet LightSet::build(const Scene& scene, int light_samples) {
       ls.ambient += L.radiance;
     }
   }
+  ls.area_samples = ls.mesh_samples = ls.ambient_samples = ns;
+  ls.tri_light.assign(scene.tris.size(), -1);
+  for (size_t k = 0; k < ls.mesh_tris.size(); ++k) ls.tri_light[ls.mesh_tris[k]] = int32_t(k);
   if (!ls.mesh_tris.empty()) {
     ls.mesh_power = acc;
     for (auto& c : ls.mesh_cdf) c /= acc;
@@ -56,6 +59,7 @@ LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3&
     s.dist = glm::length(s.target - p);
     // Area pdf to solid angle: pdf_w = pdf_A * d^2 / cos_l.
     s.value = radiance * (cos_l / (pdf_area * d2));
+    s.pdf = pdf_area * d2 / cos_l;
     s.valid = std::isfinite(s.value.x) && std::isfinite(s.value.y) && std::isfinite(s.value.z);
   };
   if (u.light < 0) {
@@ -106,6 +110,7 @@ LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3&
       s.wi = Vec3(l.x, l.z, l.y);
       s.dist = kInf;
       s.value = L.radiance * (kPi / l.z);
+      s.pdf = l.z * kInvPi;
       s.valid = true;
       return s;
     }
@@ -114,7 +119,14 @@ LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3&
   return s;
 }
 
-bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le) const {
+float LightSet::mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) const {
+  if (tri >= tri_light.size() || tri_light[tri] < 0 || !(area > 0.f) || !(cos_l > 0.f)) return 0.f;
+  const size_t k = size_t(tri_light[tri]);
+  const float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);
+  return prob / area * t * t / cos_l;
+}
+
+bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, float* pdf) const {
   bool hit = false;
   for (int idx : area_rects) {
     const Light& L = lights[size_t(idx)];
@@ -129,6 +141,10 @@ bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le) 
     tmax = t;
     t_out = t;
     Le = L.radiance;
+    if (pdf) {
+      const float len = glm::length(r.d);
+      *pdf = (t * len) * (t * len) / (L.area * (-denom / len));
+    }
     hit = true;
   }
   return hit;

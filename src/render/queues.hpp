@@ -62,10 +62,11 @@ struct HitQueue {
   PT_QUEUE_BODY(PT_HIT_FIELDS)
 };
 
-/// Path state: throughput, radiance so far, where it came from and how deep it is.
+/// Path state: throughput, radiance so far, where it came from, how deep it is, and the solid-angle
+/// pdf of the BSDF sample that made its current ray (for MIS when that ray finds a light).
 #define PT_PATH_FIELDS(X)                                                            \
   X(float, beta_r) X(float, beta_g) X(float, beta_b) X(float, L_r) X(float, L_g) X(float, L_b) \
-  X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular)
+  X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular) X(float, bsdf_pdf)
 struct PathQueue {
   PT_QUEUE_BODY(PT_PATH_FIELDS)
   Vec3 beta(size_t i) const { return Vec3(beta_r[i], beta_g[i], beta_b[i]); }

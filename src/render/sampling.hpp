@@ -2,6 +2,8 @@
 // Warps from [0,1)^2 to directions and points, each with its pdf.
 #include "core/math.hpp"
 
+#include <algorithm>
+
 namespace pt {
 
 /// Cosine-weighted hemisphere around +z (Malley's method): pdf = cos(theta) / pi.
@@ -38,6 +40,40 @@ inline void sample_triangle(float u1, float u2, float& b1, float& b2) {
   float s = std::sqrt(u1);
   b1 = s * (1.f - u2);
   b2 = s * u2;
+}
+
+/// Offset in [-0.75, 0.75] pixels distributed as the 1.5 px Blackman-Harris window (the
+/// separable filter Cycles uses by default), by inverting its tabulated CDF.
+struct BlackmanHarrisTable {
+  static constexpr int kN = 1024;
+  float inv_cdf[kN + 1];
+  BlackmanHarrisTable() {
+    const int m = 4096;
+    double cdf[m + 1];
+    cdf[0] = 0;
+    for (int i = 0; i < m; ++i) {
+      double x = (i + 0.5) / m;  // position across the window, 0..1
+      double a = 2 * 3.14159265358979323846 * x;
+      cdf[i + 1] = cdf[i] + std::fmax(0.0, 0.35875 - 0.48829 * std::cos(a) + 0.14128 * std::cos(2 * a) - 0.01168 * std::cos(3 * a));
+    }
+    int j = 0;
+    for (int k = 0; k <= kN; ++k) {
+      double target = cdf[m] * k / kN;
+      while (j < m && cdf[j + 1] < target) ++j;
+      double f = cdf[j + 1] > cdf[j] ? (target - cdf[j]) / (cdf[j + 1] - cdf[j]) : 0.0;
+      inv_cdf[k] = float(((j + f) / m - 0.5) * 1.5);
+    }
+  }
+  float sample(float u) const {
+    float x = u * kN;
+    int i = std::min(kN - 1, int(x));
+    float f = x - float(i);
+    return inv_cdf[i] + f * (inv_cdf[i + 1] - inv_cdf[i]);
+  }
+};
+inline const BlackmanHarrisTable& blackman_harris_table() {
+  static const BlackmanHarrisTable t;
+  return t;
 }
 
 /// Local frame to world around unit n.

@@ -1,5 +1,6 @@
 #pragma once
 // Everything a render is told; the CLI fills it (io/cli.hpp), the stages read it.
+#include "core/rng.hpp"
 #include "scene/camera.hpp"
 
 #include <cstdint>
@@ -10,6 +11,9 @@ namespace pt {
 enum class RenderMode { Path, Normals, BvhCost };
 enum class RouletteMode { Throughput, Fixed, Off };
 enum class Tonemap { Srgb, Cs184 };
+/// Pixel filter, by filter importance sampling of the camera-ray offsets: box (the course's
+/// uniform offsets inside the pixel) or Blackman-Harris 1.5 px (Cycles' default).
+enum class PixelFilter { Box, BlackmanHarris };
 
 struct RenderSettings {
   int width = 800, height = 600;
@@ -19,6 +23,7 @@ struct RenderSettings {
   bool accumulate_bounces = true;  ///< -o 1: every bounce up to -m; -o 0: only the m-th
   int threads = 0;             ///< -t; 0: all hardware threads
   bool hemisphere = false;     ///< -H: direct light by uniform hemisphere sampling
+  bool mis = true;             ///< --mis on|off: light and BSDF samples combined (power heuristic)
   float lens_radius = 0.f;     ///< -b
   float focal_distance = 4.7f; ///< -d
   bool adaptive = false;       ///< -a given
@@ -29,6 +34,8 @@ struct RenderSettings {
   float rr_termination = 0.35f;  ///< --rr P: fixed termination probability
   int rr_min_depth = 3;          ///< throughput roulette starts after this many bounces
   uint64_t seed = 0;
+  SamplerKind sampler = SamplerKind::Sobol;  ///< --sampler sobol|random
+  PixelFilter filter = PixelFilter::Box;     ///< --filter box|bh
   bool has_cell = false;       ///< -p X Y DX DY: render only that cell
   int cell_x = 0, cell_y = 0, cell_w = 0, cell_h = 0;
   Tonemap tonemap = Tonemap::Srgb;

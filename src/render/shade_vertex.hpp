@@ -20,27 +20,41 @@ inline float survival_probability(const RenderSettings& s, int depth, const Vec3
 
 /// ShadowSink(Ray, Vec3 contribution); NextSink(Ray) queues the continuation (path state already
 /// updated: throughput, depth, specular flag).
+/// Power heuristic (Veach 1997, sec. 9.2.4) for a sample of pdf a against a strategy of pdf b.
+inline float power_heuristic(float a, float b) {
+  const float a2 = a * a, b2 = b * b;
+  return a2 > 0.f ? a2 / (a2 + b2) : 0.f;
+}
+
 template <class ShadowSink, class NextSink>
 inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit, uint32_t p, PathQueue& paths,
                          ShadowSink&& shadow, NextSink&& next) {
   const RenderSettings& S = *ctx.settings;
+  const LightSet& lights = *ctx.lights;
   const int depth = paths.depth[p];
   const bool spec = paths.specular[p] != 0;
   const Vec3 beta = paths.beta(p);
-  const uint64_t key = sample_key(S.seed, paths.pixel[p], paths.sample[p]);
+  const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, paths.pixel[p], paths.sample[p]);
+  // MIS: emitters found by a diffuse BSDF ray count too, weighted against next-event estimation.
+  const bool mis = S.mis && !S.hemisphere;
+  const bool sees_emitters = spec || (mis && depth > 0);
+  const float bsdf_pdf = paths.bsdf_pdf[p];
 
-  // After a specular bounce the light-list rectangles and the ambient sky are visible.
-  if (spec) {
-    float tl;
+  // The light-list rectangles are not in the BVH: test them along the ray.
+  if (sees_emitters && !lights.area_rects.empty()) {
+    float tl, lpdf = 0.f;
     Vec3 Le;
-    if (!ctx.lights->area_rects.empty() && ctx.lights->hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le)) {
-      if (bounce_recorded(S, depth)) paths.add_radiance(p, beta * Le);
+    if (lights.hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le, &lpdf)) {
+      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.area_samples) * lpdf);
+      if (bounce_recorded(S, depth)) paths.add_radiance(p, beta * Le * w);
       return;
     }
   }
   if (!hit.valid()) {
-    if (spec && ctx.lights->has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth))
-      paths.add_radiance(p, beta * ctx.lights->ambient);
+    if (sees_emitters && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
+      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.ambient_samples) * lights.ambient_pdf(glm::normalize(ray.d)));
+      paths.add_radiance(p, beta * lights.ambient * w);
+    }
     return;
   }
   const SurfacePoint sp = surface_point(*ctx.scene, ray, hit);
@@ -51,22 +65,36 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   if (glm::dot(ns, ng) < 0.f) ns = -ns;
 
   if (mat.emission.x > 0.f || mat.emission.y > 0.f || mat.emission.z > 0.f) {
-    const bool seen = depth == 0 ? (front || mat.emission_camera_only) : (spec && front && !mat.emission_camera_only);
-    if (seen && bounce_recorded(S, depth)) paths.add_radiance(p, beta * mat.emission);
+    const bool seen = depth == 0 ? (front || mat.emission_camera_only) : (sees_emitters && front && !mat.emission_camera_only);
+    if (seen && bounce_recorded(S, depth)) {
+      float w = 1.f;
+      if (depth > 0 && !spec && !(hit.prim & kSphereBit)) {
+        Vec3 a, b, c;
+        ctx.scene->tris.corners(hit.prim, a, b, c);
+        const float area = 0.5f * glm::length(glm::cross(b - a, c - a));
+        const float len = glm::length(ray.d);
+        const float lpdf = lights.mesh_light_pdf(hit.prim, area, hit.t * len, -glm::dot(sp.ng, ray.d) / len);
+        w = power_heuristic(bsdf_pdf, float(lights.mesh_samples) * lpdf);
+        if (lpdf == 0.f) w = 1.f;  // an emitter next-event estimation never samples
+      }
+      paths.add_radiance(p, beta * mat.emission * w);
+    }
   }
   if (depth + 1 > S.max_depth) return;
   const Vec3 wo = -glm::normalize(ray.d);
+  const bool can_continue = depth + 1 < S.max_depth || (mat.is_delta() && depth + 1 <= S.max_depth);
 
   if (mat.has_diffuse() && ctx.direct_enabled && bounce_recorded(S, depth + 1)) {
     const Vec3 f = diffuse_f(mat);
     const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.offset_scale);
     if (!S.hemisphere) {
       uint32_t slot = kSlotLightBase;
-      for (const LightUnit& u : ctx.lights->units) {
+      for (const LightUnit& u : lights.units) {
         const float inv_n = 1.f / float(u.samples);
         for (int j = 0; j < u.samples; ++j, slot += 3) {
-          LightSample ls = ctx.lights->sample(*ctx.scene, u, sp.p, rand_at(key, depth, slot),
-                                              rand_at(key, depth, slot + 1), rand_at(key, depth, slot + 2));
+          float u1, u2;
+          rng.get2(uint32_t(depth), slot, u1, u2);
+          LightSample ls = lights.sample(*ctx.scene, u, sp.p, u1, u2, rng.get1(uint32_t(depth), slot + 2));
           if (!ls.valid) continue;
           const float cos_s = glm::dot(ns, ls.wi);
           if (!(cos_s > 0.f) || !(glm::dot(ng, ls.wi) > 0.f)) continue;
@@ -82,14 +110,18 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
             sr.d = ls.wi;
             sr.tmax = kInf;
           }
-          shadow(sr, beta * f * (cos_s * inv_n) * ls.value);
+          // The BSDF ray may find this light too (when it is traced): weight both.
+          const float w = (mis && can_continue && !ls.delta) ? power_heuristic(float(u.samples) * ls.pdf, cos_s * kInvPi) : 1.f;
+          shadow(sr, beta * f * (cos_s * inv_n * w) * ls.value);
         }
       }
     } else {
       const float inv_n = 1.f / float(ctx.probe_count);
       for (int j = 0; j < ctx.probe_count; ++j) {
         uint32_t slot = kSlotLightBase + 2 * uint32_t(j);
-        Vec3 l = sample_uniform_hemisphere(rand_at(key, depth, slot), rand_at(key, depth, slot + 1));
+        float u1, u2;
+        rng.get2(uint32_t(depth), slot, u1, u2);
+        Vec3 l = sample_uniform_hemisphere(u1, u2);
         Vec3 wi = to_world(l, ns);
         if (!(glm::dot(wi, ng) > 0.f) || !(l.z > 0.f)) continue;
         Ray pr;
@@ -100,10 +132,10 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     }
   }
 
-  const bool can_continue = depth + 1 < S.max_depth || (mat.is_delta() && depth + 1 <= S.max_depth);
   if (!can_continue) return;
-  BsdfSample bs = sample_bsdf(mat, wo, ns, front, rand_at(key, depth, kSlotBsdf0), rand_at(key, depth, kSlotBsdf1),
-                              rand_at(key, depth, kSlotBsdf2));
+  float b0, b1;
+  rng.get2(uint32_t(depth), kSlotBsdf0, b0, b1);
+  BsdfSample bs = sample_bsdf(mat, wo, ns, front, b0, b1, rng.get1(uint32_t(depth), kSlotBsdf2));
   if (!bs.valid) return;
   const float cos_g = glm::dot(bs.wi, ng);
   if (!bs.delta && !(cos_g > 0.f)) return;
@@ -115,6 +147,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   paths.set_beta(p, nb);
   paths.depth[p] = uint16_t(depth + 1);
   paths.specular[p] = bs.delta ? 1 : 0;
+  paths.bsdf_pdf[p] = bs.delta ? 0.f : cosine_hemisphere_pdf(glm::dot(bs.wi, ns));
   next(nr);
 }
 
@@ -142,8 +175,8 @@ inline bool roulette_survives(const StageContext& ctx, uint32_t p, PathQueue& pa
   const Vec3 beta = paths.beta(p);
   const float q = survival_probability(S, depth, beta);
   if (q >= 1.f) return true;
-  const uint64_t key = sample_key(S.seed, paths.pixel[p], paths.sample[p]);
-  if (rand_at(key, uint32_t(depth), kSlotRoulette) >= q) return false;
+  const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, paths.pixel[p], paths.sample[p]);
+  if (rng.get1(uint32_t(depth), kSlotRoulette) >= q) return false;
   paths.set_beta(p, beta / q);
   return true;
 }
@@ -151,18 +184,27 @@ inline bool roulette_survives(const StageContext& ctx, uint32_t p, PathQueue& pa
 /// Camera ray of (pixel, sample): uniform offset inside the pixel, optional thin lens.
 inline Ray camera_ray(const StageContext& ctx, uint32_t pixel, uint32_t sample) {
   const RenderSettings& S = *ctx.settings;
-  const uint64_t key = sample_key(S.seed, pixel, sample);
+  const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, pixel, sample);
   const int x = int(pixel % uint32_t(S.width)), y = int(pixel / uint32_t(S.width));
-  const float sx = (float(x) + rand_at(key, 0, kSlotPixelX)) / float(S.width);
+  float jx, jy;
+  rng.get2(0, kSlotPixelX, jx, jy);
+  if (S.filter == PixelFilter::BlackmanHarris) {
+    const BlackmanHarrisTable& bh = blackman_harris_table();
+    jx = 0.5f + bh.sample(jx);
+    jy = 0.5f + bh.sample(jy);
+  }
+  const float sx = (float(x) + jx) / float(S.width);
   // Row 0 is the top of the image; the sensor's (0,0) is bottom-left.
-  const float sy = 1.f - (float(y) + rand_at(key, 0, kSlotPixelY)) / float(S.height);
+  const float sy = 1.f - (float(y) + jy) / float(S.height);
   Ray r = ctx.camera->generate_ray(sx, sy);
   if (S.lens_radius > 0.f) {
     // Thin lens: focus plane at focal_distance along the view axis.
     const Vec3 view = -ctx.camera->c2w[2];
     const float ft = S.focal_distance / glm::dot(r.d, view);
     const Vec3 focus = r.o + ft * r.d;
-    const Vec2 d = sample_concentric_disk(rand_at(key, 0, kSlotLensU), rand_at(key, 0, kSlotLensV)) * S.lens_radius;
+    float lu, lv;
+    rng.get2(0, kSlotLensU, lu, lv);
+    const Vec2 d = sample_concentric_disk(lu, lv) * S.lens_radius;
     r.o = r.o + d.x * ctx.camera->c2w[0] + d.y * ctx.camera->c2w[1];
     r.d = glm::normalize(focus - r.o);
   }

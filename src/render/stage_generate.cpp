@@ -18,6 +18,7 @@ void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels
       paths.sample[i] = s;
       paths.depth[i] = 0;
       paths.specular[i] = 0;
+      paths.bsdf_pdf[i] = 0.f;
       rays.push(camera_ray(ctx, pixel, s), uint32_t(i));
     }
   }

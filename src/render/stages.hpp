@@ -33,7 +33,7 @@ inline bool bounce_recorded(const RenderSettings& s, int bounce) {
   return s.accumulate_bounces ? bounce <= s.max_depth : bounce == s.max_depth;
 }
 
-/// RNG slots of one bounce (rand_at(key, bounce, slot)).
+/// Sample-stream slots of one bounce (PixelSampler::get1/get2(bounce, slot); a 2D pair uses slot and slot + 1).
 enum RandSlot : uint32_t {
   kSlotPixelX = 0, kSlotPixelY, kSlotLensU, kSlotLensV,
   kSlotBsdf0, kSlotBsdf1, kSlotBsdf2, kSlotRoulette, kSlotLightBase

@@ -1,0 +1,60 @@
+// Random numbers: PCG32 check values of RAYS.md, and the Owen-scrambled Sobol sampler's
+// stratification and uniformity.
+#include "core/rng.hpp"
+
+#include <doctest/doctest.h>
+
+#include <set>
+
+using namespace pt;
+
+TEST_CASE("PCG32 matches RAYS.md's check values") {
+  Pcg32 a(42, 1), b(42, 2);
+  for (uint32_t want : {0x4df1ccf9u, 0xe5838752u, 0x58ed9e10u, 0xf3e37b51u}) CHECK(a.next() == want);
+  for (uint32_t want : {0xff85ecc9u, 0x4de4d2f6u, 0x72eb3394u, 0x16ee6127u}) CHECK(b.next() == want);
+}
+
+TEST_CASE("Sobol sampler: the first 16 samples of a 2D pair are a (0,4,2)-net") {
+  for (uint32_t pixel : {0u, 17u, 99999u}) {
+    for (uint32_t slot : {0u, 4u, 8u, 31u}) {
+      // Every elementary interval of area 1/16 (16x1, 8x2, 4x4, 2x8, 1x16) holds exactly one point.
+      for (int bx : {1, 2, 4, 8, 16}) {
+        const int by = 16 / bx;
+        std::set<int> cells;
+        for (uint32_t s = 0; s < 16; ++s) {
+          PixelSampler ps = PixelSampler::make(SamplerKind::Sobol, 7, pixel, s);
+          float u, v;
+          ps.get2(2, slot, u, v);
+          REQUIRE(u >= 0.f);
+          REQUIRE(u < 1.f);
+          REQUIRE(v >= 0.f);
+          REQUIRE(v < 1.f);
+          cells.insert(int(u * bx) * by + int(v * by));
+        }
+        CHECK(cells.size() == 16);
+      }
+    }
+  }
+}
+
+TEST_CASE("Sobol sampler: 1D dimensions are stratified, pairs and pixels decorrelated") {
+  std::set<int> strata;
+  for (uint32_t s = 0; s < 64; ++s) strata.insert(int(PixelSampler::make(SamplerKind::Sobol, 0, 5, s).get1(1, 7) * 64));
+  CHECK(strata.size() == 64);
+  // Different pixels and different slots give different sequences.
+  float a = PixelSampler::make(SamplerKind::Sobol, 0, 5, 3).get1(1, 7), b = PixelSampler::make(SamplerKind::Sobol, 0, 6, 3).get1(1, 7),
+        c = PixelSampler::make(SamplerKind::Sobol, 0, 5, 3).get1(1, 8);
+  CHECK(a != b);
+  CHECK(a != c);
+  // Mean and correlation over many pixels of the first sample: uniform and uncorrelated.
+  double su = 0, sv = 0, suv = 0;
+  const int n = 200000;
+  for (int p = 0; p < n; ++p) {
+    float u, v;
+    PixelSampler::make(SamplerKind::Sobol, 3, uint32_t(p), 0).get2(0, 4, u, v);
+    su += u, sv += v, suv += double(u) * v;
+  }
+  CHECK(su / n == doctest::Approx(0.5).epsilon(0.01));
+  CHECK(sv / n == doctest::Approx(0.5).epsilon(0.01));
+  CHECK(suv / n - (su / n) * (sv / n) == doctest::Approx(0.0).epsilon(0.005));
+}
