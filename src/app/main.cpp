@@ -116,7 +116,7 @@ int run(int argc, char** argv) {
       return !(s.target_error > 0 && e.relmse <= s.target_error);
     };
   }
-  RenderOutput out = renderer.render([&](size_t d, size_t t) { prog.update(d, t); }, on_pass);
+  RenderOutput out = renderer.render([&](size_t d, size_t t, uint64_t rays) { prog.update(d, t, rays); }, on_pass);
   prog.finish();
   if (progressive) {
     uint32_t spp_reached = 0;

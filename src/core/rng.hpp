@@ -94,7 +94,7 @@ struct PixelSampler {
   static PixelSampler make(SamplerKind kind, uint64_t render_seed, uint32_t pixel, uint32_t sample) {
     PixelSampler s;
     s.kind = kind;
-    s.key = sample_key(render_seed, pixel, sample);
+    if (kind == SamplerKind::Random) s.key = sample_key(render_seed, pixel, sample);
     s.seed = hash32(uint32_t(render_seed * 0x9e3779b9u) ^ hash32(pixel + 0x632be5abu));
     s.rev_index = reverse_bits32(sample);
     return s;
@@ -103,13 +103,13 @@ struct PixelSampler {
   /// The pair's shuffled sample index: i = owen_scramble(sample, ds) (Burley 2020, sec. 4).
   uint32_t shuffled(uint32_t ds) const { return reverse_bits32(laine_karras(rev_index, ds)); }
   static float to_unit(uint32_t x) { return float(x >> 8) * 0x1p-24f; }
-  float get1(uint32_t bounce, uint32_t slot) const {
+  __attribute__((always_inline)) float get1(uint32_t bounce, uint32_t slot) const {
     if (kind == SamplerKind::Random) return rand_at(key, bounce, slot);
     const uint32_t ds = dim_seed(bounce, slot);
     // Sobol dimension 0 is the van der Corput radical inverse: reversed, it is the index itself.
     return to_unit(reverse_bits32(laine_karras(shuffled(ds), ds * 0x2c1b3c6du + 1u)));
   }
-  void get2(uint32_t bounce, uint32_t slot, float& u, float& v) const {
+  __attribute__((always_inline)) void get2(uint32_t bounce, uint32_t slot, float& u, float& v) const {
     if (kind == SamplerKind::Random) {
       u = rand_at(key, bounce, slot);
       v = rand_at(key, bounce, slot + 1);

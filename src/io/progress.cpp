@@ -7,7 +7,7 @@ namespace pt {
 Progress::Progress(bool enabled, bool terminal)
     : enabled_(enabled), terminal_(terminal), start_(std::chrono::steady_clock::now()), last_(start_) {}
 
-void Progress::update(size_t done, size_t total) {
+void Progress::update(size_t done, size_t total, uint64_t rays) {
   if (!enabled_ || total == 0) return;
   std::unique_lock<std::mutex> lock(m_, std::try_to_lock);
   if (!lock.owns_lock() && done != total) return;
@@ -23,14 +23,16 @@ void Progress::update(size_t done, size_t total) {
     char bar[31];
     for (int i = 0; i < 30; ++i) bar[i] = i < bars ? '#' : '.';
     bar[30] = 0;
-    std::fprintf(stderr, "\r[%s] %3d%%  elapsed %.1fs  ETA %.1fs ", bar, int(frac * 100), elapsed, eta);
+    std::fprintf(stderr, "\r[%s] %3d%%  elapsed %.1fs  ETA %.1fs  %.1f Mrays/s ", bar, int(frac * 100), elapsed, eta,
+                 elapsed > 0 ? double(rays) / elapsed / 1e6 : 0.0);
     std::fflush(stderr);
     drew_ = true;
   } else {
     int decile = int(frac * 10);
     if (decile > last_decile_) {
       last_decile_ = decile;
-      std::fprintf(stderr, "[PathTracer] progress %d%% (%.1fs)\n", decile * 10, elapsed);
+      std::fprintf(stderr, "[PathTracer] progress %d%% (%.1fs, %.1f Mrays/s)\n", decile * 10, elapsed,
+                   elapsed > 0 ? double(rays) / elapsed / 1e6 : 0.0);
       std::fflush(stderr);
     }
   }

@@ -2,6 +2,7 @@
 // Progress: a bar with elapsed time, ETA and rays/s on a terminal, a plain line per 10% otherwise.
 #include <chrono>
 #include <cstddef>
+#include <cstdint>
 #include <mutex>
 
 namespace pt {
@@ -10,7 +11,7 @@ class Progress {
  public:
   Progress(bool enabled, bool terminal);
   /// Thread-safe; called once per finished tile.
-  void update(size_t done, size_t total);
+  void update(size_t done, size_t total, uint64_t rays);
   void finish();
 
  private:

@@ -258,15 +258,21 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
   const std::vector<Tile> tl = tiles();
   ThreadCounters tc;
   std::atomic<size_t> done{0}, done_tiles{0};
+  // Rays so far for the progress line: each thread adds its tile's count once per tile (no atomics
+  // in the hot loop).
+  std::atomic<uint64_t> rays_so_far{0};
+  auto tile_rays = [&](TraceCounters& c, uint64_t before) { rays_so_far += c.rays() - before; };
   auto t0 = std::chrono::steady_clock::now();
   if (settings_.mode != RenderMode::Path) {
     std::vector<float> cost(size_t(W) * size_t(H), 0.f);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
       TraceCounters& c = tc.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
+        const uint64_t before = c.rays();
         render_tile_debug(tl[i], out.image, cost, c);
+        tile_rays(c, before);
         size_t d = ++done;
-        if (progress) progress(d, tl.size());
+        if (progress) progress(d, tl.size(), rays_so_far.load());
       }
     });
     if (settings_.mode == RenderMode::BvhCost) {
@@ -299,10 +305,12 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
         TraceCounters& c = tc.local();
         WavefrontQueues& q = queues.local();
         for (size_t i = r.begin(); i != r.end(); ++i) {
+          const uint64_t before = c.rays();
           if (settings_.wavefront) render_tile_wavefront(tl[i], s0, s1, film, done, c, q);
           else render_tile_path(tl[i], s0, s1, film, done, c);
+          tile_rays(c, before);
           size_t d = ++done_tiles;
-          if (progress && !on_pass) progress(d, tl.size());
+          if (progress && !on_pass) progress(d, tl.size(), rays_so_far.load());
         }
       });
     };
@@ -339,7 +347,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
         size_t nd = 0;
         for (uint8_t d : done) nd += d;
         rep.converged = settings_.adaptive ? double(nd) / double(done.size()) : 0.0;
-        if (progress) progress(size_t(end), size_t(spp));
+        if (progress) progress(size_t(end), size_t(spp), rays_so_far.load());
         if (!on_pass(rep, out.image)) break;
         if (settings_.time_budget > 0 && rep.seconds >= settings_.time_budget) break;
         if (settings_.adaptive && nd == done.size()) break;

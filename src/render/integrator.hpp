@@ -28,8 +28,8 @@ struct RenderOutput {
   RenderStats stats;
 };
 
-/// Called after each finished tile: (tiles done, tiles total).
-using ProgressFn = std::function<void(size_t, size_t)>;
+/// Called after each finished tile: (work done, work total, rays traced so far).
+using ProgressFn = std::function<void(size_t, size_t, uint64_t)>;
 
 /// What a progressive pass reached.
 struct PassReport {

@@ -3,7 +3,10 @@
 // 1/r^2 falloff, directional lights, the ambient +Y hemisphere, and emissive triangles of OBJ
 // scenes grouped into one mesh light sampled by power.
 #include "core/math.hpp"
+#include "render/sampling.hpp"
 #include "scene/scene.hpp"
+
+#include <algorithm>
 
 #include <vector>
 
@@ -53,5 +56,80 @@ struct LightSet {
   float ambient_pdf(const Vec3& d) const { return d.y > 0.f ? d.y * kInvPi : 0.f; }
   size_t unit_count() const { return units.size(); }
 };
+
+inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, float u1, float u2, float u3) const {
+  LightSample s;
+  auto finite_point = [&](const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area) {
+    Vec3 d = q - p;
+    float d2 = glm::dot(d, d);
+    if (!(d2 > 0.f)) return;
+    float dist = std::sqrt(d2);
+    Vec3 wi = d / dist;
+    float cos_l = -glm::dot(wi, nl);
+    if (!(cos_l > 0.f)) return;  // one-sided emitters
+    s.wi = wi;
+    s.target = offset_ray_origin(q, nl, offset_scale);
+    s.dist = glm::length(s.target - p);
+    // Area pdf to solid angle: pdf_w = pdf_A * d^2 / cos_l.
+    s.value = radiance * (cos_l / (pdf_area * d2));
+    s.pdf = pdf_area * d2 / cos_l;
+    s.valid = std::isfinite(s.value.x) && std::isfinite(s.value.y) && std::isfinite(s.value.z);
+  };
+  if (u.light < 0) {
+    size_t k = size_t(std::upper_bound(mesh_cdf.begin(), mesh_cdf.end(), u3) - mesh_cdf.begin());
+    k = std::min(k, mesh_cdf.size() - 1);
+    float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);
+    uint32_t t = mesh_tris[k];
+    Vec3 a, b, c;
+    scene.tris.corners(t, a, b, c);
+    Vec3 cr = glm::cross(b - a, c - a);
+    float area = 0.5f * glm::length(cr);
+    if (!(prob > 0.f) || !(area > 0.f)) return s;
+    float b1, b2;
+    sample_triangle(u1, u2, b1, b2);
+    Vec3 q = (1.f - b1 - b2) * a + b1 * b + b2 * c;
+    finite_point(q, cr / (2.f * area), mesh_radiance[k], prob / area);
+    return s;
+  }
+  const Light& L = lights[size_t(u.light)];
+  switch (L.kind) {
+    case LightKind::Area: {
+      Vec3 q = L.position + (u1 - 0.5f) * L.edge_u + (u2 - 0.5f) * L.edge_v;
+      finite_point(q, L.direction, L.radiance, 1.f / L.area);
+      return s;
+    }
+    case LightKind::Point: {
+      Vec3 d = L.position - p;
+      float d2 = glm::dot(d, d);
+      if (!(d2 > 0.f)) return s;
+      s.dist = std::sqrt(d2);
+      s.wi = d / s.dist;
+      s.target = L.position;
+      s.value = L.radiance / d2;
+      s.valid = s.delta = true;
+      return s;
+    }
+    case LightKind::Directional: {
+      s.wi = L.direction;
+      s.dist = kInf;
+      s.value = L.radiance;
+      s.valid = s.delta = true;
+      return s;
+    }
+    case LightKind::Ambient: {
+      // Cosine-weighted around +Y: pdf = cos_y / pi, radiance L where wi.y > 0.
+      Vec3 l = sample_cosine_hemisphere(u1, u2);
+      if (!(l.z > 0.f)) return s;
+      s.wi = Vec3(l.x, l.z, l.y);
+      s.dist = kInf;
+      s.value = L.radiance * (kPi / l.z);
+      s.pdf = l.z * kInvPi;
+      s.valid = true;
+      return s;
+    }
+    case LightKind::Triangle: break;
+  }
+  return s;
+}
 
 }  // namespace pt
