@@ -91,6 +91,26 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
   return mask;
 }
 
+/// The children whose boxes the ray overlaps (mask), nearest first: at most 4, insertion sort.
+/// Returns how many; refs/dists are filled in order.
+PT_FORCEINLINE int sort_hit_children(const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef refs[4], float dists[4]) {
+  alignas(16) float d[4];
+  tn.store_aligned(d);
+  int k = 0;
+  for (int i = 0; i < 4; ++i) {
+    if (!(mask >> i & 1)) continue;
+    int j = k++;
+    while (j > 0 && dists[j - 1] > d[i]) {
+      dists[j] = dists[j - 1];
+      refs[j] = refs[j - 1];
+      --j;
+    }
+    dists[j] = d[i];
+    refs[j] = n.child[i];
+  }
+  return k;
+}
+
 /// Entry distances are rounded like exit distances; culling against the closest hit allows for it
 /// so that hits at equal t (shared edges) in another subtree are still found (tie rule).
 inline constexpr float kCullScale = 1.0f + 2.0f * gamma(3);
@@ -128,23 +148,9 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
       vfloat4 tn;
       uint32_t mask = intersect_node(n, br, ray.tmin, tmax, tn);
       if (mask) {
-        alignas(16) float d[4];
-        tn.store_aligned(d);
-        // Gather hit children, sort by entry distance (at most 4: insertion sort).
         ChildRef cr[4];
         float cd[4];
-        int k = 0;
-        for (int i = 0; i < 4; ++i) {
-          if (!(mask >> i & 1)) continue;
-          int j = k++;
-          while (j > 0 && cd[j - 1] > d[i]) {
-            cd[j] = cd[j - 1];
-            cr[j] = cr[j - 1];
-            --j;
-          }
-          cd[j] = d[i];
-          cr[j] = n.child[i];
-        }
+        const int k = sort_hit_children(n, mask, tn, cr, cd);
         for (int i = k - 1; i >= 1; --i) {
           st.ref[sp] = cr[i];
           st.tnear[sp] = cd[i];
@@ -234,22 +240,9 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
           continue;
         }
         // Nearest child first: occluders near the origin (the usual case) are found sooner.
-        alignas(16) float d[4];
-        tn.store_aligned(d);
         ChildRef cr[4];
         float cd[4];
-        int k = 0;
-        for (int i = 0; i < 4; ++i) {
-          if (!(mask >> i & 1)) continue;
-          int j = k++;
-          while (j > 0 && cd[j - 1] > d[i]) {
-            cd[j] = cd[j - 1];
-            cr[j] = cr[j - 1];
-            --j;
-          }
-          cd[j] = d[i];
-          cr[j] = n.child[i];
-        }
+        const int k = sort_hit_children(n, mask, tn, cr, cd);
         for (int i = k - 1; i >= 1; --i) st.ref[sp++] = cr[i];
         cur = cr[0];
         continue;

@@ -202,13 +202,8 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
               ctx_, ray, h, 0, one,
               [&](const Ray& sr, const Vec3& contrib) {
                 ++c.shadow_rays;
-                if (settings_.hemisphere) {
-                  Hit ph = accel_->closest(sr, c);
-                  Vec3 Le = probe_radiance(ctx_, sr, ph);
-                  if (max_component(Le) > 0.f) one.add_radiance(0, contrib * Le);
-                } else if (!accel_->occluded(sr, c)) {
-                  one.add_radiance(0, contrib);
-                }
+                const Vec3 add = trace_shadow_entry(ctx_, sr, contrib, c);
+                if (max_component(add) > 0.f) one.add_radiance(0, add);
               },
               [&](const Ray& nr) {
                 has_next = true;

@@ -168,6 +168,16 @@ inline Vec3 probe_radiance(const StageContext& ctx, const Ray& r, const Hit& h) 
 
 namespace pt {
 
+/// What one shadow-queue entry adds: the contribution when the light sample is unoccluded, or,
+/// with -H, the contribution times what the hemisphere probe finds.
+inline Vec3 trace_shadow_entry(const StageContext& ctx, const Ray& r, const Vec3& contrib, TraceCounters& c) {
+  if (ctx.settings->hemisphere) {
+    const Vec3 Le = probe_radiance(ctx, r, ctx.accel->closest(r, c));
+    return max_component(Le) > 0.f ? contrib * Le : Vec3(0.f);
+  }
+  return ctx.accel->occluded(r, c) ? Vec3(0.f) : contrib;
+}
+
 /// Russian roulette for path p about to trace its continuation; false: the path ends here.
 inline bool roulette_survives(const StageContext& ctx, uint32_t p, PathQueue& paths) {
   const RenderSettings& S = *ctx.settings;

@@ -4,16 +4,9 @@ namespace pt {
 
 void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue& paths, TraceCounters& c) {
   const size_t n = shadows.size();
-  const bool probes = ctx.settings->hemisphere;
   for (size_t i = 0; i < n; ++i) {
-    const Ray r = shadows.ray(i);
-    if (probes) {
-      Hit h = ctx.accel->closest(r, c);
-      Vec3 Le = probe_radiance(ctx, r, h);
-      if (max_component(Le) > 0.f) paths.add_radiance(shadows.path[i], shadows.contrib(i) * Le);
-    } else if (!ctx.accel->occluded(r, c)) {
-      paths.add_radiance(shadows.path[i], shadows.contrib(i));
-    }
+    const Vec3 add = trace_shadow_entry(ctx, shadows.ray(i), shadows.contrib(i), c);
+    if (max_component(add) > 0.f) paths.add_radiance(shadows.path[i], add);
   }
   c.shadow_rays += n;
 }
