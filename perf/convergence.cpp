@@ -67,6 +67,7 @@ int main(int argc, char** argv) {
   std::string scene_path, out_dir = "perf/results", cache_dir = "perf/cache", only;
   int w = 240, h = 180, depth = 5, ref_spp = 4096, max_spp = 1 << 16;
   PixelFilter filter = PixelFilter::Box;
+  bool pairs = false;
   double budget = 8.0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -79,9 +80,10 @@ int main(int argc, char** argv) {
     else if (a == "--out") out_dir = next();
     else if (a == "--cache") cache_dir = next();
     else if (a == "--only") only = next();
+    else if (a == "--pairs") pairs = true;
     else if (a == "--filter") filter = next() == "bh" ? PixelFilter::BlackmanHarris : PixelFilter::Box;
     else if (a == "-h" || a == "--help") {
-      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--filter box|bh]\n");
+      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--filter box|bh] [--pairs]\n");
       return 0;
     } else scene_path = a;
   }
@@ -130,6 +132,9 @@ int main(int argc, char** argv) {
         {"importance -l 1 no MIS", [](RenderSettings& s) { s.mis = false; }},
         {"importance -l 4", [](RenderSettings& s) { s.light_samples = 4; }},
         {"importance -l 16", [](RenderSettings& s) { s.light_samples = 16; }},
+        {"importance -l 64", [](RenderSettings& s) { s.light_samples = 64; }},
+        {"rr throughput from bounce 1", [](RenderSettings& s) { s.rr_min_depth = 1; }},
+        {"rr throughput from bounce 5", [](RenderSettings& s) { s.rr_min_depth = 5; }},
         {"rr fixed 0.35", [](RenderSettings& s) { s.rr = RouletteMode::Fixed; }},
         {"rr off", [](RenderSettings& s) { s.rr = RouletteMode::Off; }},
         {"adaptive 32 0.05", [](RenderSettings& s) { s.adaptive = true; s.batch = 32; s.tolerance = 0.05f; }},
@@ -159,6 +164,28 @@ int main(int argc, char** argv) {
             << c.passes[i].converged << "\n";
       std::printf("%-18s %6u spp in %5.2f s, relMSE %.3e\n", strat.name.c_str(), c.passes.back().spp, c.passes.back().seconds, c.relmse.back());
       curves.push_back(std::move(c));
+    }
+    if (pairs) {
+      std::ofstream pm(out_dir + "/" + name + "_pairs.md");
+      pm << "| -s / -l | hemisphere: time (s) | hemisphere: relMSE | importance: time (s) | importance: relMSE |\n|---|---|---|---|---|\n";
+      for (int k = 0; k < 3; ++k) {  // 8/4, 16/8, 32/16 (64/32 and 128/64 take minutes at -m 6)
+        const int spp = 8 << k, l = 4 << k;
+        double t[2], e[2];
+        for (int hs = 0; hs < 2; ++hs) {
+          RenderSettings s = base;
+          s.spp = spp;
+          s.light_samples = l;
+          s.hemisphere = hs == 0;
+          s.seed = 1;
+          RenderOutput o = Renderer(scene, s).render();
+          t[hs] = o.stats.render_seconds;
+          e[hs] = image_error(o.image, ref).relmse;
+        }
+        char row[256];
+        std::snprintf(row, sizeof row, "| %d / %d | %.2f | %.3e | %.2f | %.3e |\n", spp, l, t[0], e[0], t[1], e[1]);
+        pm << row;
+        std::printf("pairs %s", row);
+      }
     }
     std::ofstream md(out_dir + "/" + name + "_convergence.md");
     md << "| strategy | time to relMSE 1e-2 (s) | time to 1e-3 (s) | relMSE at " << budget / 4 << " s | relMSE at " << budget << " s |\n";
