@@ -45,6 +45,35 @@ inline ImageMean image_mean(const RgbImage& img) {
   return m;
 }
 
+/// Image mean, its standard error and the worst pixel against an expected value, from the film's
+/// illuminance moments (pixels are independent; the per-pixel variances are pooled).
+struct PixelStats {
+  double mean = 0, se = 0;   ///< image mean and its standard error
+  double worst_z = 0;        ///< largest |pixel - expected| / pooled pixel standard error
+};
+
+inline PixelStats stats_against(const RenderOutput& out, double expected) {
+  PixelStats st;
+  const Film& f = out.film;
+  double sum = 0, var = 0;
+  size_t np = 0;
+  for (size_t p = 0; p < f.pixels(); ++p) {
+    uint32_t n = f.n[p];
+    if (n < 2) continue;
+    double mu = f.sum_y[p] / n;
+    sum += mu;
+    var += std::max(0.0, (f.sum_y2[p] - n * mu * mu) / (n - 1)) / n;
+    ++np;
+  }
+  st.mean = sum / double(np);
+  st.se = std::sqrt(var) / double(np);
+  // Every pixel of a furnace estimates the same value: pool the per-pixel variances.
+  const double pixel_se = std::sqrt(var / double(np));
+  for (size_t p = 0; p < f.pixels(); ++p)
+    if (f.n[p] >= 2) st.worst_z = std::max(st.worst_z, std::fabs(f.sum_y[p] / f.n[p] - expected) / pixel_se);
+  return st;
+}
+
 inline RenderSettings small_settings(int w, int h, int spp) {
   RenderSettings s;
   s.width = w;

@@ -8,33 +8,6 @@ using namespace pt;
 
 namespace {
 
-struct PixelStats {
-  double mean = 0, se = 0;   ///< image mean and its standard error
-  double worst_z = 0;        ///< largest |pixel - expected| / pooled pixel standard error
-};
-
-PixelStats stats_against(const RenderOutput& out, double expected) {
-  PixelStats st;
-  const Film& f = out.film;
-  double sum = 0, var = 0;
-  size_t np = 0;
-  for (size_t p = 0; p < f.pixels(); ++p) {
-    uint32_t n = f.n[p];
-    if (n < 2) continue;
-    double mu = f.sum_y[p] / n;
-    sum += mu;
-    var += std::max(0.0, (f.sum_y2[p] - n * mu * mu) / (n - 1)) / n;
-    ++np;
-  }
-  st.mean = sum / double(np);
-  st.se = std::sqrt(var) / double(np);
-  // Every pixel of a furnace estimates the same value: pool the per-pixel variances.
-  const double pixel_se = std::sqrt(var / double(np));
-  for (size_t p = 0; p < f.pixels(); ++p)
-    if (f.n[p] >= 2) st.worst_z = std::max(st.worst_z, std::fabs(f.sum_y[p] / f.n[p] - expected) / pixel_se);
-  return st;
-}
-
 RenderSettings inside_camera(int w, int h, int spp, int depth) {
   RenderSettings s = test::small_settings(w, h, spp);
   s.max_depth = depth;
@@ -62,7 +35,7 @@ TEST_CASE("furnace: inside a closed diffuse sphere emitting Le, every pixel conv
     Renderer r(s, set);
     RenderOutput out = r.render();
     const double expected = 1.0 / (1.0 - albedo);
-    PixelStats st = stats_against(out, expected);
+    test::PixelStats st = test::stats_against(out, expected);
     const double rays_per_path = double(out.stats.counters.rays()) / double(out.stats.samples);
     MESSAGE("albedo " << albedo << ": mean " << st.mean << " +- " << st.se << " (expected " << expected << "), worst pixel z "
                       << st.worst_z << ", " << rays_per_path << " rays per path");
@@ -90,7 +63,7 @@ TEST_CASE("point light at the centre of a diffuse sphere: albedo I / (pi R^2 (1 
   Renderer r(s, set);
   RenderOutput out = r.render();
   const double expected = albedo * I / (kPi * R * R * (1 - albedo));
-  PixelStats st = stats_against(out, expected);
+  test::PixelStats st = test::stats_against(out, expected);
   MESSAGE("mean " << st.mean << " +- " << st.se << " (expected " << expected << "), worst pixel z " << st.worst_z);
   CHECK(std::fabs(st.mean - expected) < 5 * st.se);
   CHECK(st.worst_z < 6.0);

@@ -82,14 +82,9 @@ TEST_CASE("stiff transport: emitting furnace at albedo 0.99 and 0.999, -m 10000,
     set.camera.look_at = Vec3(0, 0, -1);
     set.camera.vfov = 90.f;
     RenderOutput out = Renderer(s, set).render();
-    const Film& f = out.film;
-    double sum = 0, var = 0;
-    for (size_t p = 0; p < f.pixels(); ++p) {
-      double mu = f.sum_y[p] / f.n[p];
-      sum += mu;
-      var += std::max(0.0, (f.sum_y2[p] - f.n[p] * mu * mu) / (f.n[p] - 1)) / f.n[p];
-    }
-    const double mean = sum / f.pixels(), se = std::sqrt(var) / f.pixels(), expected = 1.0 / (1.0 - albedo);
+    const double expected = 1.0 / (1.0 - albedo);
+    const test::PixelStats st = test::stats_against(out, expected);
+    const double mean = st.mean, se = st.se;
     const double path_len = double(out.stats.counters.camera_rays + out.stats.counters.bounce_rays) / double(out.stats.samples);
     MESSAGE("albedo " << albedo << ": mean " << mean << " +- " << se << " (expected " << expected << "), mean path length " << path_len
                       << " segments, " << out.stats.render_seconds << " s");
