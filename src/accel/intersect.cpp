@@ -4,6 +4,27 @@
 
 namespace pt {
 
+namespace {
+/// Every sphere against the ray, keeping the closest (shared by both oracles).
+void closest_sphere(const Scene& s, Ray& ray, Hit& best) {
+  for (size_t i = 0; i < s.spheres.size(); ++i) {
+    float t;
+    const uint32_t id = uint32_t(i) | kSphereBit;
+    if (intersect_sphere(ray, s.spheres.center(i), s.spheres.r[i], t) && closer(t, id, best)) {
+      best = Hit{t, id, 0.f, 0.f};
+      ray.tmax = t;
+    }
+  }
+}
+bool any_sphere(const Scene& s, const Ray& r) {
+  for (size_t i = 0; i < s.spheres.size(); ++i) {
+    float t;
+    if (intersect_sphere(r, s.spheres.center(i), s.spheres.r[i], t)) return true;
+  }
+  return false;
+}
+}  // namespace
+
 Hit brute_force_closest(const Scene& s, const Ray& r) {
   Hit best;
   if (!ray_is_valid(r)) return best;
@@ -18,14 +39,7 @@ Hit brute_force_closest(const Scene& s, const Ray& r) {
       ray.tmax = t;
     }
   }
-  for (size_t i = 0; i < s.spheres.size(); ++i) {
-    float t;
-    uint32_t id = uint32_t(i) | kSphereBit;
-    if (intersect_sphere(ray, s.spheres.center(i), s.spheres.r[i], t) && closer(t, id, best)) {
-      best = Hit{t, id, 0.f, 0.f};
-      ray.tmax = t;
-    }
-  }
+  closest_sphere(s, ray, best);
   return best;
 }
 
@@ -38,11 +52,7 @@ bool brute_force_any(const Scene& s, const Ray& r) {
     float t, b1, b2;
     if (intersect_triangle(r, w, a, b, c, t, b1, b2)) return true;
   }
-  for (size_t i = 0; i < s.spheres.size(); ++i) {
-    float t;
-    if (intersect_sphere(r, s.spheres.center(i), s.spheres.r[i], t)) return true;
-  }
-  return false;
+  return any_sphere(s, r);
 }
 
 BruteForceOracle::BruteForceOracle(const Scene& s) : scene_(s) {
@@ -84,14 +94,7 @@ Hit BruteForceOracle::closest(const Ray& r) const {
       ray.tmax = t;
     }
   }
-  for (size_t i = 0; i < scene_.spheres.size(); ++i) {
-    float t;
-    uint32_t id = uint32_t(i) | kSphereBit;
-    if (intersect_sphere(ray, scene_.spheres.center(i), scene_.spheres.r[i], t) && closer(t, id, best)) {
-      best = Hit{t, id, 0.f, 0.f};
-      ray.tmax = t;
-    }
-  }
+  closest_sphere(scene_, ray, best);
   return best;
 }
 
@@ -104,11 +107,7 @@ bool BruteForceOracle::any(const Ray& r) const {
     float t, b1, b2;
     if (intersect_triangle(r, w, v_[3 * i], v_[3 * i + 1], v_[3 * i + 2], t, b1, b2)) return true;
   }
-  for (size_t i = 0; i < scene_.spheres.size(); ++i) {
-    float t;
-    if (intersect_sphere(r, scene_.spheres.center(i), scene_.spheres.r[i], t)) return true;
-  }
-  return false;
+  return any_sphere(scene_, r);
 }
 
 SurfacePoint surface_point(const Scene& s, const Ray& r, const Hit& h) {

@@ -95,7 +95,6 @@ inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Ve
         s.wi = glm::normalize(-wo / eta + (cos_i / eta - cos_t) * n);
         // Radiance scales by 1/eta^2 across the interface (Veach 1997, 5.2).
         s.weight = m.transmittance / (eta * eta);
-        if (m.kind == MaterialKind::Refraction) s.weight *= (1.f - F) > 0.f ? 1.f : 0.f;
       }
       s.delta = s.valid = true;
       return s;

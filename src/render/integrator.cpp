@@ -62,7 +62,6 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
   ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
   ctx_.direct_enabled = scene.features.can_light_sample();
-  ctx_.offset_scale = lights_.offset_scale;
 
   std::string k;
   if (settings_.mode == RenderMode::Normals) k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";
@@ -155,7 +154,8 @@ void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Fi
     if (settings_.adaptive && (begin % batch == 0 || begin == uint32_t(settings_.spp))) {
       StageTimer tm(c, TraceCounters::kAdaptive);
       // The stage compacts the list in order; what it drops is done.
-      std::vector<uint32_t> before = pixels;
+      std::vector<uint32_t>& before = q.pixels_before;
+      before.assign(pixels.begin(), pixels.end());
       adaptive_stage(film, settings_, pixels);
       size_t k = 0;
       for (uint32_t p : before) {
@@ -187,15 +187,7 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
         Ray ray = camera_ray(ctx_, pixel, s);
         bool camera = true;
         while (true) {
-          Hit h = accel_->closest(ray, c);
-          if (camera && camera_accel_) {
-            Ray r2 = ray;
-            r2.tmax = h.valid() ? h.t : ray.tmax;
-            Hit h2 = camera_accel_->closest(r2, c);
-            if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
-          }
-          if (camera) ++c.camera_rays;
-          else ++c.bounce_rays;
+          const Hit h = trace_closest(ctx_, ray, camera, c);
           bool has_next = false;
           Ray next;
           shade_vertex(

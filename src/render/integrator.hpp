@@ -47,7 +47,7 @@ struct WavefrontQueues {
   RayQueue rays, next;
   HitQueue hits;
   ShadowQueue shadows;
-  std::vector<uint32_t> pixels;
+  std::vector<uint32_t> pixels, pixels_before;
 };
 
 class Renderer {

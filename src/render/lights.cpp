@@ -8,8 +8,6 @@ namespace pt {
 
 LightSet LightSet::build(const Scene& scene, int light_samples) {
   LightSet ls;
-  const Bounds3 b = scene.bounds();
-  ls.offset_scale = b.valid() ? pt::offset_scale(b.lo, b.hi) : 1.f;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;
   for (size_t i = 0; i < scene.lights.size(); ++i) {
@@ -32,7 +30,7 @@ LightSet LightSet::build(const Scene& scene, int light_samples) {
       ls.ambient += L.radiance;
     }
   }
-  ls.area_samples = ls.mesh_samples = ls.ambient_samples = ns;
+  ls.samples_per_light = ns;
   ls.tri_light.assign(scene.tris.size(), -1);
   for (size_t k = 0; k < ls.mesh_tris.size(); ++k) ls.tri_light[ls.mesh_tris[k]] = int32_t(k);
   if (!ls.mesh_tris.empty()) {

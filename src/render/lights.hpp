@@ -38,10 +38,9 @@ struct LightSet {
   std::vector<LightUnit> units;        ///< what one shading point samples
   std::vector<int> area_rects;         ///< indices of area lights (for probe/specular hits)
   std::vector<int32_t> tri_light;      ///< triangle -> index into mesh_tris, or -1
-  int area_samples = 1, mesh_samples = 1, ambient_samples = 1;  ///< NEE samples per light (-l)
+  int samples_per_light = 1;           ///< -l: next-event samples per area, mesh and ambient light
   bool has_ambient = false;
   Vec3 ambient{0.f};
-  float offset_scale = 1.f;            ///< scene magnitude for offset_ray_origin
 
   static LightSet build(const Scene& scene, int light_samples);
   /// Sample light unit u from point p (ng: geometric normal toward the side being lit).
@@ -68,7 +67,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
     float cos_l = -glm::dot(wi, nl);
     if (!(cos_l > 0.f)) return;  // one-sided emitters
     s.wi = wi;
-    s.target = offset_ray_origin(q, nl, offset_scale);
+    s.target = offset_ray_origin(q, nl, scene.offset_scale);
     s.dist = glm::length(s.target - p);
     // Area pdf to solid angle: pdf_w = pdf_A * d^2 / cos_l.
     s.value = radiance * (cos_l / (pdf_area * d2));

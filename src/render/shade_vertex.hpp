@@ -45,14 +45,14 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     float tl, lpdf = 0.f;
     Vec3 Le;
     if (lights.hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le, &lpdf)) {
-      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.area_samples) * lpdf);
+      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lpdf);
       if (bounce_recorded(S, depth)) paths.add_radiance(p, beta * Le * w);
       return;
     }
   }
   if (!hit.valid()) {
     if (sees_emitters && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
-      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.ambient_samples) * lights.ambient_pdf(glm::normalize(ray.d)));
+      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.ambient_pdf(glm::normalize(ray.d)));
       paths.add_radiance(p, beta * lights.ambient * w);
     }
     return;
@@ -74,8 +74,8 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
         const float area = 0.5f * glm::length(glm::cross(b - a, c - a));
         const float len = glm::length(ray.d);
         const float lpdf = lights.mesh_light_pdf(hit.prim, area, hit.t * len, -glm::dot(sp.ng, ray.d) / len);
-        w = power_heuristic(bsdf_pdf, float(lights.mesh_samples) * lpdf);
-        if (lpdf == 0.f) w = 1.f;  // an emitter next-event estimation never samples
+        // An emitter next-event estimation never samples has lpdf 0: the weight is then 1.
+        w = power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lpdf);
       }
       paths.add_radiance(p, beta * mat.emission * w);
     }
@@ -86,7 +86,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
 
   if (mat.has_diffuse() && ctx.direct_enabled && bounce_recorded(S, depth + 1)) {
     const Vec3 f = diffuse_f(mat);
-    const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.offset_scale);
+    const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.scene->offset_scale);
     if (!S.hemisphere) {
       uint32_t slot = kSlotLightBase;
       for (const LightUnit& u : lights.units) {
@@ -142,7 +142,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   const Vec3 nb = beta * bs.weight;
   if (!(max_component(nb) > 0.f)) return;
   Ray nr;
-  nr.o = offset_ray_origin(sp.p, cos_g > 0.f ? ng : -ng, ctx.offset_scale);
+  nr.o = offset_ray_origin(sp.p, cos_g > 0.f ? ng : -ng, ctx.scene->offset_scale);
   nr.d = bs.wi;
   paths.set_beta(p, nb);
   paths.depth[p] = uint16_t(depth + 1);

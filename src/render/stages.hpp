@@ -25,7 +25,6 @@ struct StageContext {
   std::vector<ShadingMaterial> materials;
   int probe_count = 1;                  ///< -H: hemisphere samples per shading point
   bool direct_enabled = true;           ///< false when nothing can be light-sampled
-  float offset_scale = 1.f;             ///< scene magnitude for offset_ray_origin
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o).
@@ -38,6 +37,20 @@ enum RandSlot : uint32_t {
   kSlotPixelX = 0, kSlotPixelY, kSlotLensU, kSlotLensV,
   kSlotBsdf0, kSlotBsdf1, kSlotBsdf2, kSlotRoulette, kSlotLightBase
 };
+
+/// Closest hit of one ray; camera rays also see the camera-only emitters. Counts the ray.
+inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray, TraceCounters& c) {
+  Hit h = ctx.accel->closest(r, c);
+  if (camera_ray && ctx.camera_only) {
+    Ray r2 = r;
+    r2.tmax = h.valid() ? h.t : r.tmax;
+    const Hit h2 = ctx.camera_only->closest(r2, c);
+    if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
+  }
+  if (camera_ray) ++c.camera_rays;
+  else ++c.bounce_rays;
+  return h;
+}
 
 /// generate: one camera ray per (pixel, sample) with a uniform sub-pixel offset (and a thin lens
 /// when -b > 0). Paths are laid out pixel-major, samples in order.

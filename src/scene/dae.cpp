@@ -163,8 +163,7 @@ class DaeParser {
   void add_camera(const pugi::xml_node& cam, const Mat4& m, const pugi::xml_node& where);
   void add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t material,
                     const pugi::xml_node& where);
-  void add_mesh(const pugi::xml_node& geom, const pugi::xml_node& mesh, const Mat4& m,
-                uint32_t material);
+  void add_mesh(const pugi::xml_node& mesh, const Mat4& m, uint32_t material);
 };
 
 Material DaeParser::parse_effect(const pugi::xml_node& effect, const std::string& name) {
@@ -343,8 +342,7 @@ void DaeParser::add_camera(const pugi::xml_node& cam, const Mat4& m, const pugi:
   c.present = true;
 }
 
-void DaeParser::add_mesh(const pugi::xml_node& geom, const pugi::xml_node& mesh, const Mat4& m,
-                         uint32_t material) {
+void DaeParser::add_mesh(const pugi::xml_node& mesh, const Mat4& m, uint32_t material) {
   struct Source {
     std::vector<double> data;
     size_t stride = 3, count = 0;
@@ -457,13 +455,12 @@ void DaeParser::add_mesh(const pugi::xml_node& geom, const pugi::xml_node& mesh,
       corner += k;
     }
   }
-  (void)geom;
 }
 
 void DaeParser::add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t material,
                              const pugi::xml_node& where) {
   if (auto mesh = geom.child("mesh")) {
-    add_mesh(geom, mesh, m, material);
+    add_mesh(mesh, m, material);
     return;
   }
   for (auto t : geom.child("extra").children("technique")) {

@@ -92,6 +92,9 @@ void Scene::finalize() {
     lights.push_back(L);
   }
 
+  const Bounds3 bb = bounds();
+  offset_scale = bb.valid() ? pt::offset_scale(bb.lo, bb.hi) : 1.f;
+
   SceneFeatures f;
   f.triangles = tris.size() > 0;
   f.spheres = spheres.size() > 0;

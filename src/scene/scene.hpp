@@ -135,6 +135,7 @@ struct Scene {
   CameraDesc camera;
   bool is_cs184 = false;  ///< loaded from COLLADA: course framing and emitter rule apply
   SceneFeatures features;
+  float offset_scale = 1.f;  ///< coordinate magnitude for offset_ray_origin (set by finalize)
 
   uint32_t add_material(const Material& m) {
     materials.push_back(m);

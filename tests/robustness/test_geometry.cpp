@@ -142,7 +142,7 @@ TEST_CASE("self-intersection: triangles at 10^U(-8,8) and spheres at 10^U(-4,4) 
     if (!h.valid()) continue;
     SurfacePoint sp = surface_point(s, in, h);
     Vec3 side = glm::dot(sp.ng, in.d) < 0 ? sp.ng : -sp.ng;
-    Vec3 o = offset_ray_origin(sp.p, side, offset_scale(s.bounds().lo, s.bounds().hi));
+    Vec3 o = offset_ray_origin(sp.p, side, s.offset_scale);
     Bvh4 bvh = build_bvh4(s);
     Accel acc(s, bvh);
     TraceCounters tc;
@@ -179,7 +179,7 @@ TEST_CASE("self-intersection: triangles at 10^U(-8,8) and spheres at 10^U(-4,4) 
     Hit h = acc.closest(in, tc);
     if (!h.valid()) continue;
     SurfacePoint sp = surface_point(s, in, h);
-    Vec3 o = offset_ray_origin(sp.p, sp.ng, offset_scale(s.bounds().lo, s.bounds().hi));
+    Vec3 o = offset_ray_origin(sp.p, sp.ng, s.offset_scale);
     for (int j = 0; j < 1000; ++j) {
       Vec3 d = random_dir();
       if (glm::dot(d, sp.ng) < 0) d = -d;
