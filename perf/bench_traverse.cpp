@@ -28,6 +28,8 @@ struct Options {
   int reps = 5;
   size_t gen_tris = 1000000;
   std::vector<std::string> only;
+  std::string embree_quality = "high";
+  double split = -1;  ///< pre-split budget; < 0: the BuildOptions default
 };
 
 Scene generated_mesh(size_t target_tris) {
@@ -69,14 +71,15 @@ std::vector<Ray> to_rays(const std::vector<RayRecord>& rec) {
 struct EmbreeScene {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
+  RTCBuildQuality quality = RTC_BUILD_QUALITY_HIGH;
   void build(const Scene& s, int threads) {
     release();
     std::string cfg = "threads=" + std::to_string(threads);
     device = rtcNewDevice(cfg.c_str());
     scene = rtcNewScene(device);
-    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    rtcSetSceneBuildQuality(scene, quality);
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    rtcSetGeometryBuildQuality(g, RTC_BUILD_QUALITY_HIGH);
+    rtcSetGeometryBuildQuality(g, quality);
     float* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, s.tris.vertex_count()));
     for (size_t i = 0; i < s.tris.vertex_count(); ++i) {
       v[3 * i] = s.tris.px[i];
@@ -152,15 +155,18 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   Bvh4 bvh;
   {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
-    for (int i = 0; i < opt.reps; ++i) builds.push_back(bench::time_seconds([&] { bvh = build_bvh4(mesh); }));
+    BuildOptions bo;
+    if (opt.split >= 0) bo.split_budget = opt.split;
+    for (int i = 0; i < opt.reps; ++i) builds.push_back(bench::time_seconds([&] { bvh = build_bvh4(mesh, bo); }));
   }
   double our_build = bench::median(builds);
   double bpt = double(bvh.stats.bytes()) / double(mesh.tris.size());
-  std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f\n", opt.reps, our_build, bpt,
-              bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost);
+  std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n", opt.reps,
+              our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
   Accel accel(mesh, bvh);
 #ifdef PT_HAVE_EMBREE
   EmbreeScene es;
+  es.quality = opt.embree_quality == "medium" ? RTC_BUILD_QUALITY_MEDIUM : opt.embree_quality == "low" ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH;
   std::vector<double> eb;
   for (int i = 0; i < opt.reps; ++i) eb.push_back(bench::time_seconds([&] { es.build(mesh, 2); }));
   double emb_build = bench::median(eb);
@@ -174,7 +180,8 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
     std::vector<Ray> rays;
     bool occ;
   } sets[] = {{"primary", to_rays(primary), false}, {"diffuse", to_rays(diffuse), false}, {"shadow", to_rays(shadow), true}};
-  std::printf("%-8s %7s %10s %10s %8s %10s %10s\n", "rays", "threads", "ours Mr/s", "Embree", "ratio", "nodes/ray", "tests/ray");
+  std::printf("%-8s %7s %10s %10s %8s %10s %10s %10s %8s %8s %6s\n", "rays", "threads", "ours Mr/s", "Embree", "ratio", "nodes/ray", "tests/ray",
+              "packet", "pk/ours", "pk nodes", "differ");
   for (auto& set : sets) {
     const size_t n = set.rays.size();
     std::vector<Hit> hits(n);
@@ -195,6 +202,22 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       TraceCounters tot = merge(tc);
       double nodes = double(tot.nodes_visited), tests = double(tot.prim_tests);
       double traced = double(n) * double(opt.reps + 1);
+      tc.clear();
+      // Packets of Accel::kPacketRays consecutive rays of the set (the same answers ray by ray).
+      std::vector<Hit> ph(n);
+      std::vector<uint8_t> po(n);
+      auto packets = [&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
+          TraceCounters& c = tc.local();
+          if (set.occ) accel.occluded_packet(set.rays.data() + r.begin(), r.size(), po.data() + r.begin(), c);
+          else accel.closest_packet(set.rays.data() + r.begin(), r.size(), ph.data() + r.begin(), c);
+        });
+      };
+      double packet_rate = mrays(n, opt.reps, packets);
+      TraceCounters ptot = merge(tc);
+      size_t packet_diff = 0;
+      for (size_t i = 0; i < n; ++i)
+        packet_diff += set.occ ? po[i] != occ[i] : (ph[i].prim != hits[i].prim || ph[i].t != hits[i].t);
       double emb_rate = 0;
 #ifdef PT_HAVE_EMBREE
       std::vector<Hit> eh(n);
@@ -226,8 +249,9 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
                     hit_diff, prim_diff, max_rel, n);
       }
 #endif
-      std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f\n", set.name, threads, our_rate, emb_rate, emb_rate > 0 ? our_rate / emb_rate : 0.0,
-                  nodes / traced, tests / traced);
+      std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f %10.2f %8.2f %8.2f %6zu\n", set.name, threads, our_rate, emb_rate,
+                  emb_rate > 0 ? our_rate / emb_rate : 0.0, nodes / traced, tests / traced, packet_rate, packet_rate / our_rate,
+                  double(ptot.nodes_visited) / traced, packet_diff);
       tc.clear();
     }
   }
@@ -244,8 +268,10 @@ int main(int argc, char** argv) {
     else if (a == "--size" && i + 2 < argc) { opt.w = std::atoi(argv[++i]); opt.h = std::atoi(argv[++i]); }
     else if (a == "--gen" && i + 1 < argc) opt.gen_tris = std::strtoull(argv[++i], nullptr, 10);
     else if (a == "--only" && i + 1 < argc) opt.only.push_back(argv[++i]);
+    else if (a == "--embree-quality" && i + 1 < argc) opt.embree_quality = argv[++i];
+    else if (a == "--split" && i + 1 < argc) opt.split = std::atof(argv[++i]);
     else {
-      std::printf("usage: bench_traverse [--n RAYS] [--reps K] [--size W H] [--gen TRIANGLES] [--only MESH]...\n");
+      std::printf("usage: bench_traverse [--n RAYS] [--reps K] [--size W H] [--gen TRIANGLES] [--only MESH]... [--embree-quality low|medium|high] [--split BUDGET]\n");
       return a == "-h" || a == "--help" ? 0 : 2;
     }
   }

@@ -68,6 +68,7 @@ int main(int argc, char** argv) {
   int w = 240, h = 180, depth = 5, ref_spp = 4096, max_spp = 1 << 16;
   PixelFilter filter = PixelFilter::Box;
   bool pairs = false;
+  int pair_levels = 3;
   double budget = 8.0;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -81,9 +82,10 @@ int main(int argc, char** argv) {
     else if (a == "--cache") cache_dir = next();
     else if (a == "--only") only = next();
     else if (a == "--pairs") pairs = true;
+    else if (a == "--pair-levels") pair_levels = std::max(1, std::min(8, std::atoi(next().c_str())));
     else if (a == "--filter") filter = next() == "bh" ? PixelFilter::BlackmanHarris : PixelFilter::Box;
     else if (a == "-h" || a == "--help") {
-      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--filter box|bh] [--pairs]\n");
+      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--filter box|bh] [--pairs] [--pair-levels K (8/4 up to (8<<(K-1))/(4<<(K-1)), default 3)]\n");
       return 0;
     } else scene_path = a;
   }
@@ -168,7 +170,7 @@ int main(int argc, char** argv) {
     if (pairs) {
       std::ofstream pm(out_dir + "/" + name + "_pairs.md");
       pm << "| -s / -l | hemisphere: time (s) | hemisphere: relMSE | importance: time (s) | importance: relMSE |\n|---|---|---|---|---|\n";
-      for (int k = 0; k < 3; ++k) {  // 8/4, 16/8, 32/16 (64/32 and 128/64 take minutes at -m 6)
+      for (int k = 0; k < pair_levels; ++k) {  // 8/4, 16/8, 32/16, ...: 64/32 and 128/64 take minutes at -m 6
         const int spp = 8 << k, l = 4 << k;
         double t[2], e[2];
         for (int hs = 0; hs < 2; ++hs) {

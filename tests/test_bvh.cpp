@@ -129,8 +129,8 @@ Compare compare_with_oracle(const Scene& s, const Bvh4& bvh, const std::vector<R
       });
 }
 
-void check_scene(const Scene& s, size_t nrays, uint64_t seed) {
-  Bvh4 bvh = build_bvh4(s);
+void check_scene(const Scene& s, size_t nrays, uint64_t seed, const BuildOptions& opt = {}) {
+  Bvh4 bvh = build_bvh4(s, opt);
   CHECK(validate_bvh4(bvh, s) == "");
   std::vector<Ray> rays = random_rays(s, nrays, seed);
   Compare c = compare_with_oracle(s, bvh, rays);
@@ -311,4 +311,92 @@ TEST_CASE("rays with zero direction components and NaN rays") {
   CHECK_FALSE(acc.closest(bad, tc).valid());
   CHECK_FALSE(acc.occluded(bad, tc));
   CHECK(tc.rejected_rays == before + 2);
+}
+
+TEST_CASE("pre-split trees: valid, and equal to brute force") {
+  BuildOptions split;
+  split.split_budget = 0.3;
+  for (const char* f : {"keenan/building.dae", "sky/CBbunny.dae"}) {
+    std::string name = f;
+    CAPTURE(name);
+    Scene s = load_dae(test::shared_scene(f));
+    Bvh4 bvh = build_bvh4(s, split);
+    CHECK(bvh.stats.split_refs > s.tris.size() / 5);  // the budget is used
+    CHECK(bvh.stats.split_refs <= s.tris.size() * 3 / 10);
+    CHECK(validate_bvh4(bvh, s) == "");
+    check_scene(s, 50000, 17, split);
+  }
+  check_scene(soup(5000, 2, 1.f, 2.f), 30000, 18, split);  // heavy overlap, long triangles
+  // A broken pre-split tree is caught: a triangle dropped from every leaf.
+  Scene s = soup(200, 19, 1.f, 3.f);
+  Bvh4 bvh = build_bvh4(s, split);
+  REQUIRE(bvh.stats.split_refs > 0);
+  REQUIRE(validate_bvh4(bvh, s) == "");
+  Bvh4 broken = bvh;
+  uint32_t victim = broken.tri_packs[0].prim[0];
+  for (Tri4& p : broken.tri_packs)
+    for (uint32_t& id : p.prim)
+      if (id == victim) id = kNoHit;
+  CHECK(validate_bvh4(broken, s) != "");
+}
+
+TEST_CASE("packet traversal gives every ray the single-ray answer") {
+  auto check = [](const Scene& s, const Bvh4& bvh, const std::vector<Ray>& rays) {
+    Accel acc(s, bvh);
+    TraceCounters single, packet;
+    std::vector<Hit> ph(rays.size());
+    std::vector<uint8_t> po(rays.size());
+    acc.closest_packet(rays.data(), rays.size(), ph.data(), packet);
+    acc.occluded_packet(rays.data(), rays.size(), po.data(), packet);
+    size_t hit_diff = 0, occ_diff = 0, hits = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+      Hit h = acc.closest(rays[i], single);
+      hits += h.valid();
+      hit_diff += h.prim != ph[i].prim || h.t != ph[i].t || h.b1 != ph[i].b1 || h.b2 != ph[i].b2;
+      occ_diff += acc.occluded(rays[i], single) != bool(po[i]);
+    }
+    CHECK(hit_diff == 0);
+    CHECK(occ_diff == 0);
+    CHECK(hits > rays.size() / 10);
+    CHECK(packet.rejected_rays == single.rejected_rays);
+    return hits;
+  };
+  // Coherent rays: a pinhole camera's grid (rays of one packet share an octant), with a
+  // count that is not a multiple of the packet size, a NaN ray and a shortened ray among them.
+  Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
+  Bvh4 bb = build_bvh4(bunny);
+  const Bounds3 box = bunny.bounds();
+  const Vec3 eye = box.center() + Vec3(0.f, 0.f, 2.5f * box.extent().z);
+  std::vector<Ray> cam;
+  for (int y = 0; y < 61; ++y)
+    for (int x = 0; x < 67; ++x) {
+      Ray r;
+      r.o = eye;
+      r.d = glm::normalize(Vec3((x - 33) / 60.f, (y - 30) / 60.f, -1.f));
+      cam.push_back(r);
+    }
+  cam[100].d = Vec3(NAN, 0.f, -1.f);
+  cam[200].tmax = 0.5f * box.extent().z;
+  check(bunny, bb, cam);
+  // Incoherent rays (packets with mixed octants go ray by ray), spheres and triangles mixed.
+  Scene mixed = soup(3000, 9);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> U(-1.f, 1.f);
+  for (int i = 0; i < 300; ++i) mixed.spheres.add(Vec3(U(rng), U(rng), U(rng)) * 10.f, 0.3f, 0);
+  mixed.finalize();
+  check(mixed, build_bvh4(mixed), random_rays(mixed, 20000, 23));
+  // Spheres only, coherent: rays from one point toward a 2D grid.
+  Scene sp;
+  uint32_t m = sp.add_material(Material{});
+  for (int i = 0; i < 400; ++i) sp.spheres.add(Vec3(U(rng) * 10.f, U(rng) * 10.f, -20.f + U(rng) * 5.f), 0.5f, m);
+  sp.finalize();
+  std::vector<Ray> grid;
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 40; ++x) {
+      Ray r;
+      r.o = Vec3(0.f);
+      r.d = glm::normalize(Vec3((x - 20) / 40.f, (y - 20) / 40.f, -1.f));
+      grid.push_back(r);
+    }
+  check(sp, build_bvh4(sp), grid);
 }

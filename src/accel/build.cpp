@@ -207,6 +207,161 @@ class Builder {
   BuildOptions opt_;
 };
 
+// Triangle pre-splitting (Karras & Aila 2013, "Fast Parallel Construction of High-Quality Bounding
+// Volume Hierarchies", sec. 4): long diagonal triangles get loose boxes that overlap everything;
+// splitting their references at planes of a global dyadic grid before the SAH build gives tighter
+// boxes where such triangles dominate (architecture). A triangle may then sit in several leaves.
+
+/// Bounds of the part of triangle v inside box (Sutherland-Hodgman in double, rounded outward,
+/// then clamped to the box's exact planes). Empty when the part is empty.
+Bounds3 clipped_triangle_bounds(const Vec3 v[3], const Bounds3& box) {
+  struct P { double x[3]; };
+  P poly[16], next[16];
+  int n = 3;
+  for (int i = 0; i < 3; ++i)
+    for (int a = 0; a < 3; ++a) poly[i].x[a] = v[i][a];
+  for (int a = 0; a < 3 && n > 0; ++a)
+    for (int side = 0; side < 2 && n > 0; ++side) {
+      const double plane = side ? double(box.hi[a]) : double(box.lo[a]);
+      auto inside = [&](const P& q) { return side ? q.x[a] <= plane : q.x[a] >= plane; };
+      int m = 0;
+      for (int i = 0; i < n; ++i) {
+        const P& cur = poly[i];
+        const P& nxt = poly[(i + 1) % n];
+        const bool ci = inside(cur), ni = inside(nxt);
+        if (ci) next[m++] = cur;
+        if (ci != ni) {
+          const double t = (plane - cur.x[a]) / (nxt.x[a] - cur.x[a]);
+          P q;
+          for (int k = 0; k < 3; ++k) q.x[k] = cur.x[k] + t * (nxt.x[k] - cur.x[k]);
+          q.x[a] = plane;
+          next[m++] = q;
+        }
+      }
+      n = m;
+      std::copy(next, next + n, poly);
+    }
+  Bounds3 out;
+  if (n == 0) return out;
+  double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], poly[i].x[a]);
+      hi[a] = std::max(hi[a], poly[i].x[a]);
+    }
+  for (int a = 0; a < 3; ++a) {
+    // Outward by one float ulp beyond the double value's rounding, then inside the box.
+    out.lo[a] = std::max(box.lo[a], next_float_down(float(lo[a])));
+    out.hi[a] = std::min(box.hi[a], next_float_up(float(hi[a])));
+  }
+  return out;
+}
+
+/// The splitting plane for a fragment box: the coarsest plane of the scene's dyadic grid strictly
+/// inside the box along its longest axis (Karras & Aila), else its midpoint.
+bool split_plane(const Bounds3& box, const Bounds3& scene_box, int& axis, float& pos) {
+  const Vec3 e = box.extent();
+  axis = (e.x >= e.y && e.x >= e.z) ? 0 : (e.y >= e.z ? 1 : 2);
+  const double slo = scene_box.lo[axis], sext = double(scene_box.hi[axis]) - slo;
+  if (!(e[axis] > 0.f) || !(sext > 0)) return false;
+  const double ulo = (double(box.lo[axis]) - slo) / sext, uhi = (double(box.hi[axis]) - slo) / sext;
+  for (int level = 1; level <= 24; ++level) {
+    const double cells = std::ldexp(1.0, level);
+    const double k = std::floor(uhi * cells);
+    if (k / cells > ulo) {
+      pos = float(slo + sext * (k / cells));
+      if (pos > box.lo[axis] && pos < box.hi[axis]) return true;
+      break;
+    }
+  }
+  pos = 0.5f * box.lo[axis] + 0.5f * box.hi[axis];
+  return pos > box.lo[axis] && pos < box.hi[axis];
+}
+
+void split_reference(const Vec3 v[3], uint32_t id, const Bounds3& box, int count, const Bounds3& scene_box, std::vector<PrimRef>& out) {
+  int axis;
+  float pos;
+  if (count > 0 && split_plane(box, scene_box, axis, pos)) {
+    Bounds3 lb = box, rb = box;
+    lb.hi[axis] = pos;
+    rb.lo[axis] = pos;
+    lb = clipped_triangle_bounds(v, lb);
+    rb = clipped_triangle_bounds(v, rb);
+    if (lb.valid() && rb.valid()) {
+      const double el = lb.extent()[axis], er = rb.extent()[axis];
+      const int rest = count - 1;
+      const int nl = el + er > 0 ? int(std::lround(rest * el / (el + er))) : rest / 2;
+      split_reference(v, id, lb, nl, scene_box, out);
+      split_reference(v, id, rb, rest - nl, scene_box, out);
+      return;
+    }
+  }
+  PrimRef r;
+  r.lo = box.lo;
+  r.hi = box.hi;
+  r.c = 0.5f * r.lo + 0.5f * r.hi;
+  r.id = id;
+  out.push_back(r);
+}
+
+/// Replaces the first nt triangle references by their fragments; budget = extra references as a
+/// fraction of nt.
+void presplit_triangles(const Scene& scene, std::vector<PrimRef>& refs, size_t nt, double budget) {
+  if (nt == 0 || !(budget > 0)) return;
+  Bounds3 scene_box;
+  for (size_t k = 0; k < nt; ++k) {
+    scene_box.grow(refs[k].lo);
+    scene_box.grow(refs[k].hi);
+  }
+  // Priority: the box area the triangle wastes, to the power 1/4 (Karras & Aila, eq. 1).
+  std::vector<double> pri(nt);
+  double total = 0;
+  for (size_t k = 0; k < nt; ++k) {
+    Vec3 a, b, c;
+    scene.tris.corners(refs[k].id, a, b, c);
+    const glm::dvec3 e1 = glm::dvec3(b) - glm::dvec3(a), e2 = glm::dvec3(c) - glm::dvec3(a);
+    const double tri_area = 0.5 * glm::length(glm::cross(e1, e2));
+    Bounds3 bb;
+    bb.lo = refs[k].lo;
+    bb.hi = refs[k].hi;
+    const double waste = std::max(0.0, half_area_d(bb) - tri_area);
+    pri[k] = std::isfinite(waste) ? std::pow(waste, 0.25) : 0.0;
+    total += pri[k];
+  }
+  if (!(total > 0)) return;
+  // The scale whose rounded-down split counts use the budget (bisection on the count).
+  const double want = budget * double(nt);
+  auto used = [&](double sc) {
+    double u = 0;
+    for (size_t k = 0; k < nt; ++k) u += std::min(64.0, std::floor(sc * pri[k]));
+    return u;
+  };
+  double lo_s = 0, hi_s = want / total;
+  while (used(hi_s) < want && hi_s < 1e30) hi_s *= 2;
+  for (int it = 0; it < 24; ++it) {
+    const double mid = 0.5 * (lo_s + hi_s);
+    (used(mid) <= want ? lo_s : hi_s) = mid;
+  }
+  const double scale = lo_s;
+  std::vector<PrimRef> out;
+  out.reserve(size_t(double(nt) * (1.0 + budget)) + 16 + (refs.size() - nt));
+  for (size_t k = 0; k < nt; ++k) {
+    const int count = int(std::min(64.0, std::floor(scale * pri[k])));
+    if (count == 0) {
+      out.push_back(refs[k]);
+      continue;
+    }
+    Vec3 v[3];
+    scene.tris.corners(refs[k].id, v[0], v[1], v[2]);
+    Bounds3 bb;
+    bb.lo = refs[k].lo;
+    bb.hi = refs[k].hi;
+    split_reference(v, refs[k].id, bb, count, scene_box, out);
+  }
+  out.insert(out.end(), refs.begin() + long(nt), refs.end());
+  refs.swap(out);
+}
+
 }  // namespace
 
 size_t BuildStats::bytes() const {
@@ -251,6 +406,8 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   }
   bvh.stats.primitives = refs.size();
   if (refs.empty()) return bvh;
+  presplit_triangles(scene, refs, nt, opt.split_budget);
+  bvh.stats.split_refs = refs.size() - bvh.stats.primitives;
 
   Builder builder(refs, opt);
   Subtree tree;
@@ -271,6 +428,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
       else tris.push_back(refs[i].id);
     }
     std::sort(tris.begin(), tris.end());
+    tris.erase(std::unique(tris.begin(), tris.end()), tris.end());  // fragments of one triangle
     for (size_t k = 0; k < tris.size(); k += 4) {
       Tri4 p;
       for (int lane = 0; lane < 4; ++lane) {
@@ -329,6 +487,10 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
 std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
   const size_t nt = scene.tris.size(), ns = bvh.has_spheres ? scene.spheres.size() : 0;
   std::vector<int> seen_t(nt, 0), seen_s(ns, 0);
+  // Pre-split trees: a triangle may sit in several leaves, each box holding a part of it; every
+  // vertex must then lie in the box of a leaf that holds the triangle.
+  const bool split = bvh.stats.split_refs > 0;
+  std::vector<uint8_t> covered(split ? nt : 0, 0);
   std::string err;
   auto inside = [](const Bounds3& outer, const Vec3& lo, const Vec3& hi) {
     return outer.lo.x <= lo.x && outer.lo.y <= lo.y && outer.lo.z <= lo.z && outer.hi.x >= hi.x &&
@@ -351,7 +513,16 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
           Vec3 v0, v1, v2;
           scene.tris.corners(t, v0, v1, v2);
           Vec3 lo = glm::min(v0, glm::min(v1, v2)), hi = glm::max(v0, glm::max(v1, v2));
-          if (!inside(b, lo, hi)) { err = "a box does not enclose triangle " + std::to_string(t); return; }
+          if (split) {
+            const bool overlaps = b.lo.x <= hi.x && b.lo.y <= hi.y && b.lo.z <= hi.z && b.hi.x >= lo.x && b.hi.y >= lo.y && b.hi.z >= lo.z;
+            if (!overlaps) { err = "a box holds triangle " + std::to_string(t) + " but misses it"; return; }
+            const Vec3 v[3] = {v0, v1, v2};
+            for (int k = 0; k < 3; ++k)
+              if (inside(b, v[k], v[k])) covered[t] |= uint8_t(1u << k);
+          } else if (!inside(b, lo, hi)) {
+            err = "a box does not enclose triangle " + std::to_string(t);
+            return;
+          }
         }
       }
       for (uint32_t k = 0; k < L.sph_count; ++k) {
@@ -383,8 +554,12 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
   if (bvh.stats.primitives == 0) return bvh.root == kEmptyChild ? "" : "root of an empty tree";
   walk(bvh.root, bvh.bounds, 1);
   if (!err.empty()) return err;
-  for (size_t t = 0; t < nt; ++t)
-    if (seen_t[t] != ((!tri_mask || (*tri_mask)[t]) ? 1 : 0)) return "triangle " + std::to_string(t) + " appears " + std::to_string(seen_t[t]) + " times";
+  for (size_t t = 0; t < nt; ++t) {
+    const bool want = !tri_mask || (*tri_mask)[t];
+    if (split ? ((seen_t[t] > 0) != want || (want && covered[t] != 7)) : seen_t[t] != (want ? 1 : 0))
+      return "triangle " + std::to_string(t) + " appears " + std::to_string(seen_t[t]) + " times" +
+             (split && want && covered[t] != 7 ? " and a vertex lies in none of its leaves" : "");
+  }
   for (size_t s = 0; s < ns; ++s)
     if (seen_s[s] != 1) return "sphere " + std::to_string(s) + " appears " + std::to_string(seen_s[s]) + " times";
   return "";

@@ -38,6 +38,7 @@ struct LeafRecord {
 struct BuildStats {
   double seconds = 0;
   size_t primitives = 0, nodes = 0, leaves = 0, tri_packs = 0;
+  size_t split_refs = 0;  ///< extra triangle references made by pre-splitting
   int depth = 0;
   double sah_cost = 0;
   double avg_leaf_prims = 0;
@@ -49,6 +50,7 @@ struct BuildOptions {
   int bins = 32;
   int max_leaf = 4;                ///< a leaf holds at most this many primitives (one Tri4 pack)
   size_t parallel_threshold = 8192; ///< subtrees larger than this are built as parallel tasks
+  double split_budget = 0.0;        ///< pre-split triangles: extra references as a fraction of the triangles
 };
 
 struct Bvh4 {
@@ -68,7 +70,9 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt = {}, const std::vec
                 bool include_spheres = true);
 
 /// Tree invariants (every primitive in exactly one leaf, child boxes enclose their contents, no
-/// NaN boxes); returns an empty string when valid, else what is wrong.
+/// NaN boxes; pre-split trees: every triangle in at least one leaf, each leaf box overlapping its
+/// triangles and every vertex inside a leaf box that holds it); returns an empty string when
+/// valid, else what is wrong.
 std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask = nullptr);
 
 }  // namespace pt

@@ -25,8 +25,9 @@ inline bool closer(float t, uint32_t prim, const Hit& h) {
 
 /// Per-ray constants of the watertight test (Woop, Benthin, Wald 2013, JCGT 2(1)).
 struct WatertightRay {
-  int kx, ky, kz;
-  float sx, sy, sz;
+  int kx = 0, ky = 1, kz = 2;
+  float sx = 0.f, sy = 0.f, sz = 1.f;
+  WatertightRay() = default;
   explicit WatertightRay(const Vec3& d) {
     Vec3 a = glm::abs(d);
     kz = a.x > a.y ? (a.x > a.z ? 0 : 2) : (a.y > a.z ? 1 : 2);

@@ -7,6 +7,8 @@
 #include "core/counters.hpp"
 #include "core/simd.hpp"
 
+#include <algorithm>
+#include <cstring>
 #include <stdexcept>
 
 namespace pt {
@@ -67,16 +69,19 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
   const vbool4 neg = (U < zero) | (V < zero) | (W < zero);
   const vbool4 pos = (U > zero) | (V > zero) | (W > zero);
   const vbool4 edge_zero = (U == zero) | (V == zero) | (W == zero);
+  const vbool4 inside = !(neg & pos);
+  // Most packs miss every lane: stop before the depth and the division.
+  const uint32_t redo = lane_mask(edge_zero);
+  if (!(lane_mask(inside) | redo)) return 0;
   const vfloat4 det = U + V + W;
   const vfloat4 T = U * (sz * Az) + V * (sz * Bz) + W * (sz * Cz);
   const vfloat4 inv = vfloat4(1.f) / det;
   const vfloat4 t = T * inv;
-  const vbool4 ok = (!(neg & pos)) & (det != zero) & (t >= vfloat4(r.tmin)) & (t <= vfloat4(tmax));
+  const vbool4 ok = inside & (det != zero) & (t >= vfloat4(r.tmin)) & (t <= vfloat4(tmax));
   t.store_aligned(t_out);
   (V * inv).store_aligned(b1_out);
   (W * inv).store_aligned(b2_out);
   uint32_t mask = lane_mask(ok & (!edge_zero));
-  uint32_t redo = lane_mask(edge_zero);
   if (redo) {
     Ray rr = r;
     rr.tmax = tmax;
@@ -91,24 +96,33 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
   return mask;
 }
 
-/// The children whose boxes the ray overlaps (mask), nearest first: at most 4, insertion sort.
-/// Returns how many; refs/dists are filled in order.
-PT_FORCEINLINE int sort_hit_children(const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef refs[4], float dists[4]) {
-  alignas(16) float d[4];
-  tn.store_aligned(d);
-  int k = 0;
-  for (int i = 0; i < 4; ++i) {
-    if (!(mask >> i & 1)) continue;
-    int j = k++;
-    while (j > 0 && dists[j - 1] > d[i]) {
-      dists[j] = dists[j - 1];
-      refs[j] = refs[j - 1];
-      --j;
-    }
-    dists[j] = d[i];
-    refs[j] = n.child[i];
+/// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack, farthest
+/// first, and returns the nearest. Branch-free: keys (entry distance bits, lane) sorted by a
+/// 5-exchange network (entry distances are >= tmin >= 0, so their bits order like the floats;
+/// only the order, never a hit, depends on that); missed lanes sort last and are written but
+/// not counted.
+template <bool Dists>
+PT_FORCEINLINE ChildRef push_hit_children(const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack, float* dist_stack,
+                                          int& sp) {
+  alignas(16) float df[4];
+  tn.store_aligned(df);
+  uint32_t d[4];
+  std::memcpy(d, df, sizeof d);
+  uint64_t k[4];
+  for (int i = 0; i < 4; ++i) k[i] = (mask >> i & 1u) ? (uint64_t(d[i]) << 32 | uint32_t(i)) : ~uint64_t(0);
+  auto cx = [&](int a, int b) {
+    const uint64_t lo = std::min(k[a], k[b]), hi = std::max(k[a], k[b]);
+    k[a] = lo;
+    k[b] = hi;
+  };
+  cx(0, 1); cx(2, 3); cx(0, 2); cx(1, 3); cx(1, 2);
+  const int cnt = __builtin_popcount(mask);
+  for (int j = 3; j >= 1; --j) {
+    ref_stack[sp] = n.child[k[j] & 3u];
+    if constexpr (Dists) dist_stack[sp] = bits_to_float(uint32_t(k[j] >> 32));
+    sp += j < cnt;
   }
-  return k;
+  return n.child[k[0] & 3u];
 }
 
 /// Entry distances are rounded like exit distances; culling against the closest hit allows for it
@@ -123,6 +137,49 @@ struct TraversalStack {
   ChildRef ref[kSize];
   float tnear[kSize];
 };
+
+/// One leaf against one ray; counts primitive tests. Closest hit (Any = false): updates best and
+/// tmax, returns false. Any hit (Any = true): returns true at the first hit in [tmin, tmax].
+template <bool Tris, bool Spheres, bool Any>
+PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
+                              float& tmax, Hit& best, uint64_t& tests) {
+  // Triangle-only trees hold one Tri4 pack per leaf, stored at the leaf's index.
+  const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaves[leaf & ~kLeafBit];
+  const uint32_t first = (Tris && !Spheres) ? (leaf & ~kLeafBit) : L.tri_first;
+  if constexpr (Tris) {
+    for (uint32_t k = 0; k < L.tri_count; ++k) {
+      const Tri4& p = bvh.tri_packs[first + k];
+      alignas(16) float t[4], b1[4], b2[4];
+      uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
+      for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
+      for (; m; m &= m - 1) {
+        const int lane = __builtin_ctz(m);
+        if (p.prim[lane] == kNoHit) continue;
+        if constexpr (Any) return true;
+        if (closer(t[lane], p.prim[lane], best)) {
+          best = Hit{t[lane], p.prim[lane], b1[lane], b2[lane]};
+          tmax = t[lane];
+        }
+      }
+    }
+  }
+  if constexpr (Spheres) {
+    Ray rr = ray;
+    for (uint32_t k = 0; k < L.sph_count; ++k) {
+      uint32_t s = bvh.sphere_order[L.sph_first + k];
+      rr.tmax = tmax;
+      float t;
+      ++tests;
+      if (!intersect_sphere(rr, scene.spheres.center(s), scene.spheres.r[s], t)) continue;
+      if constexpr (Any) return true;
+      if (closer(t, s | kSphereBit, best)) {
+        best = Hit{t, s | kSphereBit, 0.f, 0.f};
+        tmax = t;
+      }
+    }
+  }
+  return false;
+}
 
 /// Closest hit. Tris/Spheres compile the primitive kinds the scene has; Stats counts node visits
 /// and primitive tests into c.
@@ -148,15 +205,12 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
       vfloat4 tn;
       uint32_t mask = intersect_node(n, br, ray.tmin, tmax, tn);
       if (mask) {
-        ChildRef cr[4];
-        float cd[4];
-        const int k = sort_hit_children(n, mask, tn, cr, cd);
-        for (int i = k - 1; i >= 1; --i) {
-          st.ref[sp] = cr[i];
-          st.tnear[sp] = cd[i];
-          ++sp;
+        if (!(mask & (mask - 1))) {
+          // One child: no ordering, no push.
+          cur = n.child[__builtin_ctz(mask)];
+        } else {
+          cur = push_hit_children<true>(n, mask, tn, st.ref, st.tnear, sp);
         }
-        cur = cr[0];
         if (!(cur & kLeafBit)) {
           __builtin_prefetch(&bvh.nodes[cur]);
           __builtin_prefetch(reinterpret_cast<const char*>(&bvh.nodes[cur]) + 64);
@@ -164,39 +218,7 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
         continue;
       }
     } else {
-      // Triangle-only trees hold one Tri4 pack per leaf, stored at the leaf's index.
-      const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaves[cur & ~kLeafBit];
-      const uint32_t first = (Tris && !Spheres) ? (cur & ~kLeafBit) : L.tri_first;
-      if constexpr (Tris) {
-        for (uint32_t k = 0; k < L.tri_count; ++k) {
-          const Tri4& p = bvh.tri_packs[first + k];
-          alignas(16) float t[4], b1[4], b2[4];
-          uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
-          if constexpr (Stats)
-            for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
-          while (m) {
-            int lane = __builtin_ctz(m);
-            m &= m - 1;
-            if (p.prim[lane] != kNoHit && closer(t[lane], p.prim[lane], best)) {
-              best = Hit{t[lane], p.prim[lane], b1[lane], b2[lane]};
-              tmax = t[lane];
-            }
-          }
-        }
-      }
-      if constexpr (Spheres) {
-        Ray rr = ray;
-        for (uint32_t k = 0; k < L.sph_count; ++k) {
-          uint32_t s = bvh.sphere_order[L.sph_first + k];
-          rr.tmax = tmax;
-          float t;
-          if constexpr (Stats) ++tests;
-          if (intersect_sphere(rr, scene.spheres.center(s), scene.spheres.r[s], t) && closer(t, s | kSphereBit, best)) {
-            best = Hit{t, s | kSphereBit, 0.f, 0.f};
-            tmax = t;
-          }
-        }
-      }
+      leaf_test<Tris, Spheres, false>(bvh, scene, cur, ray, wr, tmax, best, tests);
     }
     // Pop the next child still in front of the closest hit.
     do {
@@ -228,6 +250,8 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
   ChildRef cur = bvh.root;
   uint64_t nodes = 0, tests = 0;
   bool hit = false;
+  float tmax = ray.tmax;
+  Hit unused;
   while (true) {
     if (!(cur & kLeafBit)) {
       const Node4& n = bvh.nodes[cur];
@@ -240,45 +264,173 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
           continue;
         }
         // Nearest child first: occluders near the origin (the usual case) are found sooner.
-        ChildRef cr[4];
-        float cd[4];
-        const int k = sort_hit_children(n, mask, tn, cr, cd);
-        for (int i = k - 1; i >= 1; --i) st.ref[sp++] = cr[i];
-        cur = cr[0];
+        cur = push_hit_children<false>(n, mask, tn, st.ref, nullptr, sp);
         continue;
       }
-    } else {
-      const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaves[cur & ~kLeafBit];
-      const uint32_t first = (Tris && !Spheres) ? (cur & ~kLeafBit) : L.tri_first;
-      if constexpr (Tris) {
-        for (uint32_t k = 0; k < L.tri_count; ++k) {
-          const Tri4& p = bvh.tri_packs[first + k];
-          alignas(16) float t[4], b1[4], b2[4];
-          uint32_t m = intersect_tri4(p, ray, wr, ray.tmax, t, b1, b2);
-          if constexpr (Stats)
-            for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
-          for (; m; m &= m - 1)
-            if (p.prim[__builtin_ctz(m)] != kNoHit) { hit = true; goto done; }
-        }
-      }
-      if constexpr (Spheres) {
-        for (uint32_t k = 0; k < L.sph_count; ++k) {
-          uint32_t s = bvh.sphere_order[L.sph_first + k];
-          float t;
-          if constexpr (Stats) ++tests;
-          if (intersect_sphere(ray, scene.spheres.center(s), scene.spheres.r[s], t)) { hit = true; goto done; }
-        }
-      }
+    } else if (leaf_test<Tris, Spheres, true>(bvh, scene, cur, ray, wr, tmax, unused, tests)) {
+      hit = true;
+      break;
     }
     if (sp == 0) break;
     cur = st.ref[--sp];
   }
-done:
   if constexpr (Stats) {
     c.nodes_visited += nodes;
     c.prim_tests += tests;
   }
   return hit;
+}
+
+/// Coherent packets (camera rays, shadow rays toward one light): K groups of 4 rays walk the tree
+/// together. At a node, each child box is tested against 4 rays per SIMD instruction (the rays'
+/// lanes, not the boxes', so one node fetch and one ordering serve the whole packet); a child is
+/// visited with the rays whose box test passed, and leaves run the single-ray test for each of
+/// them. Per ray the box test is the single-ray one, so every ray gets the answer closest_hit /
+/// any_hit gives it (up to near-ties at sliver triangles, whose order-dependence tests/test_bvh.cpp
+/// bounds).
+template <int K>
+struct PacketStack {
+  static constexpr int kSize = 256;
+  ChildRef ref[kSize];
+  uint32_t mask[kSize];
+  alignas(16) float tnear[kSize][4 * K];
+};
+
+template <bool Tris, bool Spheres, bool Any, int K>
+void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
+  constexpr int N = 4 * K;
+  constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
+  alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
+  WatertightRay wr[N];
+  Hit best[N];
+  uint32_t alive = 0;
+  for (int l = 0; l < N; ++l) {
+    const Ray& r = rays[l < n ? l : 0];
+    const BoxRay br(r);
+    ox[l] = br.org[0]; oy[l] = br.org[1]; oz[l] = br.org[2];
+    ix[l] = br.inv[0]; iy[l] = br.inv[1]; iz[l] = br.inv[2];
+    tmin[l] = r.tmin;
+    tmax[l] = r.tmax;
+    wr[l] = WatertightRay(r.d);
+    if (l < n && ray_is_valid(r)) alive |= 1u << l;
+  }
+  // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
+  // rays point into different octants is traced ray by ray.
+  int near_idx[3], far_idx[3];
+  if (alive) {
+    const int leader = __builtin_ctz(alive);
+    const float* inv[3] = {ix, iy, iz};
+    for (int a = 0; a < 3; ++a) {
+      const bool neg = inv[a][leader] < 0.f;
+      near_idx[a] = 2 * a + neg;
+      far_idx[a] = 2 * a + 1 - neg;
+      for (uint32_t m = alive; m; m &= m - 1)
+        if ((inv[a][__builtin_ctz(m)] < 0.f) != neg) {
+          for (int l = 0; l < n; ++l) {
+            if constexpr (Any) occluded[l] = any_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+            else hits[l] = closest_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+          }
+          return;
+        }
+    }
+  }
+  if (bvh.root != kEmptyChild) c.rejected_rays += uint64_t(n - __builtin_popcount(alive));
+  uint64_t nodes = 0, tests = 0;
+  if (bvh.root != kEmptyChild && alive) {
+    PacketStack<K> st;
+    int sp = 0;
+    ChildRef cur = bvh.root;
+    uint32_t cur_mask = alive;
+    while (true) {
+      if (!(cur & kLeafBit)) {
+        const Node4& nd = bvh.nodes[cur];
+        nodes += uint64_t(__builtin_popcount(cur_mask));
+        ChildRef cref[4];
+        uint32_t cmask[4];
+        float cdist[4];
+        alignas(16) float ctn[4][N];
+        int k = 0;
+        for (int i = 0; i < 4; ++i) {
+          if (nd.child[i] == kEmptyChild) continue;
+          const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]),
+              fy(nd.bounds[far_idx[1]][i]), nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
+          uint32_t m = 0;
+          for (int g = 0; g < K; ++g) {
+            const uint32_t gmask = cur_mask >> (4 * g) & 0xfu;
+            if (!gmask) continue;
+            const vfloat4 gox = vfloat4::load_aligned(ox + 4 * g), goy = vfloat4::load_aligned(oy + 4 * g),
+                          goz = vfloat4::load_aligned(oz + 4 * g);
+            const vfloat4 gix = vfloat4::load_aligned(ix + 4 * g), giy = vfloat4::load_aligned(iy + 4 * g),
+                          giz = vfloat4::load_aligned(iz + 4 * g);
+            const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
+                                          xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
+            const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
+                                          xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
+                               vfloat4(kFarScale);
+            m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
+            tn.store_aligned(ctn[k] + 4 * g);
+          }
+          if (!m) continue;
+          // Order by the entry distance of the first ray that hits the child.
+          cref[k] = nd.child[i];
+          cmask[k] = m;
+          cdist[k] = ctn[k][__builtin_ctz(m)];
+          ++k;
+        }
+        if (k) {
+          // Children nearest first: push the far ones, the farthest first.
+          int order[4] = {0, 1, 2, 3};
+          for (int a = 1; a < k; ++a)
+            for (int b = a; b > 0 && cdist[order[b - 1]] > cdist[order[b]]; --b) std::swap(order[b - 1], order[b]);
+          for (int a = k - 1; a >= 1; --a) {
+            const int ci = order[a];
+            st.ref[sp] = cref[ci];
+            st.mask[sp] = cmask[ci];
+            std::memcpy(st.tnear[sp], ctn[ci], sizeof(float) * N);
+            ++sp;
+          }
+          cur = cref[order[0]];
+          cur_mask = cmask[order[0]];
+          continue;
+        }
+      } else {
+        for (uint32_t m = cur_mask; m; m &= m - 1) {
+          const int l = __builtin_ctz(m);
+          const Ray& r = rays[l];
+          if (leaf_test<Tris, Spheres, Any>(bvh, scene, cur, r, wr[l], tmax[l], best[l], tests)) alive &= ~(1u << l);
+        }
+        if (Any && !alive) break;
+      }
+      // Pop the next entry with a ray still in front of its closest hit (any-hit: still unoccluded).
+      bool found = false;
+      while (sp > 0) {
+        --sp;
+        uint32_t m = st.mask[sp] & alive;
+        if constexpr (!Any) {
+          uint32_t keep = 0;
+          for (int g = 0; g < K; ++g) {
+            if (!(m >> (4 * g) & 0xfu)) continue;
+            const vbool4 in_front = vfloat4::load_aligned(st.tnear[sp] + 4 * g) <= vfloat4::load_aligned(tmax + 4 * g) * vfloat4(kCullScale);
+            keep |= lane_mask(in_front) << (4 * g);
+          }
+          m &= keep;
+        }
+        if (m) {
+          cur = st.ref[sp];
+          cur_mask = m;
+          found = true;
+          break;
+        }
+      }
+      if (!found) break;
+    }
+  }
+  c.nodes_visited += nodes;
+  c.prim_tests += tests;
+  for (int l = 0; l < n; ++l) {
+    if constexpr (Any) occluded[l] = ((alive >> l & 1u) == 0) && ray_is_valid(rays[l]);
+    else hits[l] = best[l];
+  }
 }
 
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
@@ -290,10 +442,32 @@ class Accel {
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
     const int kind = generic ? 3 : (bvh.has_tris ? 1 : 0) | (bvh.has_spheres ? 2 : 0);
     switch (kind) {
-      case 1: closest_ = &closest_hit<true, false, true>; any_ = &any_hit<true, false, true>; break;
-      case 2: closest_ = &closest_hit<false, true, true>; any_ = &any_hit<false, true, true>; break;
-      default: closest_ = &closest_hit<true, true, true>; any_ = &any_hit<true, true, true>; break;
+      case 1:
+        closest_ = &closest_hit<true, false, true>; any_ = &any_hit<true, false, true>;
+        closest_packet_ = &trace_packet<true, false, false, kPacketGroups>; any_packet_ = &trace_packet<true, false, true, kPacketGroups>;
+        break;
+      case 2:
+        closest_ = &closest_hit<false, true, true>; any_ = &any_hit<false, true, true>;
+        closest_packet_ = &trace_packet<false, true, false, kPacketGroups>; any_packet_ = &trace_packet<false, true, true, kPacketGroups>;
+        break;
+      default:
+        closest_ = &closest_hit<true, true, true>; any_ = &any_hit<true, true, true>;
+        closest_packet_ = &trace_packet<true, true, false, kPacketGroups>; any_packet_ = &trace_packet<true, true, true, kPacketGroups>;
+        break;
     }
+  }
+  /// Rays per packet: groups of 4 lanes.
+  static constexpr int kPacketGroups = 4;
+  static constexpr int kPacketRays = 4 * kPacketGroups;
+  /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
+  /// kPacketRays; the same answers as closest() / occluded() ray by ray.
+  void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    for (size_t i = 0; i < n; i += kPacketRays)
+      closest_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), out + i, nullptr, c);
+  }
+  void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    for (size_t i = 0; i < n; i += kPacketRays)
+      any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
   }
   Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
   bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
@@ -308,6 +482,8 @@ class Accel {
   const Bvh4* bvh_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
+  using PacketFn = void (*)(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
+  PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
 };
 
 }  // namespace pt

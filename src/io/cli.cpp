@@ -45,6 +45,7 @@ Long options:
   --file-camera                    use the .dae camera as written (default: the course framing)
   --look-from X Y Z  --look-at X Y Z  --up X Y Z  --vfov DEG   camera override
   --generic-kernels                no kernel specialization (benchmarks what it saves)
+  --packets <on|off>               trace camera rays as coherent 16-ray packets (default on)
   --reference <REF.pfm>            reference image: report error after each pass
   --error-log <FILE.csv>           rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction
   --time <SECONDS>                 stop after the pass that reaches this wall-clock budget
@@ -164,7 +165,12 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     else if (a == "--vfov") s.camera.vfov = r.real(1e-3, 179.9);
     else if (a == "--quiet") s.quiet = true;
     else if (a == "--generic-kernels") s.generic_kernels = true;
-    else if (a == "--mis") {
+    else if (a == "--packets") {
+      std::string m = r.next();
+      if (m == "on") s.packets = true;
+      else if (m == "off") s.packets = false;
+      else throw InputError("option --packets: expected on or off, got '" + m + "'");
+    } else if (a == "--mis") {
       std::string m = r.next();
       if (m == "on") s.mis = true;
       else if (m == "off") s.mis = false;

@@ -68,7 +68,8 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   else if (settings_.mode == RenderMode::BvhCost) k = "bvh-cost: generate, intersect (" + std::string(accel_->kernel_name()) + ", counting)";
   else {
     k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
-    k += ", intersect (" + std::string(accel_->kernel_name()) + (cam_only ? " + camera-only emitters" : "") + ")";
+    k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
+         (cam_only ? " + camera-only emitters" : "") + ")";
     k += ", shade (";
     k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";
     k += ")";

@@ -42,6 +42,7 @@ struct RenderSettings {
   bool wavefront = true;       ///< --integrator wavefront|path (path: the per-path baseline)
   bool pixel_variance = false; ///< keep per-pixel illuminance moments without -a (tests, error bars)
   bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)
+  bool packets = true;          ///< --packets on|off: camera rays traced as coherent packets
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;

@@ -52,6 +52,20 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
   return h;
 }
 
+/// Closest hits of n camera rays at once (a coherent packet: Accel::closest_packet), the same
+/// answers as trace_closest ray by ray. Counts the rays.
+inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, size_t n, Hit* h, TraceCounters& c) {
+  ctx.accel->closest_packet(r, n, h, c);
+  if (ctx.camera_only)
+    for (size_t i = 0; i < n; ++i) {
+      Ray r2 = r[i];
+      r2.tmax = h[i].valid() ? h[i].t : r[i].tmax;
+      const Hit h2 = ctx.camera_only->closest(r2, c);
+      if (h2.valid() && closer(h2.t, h2.prim, h[i])) h[i] = h2;
+    }
+  c.camera_rays += n;
+}
+
 /// generate: one camera ray per (pixel, sample) with a uniform sub-pixel offset (and a thin lens
 /// when -b > 0). Paths are laid out pixel-major, samples in order.
 void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
