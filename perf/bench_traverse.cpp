@@ -30,6 +30,8 @@ struct Options {
   std::vector<std::string> only;
   std::string embree_quality = "high";
   double split = -1;  ///< pre-split budget; < 0: the BuildOptions default
+  double alpha = -1;  ///< spatial-split overlap threshold; < 0: the BuildOptions default
+  std::string embree_accel;  ///< Embree device config tri_accel (e.g. bvh4.triangle4); empty: its default
 };
 
 Scene generated_mesh(size_t target_tris) {
@@ -72,9 +74,11 @@ struct EmbreeScene {
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   RTCBuildQuality quality = RTC_BUILD_QUALITY_HIGH;
+  std::string accel;
   void build(const Scene& s, int threads) {
     release();
     std::string cfg = "threads=" + std::to_string(threads);
+    if (!accel.empty()) cfg += ",tri_accel=" + accel;
     device = rtcNewDevice(cfg.c_str());
     scene = rtcNewScene(device);
     rtcSetSceneBuildQuality(scene, quality);
@@ -157,6 +161,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
     BuildOptions bo;
     if (opt.split >= 0) bo.split_budget = opt.split;
+    if (opt.alpha >= 0) bo.spatial_alpha = opt.alpha;
     for (int i = 0; i < opt.reps; ++i) builds.push_back(bench::time_seconds([&] { bvh = build_bvh4(mesh, bo); }));
   }
   double our_build = bench::median(builds);
@@ -166,6 +171,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   Accel accel(mesh, bvh);
 #ifdef PT_HAVE_EMBREE
   EmbreeScene es;
+  es.accel = opt.embree_accel;
   es.quality = opt.embree_quality == "medium" ? RTC_BUILD_QUALITY_MEDIUM : opt.embree_quality == "low" ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH;
   std::vector<double> eb;
   for (int i = 0; i < opt.reps; ++i) eb.push_back(bench::time_seconds([&] { es.build(mesh, 2); }));
@@ -270,8 +276,10 @@ int main(int argc, char** argv) {
     else if (a == "--only" && i + 1 < argc) opt.only.push_back(argv[++i]);
     else if (a == "--embree-quality" && i + 1 < argc) opt.embree_quality = argv[++i];
     else if (a == "--split" && i + 1 < argc) opt.split = std::atof(argv[++i]);
+    else if (a == "--embree-accel" && i + 1 < argc) opt.embree_accel = argv[++i];
+    else if (a == "--alpha" && i + 1 < argc) opt.alpha = std::atof(argv[++i]);
     else {
-      std::printf("usage: bench_traverse [--n RAYS] [--reps K] [--size W H] [--gen TRIANGLES] [--only MESH]... [--embree-quality low|medium|high] [--split BUDGET]\n");
+      std::printf("usage: bench_traverse [--n RAYS] [--reps K] [--size W H] [--gen TRIANGLES] [--only MESH]... [--embree-quality low|medium|high] [--split BUDGET] [--alpha OVERLAP] [--embree-accel bvh4.triangle4|bvh8.triangle4|...]\n");
       return a == "-h" || a == "--help" ? 0 : 2;
     }
   }

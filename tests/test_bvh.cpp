@@ -313,23 +313,31 @@ TEST_CASE("rays with zero direction components and NaN rays") {
   CHECK(tc.rejected_rays == before + 2);
 }
 
-TEST_CASE("pre-split trees: valid, and equal to brute force") {
-  BuildOptions split;
-  split.split_budget = 0.3;
+TEST_CASE("spatial splits: within budget, valid, equal to brute force; off gives one leaf per primitive") {
+  // The default build splits references (SBVH); every CS184 scene above was checked with it.
+  // Here: the budget holds, the tree gets better by the SAH, and without splits every primitive
+  // sits in exactly one leaf.
   for (const char* f : {"keenan/building.dae", "sky/CBbunny.dae"}) {
     std::string name = f;
     CAPTURE(name);
     Scene s = load_dae(test::shared_scene(f));
-    Bvh4 bvh = build_bvh4(s, split);
-    CHECK(bvh.stats.split_refs > s.tris.size() / 5);  // the budget is used
-    CHECK(bvh.stats.split_refs <= s.tris.size() * 3 / 10);
-    CHECK(validate_bvh4(bvh, s) == "");
-    check_scene(s, 50000, 17, split);
+    BuildOptions on, off;
+    off.spatial_splits = false;
+    Bvh4 a = build_bvh4(s, on), b = build_bvh4(s, off);
+    CHECK(a.stats.split_refs > 0);
+    CHECK(double(a.stats.split_refs) <= on.split_budget * double(s.tris.size()));
+    CHECK(a.stats.sah_cost < b.stats.sah_cost);
+    CHECK(b.stats.split_refs == 0);
+    CHECK(validate_bvh4(a, s) == "");
+    CHECK(validate_bvh4(b, s) == "");
+    check_scene(s, 30000, 17, off);
   }
-  check_scene(soup(5000, 2, 1.f, 2.f), 30000, 18, split);  // heavy overlap, long triangles
-  // A broken pre-split tree is caught: a triangle dropped from every leaf.
-  Scene s = soup(200, 19, 1.f, 3.f);
-  Bvh4 bvh = build_bvh4(s, split);
+  BuildOptions tight;
+  tight.spatial_alpha = 0;  // split wherever it lowers the cost
+  check_scene(soup(5000, 2, 1.f, 2.f), 30000, 18, tight);  // heavy overlap, long triangles
+  // A broken split tree is caught: a triangle dropped from every leaf.
+  Scene s = soup(5000, 2, 1.f, 2.f);
+  Bvh4 bvh = build_bvh4(s, tight);
   REQUIRE(bvh.stats.split_refs > 0);
   REQUIRE(validate_bvh4(bvh, s) == "");
   Bvh4 broken = bvh;

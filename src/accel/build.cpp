@@ -21,15 +21,18 @@ struct PrimRef {
   uint32_t id;
 };
 
+/// A node's references (its own vector: spatial splits add references) and their bounds.
 struct Range {
-  uint32_t begin = 0, end = 0;
+  std::vector<PrimRef> refs;
   Bounds3 box, cbox;
-  uint32_t size() const { return end - begin; }
+  uint32_t size() const { return uint32_t(refs.size()); }
+  size_t budget = 0;  ///< spatial-split references this subtree may still add
 };
 
 struct Subtree {
   std::vector<Node4> nodes;
-  std::vector<Range> leaves;
+  std::vector<uint32_t> leaf_ids;                          ///< primitive ids, leaf after leaf
+  std::vector<std::pair<uint32_t, uint32_t>> leaf_spans;   ///< [first, end) into leaf_ids
 };
 
 double half_area_d(const Bounds3& b) {
@@ -38,27 +41,109 @@ double half_area_d(const Bounds3& b) {
   return x * y + y * z + z * x;
 }
 
+Bounds3 intersect_boxes(const Bounds3& a, const Bounds3& b) {
+  Bounds3 r;
+  r.lo = glm::max(a.lo, b.lo);
+  r.hi = glm::min(a.hi, b.hi);
+  return r;
+}
+
+void finish_range(Range& r) {
+  r.box = Bounds3();
+  r.cbox = Bounds3();
+  for (const PrimRef& p : r.refs) {
+    r.box.grow(p.lo);
+    r.box.grow(p.hi);
+    r.cbox.grow(p.c);
+  }
+}
+
+/// Leaves are tested 4 primitives at a time: SAH counts packs.
+inline double packs(uint32_t n) { return double((n + 3) / 4); }
+
+/// SAH sweep over nb bins: for the plane after bin b (b < nb - 1) with references on both sides,
+/// f(b, cost, n_left, n_right, left_box, right_box). Left counts add lc over the bins, right
+/// counts rc: object bins pass their counts twice, spatial bins their entries and exits.
+template <class F>
+void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc, F&& f) {
+  Bounds3 right_box[64];
+  uint32_t right_cnt[64];
+  Bounds3 acc;
+  uint32_t n = 0;
+  for (int b = nb - 1; b > 0; --b) {
+    acc.grow(bb[b]);
+    n += rc[b];
+    right_box[b] = acc;
+    right_cnt[b] = n;
+  }
+  acc = Bounds3();
+  n = 0;
+  for (int b = 0; b < nb - 1; ++b) {
+    acc.grow(bb[b]);
+    n += lc[b];
+    if (n == 0 || right_cnt[b + 1] == 0) continue;
+    f(b, half_area_d(acc) * packs(n) + half_area_d(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
+      right_box[b + 1]);
+  }
+}
+
+/// Splits a triangle reference at an axis-aligned plane (Stich et al. 2009, "Spatial Splits in
+/// Bounding Volume Hierarchies", sec. 4.3): each side's box bounds the triangle's vertices and
+/// edge crossings on that side (crossings computed in double and rounded outward), clamped to the
+/// reference's box and the half-space. A side without any of the triangle is left invalid.
+void split_triangle_ref(const Vec3 v[3], const PrimRef& ref, int axis, float plane, Bounds3& left, Bounds3& right) {
+  Bounds3 l, r;
+  for (int i = 0; i < 3; ++i) {
+    const Vec3& a = v[i];
+    const Vec3& b = v[(i + 1) % 3];
+    const float pa = a[axis], pb = b[axis];
+    if (pa <= plane) l.grow(a);
+    if (pa >= plane) r.grow(a);
+    if ((pa < plane && pb > plane) || (pa > plane && pb < plane)) {
+      const double t = (double(plane) - pa) / (double(pb) - pa);
+      Vec3 lo, hi;
+      for (int k = 0; k < 3; ++k) {
+        const double x = double(a[k]) + t * (double(b[k]) - double(a[k]));
+        lo[k] = next_float_down(float(x));
+        hi[k] = next_float_up(float(x));
+      }
+      lo[axis] = hi[axis] = plane;
+      l.grow(lo); l.grow(hi);
+      r.grow(lo); r.grow(hi);
+    }
+  }
+  Bounds3 box;
+  box.lo = ref.lo;
+  box.hi = ref.hi;
+  Bounds3 lh = box, rh = box;
+  lh.hi[axis] = std::min(lh.hi[axis], plane);
+  rh.lo[axis] = std::max(rh.lo[axis], plane);
+  left = l.valid() ? intersect_boxes(l, lh) : Bounds3();
+  right = r.valid() ? intersect_boxes(r, rh) : Bounds3();
+}
+
+PrimRef make_ref(const Bounds3& b, uint32_t id) {
+  PrimRef p;
+  p.lo = b.lo;
+  p.hi = b.hi;
+  p.c = 0.5f * p.lo + 0.5f * p.hi;
+  p.id = id;
+  return p;
+}
+
 class Builder {
  public:
-  Builder(std::vector<PrimRef>& refs, const BuildOptions& opt) : refs_(refs), opt_(opt) {}
-
-  Range make_range(uint32_t b, uint32_t e) const {
-    Range r{b, e, {}, {}};
-    for (uint32_t i = b; i < e; ++i) {
-      r.box.grow(refs_[i].lo);
-      r.box.grow(refs_[i].hi);
-      r.cbox.grow(refs_[i].c);
-    }
-    return r;
-  }
+  Builder(const Scene& scene, const BuildOptions& opt, double root_area) : scene_(scene), opt_(opt), root_area_(root_area) {}
 
   /// Split r in two; always succeeds for r.size() >= 2 (falls back to the object median).
-  void split(const Range& r, int depth, Range& left, Range& right) {
+  void split(Range& r, int depth, Range& left, Range& right) {
     const int nb = opt_.bins;
     int best_axis = -1, best_bin = -1;
     double best_cost = std::numeric_limits<double>::infinity();
     uint32_t best_imbalance = 0xffffffffu;
+    Bounds3 best_lbox, best_rbox;
     const bool sah = depth < 48;  // beyond that, medians keep the depth logarithmic
+    auto& refs = r.refs;
     if (sah) {
       for (int axis = 0; axis < 3; ++axis) {
         double lo = r.cbox.lo[axis], ext = double(r.cbox.hi[axis]) - lo;
@@ -66,76 +151,72 @@ class Builder {
         double scale = nb / ext;
         Bounds3 bb[64];
         uint32_t cnt[64] = {};
-        for (uint32_t i = r.begin; i < r.end; ++i) {
-          int b = std::min(nb - 1, int((refs_[i].c[axis] - lo) * scale));
-          bb[b].grow(refs_[i].lo);
-          bb[b].grow(refs_[i].hi);
+        for (const PrimRef& p : refs) {
+          int b = std::min(nb - 1, int((p.c[axis] - lo) * scale));
+          bb[b].grow(p.lo);
+          bb[b].grow(p.hi);
           ++cnt[b];
         }
-        double right_area[64];
-        uint32_t right_cnt[64];
-        Bounds3 acc;
-        uint32_t n = 0;
-        for (int b = nb - 1; b > 0; --b) {
-          acc.grow(bb[b]);
-          n += cnt[b];
-          right_area[b] = half_area_d(acc);
-          right_cnt[b] = n;
-        }
-        acc = Bounds3();
-        n = 0;
-        for (int b = 0; b < nb - 1; ++b) {
-          acc.grow(bb[b]);
-          n += cnt[b];
-          if (n == 0 || right_cnt[b + 1] == 0) continue;
-          // Leaves are tested 4 primitives at a time: count in packs.
-          double cost = half_area_d(acc) * ((n + 3) / 4) + right_area[b + 1] * ((right_cnt[b + 1] + 3) / 4);
+        sah_sweep(nb, bb, cnt, cnt, [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
           // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
           // degenerate input still gets a shallow tree.
-          const uint32_t imbalance = n > right_cnt[b + 1] ? n - right_cnt[b + 1] : right_cnt[b + 1] - n;
+          const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
           if (cost < best_cost || (cost == best_cost && imbalance < best_imbalance)) {
             best_imbalance = imbalance;
             best_cost = cost;
             best_axis = axis;
             best_bin = b;
+            best_lbox = lbox;
+            best_rbox = rbox;
           }
-        }
+        });
       }
+    }
+    // Spatial split when the object split's children overlap by more than alpha of the root's
+    // area (Stich et al. 2009, sec. 4.5) and it is cheaper. Ours also skips overlaps thinner than
+    // one spatial bin along the split axis (no binned plane can remove them): meshes of small
+    // triangles then cost no spatial search.
+    if (sah && opt_.spatial_splits && r.budget > 0 && best_axis >= 0) {
+      const Bounds3 overlap = intersect_boxes(best_lbox, best_rbox);
+      const double thick = double(overlap.hi[best_axis]) - overlap.lo[best_axis];
+      const double node_ext = double(r.box.hi[best_axis]) - r.box.lo[best_axis];
+      if (half_area_d(overlap) > opt_.spatial_alpha * root_area_ && thick * opt_.spatial_bins > node_ext &&
+          spatial_split(r, best_cost, left, right))
+        return;
     }
     uint32_t mid;
     if (best_axis >= 0) {
       double lo = r.cbox.lo[best_axis], ext = double(r.cbox.hi[best_axis]) - lo;
       double scale = nb / ext;
       int axis = best_axis, bin = best_bin;
-      auto it = std::partition(refs_.begin() + r.begin, refs_.begin() + r.end, [&](const PrimRef& p) {
+      auto it = std::partition(refs.begin(), refs.end(), [&](const PrimRef& p) {
         return std::min(nb - 1, int((p.c[axis] - lo) * scale)) <= bin;
       });
-      mid = uint32_t(it - refs_.begin());
+      mid = uint32_t(it - refs.begin());
     } else {
-      mid = r.begin + r.size() / 2;
+      mid = r.size() / 2;
     }
-    if (mid == r.begin || mid == r.end) {
+    if (mid == 0 || mid == r.size()) {
       // Identical centroids (or a failed partition): object median along the widest axis.
       Vec3 e = r.cbox.extent();
       int axis = (e.x >= e.y && e.x >= e.z) ? 0 : (e.y >= e.z ? 1 : 2);
-      mid = r.begin + r.size() / 2;
-      std::nth_element(refs_.begin() + r.begin, refs_.begin() + mid, refs_.begin() + r.end,
-                       [axis](const PrimRef& a, const PrimRef& b) {
-                         return a.c[axis] < b.c[axis] || (a.c[axis] == b.c[axis] && a.id < b.id);
-                       });
+      mid = r.size() / 2;
+      std::nth_element(refs.begin(), refs.begin() + mid, refs.end(), [axis](const PrimRef& a, const PrimRef& b) {
+        return a.c[axis] < b.c[axis] || (a.c[axis] == b.c[axis] && a.id < b.id);
+      });
     }
-    left = make_range(r.begin, mid);
-    right = make_range(mid, r.end);
+    left.refs.assign(refs.begin(), refs.begin() + mid);
+    right.refs.assign(refs.begin() + mid, refs.end());
+    finish_range(left);
+    finish_range(right);
+    share_budget(r, left, right);
   }
 
-  ChildRef build(const Range& r, int depth, Subtree& out) {
-    if (r.size() <= uint32_t(opt_.max_leaf)) {
-      out.leaves.push_back(r);
-      return kLeafBit | uint32_t(out.leaves.size() - 1);
-    }
+  ChildRef build(Range& r, int depth, Subtree& out) {
+    if (r.size() <= uint32_t(opt_.max_leaf)) return make_leaf(r, out);
     Range kids[4];
     int nk = 1;
-    kids[0] = r;
+    kids[0] = std::move(r);
     while (nk < 4) {
       int pick = -1;
       double best = -1;
@@ -151,12 +232,16 @@ class Builder {
       if (pick < 0) break;
       Range a, b;
       split(kids[pick], depth, a, b);
-      kids[pick] = a;
-      kids[nk++] = b;
+      kids[pick] = std::move(a);
+      kids[nk++] = std::move(b);
     }
+    // A 4-way split whose references all landed in one child would recurse forever: leaf it
+    // (only possible when splitting failed to separate anything, which split() rules out).
     const uint32_t node_index = uint32_t(out.nodes.size());
     out.nodes.emplace_back();
     ChildRef refs[4] = {kEmptyChild, kEmptyChild, kEmptyChild, kEmptyChild};
+    Bounds3 boxes[4];
+    for (int i = 0; i < nk; ++i) boxes[i] = kids[i].box;
     Subtree subs[4];
     bool parallel[4] = {};
     tbb::task_group tg;
@@ -174,7 +259,7 @@ class Builder {
     Node4& node = out.nodes[node_index];
     for (int i = 0; i < 4; ++i) {
       const bool used = i < nk;
-      const Bounds3& b = kids[i < nk ? i : 0].box;
+      const Bounds3& b = boxes[i < nk ? i : 0];
       node.bounds[0][i] = used ? b.lo.x : kInf;
       node.bounds[1][i] = used ? b.hi.x : -kInf;
       node.bounds[2][i] = used ? b.lo.y : kInf;
@@ -189,7 +274,8 @@ class Builder {
 
   /// Append a subtree built on its own, shifting its local references.
   static ChildRef append(Subtree& out, Subtree&& sub, ChildRef root) {
-    const uint32_t noff = uint32_t(out.nodes.size()), loff = uint32_t(out.leaves.size());
+    const uint32_t noff = uint32_t(out.nodes.size()), loff = uint32_t(out.leaf_spans.size()),
+                   ioff = uint32_t(out.leaf_ids.size());
     auto shift = [&](ChildRef c) {
       if (c == kEmptyChild) return c;
       return (c & kLeafBit) ? (kLeafBit | ((c & ~kLeafBit) + loff)) : c + noff;
@@ -198,169 +284,133 @@ class Builder {
       for (auto& c : n.child) c = shift(c);
       out.nodes.push_back(n);
     }
-    out.leaves.insert(out.leaves.end(), sub.leaves.begin(), sub.leaves.end());
+    for (auto& sp : sub.leaf_spans) out.leaf_spans.emplace_back(sp.first + ioff, sp.second + ioff);
+    out.leaf_ids.insert(out.leaf_ids.end(), sub.leaf_ids.begin(), sub.leaf_ids.end());
     return shift(root);
   }
 
  private:
-  std::vector<PrimRef>& refs_;
-  BuildOptions opt_;
-};
+  ChildRef make_leaf(const Range& r, Subtree& out) {
+    const uint32_t first = uint32_t(out.leaf_ids.size());
+    for (const PrimRef& p : r.refs) out.leaf_ids.push_back(p.id);
+    out.leaf_spans.emplace_back(first, uint32_t(out.leaf_ids.size()));
+    return kLeafBit | uint32_t(out.leaf_spans.size() - 1);
+  }
 
-// Triangle pre-splitting (Karras & Aila 2013, "Fast Parallel Construction of High-Quality Bounding
-// Volume Hierarchies", sec. 4): long diagonal triangles get loose boxes that overlap everything;
-// splitting their references at planes of a global dyadic grid before the SAH build gives tighter
-// boxes where such triangles dominate (architecture). A triangle may then sit in several leaves.
+  /// Children inherit the unused spatial-split budget in proportion to their sizes.
+  static void share_budget(const Range& parent, Range& left, Range& right) {
+    const size_t used = left.refs.size() + right.refs.size() - parent.refs.size();
+    const size_t rest = parent.budget > used ? parent.budget - used : 0;
+    const size_t total = left.refs.size() + right.refs.size();
+    left.budget = total ? size_t(double(rest) * double(left.refs.size()) / double(total)) : 0;
+    right.budget = rest - left.budget;
+  }
 
-/// Bounds of the part of triangle v inside box (Sutherland-Hodgman in double, rounded outward,
-/// then clamped to the box's exact planes). Empty when the part is empty.
-Bounds3 clipped_triangle_bounds(const Vec3 v[3], const Bounds3& box) {
-  struct P { double x[3]; };
-  P poly[16], next[16];
-  int n = 3;
-  for (int i = 0; i < 3; ++i)
-    for (int a = 0; a < 3; ++a) poly[i].x[a] = v[i][a];
-  for (int a = 0; a < 3 && n > 0; ++a)
-    for (int side = 0; side < 2 && n > 0; ++side) {
-      const double plane = side ? double(box.hi[a]) : double(box.lo[a]);
-      auto inside = [&](const P& q) { return side ? q.x[a] <= plane : q.x[a] >= plane; };
-      int m = 0;
-      for (int i = 0; i < n; ++i) {
-        const P& cur = poly[i];
-        const P& nxt = poly[(i + 1) % n];
-        const bool ci = inside(cur), ni = inside(nxt);
-        if (ci) next[m++] = cur;
-        if (ci != ni) {
-          const double t = (plane - cur.x[a]) / (nxt.x[a] - cur.x[a]);
-          P q;
-          for (int k = 0; k < 3; ++k) q.x[k] = cur.x[k] + t * (nxt.x[k] - cur.x[k]);
-          q.x[a] = plane;
-          next[m++] = q;
+  /// Binned spatial split (Stich et al. 2009, sec. 4.2-4.3): references chopped into the bins they
+  /// span; on success left/right get the split reference lists.
+  bool spatial_split(Range& r, double object_cost, Range& left, Range& right) {
+    const int nb = std::min(opt_.bins, opt_.spatial_bins);
+    double best_cost = object_cost;
+    int best_axis = -1;
+    float best_plane = 0.f;
+    std::vector<PrimRef>& refs = r.refs;
+    for (int axis = 0; axis < 3; ++axis) {
+      const float lo = r.box.lo[axis];
+      const double ext = double(r.box.hi[axis]) - lo;
+      if (!(ext > 0)) continue;
+      float planes[64];
+      for (int b = 0; b < nb - 1; ++b) planes[b] = float(lo + ext * double(b + 1) / nb);
+      auto bin_of = [&](float x) {
+        int b = int((double(x) - lo) * nb / ext);
+        b = std::max(0, std::min(nb - 1, b));
+        // Make the bin agree with the float planes: x in bin b means planes[b-1] <= x < planes[b].
+        while (b > 0 && x < planes[b - 1]) --b;
+        while (b < nb - 1 && x >= planes[b]) ++b;
+        return b;
+      };
+      Bounds3 bb[64];
+      uint32_t enter[64] = {}, exit_[64] = {};
+      for (const PrimRef& p : refs) {
+        const int b0 = bin_of(p.lo[axis]);
+        int b1 = bin_of(p.hi[axis]);
+        if (b1 > b0 && p.hi[axis] == planes[b1 - 1]) --b1;  // touches the plane only
+        ++enter[b0];
+        ++exit_[b1];
+        if (b0 == b1 || (p.id & kSphereBit)) {
+          bb[b0].grow(p.lo);
+          bb[b1].grow(p.hi);
+          if (b0 != b1) {
+            // Spheres are not split: their whole box counts in the bins they span.
+            for (int b = b0; b <= b1; ++b) {
+              bb[b].grow(p.lo);
+              bb[b].grow(p.hi);
+            }
+          }
+          continue;
+        }
+        Vec3 v[3];
+        scene_.tris.corners(p.id, v[0], v[1], v[2]);
+        PrimRef cur = p;
+        for (int b = b0; b < b1; ++b) {
+          Bounds3 lb, rb;
+          split_triangle_ref(v, cur, axis, planes[b], lb, rb);
+          if (lb.valid()) bb[b].grow(lb);
+          if (!rb.valid()) break;
+          cur.lo = rb.lo;
+          cur.hi = rb.hi;
+          if (b + 1 == b1) bb[b1].grow(rb);
         }
       }
-      n = m;
-      std::copy(next, next + n, poly);
+      sah_sweep(nb, bb, enter, exit_, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
+        if (cost < best_cost) {
+          best_cost = cost;
+          best_axis = axis;
+          best_plane = planes[b];
+        }
+      });
     }
-  Bounds3 out;
-  if (n == 0) return out;
-  double lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
-  for (int i = 0; i < n; ++i)
-    for (int a = 0; a < 3; ++a) {
-      lo[a] = std::min(lo[a], poly[i].x[a]);
-      hi[a] = std::max(hi[a], poly[i].x[a]);
+    if (best_axis < 0) return false;
+    const int axis = best_axis;
+    const float plane = best_plane;
+    left.refs.clear();
+    right.refs.clear();
+    size_t added = 0;
+    for (const PrimRef& p : refs) {
+      if (p.hi[axis] <= plane) { left.refs.push_back(p); continue; }
+      if (p.lo[axis] >= plane) { right.refs.push_back(p); continue; }
+      if (p.id & kSphereBit) {
+        (p.c[axis] < plane ? left : right).refs.push_back(p);
+        continue;
+      }
+      Vec3 v[3];
+      scene_.tris.corners(p.id, v[0], v[1], v[2]);
+      Bounds3 lb, rb;
+      split_triangle_ref(v, p, axis, plane, lb, rb);
+      if (lb.valid() && rb.valid()) {
+        left.refs.push_back(make_ref(lb, p.id));
+        right.refs.push_back(make_ref(rb, p.id));
+        ++added;
+      } else if (lb.valid()) {
+        left.refs.push_back(make_ref(lb, p.id));
+      } else {
+        right.refs.push_back(make_ref(rb.valid() ? rb : Bounds3{p.lo, p.hi}, p.id));
+      }
     }
-  for (int a = 0; a < 3; ++a) {
-    // Outward by one float ulp beyond the double value's rounding, then inside the box.
-    out.lo[a] = std::max(box.lo[a], next_float_down(float(lo[a])));
-    out.hi[a] = std::min(box.hi[a], next_float_up(float(hi[a])));
+    if (left.refs.empty() || right.refs.empty() || added > r.budget) {
+      left.refs.clear();
+      right.refs.clear();
+      return false;
+    }
+    finish_range(left);
+    finish_range(right);
+    share_budget(r, left, right);
+    return true;
   }
-  return out;
-}
 
-/// The splitting plane for a fragment box: the coarsest plane of the scene's dyadic grid strictly
-/// inside the box along its longest axis (Karras & Aila), else its midpoint.
-bool split_plane(const Bounds3& box, const Bounds3& scene_box, int& axis, float& pos) {
-  const Vec3 e = box.extent();
-  axis = (e.x >= e.y && e.x >= e.z) ? 0 : (e.y >= e.z ? 1 : 2);
-  const double slo = scene_box.lo[axis], sext = double(scene_box.hi[axis]) - slo;
-  if (!(e[axis] > 0.f) || !(sext > 0)) return false;
-  const double ulo = (double(box.lo[axis]) - slo) / sext, uhi = (double(box.hi[axis]) - slo) / sext;
-  for (int level = 1; level <= 24; ++level) {
-    const double cells = std::ldexp(1.0, level);
-    const double k = std::floor(uhi * cells);
-    if (k / cells > ulo) {
-      pos = float(slo + sext * (k / cells));
-      if (pos > box.lo[axis] && pos < box.hi[axis]) return true;
-      break;
-    }
-  }
-  pos = 0.5f * box.lo[axis] + 0.5f * box.hi[axis];
-  return pos > box.lo[axis] && pos < box.hi[axis];
-}
-
-void split_reference(const Vec3 v[3], uint32_t id, const Bounds3& box, int count, const Bounds3& scene_box, std::vector<PrimRef>& out) {
-  int axis;
-  float pos;
-  if (count > 0 && split_plane(box, scene_box, axis, pos)) {
-    Bounds3 lb = box, rb = box;
-    lb.hi[axis] = pos;
-    rb.lo[axis] = pos;
-    lb = clipped_triangle_bounds(v, lb);
-    rb = clipped_triangle_bounds(v, rb);
-    if (lb.valid() && rb.valid()) {
-      const double el = lb.extent()[axis], er = rb.extent()[axis];
-      const int rest = count - 1;
-      const int nl = el + er > 0 ? int(std::lround(rest * el / (el + er))) : rest / 2;
-      split_reference(v, id, lb, nl, scene_box, out);
-      split_reference(v, id, rb, rest - nl, scene_box, out);
-      return;
-    }
-  }
-  PrimRef r;
-  r.lo = box.lo;
-  r.hi = box.hi;
-  r.c = 0.5f * r.lo + 0.5f * r.hi;
-  r.id = id;
-  out.push_back(r);
-}
-
-/// Replaces the first nt triangle references by their fragments; budget = extra references as a
-/// fraction of nt.
-void presplit_triangles(const Scene& scene, std::vector<PrimRef>& refs, size_t nt, double budget) {
-  if (nt == 0 || !(budget > 0)) return;
-  Bounds3 scene_box;
-  for (size_t k = 0; k < nt; ++k) {
-    scene_box.grow(refs[k].lo);
-    scene_box.grow(refs[k].hi);
-  }
-  // Priority: the box area the triangle wastes, to the power 1/4 (Karras & Aila, eq. 1).
-  std::vector<double> pri(nt);
-  double total = 0;
-  for (size_t k = 0; k < nt; ++k) {
-    Vec3 a, b, c;
-    scene.tris.corners(refs[k].id, a, b, c);
-    const glm::dvec3 e1 = glm::dvec3(b) - glm::dvec3(a), e2 = glm::dvec3(c) - glm::dvec3(a);
-    const double tri_area = 0.5 * glm::length(glm::cross(e1, e2));
-    Bounds3 bb;
-    bb.lo = refs[k].lo;
-    bb.hi = refs[k].hi;
-    const double waste = std::max(0.0, half_area_d(bb) - tri_area);
-    pri[k] = std::isfinite(waste) ? std::pow(waste, 0.25) : 0.0;
-    total += pri[k];
-  }
-  if (!(total > 0)) return;
-  // The scale whose rounded-down split counts use the budget (bisection on the count).
-  const double want = budget * double(nt);
-  auto used = [&](double sc) {
-    double u = 0;
-    for (size_t k = 0; k < nt; ++k) u += std::min(64.0, std::floor(sc * pri[k]));
-    return u;
-  };
-  double lo_s = 0, hi_s = want / total;
-  while (used(hi_s) < want && hi_s < 1e30) hi_s *= 2;
-  for (int it = 0; it < 24; ++it) {
-    const double mid = 0.5 * (lo_s + hi_s);
-    (used(mid) <= want ? lo_s : hi_s) = mid;
-  }
-  const double scale = lo_s;
-  std::vector<PrimRef> out;
-  out.reserve(size_t(double(nt) * (1.0 + budget)) + 16 + (refs.size() - nt));
-  for (size_t k = 0; k < nt; ++k) {
-    const int count = int(std::min(64.0, std::floor(scale * pri[k])));
-    if (count == 0) {
-      out.push_back(refs[k]);
-      continue;
-    }
-    Vec3 v[3];
-    scene.tris.corners(refs[k].id, v[0], v[1], v[2]);
-    Bounds3 bb;
-    bb.lo = refs[k].lo;
-    bb.hi = refs[k].hi;
-    split_reference(v, refs[k].id, bb, count, scene_box, out);
-  }
-  out.insert(out.end(), refs.begin() + long(nt), refs.end());
-  refs.swap(out);
-}
+  const Scene& scene_;
+  BuildOptions opt_;
+  double root_area_;
+};
 
 }  // namespace
 
@@ -383,7 +433,9 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   const size_t nt = tri_ids.size();
   bvh.has_tris = nt > 0;
   bvh.has_spheres = ns > 0;
-  std::vector<PrimRef> refs(nt + ns);
+  Range all;
+  std::vector<PrimRef>& refs = all.refs;
+  refs.resize(nt + ns);
   for (size_t k = 0; k < nt; ++k) {
     const uint32_t i = tri_ids[k];
     Vec3 a, b, c;
@@ -406,29 +458,32 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   }
   bvh.stats.primitives = refs.size();
   if (refs.empty()) return bvh;
-  presplit_triangles(scene, refs, nt, opt.split_budget);
-  bvh.stats.split_refs = refs.size() - bvh.stats.primitives;
-
-  Builder builder(refs, opt);
-  Subtree tree;
-  Range all = builder.make_range(0, uint32_t(refs.size()));
+  finish_range(all);
+  all.budget = opt.spatial_splits ? size_t(std::max(0.0, opt.split_budget) * double(nt)) : 0;
   bvh.bounds = all.box;
+
+  Builder builder(scene, opt, half_area_d(all.box));
+  Subtree tree;
   bvh.root = builder.build(all, 0, tree);
   bvh.nodes = std::move(tree.nodes);
 
   // Leaf packs: triangles in Tri4 packs, spheres listed after them.
-  bvh.leaves.reserve(tree.leaves.size());
-  for (const Range& lr : tree.leaves) {
+  bvh.leaves.reserve(tree.leaf_spans.size());
+  size_t leaf_refs = 0;
+  std::vector<uint32_t> tris;
+  for (const auto& span : tree.leaf_spans) {
     LeafRecord rec;
     rec.tri_first = uint32_t(bvh.tri_packs.size());
     rec.sph_first = uint32_t(bvh.sphere_order.size());
-    std::vector<uint32_t> tris;
-    for (uint32_t i = lr.begin; i < lr.end; ++i) {
-      if (refs[i].id & kSphereBit) bvh.sphere_order.push_back(refs[i].id & ~kSphereBit);
-      else tris.push_back(refs[i].id);
+    tris.clear();
+    for (uint32_t i = span.first; i < span.second; ++i) {
+      const uint32_t id = tree.leaf_ids[i];
+      if (id & kSphereBit) bvh.sphere_order.push_back(id & ~kSphereBit);
+      else tris.push_back(id);
     }
     std::sort(tris.begin(), tris.end());
     tris.erase(std::unique(tris.begin(), tris.end()), tris.end());  // fragments of one triangle
+    leaf_refs += tris.size();
     for (size_t k = 0; k < tris.size(); k += 4) {
       Tri4 p;
       for (int lane = 0; lane < 4; ++lane) {
@@ -446,6 +501,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     rec.sph_count = uint16_t(bvh.sphere_order.size() - rec.sph_first);
     bvh.leaves.push_back(rec);
   }
+  bvh.stats.split_refs = leaf_refs - nt;
 
   // Statistics: depth, SAH cost (traversal 1 per node, 1 per leaf pack), leaf sizes.
   BuildStats& st = bvh.stats;

@@ -38,7 +38,7 @@ struct LeafRecord {
 struct BuildStats {
   double seconds = 0;
   size_t primitives = 0, nodes = 0, leaves = 0, tri_packs = 0;
-  size_t split_refs = 0;  ///< extra triangle references made by pre-splitting
+  size_t split_refs = 0;  ///< triangles in more than one leaf (spatial splits): leaf references beyond one each
   int depth = 0;
   double sah_cost = 0;
   double avg_leaf_prims = 0;
@@ -50,7 +50,10 @@ struct BuildOptions {
   int bins = 32;
   int max_leaf = 4;                ///< a leaf holds at most this many primitives (one Tri4 pack)
   size_t parallel_threshold = 8192; ///< subtrees larger than this are built as parallel tasks
-  double split_budget = 0.0;        ///< pre-split triangles: extra references as a fraction of the triangles
+  bool spatial_splits = true;       ///< SBVH (Stich et al. 2009): split references at planes where that lowers the SAH
+  double split_budget = 0.5;        ///< extra references spatial splits may add, as a fraction of the triangles
+  double spatial_alpha = 1e-3;      ///< try a spatial split when the object split's children overlap by this much of the root area
+  int spatial_bins = 16;            ///< bins per axis of the spatial-split search
 };
 
 struct Bvh4 {
