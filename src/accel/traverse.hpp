@@ -125,6 +125,21 @@ PT_FORCEINLINE ChildRef push_hit_children(const Node4& n, uint32_t mask, const v
   return n.child[k[0] & 3u];
 }
 
+/// Starts loading a child's first cache lines (node, or the leaf's pack in triangle-only trees).
+template <bool TrisOnly>
+PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
+  if (!(c & kLeafBit)) {
+    const char* p = reinterpret_cast<const char*>(&bvh.nodes[c]);
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+  } else if constexpr (TrisOnly) {
+    const char* p = reinterpret_cast<const char*>(&bvh.tri_packs[c & ~kLeafBit]);
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+    __builtin_prefetch(p + 128);
+  }
+}
+
 /// Entry distances are rounded like exit distances; culling against the closest hit allows for it
 /// so that hits at equal t (shared edges) in another subtree are still found (tie rule).
 inline constexpr float kCullScale = 1.0f + 2.0f * gamma(3);
@@ -209,12 +224,11 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
           // One child: no ordering, no push.
           cur = n.child[__builtin_ctz(mask)];
         } else {
+          const int sp0 = sp;
           cur = push_hit_children<true>(n, mask, tn, st.ref, st.tnear, sp);
+          for (int j = sp0; j < sp; ++j) prefetch_child<Tris && !Spheres>(bvh, st.ref[j]);
         }
-        if (!(cur & kLeafBit)) {
-          __builtin_prefetch(&bvh.nodes[cur]);
-          __builtin_prefetch(reinterpret_cast<const char*>(&bvh.nodes[cur]) + 64);
-        }
+        prefetch_child<false>(bvh, cur);
         continue;
       }
     } else {
@@ -264,7 +278,9 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
           continue;
         }
         // Nearest child first: occluders near the origin (the usual case) are found sooner.
+        const int sp0 = sp;
         cur = push_hit_children<false>(n, mask, tn, st.ref, nullptr, sp);
+        for (int j = sp0; j < sp; ++j) prefetch_child<Tris && !Spheres>(bvh, st.ref[j]);
         continue;
       }
     } else if (leaf_test<Tris, Spheres, true>(bvh, scene, cur, ray, wr, tmax, unused, tests)) {
