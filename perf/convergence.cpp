@@ -170,7 +170,7 @@ int main(int argc, char** argv) {
     if (pairs) {
       std::ofstream pm(out_dir + "/" + name + "_pairs.md");
       pm << "| -s / -l | hemisphere: time (s) | hemisphere: relMSE | importance: time (s) | importance: relMSE |\n|---|---|---|---|---|\n";
-      for (int k = 0; k < pair_levels; ++k) {  // 8/4, 16/8, 32/16, ...: 64/32 and 128/64 take minutes at -m 6
+      for (int k = 0; k < pair_levels; ++k) {  // 8/4, 16/8, 32/16, ... (64/32 and 128/64 take minutes at -m 6)
         const int spp = 8 << k, l = 4 << k;
         double t[2], e[2];
         for (int hs = 0; hs < 2; ++hs) {

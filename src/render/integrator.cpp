@@ -47,9 +47,10 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   stats_.build_seconds = seconds_since(t1);
   stats_.bvh = bvh_.stats;
   log_line("Building BVH from %zu primitives... Done! (%.4f sec)", nprims, stats_.build_seconds);
-  log_line("BVH4: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive",
+  log_line("BVH4: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive, "
+           "%zu spatial-split references",
            bvh_.stats.nodes, bvh_.stats.leaves, bvh_.stats.depth, bvh_.stats.avg_leaf_prims, bvh_.stats.max_leaf_prims,
-           bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0);
+           bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0, bvh_.stats.split_refs);
 
   accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels);
   if (cam_only) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
