@@ -28,9 +28,10 @@ struct WatertightRay {
   int kx = 0, ky = 1, kz = 2;
   float sx = 0.f, sy = 0.f, sz = 1.f;
   WatertightRay() = default;
-  explicit WatertightRay(const Vec3& d) {
-    Vec3 a = glm::abs(d);
-    kz = a.x > a.y ? (a.x > a.z ? 0 : 2) : (a.y > a.z ? 1 : 2);
+  explicit inline __attribute__((always_inline)) WatertightRay(const Vec3& dir) {
+    const float d[3] = {dir.x, dir.y, dir.z};
+    const float ax = std::fabs(d[0]), ay = std::fabs(d[1]), az = std::fabs(d[2]);
+    kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
     kx = kz == 2 ? 0 : kz + 1;
     ky = kx == 2 ? 0 : kx + 1;
     if (d[kz] < 0.f) std::swap(kx, ky);
