@@ -49,3 +49,28 @@ TEST_CASE("wavefront and per-path integrators produce the same film") {
   for (size_t i = 0; i < w.film.pixels(); ++i) differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.n[i] != q.film.n[i];
   CHECK(differ == 0);
 }
+
+TEST_CASE("packets (camera rays, and the light samples of camera hits) leave the film unchanged") {
+  for (const char* f : {"sky/CBbunny.dae", "sky/CBspheres_lambertian.dae"}) {
+    CAPTURE(f);
+    Scene scene = load_dae(test::shared_scene(f));
+    RenderSettings s = test::small_settings(32, 24, 4);
+    s.max_depth = 3;
+    s.light_samples = 2;
+    s.packets = false;
+    s.shadow_packets = false;
+    RenderOutput off = Renderer(scene, s).render();
+    for (int mode = 0; mode < 2; ++mode) {
+      RenderSettings p = s;
+      p.packets = true;
+      p.shadow_packets = mode == 1;
+      RenderOutput on = Renderer(scene, p).render();
+      CHECK(on.stats.counters.rays() == off.stats.counters.rays());
+      CHECK(on.stats.counters.camera_rays == off.stats.counters.camera_rays);
+      size_t differ = 0;
+      for (size_t i = 0; i < on.film.pixels(); ++i)
+        differ += on.film.sum_r[i] != off.film.sum_r[i] || on.film.sum_g[i] != off.film.sum_g[i] || on.film.sum_b[i] != off.film.sum_b[i];
+      CHECK(differ == 0);
+    }
+  }
+}

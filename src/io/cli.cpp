@@ -45,7 +45,9 @@ Long options:
   --file-camera                    use the .dae camera as written (default: the course framing)
   --look-from X Y Z  --look-at X Y Z  --up X Y Z  --vfov DEG   camera override
   --generic-kernels                no kernel specialization (benchmarks what it saves)
-  --packets <on|off>               trace camera rays as coherent 16-ray packets (default on)
+  --packets <on|camera|camera+shadow|off>
+                                   coherent 16-ray packets for camera rays (on = camera, default)
+                                   and, with camera+shadow, the light samples of camera hits
   --reference <REF.pfm>            reference image: report error after each pass
   --error-log <FILE.csv>           rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction
   --time <SECONDS>                 stop after the pass that reaches this wall-clock budget
@@ -167,9 +169,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     else if (a == "--generic-kernels") s.generic_kernels = true;
     else if (a == "--packets") {
       std::string m = r.next();
-      if (m == "on") s.packets = true;
-      else if (m == "off") s.packets = false;
-      else throw InputError("option --packets: expected on or off, got '" + m + "'");
+      if (m == "on" || m == "camera") { s.packets = true; s.shadow_packets = false; }
+      else if (m == "camera+shadow") s.packets = s.shadow_packets = true;
+      else if (m == "off") s.packets = s.shadow_packets = false;
+      else throw InputError("option --packets: expected on, camera, camera+shadow or off, got '" + m + "'");
     } else if (a == "--mis") {
       std::string m = r.next();
       if (m == "on") s.mis = true;

@@ -75,7 +75,10 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
     k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";
     k += ")";
     if (!ctx_.direct_enabled || settings_.max_depth == 0) k += ", no shadow stage";
-    else k += settings_.hemisphere ? ", shadow (hemisphere probes, closest-hit)" : ", shadow (light samples, any-hit)";
+    else
+      k += settings_.hemisphere ? ", shadow (hemisphere probes, closest-hit)"
+           : settings_.wavefront && settings_.shadow_packets ? ", shadow (light samples, any-hit, camera-hit packets)"
+                                                             : ", shadow (light samples, any-hit)";
     if (settings_.max_depth <= 1) k += ", no bounce loop";
     else {
       k += ", roulette (";
@@ -139,7 +142,7 @@ void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Fi
       }
       if (!shadows.empty()) {
         StageTimer tm(c, TraceCounters::kShadow);
-        shadow_stage(ctx_, shadows, paths, c);
+        shadow_stage(ctx_, shadows, paths, c, camera);
       }
       if (!next.empty()) {
         StageTimer tm(c, TraceCounters::kRoulette);

@@ -42,7 +42,8 @@ struct RenderSettings {
   bool wavefront = true;       ///< --integrator wavefront|path (path: the per-path baseline)
   bool pixel_variance = false; ///< keep per-pixel illuminance moments without -a (tests, error bars)
   bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)
-  bool packets = true;          ///< --packets on|off: camera rays traced as coherent packets
+  bool packets = true;          ///< --packets: camera rays traced as coherent packets
+  bool shadow_packets = false;  ///< --packets camera+shadow: also the light samples of camera-ray hits
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;

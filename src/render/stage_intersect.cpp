@@ -1,7 +1,5 @@
 #include "render/stages.hpp"
 
-#include <algorithm>
-
 namespace pt {
 
 void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays,
@@ -11,12 +9,8 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
   const size_t n = rays.size();
   if (camera_rays && ctx.settings->packets) {
     // Camera rays of neighbouring pixels and samples are coherent: trace them as packets.
-    constexpr size_t P = Accel::kPacketRays;
-    Ray r[P];
-    Hit h[P];
-    for (size_t i = 0; i < n; i += P) {
-      const size_t m = std::min(P, n - i);
-      for (size_t j = 0; j < m; ++j) r[j] = rays.ray(i + j);
+    for_each_ray_packet(rays, [&](size_t, size_t m, const Ray* r) {
+      Hit h[Accel::kPacketRays];
       trace_closest_camera_packet(ctx, r, m, h, c);
       for (size_t j = 0; j < m; ++j) {
         const size_t k = hits.grow_one();
@@ -25,7 +19,7 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
         hits.b1[k] = h[j].b1;
         hits.b2[k] = h[j].b2;
       }
-    }
+    });
     return;
   }
   for (size_t i = 0; i < n; ++i) {

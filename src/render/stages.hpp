@@ -10,6 +10,7 @@
 #include "render/settings.hpp"
 #include "scene/camera.hpp"
 
+#include <algorithm>
 #include <vector>
 
 namespace pt {
@@ -52,6 +53,20 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
   return h;
 }
 
+/// Calls f(first, count, rays) for the queue's rays in consecutive packets of at most
+/// Accel::kPacketRays (rays gathered from the SoA queue).
+template <class Queue, class F>
+void for_each_ray_packet(const Queue& q, F&& f) {
+  constexpr size_t P = Accel::kPacketRays;
+  Ray r[P];
+  const size_t n = q.size();
+  for (size_t i = 0; i < n; i += P) {
+    const size_t m = std::min(P, n - i);
+    for (size_t j = 0; j < m; ++j) r[j] = q.ray(i + j);
+    f(i, m, r);
+  }
+}
+
 /// Closest hits of n camera rays at once (a coherent packet: Accel::closest_packet), the same
 /// answers as trace_closest ray by ray. Counts the rays.
 inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, size_t n, Hit* h, TraceCounters& c) {
@@ -82,7 +97,8 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
 
 /// shadow: any-hit for light samples (adds the contribution when unoccluded); with -H, closest
 /// hit for hemisphere probes (adds the contribution times the emitter's radiance).
-void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue& paths, TraceCounters& c);
+/// coherent: the light samples of camera-ray hits (traced as packets with --packets camera+shadow).
+void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue& paths, TraceCounters& c, bool coherent = false);
 
 /// roulette: terminate continuation rays (unbiased: survivors' throughput / survival probability)
 /// and compact the queue in place, keeping survivors in order.
