@@ -29,7 +29,7 @@ struct Options {
   size_t gen_tris = 1000000;
   std::vector<std::string> only;
   std::string embree_quality = "high";
-  double split = -1;  ///< pre-split budget; < 0: the BuildOptions default
+  double split = -1;  ///< spatial-split budget (0: no spatial splits); < 0: the BuildOptions default
   double alpha = -1;  ///< spatial-split overlap threshold; < 0: the BuildOptions default
   std::string embree_accel;  ///< Embree device config tri_accel (e.g. bvh4.triangle4); empty: its default
 };

@@ -1,7 +1,9 @@
 // Binned SAH build (Wald 2007, "On fast Construction of SAH-based Bounding Volume Hierarchies"),
-// splitting each BVH4 node's range twice or three times, largest child first, so the 4-wide tree
-// comes out directly without a binary intermediate. Subtrees above a size threshold are TBB tasks;
-// their output is appended in a fixed order, so the tree does not depend on the thread count.
+// splitting each BVH4 node's references twice or three times, largest child first, so the 4-wide
+// tree comes out directly without a binary intermediate; where object splits leave children that
+// overlap, binned spatial splits (Stich et al. 2009) may cut triangle references instead. Subtrees
+// above a size threshold are TBB tasks; their output is appended in a fixed order, so the tree
+// does not depend on the thread count.
 #include "accel/bvh4.hpp"
 #include "accel/intersect.hpp"
 
@@ -235,8 +237,8 @@ class Builder {
       kids[pick] = std::move(a);
       kids[nk++] = std::move(b);
     }
-    // A 4-way split whose references all landed in one child would recurse forever: leaf it
-    // (only possible when splitting failed to separate anything, which split() rules out).
+    // Every split leaves references on both sides (split() falls back to the object median), and
+    // spatial splits consume a finite budget, so the recursion ends.
     const uint32_t node_index = uint32_t(out.nodes.size());
     out.nodes.emplace_back();
     ChildRef refs[4] = {kEmptyChild, kEmptyChild, kEmptyChild, kEmptyChild};
@@ -543,7 +545,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
 std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
   const size_t nt = scene.tris.size(), ns = bvh.has_spheres ? scene.spheres.size() : 0;
   std::vector<int> seen_t(nt, 0), seen_s(ns, 0);
-  // Pre-split trees: a triangle may sit in several leaves, each box holding a part of it; every
+  // Spatial splits: a triangle may sit in several leaves, each box holding a part of it; every
   // vertex must then lie in the box of a leaf that holds the triangle.
   const bool split = bvh.stats.split_refs > 0;
   std::vector<uint8_t> covered(split ? nt : 0, 0);

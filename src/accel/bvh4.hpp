@@ -73,7 +73,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt = {}, const std::vec
                 bool include_spheres = true);
 
 /// Tree invariants (every primitive in exactly one leaf, child boxes enclose their contents, no
-/// NaN boxes; pre-split trees: every triangle in at least one leaf, each leaf box overlapping its
+/// NaN boxes; with spatial splits: every triangle in at least one leaf, each leaf box overlapping its
 /// triangles and every vertex inside a leaf box that holds it); returns an empty string when
 /// valid, else what is wrong.
 std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask = nullptr);
