@@ -1,5 +1,7 @@
 #pragma once
-// Shared by the benchmarks: machine and compiler banner, medians, timers.
+// Shared by the benchmarks: machine and compiler banner, medians, timers, render settings.
+#include "render/settings.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -35,6 +37,19 @@ double time_seconds(F&& f) {
   auto t0 = std::chrono::steady_clock::now();
   f();
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Quiet, progress-free render settings on 2 threads (the benchmarks' machine).
+inline RenderSettings render_settings(int w, int h, int max_depth, int light_samples) {
+  RenderSettings s;
+  s.width = w;
+  s.height = h;
+  s.max_depth = max_depth;
+  s.light_samples = light_samples;
+  s.threads = 2;
+  s.quiet = true;
+  s.progress = false;
+  return s;
 }
 
 }  // namespace pt::bench

@@ -52,15 +52,8 @@ int main(int argc, char** argv) {
   std::printf("settings: %dx%d -s %d -l 4 -m 5, median of %d after a warm-up\n", w, h, spp, reps);
   for (const char* f : {"sky/CBbunny.dae", "sky/CBspheres_lambertian.dae"}) {
     Scene scene = load_dae(std::string(PT_SHARED_DIR) + "/scenes/cs184/" + f);
-    RenderSettings s;
-    s.width = w;
-    s.height = h;
+    RenderSettings s = bench::render_settings(w, h, 5, 4);
     s.spp = spp;
-    s.light_samples = 4;
-    s.max_depth = 5;
-    s.threads = 2;
-    s.quiet = true;
-    s.progress = false;
     Run wf = run(scene, s, reps);
     RenderSettings ps = s;
     ps.wavefront = false;

@@ -98,14 +98,7 @@ int main(int argc, char** argv) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
     bench::print_banner("convergence: relMSE against time, 2 threads");
     Scene scene = load_scene(scene_path);
-    RenderSettings base;
-    base.width = w;
-    base.height = h;
-    base.max_depth = depth;
-    base.light_samples = 1;
-    base.threads = 2;
-    base.quiet = true;
-    base.progress = false;
+    RenderSettings base = bench::render_settings(w, h, depth, 1);
     base.filter = filter;
     ::mkdir(out_dir.c_str(), 0755);
     ::mkdir(cache_dir.c_str(), 0755);

@@ -27,6 +27,19 @@ inline void add_inward_sphere(Scene& s, const Vec3& c, float R, int nt, int np, 
   for (int j = 0; j < np; ++j) s.tris.add_triangle(south, ring(nt - 1, j + 1), ring(nt - 1, j), material);
 }
 
+/// The emitting furnace: a closed inward sphere of radius 1 at the origin, diffuse with the given
+/// albedo and emitting radiance 1; every pixel converges to 1 / (1 - albedo).
+inline Scene emitting_furnace(float albedo, int nt, int np, const char* name) {
+  Scene s;
+  s.source = name;
+  Material m;
+  m.albedo = Vec3(albedo);
+  m.emission = Vec3(1.f);
+  add_inward_sphere(s, Vec3(0.f), 1.f, nt, np, s.add_material(m));
+  s.finalize();
+  return s;
+}
+
 /// Mean and standard error of the image's luminance (pixels are independent estimates).
 struct ImageMean {
   double mean = 0, stderr_ = 0;
@@ -82,6 +95,17 @@ inline RenderSettings small_settings(int w, int h, int spp) {
   s.quiet = true;
   s.progress = false;
   s.pixel_variance = true;
+  return s;
+}
+
+/// small_settings with a 90-degree camera at the origin looking toward look_at (inside a furnace).
+inline RenderSettings inside_camera(int w, int h, int spp, int depth, const Vec3& look_at) {
+  RenderSettings s = small_settings(w, h, spp);
+  s.max_depth = depth;
+  s.camera.has_look = true;
+  s.camera.look_from = Vec3(0.f);
+  s.camera.look_at = look_at;
+  s.camera.vfov = 90.f;
   return s;
 }
 

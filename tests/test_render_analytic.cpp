@@ -8,28 +8,13 @@ using namespace pt;
 
 namespace {
 
-RenderSettings inside_camera(int w, int h, int spp, int depth) {
-  RenderSettings s = test::small_settings(w, h, spp);
-  s.max_depth = depth;
-  s.camera.has_look = true;
-  s.camera.look_from = Vec3(0.f);
-  s.camera.look_at = Vec3(0.3f, 0.2f, -1.f);
-  s.camera.vfov = 90.f;
-  return s;
-}
+RenderSettings inside_camera(int w, int h, int spp, int depth) { return test::inside_camera(w, h, spp, depth, Vec3(0.3f, 0.2f, -1.f)); }
 
 }  // namespace
 
 TEST_CASE("furnace: inside a closed diffuse sphere emitting Le, every pixel converges to Le / (1 - albedo)") {
   for (float albedo : {0.5f, 0.9f}) {
-    Scene s;
-    s.source = "furnace";
-    Material m;
-    m.albedo = Vec3(albedo);
-    m.emission = Vec3(1.f);
-    uint32_t mid = s.add_material(m);
-    test::add_inward_sphere(s, Vec3(0.f), 1.f, 12, 24, mid);
-    s.finalize();
+    Scene s = test::emitting_furnace(albedo, 12, 24, "furnace");
     REQUIRE(s.features.emissive_triangle_lights);
     RenderSettings set = inside_camera(16, 12, 64, 10000);
     Renderer r(s, set);

@@ -96,14 +96,29 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
   return mask;
 }
 
+/// Starts loading a child's first cache lines (node, or the leaf's pack in triangle-only trees).
+template <bool TrisOnly>
+PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
+  if (!(c & kLeafBit)) {
+    const char* p = reinterpret_cast<const char*>(&bvh.nodes[c]);
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+  } else if constexpr (TrisOnly) {
+    const char* p = reinterpret_cast<const char*>(&bvh.tri_packs[c & ~kLeafBit]);
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+    __builtin_prefetch(p + 128);
+  }
+}
+
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack, farthest
-/// first, and returns the nearest. Branch-free: keys (entry distance bits, lane) sorted by a
-/// 5-exchange network (entry distances are >= tmin >= 0, so their bits order like the floats;
+/// first, and returns the nearest. The ordering is branch-free: keys (entry distance bits, lane)
+/// sorted by a 5-exchange network (entry distances are >= tmin >= 0, so their bits order like the floats;
 /// only the order, never a hit, depends on that); missed lanes sort last and are written but
-/// not counted.
-template <bool Dists>
-PT_FORCEINLINE ChildRef push_hit_children(const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack, float* dist_stack,
-                                          int& sp) {
+/// not counted. The pushed children start loading (prefetch_child): they are visited later.
+template <bool Dists, bool TrisOnly>
+PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
+                                          float* dist_stack, int& sp) {
   alignas(16) float df[4];
   tn.store_aligned(df);
   uint32_t d[4];
@@ -120,24 +135,9 @@ PT_FORCEINLINE ChildRef push_hit_children(const Node4& n, uint32_t mask, const v
   for (int j = 3; j >= 1; --j) {
     ref_stack[sp] = n.child[k[j] & 3u];
     if constexpr (Dists) dist_stack[sp] = bits_to_float(uint32_t(k[j] >> 32));
-    sp += j < cnt;
+    if (j < cnt) prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
   }
   return n.child[k[0] & 3u];
-}
-
-/// Starts loading a child's first cache lines (node, or the leaf's pack in triangle-only trees).
-template <bool TrisOnly>
-PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
-  if (!(c & kLeafBit)) {
-    const char* p = reinterpret_cast<const char*>(&bvh.nodes[c]);
-    __builtin_prefetch(p);
-    __builtin_prefetch(p + 64);
-  } else if constexpr (TrisOnly) {
-    const char* p = reinterpret_cast<const char*>(&bvh.tri_packs[c & ~kLeafBit]);
-    __builtin_prefetch(p);
-    __builtin_prefetch(p + 64);
-    __builtin_prefetch(p + 128);
-  }
 }
 
 /// Entry distances are rounded like exit distances; culling against the closest hit allows for it
@@ -224,9 +224,7 @@ Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounte
           // One child: no ordering, no push.
           cur = n.child[__builtin_ctz(mask)];
         } else {
-          const int sp0 = sp;
-          cur = push_hit_children<true>(n, mask, tn, st.ref, st.tnear, sp);
-          for (int j = sp0; j < sp; ++j) prefetch_child<Tris && !Spheres>(bvh, st.ref[j]);
+          cur = push_hit_children<true, Tris && !Spheres>(bvh, n, mask, tn, st.ref, st.tnear, sp);
         }
         prefetch_child<false>(bvh, cur);
         continue;
@@ -278,9 +276,7 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
           continue;
         }
         // Nearest child first: occluders near the origin (the usual case) are found sooner.
-        const int sp0 = sp;
-        cur = push_hit_children<false>(n, mask, tn, st.ref, nullptr, sp);
-        for (int j = sp0; j < sp; ++j) prefetch_child<Tris && !Spheres>(bvh, st.ref[j]);
+        cur = push_hit_children<false, Tris && !Spheres>(bvh, n, mask, tn, st.ref, nullptr, sp);
         continue;
       }
     } else if (leaf_test<Tris, Spheres, true>(bvh, scene, cur, ray, wr, tmax, unused, tests)) {

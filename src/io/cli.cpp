@@ -2,6 +2,7 @@
 
 #include "io/error.hpp"
 
+#include <initializer_list>
 #include <thread>
 #include <unistd.h>
 
@@ -90,6 +91,26 @@ struct ArgReader {
     float x = real(-1e30, 1e30), y = real(-1e30, 1e30), z = real(-1e30, 1e30);
     return Vec3(x, y, z);
   }
+  /// The index of the value among names; a name may carry aliases after '|' ("bh|blackman-harris"),
+  /// the error message lists the first of each.
+  int choice(std::initializer_list<const char*> names) {
+    const std::string& v = next();
+    std::string listed;
+    int i = 0;
+    for (const char* n : names) {
+      const std::string entry = n;
+      size_t pos = 0;
+      while (pos <= entry.size()) {
+        const size_t bar = std::min(entry.find('|', pos), entry.size());
+        if (entry.compare(pos, bar - pos, v) == 0 && bar - pos == v.size()) return i;
+        pos = bar + 1;
+      }
+      const std::string first = entry.substr(0, entry.find('|'));
+      listed += i == 0 ? first : (i + 1 == int(names.size()) ? " or " : ", ") + first;
+      ++i;
+    }
+    throw InputError("option " + flag + ": expected " + listed + ", got '" + v + "'");
+  }
 };
 
 }  // namespace
@@ -129,17 +150,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
       s.cell_w = int(r.integer(1, 1 << 20));
       s.cell_h = int(r.integer(1, 1 << 20));
     } else if (a == "--mode") {
-      std::string m = r.next();
-      if (m == "path") s.mode = RenderMode::Path;
-      else if (m == "normals") s.mode = RenderMode::Normals;
-      else if (m == "bvh-cost") s.mode = RenderMode::BvhCost;
-      else throw InputError("option --mode: expected path, normals or bvh-cost, got '" + m + "'");
-    } else if (a == "--integrator") {
-      std::string m = r.next();
-      if (m == "wavefront") s.wavefront = true;
-      else if (m == "path") s.wavefront = false;
-      else throw InputError("option --integrator: expected wavefront or path, got '" + m + "'");
-    } else if (a == "--rr") {
+      const RenderMode modes[] = {RenderMode::Path, RenderMode::Normals, RenderMode::BvhCost};
+      s.mode = modes[r.choice({"path", "normals", "bvh-cost"})];
+    } else if (a == "--integrator") s.wavefront = r.choice({"wavefront", "path"}) == 0;
+    else if (a == "--rr") {
       std::string m = r.next();
       if (m == "auto" || m == "throughput") s.rr = RouletteMode::Throughput;
       else if (m == "off") s.rr = RouletteMode::Off;
@@ -153,12 +167,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
       }
     } else if (a == "--rr-depth") s.rr_min_depth = int(r.integer(1, 1 << 20));
     else if (a == "--seed") s.seed = uint64_t(r.integer(0, std::numeric_limits<long long>::max()));
-    else if (a == "--tonemap") {
-      std::string m = r.next();
-      if (m == "srgb") s.tonemap = Tonemap::Srgb;
-      else if (m == "cs184") s.tonemap = Tonemap::Cs184;
-      else throw InputError("option --tonemap: expected srgb or cs184, got '" + m + "'");
-    } else if (a == "--hdr") s.hdr_output = r.next();
+    else if (a == "--tonemap") s.tonemap = r.choice({"srgb", "cs184"}) == 0 ? Tonemap::Srgb : Tonemap::Cs184;
+    else if (a == "--hdr") s.hdr_output = r.next();
     else if (a == "--stats-json") s.stats_json = r.next();
     else if (a == "--file-camera") s.camera.file_camera = true;
     else if (a == "--look-from") { s.camera.look_from = r.vec3(); have_look_from = true; }
@@ -168,27 +178,12 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     else if (a == "--quiet") s.quiet = true;
     else if (a == "--generic-kernels") s.generic_kernels = true;
     else if (a == "--packets") {
-      std::string m = r.next();
-      if (m == "on" || m == "camera") { s.packets = true; s.shadow_packets = false; }
-      else if (m == "camera+shadow") s.packets = s.shadow_packets = true;
-      else if (m == "off") s.packets = s.shadow_packets = false;
-      else throw InputError("option --packets: expected on, camera, camera+shadow or off, got '" + m + "'");
-    } else if (a == "--mis") {
-      std::string m = r.next();
-      if (m == "on") s.mis = true;
-      else if (m == "off") s.mis = false;
-      else throw InputError("option --mis: expected on or off, got '" + m + "'");
-    } else if (a == "--filter") {
-      std::string m = r.next();
-      if (m == "box") s.filter = PixelFilter::Box;
-      else if (m == "bh" || m == "blackman-harris") s.filter = PixelFilter::BlackmanHarris;
-      else throw InputError("option --filter: expected box or bh, got '" + m + "'");
-    } else if (a == "--sampler") {
-      std::string m = r.next();
-      if (m == "sobol") s.sampler = SamplerKind::Sobol;
-      else if (m == "random") s.sampler = SamplerKind::Random;
-      else throw InputError("option --sampler: expected sobol or random, got '" + m + "'");
-    }
+      const int k = r.choice({"on|camera", "camera+shadow", "off"});
+      s.packets = k != 2;
+      s.shadow_packets = k == 1;
+    } else if (a == "--mis") s.mis = r.choice({"on", "off"}) == 0;
+    else if (a == "--filter") s.filter = r.choice({"box", "bh|blackman-harris"}) == 0 ? PixelFilter::Box : PixelFilter::BlackmanHarris;
+    else if (a == "--sampler") s.sampler = r.choice({"sobol", "random"}) == 0 ? SamplerKind::Sobol : SamplerKind::Random;
     else if (a == "--reference") s.reference = r.next();
     else if (a == "--error-log") s.error_log = r.next();
     else if (a == "--time") s.time_budget = r.real(1e-3, 1e9);

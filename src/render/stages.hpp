@@ -39,15 +39,19 @@ enum RandSlot : uint32_t {
   kSlotBsdf0, kSlotBsdf1, kSlotBsdf2, kSlotRoulette, kSlotLightBase
 };
 
+/// A camera ray also sees the camera-only emitters in front of its closest hit h.
+inline void add_camera_only_hit(const StageContext& ctx, const Ray& r, Hit& h, TraceCounters& c) {
+  if (!ctx.camera_only) return;
+  Ray r2 = r;
+  r2.tmax = h.valid() ? h.t : r.tmax;
+  const Hit h2 = ctx.camera_only->closest(r2, c);
+  if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
+}
+
 /// Closest hit of one ray; camera rays also see the camera-only emitters. Counts the ray.
 inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray, TraceCounters& c) {
   Hit h = ctx.accel->closest(r, c);
-  if (camera_ray && ctx.camera_only) {
-    Ray r2 = r;
-    r2.tmax = h.valid() ? h.t : r.tmax;
-    const Hit h2 = ctx.camera_only->closest(r2, c);
-    if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
-  }
+  if (camera_ray) add_camera_only_hit(ctx, r, h, c);
   if (camera_ray) ++c.camera_rays;
   else ++c.bounce_rays;
   return h;
@@ -71,13 +75,7 @@ void for_each_ray_packet(const Queue& q, F&& f) {
 /// answers as trace_closest ray by ray. Counts the rays.
 inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, size_t n, Hit* h, TraceCounters& c) {
   ctx.accel->closest_packet(r, n, h, c);
-  if (ctx.camera_only)
-    for (size_t i = 0; i < n; ++i) {
-      Ray r2 = r[i];
-      r2.tmax = h[i].valid() ? h[i].t : r[i].tmax;
-      const Hit h2 = ctx.camera_only->closest(r2, c);
-      if (h2.valid() && closer(h2.t, h2.prim, h[i])) h[i] = h2;
-    }
+  for (size_t i = 0; i < n; ++i) add_camera_only_hit(ctx, r[i], h[i], c);
   c.camera_rays += n;
 }
 
