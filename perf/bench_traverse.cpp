@@ -169,6 +169,8 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n", opt.reps,
               our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
   Accel accel(mesh, bvh);
+  std::printf("renderer's kernel for incoherent rays: %s (tree %.1f MiB; streams from %.0f MiB)\n", accel.streams() ? "streams" : "single rays",
+              double(bvh.stats.bytes()) / double(1 << 20), double(Accel::kStreamMinBytes) / double(1 << 20));
 #ifdef PT_HAVE_EMBREE
   EmbreeScene es;
   es.accel = opt.embree_accel;
@@ -186,8 +188,8 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
     std::vector<Ray> rays;
     bool occ;
   } sets[] = {{"primary", to_rays(primary), false}, {"diffuse", to_rays(diffuse), false}, {"shadow", to_rays(shadow), true}};
-  std::printf("%-8s %7s %10s %10s %8s %10s %10s %10s %8s %8s %6s\n", "rays", "threads", "ours Mr/s", "Embree", "ratio", "nodes/ray", "tests/ray",
-              "packet", "pk/ours", "pk nodes", "differ");
+  std::printf("%-8s %7s %10s %10s %8s %10s %10s %10s %8s %8s %10s %8s %8s %6s\n", "rays", "threads", "ours Mr/s", "Embree", "ratio", "nodes/ray",
+              "tests/ray", "packet", "pk/ours", "pk/Emb", "stream", "st/ours", "st/Emb", "differ");
   for (auto& set : sets) {
     const size_t n = set.rays.size();
     std::vector<Hit> hits(n);
@@ -209,21 +211,35 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       double nodes = double(tot.nodes_visited), tests = double(tot.prim_tests);
       double traced = double(n) * double(opt.reps + 1);
       tc.clear();
-      // Packets of Accel::kPacketRays consecutive rays of the set (the same answers ray by ray).
-      std::vector<Hit> ph(n);
-      std::vector<uint8_t> po(n);
-      auto packets = [&] {
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
-          TraceCounters& c = tc.local();
-          if (set.occ) accel.occluded_packet(set.rays.data() + r.begin(), r.size(), po.data() + r.begin(), c);
-          else accel.closest_packet(set.rays.data() + r.begin(), r.size(), ph.data() + r.begin(), c);
-        });
+      // Packets of Accel::kPacketRays consecutive rays of the set, and streams (Accel::kStreamSlots
+      // rays interleaved): the same answers ray by ray.
+      auto batched = [&](bool stream, std::vector<Hit>& bh, std::vector<uint8_t>& bo, double& rate, size_t& diff, double& nodes_per_ray) {
+        auto run = [&] {
+          tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
+            TraceCounters& c = tc.local();
+            const Ray* rr = set.rays.data() + r.begin();
+            if (set.occ) {
+              if (stream) accel.occluded_stream(rr, r.size(), bo.data() + r.begin(), c);
+              else accel.occluded_packet(rr, r.size(), bo.data() + r.begin(), c);
+            } else {
+              if (stream) accel.closest_stream(rr, r.size(), bh.data() + r.begin(), c);
+              else accel.closest_packet(rr, r.size(), bh.data() + r.begin(), c);
+            }
+          });
+        };
+        rate = mrays(n, opt.reps, run);
+        nodes_per_ray = double(merge(tc).nodes_visited) / traced;
+        tc.clear();
+        diff = 0;
+        for (size_t i = 0; i < n; ++i) diff += set.occ ? bo[i] != occ[i] : (bh[i].prim != hits[i].prim || bh[i].t != hits[i].t);
       };
-      double packet_rate = mrays(n, opt.reps, packets);
-      TraceCounters ptot = merge(tc);
-      size_t packet_diff = 0;
-      for (size_t i = 0; i < n; ++i)
-        packet_diff += set.occ ? po[i] != occ[i] : (ph[i].prim != hits[i].prim || ph[i].t != hits[i].t);
+      std::vector<Hit> ph(n), sh(n);
+      std::vector<uint8_t> po(n), so(n);
+      double packet_rate, stream_rate, packet_nodes, stream_nodes;
+      size_t packet_diff, stream_diff;
+      batched(false, ph, po, packet_rate, packet_diff, packet_nodes);
+      batched(true, sh, so, stream_rate, stream_diff, stream_nodes);
+      if (stream_nodes != nodes / traced) std::printf("         stream node count differs from single rays: %.4f vs %.4f\n", stream_nodes, nodes / traced);
       double emb_rate = 0;
 #ifdef PT_HAVE_EMBREE
       std::vector<Hit> eh(n);
@@ -255,9 +271,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
                     hit_diff, prim_diff, max_rel, n);
       }
 #endif
-      std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f %10.2f %8.2f %8.2f %6zu\n", set.name, threads, our_rate, emb_rate,
-                  emb_rate > 0 ? our_rate / emb_rate : 0.0, nodes / traced, tests / traced, packet_rate, packet_rate / our_rate,
-                  double(ptot.nodes_visited) / traced, packet_diff);
+      const double e = emb_rate > 0 ? emb_rate : std::nan("");
+      std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f %10.2f %8.2f %8.2f %10.2f %8.2f %8.2f %6zu\n", set.name, threads, our_rate, emb_rate,
+                  our_rate / e, nodes / traced, tests / traced, packet_rate, packet_rate / our_rate, packet_rate / e, stream_rate,
+                  stream_rate / our_rate, stream_rate / e, packet_diff + stream_diff);
       tc.clear();
     }
   }

@@ -408,3 +408,67 @@ TEST_CASE("packet traversal gives every ray the single-ray answer") {
     }
   check(sp, build_bvh4(sp), grid);
 }
+
+TEST_CASE("stream traversal gives every ray the single-ray answer, with the same counters") {
+  auto check = [](const Scene& s, std::vector<Ray> rays) {
+    const Bvh4 bvh = build_bvh4(s);
+    Accel acc(s, bvh);
+    rays[rays.size() / 3].d = Vec3(0.f);          // rejected: zero direction
+    rays[rays.size() / 2].o = Vec3(NAN, 0.f, 0.f);  // rejected: NaN origin
+    TraceCounters single, stream;
+    std::vector<Hit> sh(rays.size());
+    std::vector<uint8_t> so(rays.size(), 7);
+    acc.closest_stream(rays.data(), rays.size(), sh.data(), stream);
+    acc.occluded_stream(rays.data(), rays.size(), so.data(), stream);
+    size_t hit_diff = 0, occ_diff = 0, hits = 0;
+    for (size_t i = 0; i < rays.size(); ++i) {
+      const Hit h = acc.closest(rays[i], single);
+      hits += h.valid();
+      hit_diff += h.prim != sh[i].prim || h.t != sh[i].t || h.b1 != sh[i].b1 || h.b2 != sh[i].b2;
+      occ_diff += uint8_t(acc.occluded(rays[i], single)) != so[i];
+    }
+    CHECK(hit_diff == 0);
+    CHECK(occ_diff == 0);
+    CHECK(hits > rays.size() / 10);
+    CHECK(stream.rejected_rays == single.rejected_rays);
+    CHECK(stream.rejected_rays == 4);
+    CHECK(stream.nodes_visited == single.nodes_visited);
+    CHECK(stream.prim_tests == single.prim_tests);
+    // Fewer rays than slots, and none.
+    std::vector<Hit> few(3);
+    acc.closest_stream(rays.data(), 3, few.data(), stream);
+    for (int i = 0; i < 3; ++i) CHECK(few[i].prim == acc.closest(rays[i], single).prim);
+    acc.closest_stream(rays.data(), 0, few.data(), stream);
+  };
+  Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
+  check(bunny, random_rays(bunny, 20000, 31));
+  Scene building = load_dae(test::shared_scene("keenan/building.dae"));
+  check(building, random_rays(building, 20000, 37));
+  Scene mixed = soup(3000, 9);
+  std::mt19937_64 rng(6);
+  std::uniform_real_distribution<float> U(-1.f, 1.f);
+  for (int i = 0; i < 300; ++i) mixed.spheres.add(Vec3(U(rng), U(rng), U(rng)) * 10.f, 0.3f, 0);
+  mixed.finalize();
+  check(mixed, random_rays(mixed, 20000, 41));
+  Scene sp;
+  const uint32_t m = sp.add_material(Material{});
+  for (int i = 0; i < 400; ++i) sp.spheres.add(Vec3(U(rng), U(rng), U(rng)) * 10.f, 0.8f, m);
+  sp.finalize();
+  check(sp, random_rays(sp, 5000, 43));
+  // An empty tree: every ray misses.
+  Scene none;
+  none.finalize();
+  const Bvh4 eb = build_bvh4(none);
+  Accel ea(none, eb);
+  std::vector<Ray> r(5);
+  for (auto& x : r) x.d = Vec3(0.f, 0.f, 1.f);
+  std::vector<Hit> h(5);
+  std::vector<uint8_t> o(5, 1);
+  TraceCounters c;
+  ea.closest_stream(r.data(), 5, h.data(), c);
+  ea.occluded_stream(r.data(), 5, o.data(), c);
+  for (int i = 0; i < 5; ++i) {
+    CHECK(!h[i].valid());
+    CHECK(o[i] == 0);
+  }
+}

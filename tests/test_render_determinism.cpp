@@ -15,6 +15,22 @@ std::string slurp(const std::string& p) {
   std::ifstream f(p, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
 }
+
+/// Pixels whose radiance sums differ between two renders.
+size_t film_differences(const RenderOutput& a, const RenderOutput& b) {
+  size_t differ = 0;
+  for (size_t i = 0; i < a.film.pixels(); ++i)
+    differ += a.film.sum_r[i] != b.film.sum_r[i] || a.film.sum_g[i] != b.film.sum_g[i] || a.film.sum_b[i] != b.film.sum_b[i];
+  return differ;
+}
+
+/// The small transport settings the kernel-choice tests render with (4 spp, 3 bounces, 2 light samples).
+RenderSettings kernel_test_settings() {
+  RenderSettings s = test::small_settings(32, 24, 4);
+  s.max_depth = 3;
+  s.light_samples = 2;
+  return s;
+}
 }  // namespace
 
 TEST_CASE("-t 1 and -t 2 give bit-identical PNG and HDR files") {
@@ -54,9 +70,7 @@ TEST_CASE("packets (camera rays, and the light samples of camera hits) leave the
   for (const char* f : {"sky/CBbunny.dae", "sky/CBspheres_lambertian.dae"}) {
     CAPTURE(f);
     Scene scene = load_dae(test::shared_scene(f));
-    RenderSettings s = test::small_settings(32, 24, 4);
-    s.max_depth = 3;
-    s.light_samples = 2;
+    RenderSettings s = kernel_test_settings();
     s.packets = false;
     s.shadow_packets = false;
     RenderOutput off = Renderer(scene, s).render();
@@ -67,10 +81,29 @@ TEST_CASE("packets (camera rays, and the light samples of camera hits) leave the
       RenderOutput on = Renderer(scene, p).render();
       CHECK(on.stats.counters.rays() == off.stats.counters.rays());
       CHECK(on.stats.counters.camera_rays == off.stats.counters.camera_rays);
-      size_t differ = 0;
-      for (size_t i = 0; i < on.film.pixels(); ++i)
-        differ += on.film.sum_r[i] != off.film.sum_r[i] || on.film.sum_g[i] != off.film.sum_g[i] || on.film.sum_b[i] != off.film.sum_b[i];
-      CHECK(differ == 0);
+      CHECK(film_differences(on, off) == 0);
+    }
+  }
+}
+
+TEST_CASE("ray streams (bounce rays, light samples, hemisphere probes) leave the film unchanged") {
+  for (const char* f : {"sky/CBbunny.dae", "sky/CBspheres_lambertian.dae"}) {
+    for (bool hemi : {false, true}) {
+      CAPTURE(f);
+      CAPTURE(hemi);
+      Scene scene = load_dae(test::shared_scene(f));
+      RenderSettings s = kernel_test_settings();
+      s.hemisphere = hemi;
+      s.streams = 0;
+      RenderOutput off = Renderer(scene, s).render();
+      s.streams = 1;
+      RenderOutput on = Renderer(scene, s).render();
+      CHECK(on.stats.counters.rays() == off.stats.counters.rays());
+      CHECK(on.stats.counters.bounce_rays == off.stats.counters.bounce_rays);
+      CHECK(on.stats.counters.shadow_rays == off.stats.counters.shadow_rays);
+      CHECK(on.stats.counters.nodes_visited == off.stats.counters.nodes_visited);
+      CHECK(film_differences(on, off) == 0);
+      CHECK(on.stats.counters.bounce_rays > 0);
     }
   }
 }

@@ -17,6 +17,7 @@ namespace pt {
 struct BoxRay {
   float org[3], inv[3];
   int near_idx[3], far_idx[3];
+  BoxRay() = default;
   explicit BoxRay(const Ray& r) {
     for (int a = 0; a < 3; ++a) {
       org[a] = r.o[a];
@@ -293,6 +294,118 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
   return hit;
 }
 
+/// Streams of incoherent rays (bounce and shadow rays): L rays walk the tree at once, one node or
+/// leaf each in turn, so that while one ray waits for its next node to arrive from memory the
+/// others compute (interleaved traversal; the latency-hiding idea of group prefetching / AMAC,
+/// Kocberber et al. 2015, VLDB 9(4)). Each ray takes exactly the steps closest_hit / any_hit take
+/// (same order, same tests), so the answers and counters are theirs; only the interleaving differs.
+template <bool Tris, bool Spheres, bool Any>
+struct StreamSlot {
+  BoxRay br;
+  float tmin, tmax;
+  ChildRef cur;
+  int sp;
+  bool live;
+  size_t index;
+  WatertightRay wr;
+  Ray ray;
+  Hit best;
+  TraversalStack st;
+};
+
+template <bool Tris, bool Spheres, bool Any, int L>
+void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
+                  TraceCounters& c) {
+  constexpr bool kTrisOnly = Tris && !Spheres;
+  auto finish = [&](size_t i, bool occ, const Hit& h) {
+    if constexpr (Any) occluded[i] = occ;
+    else hits[i] = h;
+  };
+  if (bvh.root == kEmptyChild) {
+    for (size_t i = 0; i < n; ++i) finish(i, false, Hit{});
+    return;
+  }
+  StreamSlot<Tris, Spheres, Any> slot[L];
+  size_t next = 0;
+  uint64_t nodes = 0, tests = 0;
+  // Takes the stream's next valid ray into S; false when the stream is exhausted.
+  auto start = [&](StreamSlot<Tris, Spheres, Any>& S) {
+    while (next < n) {
+      const size_t i = next++;
+      const Ray& r = rays[i];
+      if (!ray_is_valid(r)) {
+        ++c.rejected_rays;
+        finish(i, false, Hit{});
+        continue;
+      }
+      S.ray = r;
+      S.br = BoxRay(r);
+      S.wr = WatertightRay(r.d);
+      S.tmin = r.tmin;
+      S.tmax = r.tmax;
+      S.best = Hit{};
+      S.cur = bvh.root;
+      S.sp = 0;
+      S.index = i;
+      return true;
+    }
+    return false;
+  };
+  int live = 0;
+  for (int k = 0; k < L; ++k) live += (slot[k].live = start(slot[k]));
+  while (live > 0) {
+    for (int k = 0; k < L; ++k) {
+      auto& S = slot[k];
+      if (!S.live) continue;
+      // One step of closest_hit / any_hit: visit S.cur, then (leaf or no child hit) pop.
+      ChildRef cur = S.cur;
+      int sp = S.sp;
+      bool hit = false;
+      if (!(cur & kLeafBit)) {
+        const Node4& nd = bvh.nodes[cur];
+        ++nodes;
+        vfloat4 tn;
+        const uint32_t mask = intersect_node(nd, S.br, S.tmin, S.tmax, tn);
+        if (mask) {
+          if (!(mask & (mask - 1))) cur = nd.child[__builtin_ctz(mask)];
+          else cur = push_hit_children<!Any, kTrisOnly>(bvh, nd, mask, tn, S.st.ref, S.st.tnear, sp);
+          prefetch_child<kTrisOnly>(bvh, cur);
+          S.cur = cur;
+          S.sp = sp;
+          continue;
+        }
+      } else {
+        hit = leaf_test<Tris, Spheres, Any>(bvh, scene, cur, S.ray, S.wr, S.tmax, S.best, tests);
+      }
+      bool done = hit;
+      if (!done) {
+        if constexpr (Any) {
+          if (sp == 0) done = true;
+          else cur = S.st.ref[--sp];
+        } else {
+          const float cull = S.tmax * kCullScale;
+          do {
+            if (sp == 0) {
+              done = true;
+              break;
+            }
+            --sp;
+          } while (S.st.tnear[sp] > cull);
+          if (!done) cur = S.st.ref[sp];
+        }
+      }
+      S.cur = cur;
+      S.sp = sp;
+      if (done) {
+        finish(S.index, hit, S.best);
+        if (!(S.live = start(S))) --live;
+      }
+    }
+  }
+  c.nodes_visited += nodes;
+  c.prim_tests += tests;
+}
+
 /// Coherent packets (camera rays, shadow rays toward one light): K groups of 4 rays walk the tree
 /// together. At a node, each child box is tested against 4 rays per SIMD instruction (the rays'
 /// lanes, not the boxes', so one node fetch and one ordering serve the whole packet); a child is
@@ -452,25 +565,36 @@ class Accel {
   Accel(const Scene& scene, const Bvh4& bvh, bool generic = false) : scene_(&scene), bvh_(&bvh) {
     if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs.size() != bvh.leaves.size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
+    stream_ = bvh.stats.bytes() >= kStreamMinBytes;
     const int kind = generic ? 3 : (bvh.has_tris ? 1 : 0) | (bvh.has_spheres ? 2 : 0);
     switch (kind) {
       case 1:
         closest_ = &closest_hit<true, false, true>; any_ = &any_hit<true, false, true>;
         closest_packet_ = &trace_packet<true, false, false, kPacketGroups>; any_packet_ = &trace_packet<true, false, true, kPacketGroups>;
+        closest_stream_ = &trace_stream<true, false, false, kStreamSlots>; any_stream_ = &trace_stream<true, false, true, kStreamSlots>;
         break;
       case 2:
         closest_ = &closest_hit<false, true, true>; any_ = &any_hit<false, true, true>;
         closest_packet_ = &trace_packet<false, true, false, kPacketGroups>; any_packet_ = &trace_packet<false, true, true, kPacketGroups>;
+        closest_stream_ = &trace_stream<false, true, false, kStreamSlots>; any_stream_ = &trace_stream<false, true, true, kStreamSlots>;
         break;
       default:
         closest_ = &closest_hit<true, true, true>; any_ = &any_hit<true, true, true>;
         closest_packet_ = &trace_packet<true, true, false, kPacketGroups>; any_packet_ = &trace_packet<true, true, true, kPacketGroups>;
+        closest_stream_ = &trace_stream<true, true, false, kStreamSlots>; any_stream_ = &trace_stream<true, true, true, kStreamSlots>;
         break;
     }
   }
   /// Rays per packet: groups of 4 lanes.
   static constexpr int kPacketGroups = 4;
   static constexpr int kPacketRays = 4 * kPacketGroups;
+  /// Rays in flight per thread in the stream kernels.
+  static constexpr int kStreamSlots = 16;
+  /// Trees at least this large (nodes and leaf packs) trace incoherent rays as streams. Measured on
+  /// this project's machine (perf/README.md, bench_traverse and trace_rays --streams): streams win
+  /// once the tree outgrows the caches (+17-30% at 100k triangles / 6 MiB, 2.4-3x at 1M) and mostly
+  /// lose on the CS184 meshes (1.7-3.1 MiB: -5% to -30%, maxplanck +6-19%).
+  static constexpr size_t kStreamMinBytes = size_t(4) << 20;
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -481,6 +605,21 @@ class Accel {
     for (size_t i = 0; i < n; i += kPacketRays)
       any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
   }
+  /// n incoherent rays (bounce, shadow) traced kStreamRays at a time, interleaved (trace_stream);
+  /// the same answers as closest() / occluded() ray by ray.
+  void closest_stream(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { closest_stream_(*bvh_, *scene_, r, n, out, nullptr, c); }
+  void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
+  /// n incoherent rays with the kernel chosen for this tree (streams or one ray at a time).
+  void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    if (stream_) return closest_stream(r, n, out, c);
+    for (size_t i = 0; i < n; ++i) out[i] = closest(r[i], c);
+  }
+  void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    if (stream_) return occluded_stream(r, n, out, c);
+    for (size_t i = 0; i < n; ++i) out[i] = occluded(r[i], c);
+  }
+  bool streams() const { return stream_; }
+  void set_streams(bool on) { stream_ = on; }
   Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
   bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
   const char* kernel_name() const {
@@ -492,10 +631,13 @@ class Accel {
  private:
   const Scene* scene_;
   const Bvh4* bvh_;
+  bool stream_ = false;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   using PacketFn = void (*)(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
   PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
+  using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+  StreamFn closest_stream_ = nullptr, any_stream_ = nullptr;
 };
 
 }  // namespace pt

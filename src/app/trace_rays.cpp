@@ -1,4 +1,4 @@
-// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N]: trace a ray file in the layout of
+// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams auto|on|off]: trace a ray file in the layout of
 // RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
 #include "accel/bvh4.hpp"
 #include "accel/traverse.hpp"
@@ -21,18 +21,27 @@ int main(int argc, char** argv) {
   try {
     std::vector<std::string> pos;
     bool occluded = false;
+    int streams = -1;  // the renderer's choice by tree size
     int threads = int(std::max(1u, std::thread::hardware_concurrency()));
     for (int i = 1; i < argc; ++i) {
       std::string a = argv[i];
       if (a == "--occluded") occluded = true;
       else if (a == "-t" && i + 1 < argc) threads = std::max(1, std::atoi(argv[++i]));
+      else if (a == "--streams" && i + 1 < argc) {
+        const std::string v = argv[++i];
+        if (v != "auto" && v != "on" && v != "off") {
+          std::fprintf(stderr, "trace_rays: --streams expects auto, on or off, got '%s'\n", v.c_str());
+          return 2;
+        }
+        streams = v == "auto" ? -1 : v == "on";
+      }
       else if (a == "-h" || a == "--help") {
-        std::puts("usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N]");
+        std::puts("usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams auto|on|off]");
         return 0;
       } else pos.push_back(a);
     }
     if (pos.size() != 3) {
-      std::fprintf(stderr, "usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N]\n");
+      std::fprintf(stderr, "usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams auto|on|off]\n");
       return 2;
     }
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
@@ -44,6 +53,7 @@ int main(int argc, char** argv) {
     const size_t n = bytes.size() / 40;
     Bvh4 bvh = build_bvh4(scene);
     Accel accel(scene, bvh);
+    if (streams >= 0) accel.set_streams(streams == 1);
     std::vector<Ray> rays(n);
     for (size_t i = 0; i < n; ++i) {
       float f[8];
@@ -58,14 +68,8 @@ int main(int argc, char** argv) {
     auto t0 = std::chrono::steady_clock::now();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
       TraceCounters& c = tc.local();
-      for (size_t i = r.begin(); i != r.end(); ++i) {
-        if (occluded) {
-          // The layout's hit fields hold the closest hit; --occluded only times the any-hit query.
-          hits[i] = accel.occluded(rays[i], c) ? accel.closest(rays[i], c) : Hit{};
-        } else {
-          hits[i] = accel.closest(rays[i], c);
-        }
-      }
+      // The layout's hit fields hold the closest hit; --occluded only times the any-hit query (below).
+      accel.closest_many(&rays[r.begin()], r.size(), &hits[r.begin()], c);
     });
     double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (occluded) {
@@ -74,9 +78,11 @@ int main(int argc, char** argv) {
       std::vector<uint8_t> occ(n);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
         TraceCounters& c = tc.local();
-        for (size_t i = r.begin(); i != r.end(); ++i) occ[i] = accel.occluded(rays[i], c);
+        accel.occluded_many(&rays[r.begin()], r.size(), &occ[r.begin()], c);
       });
       secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+      for (size_t i = 0; i < n; ++i)
+        if (!occ[i]) hits[i] = Hit{};  // written: the closest hit of the occluded rays
     }
     for (size_t i = 0; i < n; ++i) {
       float t = hits[i].valid() ? hits[i].t : kInf;

@@ -49,6 +49,8 @@ Long options:
   --packets <on|camera|camera+shadow|off>
                                    coherent 16-ray packets for camera rays (on = camera, default)
                                    and, with camera+shadow, the light samples of camera hits
+  --streams <auto|on|off>          bounce and shadow rays traced 16 at a time, interleaved (auto:
+                                   when the BVH4 holds 4 MiB or more; the answers are the same)
   --reference <REF.pfm>            reference image: report error after each pass
   --error-log <FILE.csv>           rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction
   --time <SECONDS>                 stop after the pass that reaches this wall-clock budget
@@ -181,6 +183,9 @@ CliResult parse_cli(const std::vector<std::string>& args) {
       const int k = r.choice({"on|camera", "camera+shadow", "off"});
       s.packets = k != 2;
       s.shadow_packets = k == 1;
+    } else if (a == "--streams") {
+      const int k = r.choice({"auto", "on", "off"});
+      s.streams = k == 0 ? -1 : k == 1 ? 1 : 0;
     } else if (a == "--mis") s.mis = r.choice({"on", "off"}) == 0;
     else if (a == "--filter") s.filter = r.choice({"box", "bh|blackman-harris"}) == 0 ? PixelFilter::Box : PixelFilter::BlackmanHarris;
     else if (a == "--sampler") s.sampler = r.choice({"sobol", "random"}) == 0 ? SamplerKind::Sobol : SamplerKind::Random;

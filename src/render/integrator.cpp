@@ -53,6 +53,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
            bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0, bvh_.stats.split_refs);
 
   accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels);
+  if (settings_.streams >= 0) accel_->set_streams(settings_.streams == 1);
   if (cam_only) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
   ctx_.scene = &scene_;
   ctx_.accel = accel_.get();
@@ -70,6 +71,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   else {
     k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
     k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
+         (settings_.wavefront && accel_->streams() ? ", ray streams" : "") +
          (cam_only ? " + camera-only emitters" : "") + ")";
     k += ", shade (";
     k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";

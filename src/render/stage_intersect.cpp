@@ -22,7 +22,17 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
     });
     return;
   }
-  for (size_t i = 0; i < rays.size(); ++i) push(trace_closest(ctx, rays.ray(i), camera_rays, c));
+  if (camera_rays) {
+    for (size_t i = 0; i < rays.size(); ++i) push(trace_closest(ctx, rays.ray(i), true, c));
+    return;
+  }
+  // Bounce rays: incoherent, in chunks for the tree's kernel (streams or one ray at a time).
+  for_each_ray_packet<kStreamChunk>(rays, [&](size_t, size_t m, const Ray* r) {
+    Hit h[kStreamChunk];
+    ctx.accel->closest_many(r, m, h, c);
+    for (size_t j = 0; j < m; ++j) push(h[j]);
+  });
+  c.bounce_rays += rays.size();
 }
 
 }  // namespace pt

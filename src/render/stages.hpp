@@ -57,11 +57,11 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
   return h;
 }
 
-/// Calls f(first, count, rays) for the queue's rays in consecutive packets of at most
-/// Accel::kPacketRays (rays gathered from the SoA queue).
-template <class Queue, class F>
+/// Calls f(first, count, rays) for the queue's rays in consecutive chunks of at most P (rays
+/// gathered from the SoA queue): packets (Accel::kPacketRays) or streams (kStreamChunk).
+inline constexpr size_t kStreamChunk = 256;
+template <size_t P = Accel::kPacketRays, class Queue, class F>
 void for_each_ray_packet(const Queue& q, F&& f) {
-  constexpr size_t P = Accel::kPacketRays;
   Ray r[P];
   const size_t n = q.size();
   for (size_t i = 0; i < n; i += P) {
