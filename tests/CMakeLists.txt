@@ -33,8 +33,8 @@ foreach(src ${PT_ROBUST_SOURCES})
 endforeach()
 
 # The sanitizer build skips the full test_bvh (1e5 rays per CS184 scene take too long there) but
-# runs its spatial-split, packet and degenerate-input cases.
+# runs its spatial-split, packet, stream and degenerate-input cases.
 if(PT_SANITIZE)
   add_test(NAME test_bvh_sanitized_subset
-           COMMAND test_bvh "-tc=spatial*,packet*,degenerate*,counters*,rays with*")
+           COMMAND test_bvh "-tc=spatial*,packet*,stream*,degenerate*,counters*,rays with*")
 endif()
