@@ -73,7 +73,8 @@ int main(int argc, char** argv) {
     });
     double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (occluded) {
-      // Time the pure any-hit pass on its own for the rate line.
+      // Time the pure any-hit pass on its own for the rate line (and count its work alone).
+      tc.clear();
       auto t1 = std::chrono::steady_clock::now();
       std::vector<uint8_t> occ(n);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
@@ -97,7 +98,10 @@ int main(int argc, char** argv) {
       if (!out) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
     }
     if (std::rename(tmp.c_str(), pos[2].c_str()) != 0) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
-    std::printf("rays: %zu  triangles: %zu  threads: %d\n", n, scene.tris.size(), threads);
+    std::printf("rays: %zu  triangles: %zu  threads: %d  kernel: %s\n", n, scene.tris.size(), threads, accel.streams() ? "streams" : "single rays");
+    const TraceCounters tot = merge(tc);
+    std::printf("nodes/ray: %.3f  tests/ray: %.3f\n", double(tot.nodes_visited) / double(std::max<size_t>(1, n)),
+                double(tot.prim_tests) / double(std::max<size_t>(1, n)));
     std::printf("Mrays/s: %.3f\n", secs > 0 ? double(n) / secs / 1e6 : 0.0);
     return 0;
   } catch (const std::exception& e) {
