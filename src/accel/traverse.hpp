@@ -334,7 +334,6 @@ struct StreamSlot {
   WatertightRay wr;
   Ray ray;
   Hit best;
-  TraversalStack st;
 };
 
 template <bool Tris, bool Spheres, bool Any, int L>
@@ -350,6 +349,7 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
     return;
   }
   StreamSlot<Tris, Spheres, Any> slot[L];
+  TraversalStack stack[L];  // apart from the slots: the slots' hot fields share cache lines
   size_t next = 0;
   uint64_t nodes = 0, tests = 0;
   // Takes the stream's next valid ray into S; false when the stream is exhausted.
@@ -381,6 +381,7 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
     for (int k = 0; k < L; ++k) {
       auto& S = slot[k];
       if (!S.live) continue;
+      TraversalStack& st = stack[k];
       // One step of closest_hit / any_hit: visit S.cur, then (leaf or no child hit) pop.
       ChildRef cur = S.cur;
       int sp = S.sp;
@@ -392,8 +393,8 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
         const uint32_t mask = intersect_node(nd, S.br, S.tmin, S.tmax, tn);
         if (mask) {
           if (!(mask & (mask - 1))) cur = nd.child[__builtin_ctz(mask)];
-          else if constexpr (Any) cur = push_nearest_first<false, kTrisOnly>(bvh, nd, mask, tn, S.st.ref, nullptr, sp);
-          else cur = push_hit_children<true, kTrisOnly>(bvh, nd, mask, tn, S.st.ref, S.st.tnear, sp);
+          else if constexpr (Any) cur = push_nearest_first<false, kTrisOnly>(bvh, nd, mask, tn, st.ref, nullptr, sp);
+          else cur = push_hit_children<true, kTrisOnly>(bvh, nd, mask, tn, st.ref, st.tnear, sp);
           prefetch_child<kTrisOnly>(bvh, cur);
           S.cur = cur;
           S.sp = sp;
@@ -406,7 +407,7 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
       if (!done) {
         if constexpr (Any) {
           if (sp == 0) done = true;
-          else cur = S.st.ref[--sp];
+          else cur = st.ref[--sp];
         } else {
           const float cull = S.tmax * kCullScale;
           do {
@@ -415,8 +416,8 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
               break;
             }
             --sp;
-          } while (S.st.tnear[sp] > cull);
-          if (!done) cur = S.st.ref[sp];
+          } while (st.tnear[sp] > cull);
+          if (!done) cur = st.ref[sp];
         }
       }
       S.cur = cur;
