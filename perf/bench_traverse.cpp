@@ -213,7 +213,13 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       tc.clear();
       // Packets of Accel::kPacketRays consecutive rays of the set, and streams (Accel::kStreamSlots
       // rays interleaved): the same answers ray by ray.
-      auto batched = [&](bool stream, std::vector<Hit>& bh, std::vector<uint8_t>& bo, double& rate, size_t& diff, double& nodes_per_ray) {
+      struct BatchRun {
+        double rate = 0, nodes_per_ray = 0;
+        size_t differ = 0;  ///< rays whose answer differs from the single-ray one
+      };
+      auto batched = [&](bool stream) {
+        std::vector<Hit> bh(n);
+        std::vector<uint8_t> bo(n);
         auto run = [&] {
           tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
             TraceCounters& c = tc.local();
@@ -227,19 +233,16 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
             }
           });
         };
-        rate = mrays(n, opt.reps, run);
-        nodes_per_ray = double(merge(tc).nodes_visited) / traced;
+        BatchRun b;
+        b.rate = mrays(n, opt.reps, run);
+        b.nodes_per_ray = double(merge(tc).nodes_visited) / traced;
         tc.clear();
-        diff = 0;
-        for (size_t i = 0; i < n; ++i) diff += set.occ ? bo[i] != occ[i] : (bh[i].prim != hits[i].prim || bh[i].t != hits[i].t);
+        for (size_t i = 0; i < n; ++i) b.differ += set.occ ? bo[i] != occ[i] : (bh[i].prim != hits[i].prim || bh[i].t != hits[i].t);
+        return b;
       };
-      std::vector<Hit> ph(n), sh(n);
-      std::vector<uint8_t> po(n), so(n);
-      double packet_rate, stream_rate, packet_nodes, stream_nodes;
-      size_t packet_diff, stream_diff;
-      batched(false, ph, po, packet_rate, packet_diff, packet_nodes);
-      batched(true, sh, so, stream_rate, stream_diff, stream_nodes);
-      if (stream_nodes != nodes / traced) std::printf("         stream node count differs from single rays: %.4f vs %.4f\n", stream_nodes, nodes / traced);
+      const BatchRun packet = batched(false), stream = batched(true);
+      if (stream.nodes_per_ray != nodes / traced)
+        std::printf("         stream node count differs from single rays: %.4f vs %.4f\n", stream.nodes_per_ray, nodes / traced);
       double emb_rate = 0;
 #ifdef PT_HAVE_EMBREE
       std::vector<Hit> eh(n);
@@ -273,8 +276,8 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
 #endif
       const double e = emb_rate > 0 ? emb_rate : std::nan("");
       std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f %10.2f %8.2f %8.2f %10.2f %8.2f %8.2f %6zu\n", set.name, threads, our_rate, emb_rate,
-                  our_rate / e, nodes / traced, tests / traced, packet_rate, packet_rate / our_rate, packet_rate / e, stream_rate,
-                  stream_rate / our_rate, stream_rate / e, packet_diff + stream_diff);
+                  our_rate / e, nodes / traced, tests / traced, packet.rate, packet.rate / our_rate, packet.rate / e, stream.rate,
+                  stream.rate / our_rate, stream.rate / e, packet.differ + stream.differ);
       tc.clear();
     }
   }

@@ -221,125 +221,103 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
   return false;
 }
 
-/// Closest hit. Tris/Spheres compile the primitive kinds the scene has; Stats counts node visits
-/// and primitive tests into c.
-template <bool Tris, bool Spheres, bool Stats>
-Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
+/// One ray's walk through the tree: what closest_hit, any_hit and the stream kernel keep per ray
+/// (the stack of deferred children apart, in a TraversalStack).
+struct RayWalk {
+  Ray ray;
+  BoxRay br;
+  WatertightRay wr;
+  float tmax = 0.f;  ///< the closest hit's t so far (any hit: the ray's tmax)
   Hit best;
-  if (bvh.root == kEmptyChild) return best;
+  ChildRef cur = kEmptyChild;
+  int sp = 0;
+  RayWalk() = default;
+  RayWalk(const Ray& r, ChildRef root) : ray(r), br(r), wr(r.d), tmax(r.tmax), cur(root) {}
+};
+
+/// One step of a walk: visits w.cur. At a node with hit children it goes on to the nearest (closest
+/// hit: the others pushed farthest first with their entry distances; any hit: the others in lane
+/// order, push_nearest_first) and starts loading it; at a leaf, or a node none of whose children is
+/// hit, it tests the leaf and pops the next child (closest hit: the next still in front of the
+/// closest hit). Returns true when the walk is over: stack empty, or (Any) a hit found, hit set.
+template <bool Tris, bool Spheres, bool Any>
+PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
+                              uint64_t& tests, bool& hit) {
+  constexpr bool kTrisOnly = Tris && !Spheres;
+  if (!(w.cur & kLeafBit)) {
+    const Node4& n = bvh.nodes[w.cur];
+    ++nodes;
+    vfloat4 tn;
+    const uint32_t mask = intersect_node(n, w.br, w.ray.tmin, w.tmax, tn);
+    if (mask) {
+      if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
+      else if constexpr (Any) w.cur = push_nearest_first<false, kTrisOnly>(bvh, n, mask, tn, st.ref, nullptr, w.sp);
+      else w.cur = push_hit_children<true, kTrisOnly>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
+      prefetch_child<kTrisOnly>(bvh, w.cur);
+      return false;
+    }
+  } else if (leaf_test<Tris, Spheres, Any>(bvh, scene, w.cur, w.ray, w.wr, w.tmax, w.best, tests)) {
+    return hit = true;
+  }
+  if constexpr (Any) {
+    if (w.sp == 0) return true;
+    w.cur = st.ref[--w.sp];
+  } else {
+    const float cull = w.tmax * kCullScale;
+    do {
+      if (w.sp == 0) return true;
+      --w.sp;
+    } while (st.tnear[w.sp] > cull);
+    w.cur = st.ref[w.sp];
+  }
+  return false;
+}
+
+/// One ray's whole walk: the closest hit (Any = false) or whether any hit lies in [tmin, tmax].
+template <bool Tris, bool Spheres, bool Any, bool Stats>
+PT_FORCEINLINE Hit walk_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c, bool& hit) {
+  hit = false;
+  if (bvh.root == kEmptyChild) return Hit{};
   if (!ray_is_valid(ray)) {
     ++c.rejected_rays;
-    return best;
+    return Hit{};
   }
-  const BoxRay br(ray);
-  const WatertightRay wr(ray.d);
-  float tmax = ray.tmax;
+  RayWalk w(ray, bvh.root);
   TraversalStack st;
-  int sp = 0;
-  ChildRef cur = bvh.root;
   uint64_t nodes = 0, tests = 0;
-  while (true) {
-    if (!(cur & kLeafBit)) {
-      const Node4& n = bvh.nodes[cur];
-      ++nodes;
-      vfloat4 tn;
-      uint32_t mask = intersect_node(n, br, ray.tmin, tmax, tn);
-      if (mask) {
-        if (!(mask & (mask - 1))) {
-          // One child: no ordering, no push.
-          cur = n.child[__builtin_ctz(mask)];
-        } else {
-          cur = push_hit_children<true, Tris && !Spheres>(bvh, n, mask, tn, st.ref, st.tnear, sp);
-        }
-        prefetch_child<false>(bvh, cur);
-        continue;
-      }
-    } else {
-      leaf_test<Tris, Spheres, false>(bvh, scene, cur, ray, wr, tmax, best, tests);
-    }
-    // Pop the next child still in front of the closest hit.
-    do {
-      if (sp == 0) goto done;
-      --sp;
-    } while (st.tnear[sp] > tmax * kCullScale);
-    cur = st.ref[sp];
+  while (!walk_step<Tris, Spheres, Any>(bvh, scene, w, st, nodes, tests, hit)) {
   }
-done:
   if constexpr (Stats) {
     c.nodes_visited += nodes;
     c.prim_tests += tests;
   }
-  return best;
+  return w.best;
+}
+
+/// Closest hit. Tris/Spheres compile the primitive kinds the scene has; Stats counts node visits
+/// and primitive tests into c.
+template <bool Tris, bool Spheres, bool Stats>
+Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
+  bool unused;
+  return walk_ray<Tris, Spheres, false, Stats>(bvh, scene, ray, c, unused);
 }
 
 /// Any hit in [tmin, tmax] (shadow rays).
 template <bool Tris, bool Spheres, bool Stats>
 bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
-  if (bvh.root == kEmptyChild) return false;
-  if (!ray_is_valid(ray)) {
-    ++c.rejected_rays;
-    return false;
-  }
-  const BoxRay br(ray);
-  const WatertightRay wr(ray.d);
-  TraversalStack st;
-  int sp = 0;
-  ChildRef cur = bvh.root;
-  uint64_t nodes = 0, tests = 0;
-  bool hit = false;
-  float tmax = ray.tmax;
-  Hit unused;
-  while (true) {
-    if (!(cur & kLeafBit)) {
-      const Node4& n = bvh.nodes[cur];
-      ++nodes;
-      vfloat4 tn;
-      uint32_t mask = intersect_node(n, br, ray.tmin, ray.tmax, tn);
-      if (mask) {
-        if (!(mask & (mask - 1))) {
-          cur = n.child[__builtin_ctz(mask)];
-          continue;
-        }
-        // Nearest child next (occluders near the origin are the usual case), the rest in lane order.
-        cur = push_nearest_first<false, Tris && !Spheres>(bvh, n, mask, tn, st.ref, nullptr, sp);
-        continue;
-      }
-    } else if (leaf_test<Tris, Spheres, true>(bvh, scene, cur, ray, wr, tmax, unused, tests)) {
-      hit = true;
-      break;
-    }
-    if (sp == 0) break;
-    cur = st.ref[--sp];
-  }
-  if constexpr (Stats) {
-    c.nodes_visited += nodes;
-    c.prim_tests += tests;
-  }
+  bool hit;
+  walk_ray<Tris, Spheres, true, Stats>(bvh, scene, ray, c, hit);
   return hit;
 }
 
-/// Streams of incoherent rays (bounce and shadow rays): L rays walk the tree at once, one node or
-/// leaf each in turn, so that while one ray waits for its next node to arrive from memory the
-/// others compute (interleaved traversal; the latency-hiding idea of group prefetching / AMAC,
-/// Kocberber et al. 2015, VLDB 9(4)). Each ray takes exactly the steps closest_hit / any_hit take
-/// (same order, same tests), so the answers and counters are theirs; only the interleaving differs.
-template <bool Tris, bool Spheres, bool Any>
-struct StreamSlot {
-  BoxRay br;
-  float tmin, tmax;
-  ChildRef cur;
-  int sp;
-  bool live;
-  size_t index;
-  WatertightRay wr;
-  Ray ray;
-  Hit best;
-};
-
+/// Streams of incoherent rays (bounce and shadow rays): L rays walk the tree at once, one step
+/// (walk_step) each in turn, so that while one ray waits for its next node to arrive from memory
+/// the others compute (interleaved traversal; the latency-hiding idea of group prefetching / AMAC,
+/// Kocberber et al. 2015, VLDB 9(4)). Each ray takes closest_hit's / any_hit's steps, so the
+/// answers and counters are theirs; only the interleaving differs.
 template <bool Tris, bool Spheres, bool Any, int L>
 void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
                   TraceCounters& c) {
-  constexpr bool kTrisOnly = Tris && !Spheres;
   auto finish = [&](size_t i, bool occ, const Hit& h) {
     if constexpr (Any) occluded[i] = occ;
     else hits[i] = h;
@@ -348,84 +326,34 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
     for (size_t i = 0; i < n; ++i) finish(i, false, Hit{});
     return;
   }
-  StreamSlot<Tris, Spheres, Any> slot[L];
-  TraversalStack stack[L];  // apart from the slots: the slots' hot fields share cache lines
+  RayWalk walk[L];
+  size_t index[L];
+  bool live[L];
+  TraversalStack stack[L];  // apart from the walks: their hot fields share cache lines
   size_t next = 0;
   uint64_t nodes = 0, tests = 0;
-  // Takes the stream's next valid ray into S; false when the stream is exhausted.
-  auto start = [&](StreamSlot<Tris, Spheres, Any>& S) {
-    while (next < n) {
-      const size_t i = next++;
-      const Ray& r = rays[i];
-      if (!ray_is_valid(r)) {
+  // Starts slot k on the stream's next valid ray; false when the stream is exhausted.
+  auto start = [&](int k) {
+    for (; next < n; ++next) {
+      if (!ray_is_valid(rays[next])) {
         ++c.rejected_rays;
-        finish(i, false, Hit{});
+        finish(next, false, Hit{});
         continue;
       }
-      S.ray = r;
-      S.br = BoxRay(r);
-      S.wr = WatertightRay(r.d);
-      S.tmin = r.tmin;
-      S.tmax = r.tmax;
-      S.best = Hit{};
-      S.cur = bvh.root;
-      S.sp = 0;
-      S.index = i;
+      walk[k] = RayWalk(rays[next], bvh.root);
+      index[k] = next++;
       return true;
     }
     return false;
   };
-  int live = 0;
-  for (int k = 0; k < L; ++k) live += (slot[k].live = start(slot[k]));
-  while (live > 0) {
+  int nlive = 0;
+  for (int k = 0; k < L; ++k) nlive += (live[k] = start(k));
+  while (nlive > 0) {
     for (int k = 0; k < L; ++k) {
-      auto& S = slot[k];
-      if (!S.live) continue;
-      TraversalStack& st = stack[k];
-      // One step of closest_hit / any_hit: visit S.cur, then (leaf or no child hit) pop.
-      ChildRef cur = S.cur;
-      int sp = S.sp;
       bool hit = false;
-      if (!(cur & kLeafBit)) {
-        const Node4& nd = bvh.nodes[cur];
-        ++nodes;
-        vfloat4 tn;
-        const uint32_t mask = intersect_node(nd, S.br, S.tmin, S.tmax, tn);
-        if (mask) {
-          if (!(mask & (mask - 1))) cur = nd.child[__builtin_ctz(mask)];
-          else if constexpr (Any) cur = push_nearest_first<false, kTrisOnly>(bvh, nd, mask, tn, st.ref, nullptr, sp);
-          else cur = push_hit_children<true, kTrisOnly>(bvh, nd, mask, tn, st.ref, st.tnear, sp);
-          prefetch_child<kTrisOnly>(bvh, cur);
-          S.cur = cur;
-          S.sp = sp;
-          continue;
-        }
-      } else {
-        hit = leaf_test<Tris, Spheres, Any>(bvh, scene, cur, S.ray, S.wr, S.tmax, S.best, tests);
-      }
-      bool done = hit;
-      if (!done) {
-        if constexpr (Any) {
-          if (sp == 0) done = true;
-          else cur = st.ref[--sp];
-        } else {
-          const float cull = S.tmax * kCullScale;
-          do {
-            if (sp == 0) {
-              done = true;
-              break;
-            }
-            --sp;
-          } while (st.tnear[sp] > cull);
-          if (!done) cur = st.ref[sp];
-        }
-      }
-      S.cur = cur;
-      S.sp = sp;
-      if (done) {
-        finish(S.index, hit, S.best);
-        if (!(S.live = start(S))) --live;
-      }
+      if (!live[k] || !walk_step<Tris, Spheres, Any>(bvh, scene, walk[k], stack[k], nodes, tests, hit)) continue;
+      finish(index[k], hit, walk[k].best);
+      if (!(live[k] = start(k))) --nlive;
     }
   }
   c.nodes_visited += nodes;
@@ -592,24 +520,10 @@ class Accel {
     if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs.size() != bvh.leaves.size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
     stream_ = bvh.stats.bytes() >= kStreamMinBytes;
-    const int kind = generic ? 3 : (bvh.has_tris ? 1 : 0) | (bvh.has_spheres ? 2 : 0);
-    switch (kind) {
-      case 1:
-        closest_ = &closest_hit<true, false, true>; any_ = &any_hit<true, false, true>;
-        closest_packet_ = &trace_packet<true, false, false, kPacketGroups>; any_packet_ = &trace_packet<true, false, true, kPacketGroups>;
-        closest_stream_ = &trace_stream<true, false, false, kStreamSlots>; any_stream_ = &trace_stream<true, false, true, kStreamSlots>;
-        break;
-      case 2:
-        closest_ = &closest_hit<false, true, true>; any_ = &any_hit<false, true, true>;
-        closest_packet_ = &trace_packet<false, true, false, kPacketGroups>; any_packet_ = &trace_packet<false, true, true, kPacketGroups>;
-        closest_stream_ = &trace_stream<false, true, false, kStreamSlots>; any_stream_ = &trace_stream<false, true, true, kStreamSlots>;
-        break;
-      default:
-        closest_ = &closest_hit<true, true, true>; any_ = &any_hit<true, true, true>;
-        closest_packet_ = &trace_packet<true, true, false, kPacketGroups>; any_packet_ = &trace_packet<true, true, true, kPacketGroups>;
-        closest_stream_ = &trace_stream<true, true, false, kStreamSlots>; any_stream_ = &trace_stream<true, true, true, kStreamSlots>;
-        break;
-    }
+    // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
+    if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();
+    else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
+    else bind<true, true>();
   }
   /// Rays per packet: groups of 4 lanes.
   static constexpr int kPacketGroups = 4;
@@ -631,7 +545,7 @@ class Accel {
     for (size_t i = 0; i < n; i += kPacketRays)
       any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
   }
-  /// n incoherent rays (bounce, shadow) traced kStreamRays at a time, interleaved (trace_stream);
+  /// n incoherent rays (bounce, shadow) traced kStreamSlots at a time, interleaved (trace_stream);
   /// the same answers as closest() / occluded() ray by ray.
   void closest_stream(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { closest_stream_(*bvh_, *scene_, r, n, out, nullptr, c); }
   void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
@@ -664,6 +578,15 @@ class Accel {
   PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
   using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr;
+  template <bool Tris, bool Spheres>
+  void bind() {
+    closest_ = &closest_hit<Tris, Spheres, true>;
+    any_ = &any_hit<Tris, Spheres, true>;
+    closest_packet_ = &trace_packet<Tris, Spheres, false, kPacketGroups>;
+    any_packet_ = &trace_packet<Tris, Spheres, true, kPacketGroups>;
+    closest_stream_ = &trace_stream<Tris, Spheres, false, kStreamSlots>;
+    any_stream_ = &trace_stream<Tris, Spheres, true, kStreamSlots>;
+  }
 };
 
 }  // namespace pt

@@ -168,13 +168,16 @@ inline Vec3 probe_radiance(const StageContext& ctx, const Ray& r, const Hit& h) 
 
 namespace pt {
 
+/// What a -H hemisphere probe with closest hit h adds: its contribution times the emitted radiance found.
+inline Vec3 probe_contribution(const StageContext& ctx, const Ray& r, const Hit& h, const Vec3& contrib) {
+  const Vec3 Le = probe_radiance(ctx, r, h);
+  return max_component(Le) > 0.f ? contrib * Le : Vec3(0.f);
+}
+
 /// What one shadow-queue entry adds: the contribution when the light sample is unoccluded, or,
 /// with -H, the contribution times what the hemisphere probe finds.
 inline Vec3 trace_shadow_entry(const StageContext& ctx, const Ray& r, const Vec3& contrib, TraceCounters& c) {
-  if (ctx.settings->hemisphere) {
-    const Vec3 Le = probe_radiance(ctx, r, ctx.accel->closest(r, c));
-    return max_component(Le) > 0.f ? contrib * Le : Vec3(0.f);
-  }
+  if (ctx.settings->hemisphere) return probe_contribution(ctx, r, ctx.accel->closest(r, c), contrib);
   return ctx.accel->occluded(r, c) ? Vec3(0.f) : contrib;
 }
 

@@ -57,11 +57,15 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
   return h;
 }
 
-/// Calls f(first, count, rays) for the queue's rays in consecutive chunks of at most P (rays
-/// gathered from the SoA queue): packets (Accel::kPacketRays) or streams (kStreamChunk).
-inline constexpr size_t kStreamChunk = 256;
-template <size_t P = Accel::kPacketRays, class Queue, class F>
-void for_each_ray_packet(const Queue& q, F&& f) {
+/// Rays the intersect and shadow stages hand to a kernel at once: packets split a chunk into
+/// Accel::kPacketRays, streams keep Accel::kStreamSlots of it in flight.
+inline constexpr size_t kRayChunk = 256;
+
+/// Calls f(first, count, rays) for the queue's rays in consecutive chunks of at most kRayChunk
+/// (gathered from the SoA queue).
+template <class Queue, class F>
+void for_each_ray_chunk(const Queue& q, F&& f) {
+  constexpr size_t P = kRayChunk;
   Ray r[P];
   const size_t n = q.size();
   for (size_t i = 0; i < n; i += P) {
