@@ -119,7 +119,7 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
 /// (entry distances are >= tmin >= 0, so their bits order like the floats; only the order, never a
 /// hit, depends on that). The pushed children start loading (prefetch_child): they are visited
 /// later. Measured against the network for every count (trace_rays, RAYS.md diffuse sets, 1
-/// thread, median of 5, outputs and counters identical): maxplanck +19%, CBbunny +16%, building +7%.
+/// thread, median of 5, outputs and counters identical): maxplanck +11%, CBbunny +8%, building +6%.
 template <bool Dists, bool TrisOnly>
 PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
