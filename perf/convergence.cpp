@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
         {"importance -l 16", [](RenderSettings& s) { s.light_samples = 16; }},
         {"importance -l 64", [](RenderSettings& s) { s.light_samples = 64; }},
         {"rr throughput from bounce 1", [](RenderSettings& s) { s.rr_min_depth = 1; }},
-        {"rr throughput from bounce 5", [](RenderSettings& s) { s.rr_min_depth = 5; }},
+        {"rr throughput from bounce 3", [](RenderSettings& s) { s.rr_min_depth = 3; }},
         {"rr fixed 0.35", [](RenderSettings& s) { s.rr = RouletteMode::Fixed; }},
         {"rr off", [](RenderSettings& s) { s.rr = RouletteMode::Off; }},
         {"adaptive 32 0.05", [](RenderSettings& s) { s.adaptive = true; s.batch = 32; s.tolerance = 0.05f; }},

@@ -34,7 +34,7 @@ Long options:
   --spp <INT>                      same as -s
   --rr <auto|off|P>                Russian roulette: throughput-based (default), off, or fixed
                                    termination probability P (the course used 0.35)
-  --rr-depth <INT>                 bounces before throughput roulette starts (default 3)
+  --rr-depth <INT>                 bounces before throughput roulette starts (default 5)
   --seed <INT>                     random seed (default 0)
   --mis <on|off>                   combine light and BSDF sampling by the power heuristic (default on;
                                    with -H there is no MIS)
