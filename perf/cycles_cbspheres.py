@@ -1,4 +1,6 @@
 """Render a CS184 Cornell box in Blender's Cycles as the files mean it, for equal-scene comparisons.
+(Written for CBspheres_lambertian; CBbunny works too: spheres and the area light are read from the
+file, meshes with more than two faces are shaded smooth.)
 
     blender -b --factory-startup --python perf/cycles_cbspheres.py -- SCENE.dae OUT.pfm SPP SEED
         [--course] [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS]
@@ -26,9 +28,44 @@ import os
 import sys
 import time
 
+import xml.etree.ElementTree as ET
+
 import bpy
 import mathutils
 import numpy as np
+
+NS = {"c": "http://www.collada.org/2005/11/COLLADASchema"}
+
+
+def cs184_extras(dae):
+    """The file's CGL spheres (centre, radius, material) and area lights (matrix, radiance)."""
+    root = ET.parse(dae).getroot()
+    radius = {}
+    for g in root.iterfind(".//c:library_geometries/c:geometry", NS):
+        r = g.find("./c:extra/c:technique/c:sphere/c:radius", NS)
+        if r is not None:
+            radius[g.get("id")] = float(r.text)
+    area = {}
+    for l in root.iterfind(".//c:library_lights/c:light", NS):
+        c = l.find("./c:extra/c:technique/c:area/c:color", NS)
+        if c is not None:
+            area[l.get("id")] = [float(v) for v in c.text.split()]
+    spheres, lights = [], []
+    for node in root.iter("{%s}node" % NS["c"]):
+        m = node.find("./c:matrix", NS)
+        if m is None:
+            continue
+        mat = mathutils.Matrix([[float(v) for v in m.text.split()][4 * i:4 * i + 4] for i in range(4)])
+        g = node.find("./c:instance_geometry", NS)
+        if g is not None and g.get("url", "")[1:] in radius:
+            im = g.find(".//c:instance_material", NS)
+            spheres.append((mat.translation.copy(), radius[g.get("url")[1:]] * mat.col[0].xyz.length,
+                            im.get("target")[1:] if im is not None else None))
+        li = node.find("./c:instance_light", NS)
+        if li is not None and li.get("url", "")[1:] in area:
+            lights.append((mat, area[li.get("url")[1:]]))
+    xfov = root.find(".//c:library_cameras//c:perspective/c:xfov", NS)
+    return spheres, lights, float(xfov.text) if xfov is not None else 49.13434
 
 
 def read_pfm(path):
@@ -84,39 +121,56 @@ def main():
             for i, m in enumerate(ob.data.materials):
                 c = m.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value
                 ob.data.materials[i] = lambertian(m.name + "_lambertian", c)
-    sphere = lambertian("sphere", (0.8, 0.8, 0.8))
-    for centre in [(-0.4, 0.3, 0.3), (0.4, -0.3, 0.3)]:
-        bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, radius=0.3, location=centre)
-        bpy.context.object.data.materials.append(sphere)
+    spheres, lights, xfov = cs184_extras(dae)
+    for ob in sc.objects:
+        if ob.type == "MESH" and len(ob.data.polygons) > 2:
+            ob.data.polygons.foreach_set("use_smooth", [True] * len(ob.data.polygons))
+    for centre, r, mat_name in spheres:
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, radius=r, location=centre)
+        src = bpy.data.materials.get(mat_name) if mat_name else None
+        base = src.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value if src else (0.8, 0.8, 0.8)
+        bpy.context.object.data.materials.append(lambertian("sphere_" + str(mat_name), base))
         bpy.ops.object.shade_smooth()
-    bpy.ops.mesh.primitive_plane_add(size=1.0, location=(0.0, 0.0, 1.49))
-    light = bpy.context.object
-    light.scale = (0.6, 0.8, 1.0)
-    light.rotation_euler = (math.pi, 0.0, 0.0)  # front side facing down
-    em = bpy.data.materials.new("emitter")
-    em.use_nodes = True
-    nt = em.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    e = nt.nodes.new("ShaderNodeEmission")
-    geo = nt.nodes.new("ShaderNodeNewGeometry")
-    strength = nt.nodes.new("ShaderNodeMath")  # 10 * (1 - backfacing)
-    strength.operation = "MULTIPLY_ADD"
-    strength.inputs[1].default_value = -10.0
-    strength.inputs[2].default_value = 10.0
-    nt.links.new(geo.outputs["Backfacing"], strength.inputs[0])
-    nt.links.new(strength.outputs[0], e.inputs["Strength"])
-    nt.links.new(e.outputs["Emission"], out.inputs["Surface"])
-    light.data.materials.append(em)
+    for mat, rgb in lights:
+        # The unit square of the light's node, one-sided, emitting along the node's -Z.
+        bpy.ops.mesh.primitive_plane_add(size=1.0)
+        light = bpy.context.object
+        light.matrix_world = mat @ mathutils.Matrix.Rotation(math.pi, 4, "X")  # plane's +Z normal -> node's -Z
+        em = bpy.data.materials.new("emitter")
+        em.use_nodes = True
+        nt = em.node_tree
+        nt.nodes.clear()
+        out = nt.nodes.new("ShaderNodeOutputMaterial")
+        e = nt.nodes.new("ShaderNodeEmission")
+        geo = nt.nodes.new("ShaderNodeNewGeometry")
+        k = max(rgb)
+        e.inputs["Color"].default_value = (rgb[0] / k, rgb[1] / k, rgb[2] / k, 1.0)
+        strength = nt.nodes.new("ShaderNodeMath")  # k * (1 - backfacing)
+        strength.operation = "MULTIPLY_ADD"
+        strength.inputs[1].default_value = -k
+        strength.inputs[2].default_value = k
+        nt.links.new(geo.outputs["Backfacing"], strength.inputs[0])
+        nt.links.new(strength.outputs[0], e.inputs["Strength"])
+        nt.links.new(e.outputs["Emission"], out.inputs["Surface"])
+        light.data.materials.append(em)
     if course:
+        # src/scene/camera.cpp: 1.5 scene diagonals back from the scene's centre along the file's
+        # view direction, world up, the 800x600 frame's focal length.
         cam = sc.camera
-        diag = math.sqrt(2.0 * 2.0 + 2.0 * 2.0 + 1.5 * 1.5)  # the box: x, y in [-1, 1], z in [0, 1.5]
-        target = mathutils.Vector((0.0, 0.0, 0.75))
-        cam.location = target + mathutils.Vector((0.0, 1.5 * diag, 0.0))
+        lo = mathutils.Vector((1e30, 1e30, 1e30))
+        hi = -lo
+        for ob in sc.objects:
+            if ob.type == "MESH":
+                for v in ob.data.vertices:
+                    w = ob.matrix_world @ v.co
+                    lo = mathutils.Vector(map(min, lo, w))
+                    hi = mathutils.Vector(map(max, hi, w))
+        target = (lo + hi) / 2
+        view = cam.matrix_world.to_quaternion() @ mathutils.Vector((0.0, 0.0, -1.0))
+        cam.location = target - view.normalized() * (1.5 * (hi - lo).length)
         cam.rotation_euler = (target - cam.location).to_track_quat("-Z", "Y").to_euler()
         cam.data.sensor_fit = "HORIZONTAL"
-        cam.data.angle = 2.0 * math.atan(240.0 / (400.0 / math.tan(math.radians(49.13434) / 2.0)))
-
+        cam.data.angle = 2.0 * math.atan(240.0 / (400.0 / math.tan(math.radians(xfov) / 2.0)))
     sc.render.engine = "CYCLES"
     sc.cycles.device = "CPU"
     sc.render.threads_mode = "FIXED"
