@@ -143,7 +143,7 @@ def main():
         out = nt.nodes.new("ShaderNodeOutputMaterial")
         e = nt.nodes.new("ShaderNodeEmission")
         geo = nt.nodes.new("ShaderNodeNewGeometry")
-        k = max(rgb)
+        k = max(max(rgb), 1e-30)  # a black light stays black
         e.inputs["Color"].default_value = (rgb[0] / k, rgb[1] / k, rgb[2] / k, 1.0)
         strength = nt.nodes.new("ShaderNodeMath")  # k * (1 - backfacing)
         strength.operation = "MULTIPLY_ADD"
@@ -157,14 +157,9 @@ def main():
         # src/scene/camera.cpp: 1.5 scene diagonals back from the scene's centre along the file's
         # view direction, world up, the 800x600 frame's focal length.
         cam = sc.camera
-        lo = mathutils.Vector((1e30, 1e30, 1e30))
-        hi = -lo
-        for ob in sc.objects:
-            if ob.type == "MESH":
-                for v in ob.data.vertices:
-                    w = ob.matrix_world @ v.co
-                    lo = mathutils.Vector(map(min, lo, w))
-                    hi = mathutils.Vector(map(max, hi, w))
+        corners = [ob.matrix_world @ mathutils.Vector(c) for ob in sc.objects if ob.type == "MESH" for c in ob.bound_box]
+        lo = mathutils.Vector([min(c[i] for c in corners) for i in range(3)])
+        hi = mathutils.Vector([max(c[i] for c in corners) for i in range(3)])
         target = (lo + hi) / 2
         view = cam.matrix_world.to_quaternion() @ mathutils.Vector((0.0, 0.0, -1.0))
         cam.location = target - view.normalized() * (1.5 * (hi - lo).length)

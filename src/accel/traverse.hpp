@@ -120,14 +120,14 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
 /// hit, depends on that). The pushed children start loading (prefetch_child): they are visited
 /// later. Measured against the network for every count (trace_rays, RAYS.md diffuse sets, 1
 /// thread, median of 5, outputs and counters identical): maxplanck +11%, CBbunny +8%, building +6%.
-template <bool Dists, bool TrisOnly>
+template <bool TrisOnly>
 PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
   alignas(16) float df[4];
   tn.store_aligned(df);
   auto push = [&](int lane) {
     ref_stack[sp] = n.child[lane];
-    if constexpr (Dists) dist_stack[sp] = df[lane];
+    dist_stack[sp] = df[lane];
     prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
   };
   const int cnt = __builtin_popcount(mask);
@@ -167,9 +167,9 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
 /// and faster for any-hit queries (measured with trace_rays on the RAYS.md shadow sets: building
 /// +14%, maxplanck +8%, CBbunny even): the nearest subtree holds the likely occluder, and the order of
 /// the rest matters less than the work of sorting them.
-template <bool Dists, bool TrisOnly>
+template <bool TrisOnly>
 PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
-                                           float* dist_stack, int& sp) {
+                                           int& sp) {
   alignas(16) float d[4];
   tn.store_aligned(d);
   int first = __builtin_ctz(mask);
@@ -180,7 +180,6 @@ PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint
   for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) {
     const int i = __builtin_ctz(m);
     ref_stack[sp] = n.child[i];
-    if constexpr (Dists) dist_stack[sp] = d[i];
     prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
   }
   return n.child[first];
@@ -272,8 +271,8 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
     const uint32_t mask = intersect_node(n, w.br, w.ray.tmin, w.tmax, tn);
     if (mask) {
       if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
-      else if constexpr (Any) w.cur = push_nearest_first<false, kTrisOnly>(bvh, n, mask, tn, st.ref, nullptr, w.sp);
-      else w.cur = push_hit_children<true, kTrisOnly>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
+      else if constexpr (Any) w.cur = push_nearest_first<kTrisOnly>(bvh, n, mask, tn, st.ref, w.sp);
+      else w.cur = push_hit_children<kTrisOnly>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
       prefetch_child<kTrisOnly>(bvh, w.cur);
       return false;
     }
@@ -329,6 +328,19 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
   bool hit;
   walk_ray<Tris, Spheres, true, Stats>(bvh, scene, ray, c, hit);
   return hit;
+}
+
+/// n rays one at a time (the incoherent-ray kernel of trees that streams do not pay for), with
+/// trace_stream's signature so that Accel picks either by one pointer.
+template <bool Tris, bool Spheres, bool Any>
+void trace_single(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
+                  TraceCounters& c) {
+  for (size_t i = 0; i < n; ++i) {
+    bool hit;
+    const Hit h = walk_ray<Tris, Spheres, Any, true>(bvh, scene, rays[i], c, hit);
+    if constexpr (Any) occluded[i] = hit;
+    else hits[i] = h;
+  }
 }
 
 /// Streams of incoherent rays (bounce and shadow rays): L rays walk the tree at once, one step
@@ -572,12 +584,10 @@ class Accel {
   void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
   /// n incoherent rays with the kernel chosen for this tree (streams or one ray at a time).
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
-    if (stream_) return closest_stream(r, n, out, c);
-    for (size_t i = 0; i < n; ++i) out[i] = closest(r[i], c);
+    (stream_ ? closest_stream_ : closest_single_)(*bvh_, *scene_, r, n, out, nullptr, c);
   }
   void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
-    if (stream_) return occluded_stream(r, n, out, c);
-    for (size_t i = 0; i < n; ++i) out[i] = occluded(r[i], c);
+    (stream_ ? any_stream_ : any_single_)(*bvh_, *scene_, r, n, nullptr, out, c);
   }
   bool streams() const { return stream_; }
   void set_streams(bool on) { stream_ = on; }
@@ -598,7 +608,7 @@ class Accel {
   using PacketFn = void (*)(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
   PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
   using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
-  StreamFn closest_stream_ = nullptr, any_stream_ = nullptr;
+  StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
   template <bool Tris, bool Spheres>
   void bind() {
     closest_ = &closest_hit<Tris, Spheres, true>;
@@ -607,6 +617,8 @@ class Accel {
     any_packet_ = &trace_packet<Tris, Spheres, true, kPacketGroups>;
     closest_stream_ = &trace_stream<Tris, Spheres, false, kStreamSlots>;
     any_stream_ = &trace_stream<Tris, Spheres, true, kStreamSlots>;
+    closest_single_ = &trace_single<Tris, Spheres, false>;
+    any_single_ = &trace_single<Tris, Spheres, true>;
   }
 };
 
