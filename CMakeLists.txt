@@ -16,7 +16,9 @@ option(PT_FUZZ "Build the libFuzzer targets (clang) instead of tests and benchma
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 # No FMA contraction anywhere: the watertight edge functions and the RAYS.md generator rely on
 # exact a*b - c*d evaluation, and results must not depend on what the compiler chose to fuse.
-add_compile_options(-ffp-contract=off -Wall -Wextra -Wno-unused-parameter)
+# No errno from math calls (nothing reads it): sqrt is then one instruction, and loops that take
+# square roots (the shade stage's batches) vectorize.
+add_compile_options(-ffp-contract=off -fno-math-errno -Wall -Wextra -Wno-unused-parameter)
 if(PT_NATIVE)
   add_compile_options(-march=native)
 endif()

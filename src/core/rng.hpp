@@ -1,6 +1,7 @@
 #pragma once
 // Counter-based randomness: every number is a pure function of (seed, pixel, sample, dimension),
 // so images never depend on thread or queue order (DESIGN.md, Determinism).
+#include <cstddef>
 #include <cstdint>
 
 namespace pt {
@@ -121,6 +122,25 @@ struct PixelSampler {
     v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(i), ds * 0x297a2d39u + 3u)));
   }
 };
+
+/// PixelSampler::get2(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
+/// render seed: the same numbers, in one branch-free loop the compiler vectorizes (integer
+/// multiplies, shifts and the table lookups as gathers), for the shade stage's batches.
+inline void sobol_get2_many(uint64_t render_seed, const uint32_t* __restrict pixel, const uint32_t* __restrict sample,
+                            const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u,
+                            float* __restrict v) {
+  const SobolDim1Tables& T = sobol_dim1_tables();
+  const uint32_t rs = uint32_t(render_seed * 0x9e3779b9u);
+  const uint32_t slot_mix = slot * 0x85ebca6bu + 1u;
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t seed = hash32(rs ^ hash32(pixel[i] + 0x632be5abu));
+    const uint32_t ds = hash32(seed ^ (bounce[i] * 0x9e3779b9u + slot_mix));
+    const uint32_t idx = reverse_bits32(laine_karras(reverse_bits32(sample[i]), ds));
+    u[i] = PixelSampler::to_unit(reverse_bits32(laine_karras(idx, ds * 0x2c1b3c6du + 1u)));
+    const uint32_t d1 = T.t[0][idx & 255u] ^ T.t[1][(idx >> 8) & 255u] ^ T.t[2][(idx >> 16) & 255u] ^ T.t[3][idx >> 24];
+    v[i] = PixelSampler::to_unit(reverse_bits32(laine_karras(d1, ds * 0x297a2d39u + 3u)));
+  }
+}
 
 /// O'Neill's PCG32 (XSH-RR), as RAYS.md specifies it for the benchmark ray sets.
 struct Pcg32 {

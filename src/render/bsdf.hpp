@@ -58,20 +58,24 @@ inline float fresnel_dielectric(float cos_i, float eta) {
   return 0.5f * (rs * rs + rp * rp);
 }
 
+/// The diffuse lobe's sample for the cosine-weighted local direction l (sample_cosine_hemisphere).
+inline BsdfSample diffuse_sample(const ShadingMaterial& m, const Vec3& l, const Vec3& n) {
+  BsdfSample s;
+  if (!(l.z > 0.f)) return s;
+  s.wi = to_world(l, n);
+  s.weight = m.albedo;  // (albedo/pi) cos / (cos/pi)
+  s.valid = true;
+  return s;
+}
+
 /// Sample the BSDF. wo points away from the surface; n is the shading normal on wo's side
 /// (front = true when the ray arrived from the side the geometric normal points to).
 inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& n, bool front, float u1, float u2, float u3) {
   BsdfSample s;
   switch (m.kind) {
     case MaterialKind::Diffuse:
-    case MaterialKind::Microfacet: {
-      Vec3 l = sample_cosine_hemisphere(u1, u2);
-      if (!(l.z > 0.f)) return s;
-      s.wi = to_world(l, n);
-      s.weight = m.albedo;  // (albedo/pi) cos / (cos/pi)
-      s.valid = true;
-      return s;
-    }
+    case MaterialKind::Microfacet:
+      return diffuse_sample(m, sample_cosine_hemisphere(u1, u2), n);
     case MaterialKind::Emission:
       return s;
     case MaterialKind::Mirror: {

@@ -6,17 +6,38 @@
 
 namespace pt {
 
+/// sin and cos of 2 pi u for u in [0, 1], branch-free so that loops of it vectorize (the shade
+/// stage's batches) and give the same bits as the scalar calls: the nearest quarter turn is taken
+/// out exactly (4u - q), the rest (|f| <= pi/4) goes through Taylor polynomials of degree 9 / 8
+/// (truncation below 3e-8), and the quarter turn is put back by swapping and negating.
+inline void sincos_2pi(float u, float& s, float& c) {
+  const float x4 = 4.f * u;
+  const int qi = int(x4 + 0.5f);  // x4 + 0.5 > 0: truncation is the floor
+  const float q = float(qi);
+  const float f = (x4 - q) * (0.5f * kPi);
+  const float f2 = f * f;
+  const float sp = f * (1.f + f2 * (-1.f / 6.f + f2 * (1.f / 120.f + f2 * (-1.f / 5040.f + f2 * (1.f / 362880.f)))));
+  const float cp = 1.f + f2 * (-0.5f + f2 * (1.f / 24.f + f2 * (-1.f / 720.f + f2 * (1.f / 40320.f))));
+  const float ss = (qi & 1) ? cp : sp, cc = (qi & 1) ? sp : cp;
+  s = (qi & 2) ? -ss : ss;
+  c = ((qi + 1) & 2) ? -cc : cc;
+}
+
 /// Cosine-weighted hemisphere around +z (Malley's method): pdf = cos(theta) / pi.
 inline Vec3 sample_cosine_hemisphere(float u1, float u2) {
-  float r = std::sqrt(u1), phi = 2.f * kPi * u2;
-  return Vec3(r * std::cos(phi), r * std::sin(phi), std::sqrt(std::fmax(0.f, 1.f - u1)));
+  float s, c;
+  sincos_2pi(u2, s, c);
+  const float r = std::sqrt(u1), z2 = 1.f - u1;
+  return Vec3(r * c, r * s, std::sqrt(z2 > 0.f ? z2 : 0.f));
 }
 inline float cosine_hemisphere_pdf(float cos_theta) { return cos_theta > 0.f ? cos_theta * kInvPi : 0.f; }
 
 /// Uniform hemisphere around +z: pdf = 1 / (2 pi).
 inline Vec3 sample_uniform_hemisphere(float u1, float u2) {
-  float z = u1, r = std::sqrt(std::fmax(0.f, 1.f - z * z)), phi = 2.f * kPi * u2;
-  return Vec3(r * std::cos(phi), r * std::sin(phi), z);
+  float s, c;
+  sincos_2pi(u2, s, c);
+  const float z = u1, r2 = 1.f - z * z, r = std::sqrt(r2 > 0.f ? r2 : 0.f);
+  return Vec3(r * c, r * s, z);
 }
 inline constexpr float kUniformHemispherePdf = 0.5f * kInvPi;
 

@@ -26,9 +26,17 @@ inline float power_heuristic(float a, float b) {
   return a2 > 0.f ? a2 / (a2 + b2) : 0.f;
 }
 
+/// Rows of a shade batch (shade_stage): the BSDF pair, the cosine-weighted direction it maps to in
+/// the local frame, then light sample k's pair at kRowLight + 2k, + 2k + 1.
+enum ShadeRow : uint32_t { kRowBsdfU = 0, kRowBsdfV, kRowCosX, kRowCosY, kRowCosZ, kRowLight };
+
+/// numbers: this vertex's ShadeRow values when the caller computed them in a batch (shade_stage,
+/// sobol_get2_many and sample_cosine_hemisphere in vectorized loops), row r at numbers[r * stride];
+/// null: computed here. The same values either way.
 template <class ShadowSink, class NextSink>
 inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit, uint32_t p, PathQueue& paths,
-                         ShadowSink&& shadow, NextSink&& next) {
+                         ShadowSink&& shadow, NextSink&& next, const float* numbers = nullptr,
+                         size_t stride = 0) {
   const RenderSettings& S = *ctx.settings;
   const LightSet& lights = *ctx.lights;
   const int depth = paths.depth[p];
@@ -93,8 +101,16 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
         const float inv_n = 1.f / float(u.samples);
         for (int j = 0; j < u.samples; ++j, slot += 3) {
           float u1, u2;
-          rng.get2(uint32_t(depth), slot, u1, u2);
-          LightSample ls = lights.sample(*ctx.scene, u, sp.p, u1, u2, rng.get1(uint32_t(depth), slot + 2));
+          if (numbers) {
+            const uint32_t k = (slot - kSlotLightBase) / 3;
+            u1 = numbers[(kRowLight + 2 * k) * stride];
+            u2 = numbers[(kRowLight + 1 + 2 * k) * stride];
+          } else {
+            rng.get2(uint32_t(depth), slot, u1, u2);
+          }
+          // The third number picks a triangle of the mesh light; the other lights do not draw it.
+          const float u3 = u.light < 0 ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
+          LightSample ls = lights.sample(*ctx.scene, u, sp.p, u1, u2, u3);
           if (!ls.valid) continue;
           const float cos_s = glm::dot(ns, ls.wi);
           if (!(cos_s > 0.f) || !(glm::dot(ng, ls.wi) > 0.f)) continue;
@@ -133,9 +149,21 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   }
 
   if (!can_continue) return;
-  float b0, b1;
-  rng.get2(uint32_t(depth), kSlotBsdf0, b0, b1);
-  BsdfSample bs = sample_bsdf(mat, wo, ns, front, b0, b1, rng.get1(uint32_t(depth), kSlotBsdf2));
+  BsdfSample bs;
+  if (numbers && mat.has_diffuse()) {
+    bs = diffuse_sample(mat, Vec3(numbers[kRowCosX * stride], numbers[kRowCosY * stride], numbers[kRowCosZ * stride]), ns);
+  } else {
+    float b0, b1;
+    if (numbers) {
+      b0 = numbers[kRowBsdfU * stride];
+      b1 = numbers[kRowBsdfV * stride];
+    } else {
+      rng.get2(uint32_t(depth), kSlotBsdf0, b0, b1);
+    }
+    // The third number chooses reflection or refraction of glass; no other BSDF draws it.
+    const float b2 = mat.kind == MaterialKind::Glass ? rng.get1(uint32_t(depth), kSlotBsdf2) : 0.f;
+    bs = sample_bsdf(mat, wo, ns, front, b0, b1, b2);
+  }
   if (!bs.valid) return;
   const float cos_g = glm::dot(bs.wi, ng);
   if (!bs.delta && !(cos_g > 0.f)) return;
