@@ -110,35 +110,4 @@ bool BruteForceOracle::any(const Ray& r) const {
   return any_sphere(scene_, r);
 }
 
-SurfacePoint surface_point(const Scene& s, const Ray& r, const Hit& h) {
-  SurfacePoint sp;
-  if (h.prim & kSphereBit) {
-    uint32_t i = h.prim & ~kSphereBit;
-    Vec3 c = s.spheres.center(i);
-    Vec3 p = r.o + h.t * r.d;
-    Vec3 n = glm::normalize(p - c);
-    // Re-project onto the surface so the spawn offset starts from the sphere itself.
-    sp.p = c + n * s.spheres.r[i];
-    sp.ng = sp.ns = n;
-    sp.material = s.spheres.material[i];
-    return sp;
-  }
-  const TriangleSoA& T = s.tris;
-  const uint32_t i0 = T.i0[h.prim], i1 = T.i1[h.prim], i2 = T.i2[h.prim];
-  const Vec3 a = T.vertex(i0), b = T.vertex(i1), c = T.vertex(i2);
-  const float b0 = 1.f - h.b1 - h.b2;
-  sp.p = b0 * a + h.b1 * b + h.b2 * c;
-  Vec3 n = glm::cross(b - a, c - a);
-  float len = glm::length(n);
-  sp.ng = len > 0.f ? n / len : -r.d;
-  sp.ns = sp.ng;
-  if (T.has_normals()) {
-    Vec3 ns = b0 * T.normal(i0) + h.b1 * T.normal(i1) + h.b2 * T.normal(i2);
-    float l2 = glm::length(ns);
-    if (l2 > 0.f) sp.ns = ns / l2;
-  }
-  sp.material = T.material[h.prim];
-  return sp;
-}
-
 }  // namespace pt

@@ -135,6 +135,50 @@ struct SurfacePoint {
   Vec3 p, ng, ns;
   uint32_t material = 0;
 };
-SurfacePoint surface_point(const Scene& s, const Ray& r, const Hit& h);
+/// Position, geometric and shading normal of a hit of triangle (a, b, c) at barycentrics (b1, b2),
+/// with vertex normals na, nb, nc when `smooth`; pure arithmetic and branch-free, so the shade
+/// stage's batches vectorize it (on gathered corners).
+inline void triangle_surface(const Vec3& a, const Vec3& b, const Vec3& c, float b1, float b2, const Vec3& rd, bool smooth,
+                             const Vec3& na, const Vec3& nb, const Vec3& nc, Vec3& p, Vec3& ng, Vec3& ns) {
+  const float b0 = 1.f - b1 - b2;
+  p = b0 * a + b1 * b + b2 * c;
+  const Vec3 n = glm::cross(b - a, c - a);
+  const float len = glm::length(n);
+  ng = select3(len > 0.f, n / len, -rd);
+  const Vec3 s = b0 * na + b1 * nb + b2 * nc;
+  const float l2 = glm::length(s);
+  ns = select3(smooth & (l2 > 0.f), s / l2, ng);
+}
+
+/// The same for a sphere of centre c and radius r hit at t along (o, d).
+inline void sphere_surface(const Vec3& c, float r, const Vec3& o, const Vec3& d, float t, Vec3& p, Vec3& n) {
+  const Vec3 q = o + t * d;
+  n = glm::normalize(q - c);
+  // Re-project onto the surface so the spawn offset starts from the sphere itself.
+  p = c + n * r;
+}
+
+inline SurfacePoint surface_point_triangle(const TriangleSoA& T, const Ray& r, const Hit& h) {
+  SurfacePoint sp;
+  const uint32_t i0 = T.i0[h.prim], i1 = T.i1[h.prim], i2 = T.i2[h.prim];
+  const bool smooth = T.has_normals();
+  const Vec3 na = smooth ? T.normal(i0) : Vec3(0.f), nb = smooth ? T.normal(i1) : Vec3(0.f), nc = smooth ? T.normal(i2) : Vec3(0.f);
+  triangle_surface(T.vertex(i0), T.vertex(i1), T.vertex(i2), h.b1, h.b2, r.d, smooth, na, nb, nc, sp.p, sp.ng, sp.ns);
+  sp.material = T.material[h.prim];
+  return sp;
+}
+
+inline SurfacePoint surface_point_sphere(const SphereSoA& S, const Ray& r, const Hit& h) {
+  SurfacePoint sp;
+  const uint32_t i = h.prim & ~kSphereBit;
+  sphere_surface(S.center(i), S.r[i], r.o, r.d, h.t, sp.p, sp.ng);
+  sp.ns = sp.ng;
+  sp.material = S.material[i];
+  return sp;
+}
+
+inline SurfacePoint surface_point(const Scene& s, const Ray& r, const Hit& h) {
+  return (h.prim & kSphereBit) ? surface_point_sphere(s.spheres, r, h) : surface_point_triangle(s.tris, r, h);
+}
 
 }  // namespace pt

@@ -53,7 +53,12 @@ inline float next_float_down(float v) {
 inline bool all_finite(const Vec3& v) {
   return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
 }
-inline float max_component(const Vec3& v) { return std::fmax(v.x, std::fmax(v.y, v.z)); }
+/// fmax's rule (a NaN operand gives way to the other) by selects, so loops of it vectorize and no
+/// libm call is made.
+inline float max_ignoring_nan(float a, float b) { return (a > b || b != b) ? a : b; }
+/// c ? a : b per component (a select of each, so loops of it vectorize).
+inline Vec3 select3(bool c, const Vec3& a, const Vec3& b) { return Vec3(c ? a.x : b.x, c ? a.y : b.y, c ? a.z : b.z); }
+inline float max_component(const Vec3& v) { return max_ignoring_nan(v.x, max_ignoring_nan(v.y, v.z)); }
 inline float luminance(const Vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 
 /// Move a surface point off the surface along the geometric normal n, by an amount that scales

@@ -53,14 +53,9 @@ bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, 
   bool hit = false;
   for (int idx : area_rects) {
     const Light& L = lights[size_t(idx)];
-    float denom = glm::dot(r.d, L.direction);
-    if (!(denom < 0.f)) continue;  // seen from behind: one-sided
-    float t = glm::dot(L.position - r.o, L.direction) / denom;
-    if (!(t > r.tmin && t < tmax)) continue;
-    Vec3 q = r.o + t * r.d - L.position;
-    float su = glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u);
-    float sv = glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v);
-    if (std::fabs(su) > 0.5f || std::fabs(sv) > 0.5f) continue;
+    float t;
+    if (!area_light_hit(L, r, tmax, t)) continue;
+    const float denom = glm::dot(r.d, L.direction);
     tmax = t;
     t_out = t;
     Le = L.radiance;

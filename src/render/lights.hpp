@@ -56,23 +56,48 @@ struct LightSet {
   size_t unit_count() const { return units.size(); }
 };
 
+/// Next-event sample of point q (normal nl, one-sided) of an emitter of radiance `radiance`, drawn
+/// with area density pdf_area, seen from p. Branch-free (the shade stage's batches vectorize it);
+/// the fields of an invalid sample are unspecified.
+inline LightSample finite_light_sample(const Vec3& p, const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area,
+                                       float offset_scale) {
+  LightSample s;
+  const Vec3 d = q - p;
+  const float d2 = glm::dot(d, d);
+  const float dist = std::sqrt(d2);
+  s.wi = d / dist;
+  const float cos_l = -glm::dot(s.wi, nl);
+  s.target = offset_ray_origin(q, nl, offset_scale);
+  s.dist = glm::length(s.target - p);
+  // Area pdf to solid angle: pdf_w = pdf_A * d^2 / cos_l.
+  s.value = radiance * (cos_l / (pdf_area * d2));
+  s.pdf = pdf_area * d2 / cos_l;
+  // cos_l > 0: emitters are one-sided.
+  s.valid = (d2 > 0.f) & (cos_l > 0.f) & std::isfinite(s.value.x) & std::isfinite(s.value.y) & std::isfinite(s.value.z);
+  return s;
+}
+
+/// Uniform sample (u1, u2) of area light L seen from p.
+inline LightSample area_light_sample(const Light& L, const Vec3& p, float u1, float u2, float offset_scale) {
+  const Vec3 q = L.position + (u1 - 0.5f) * L.edge_u + (u2 - 0.5f) * L.edge_v;
+  return finite_light_sample(p, q, L.direction, L.radiance, 1.f / L.area, offset_scale);
+}
+
+/// Whether ray r meets the front of area light L at some t in (r.tmin, tmax); branch-free.
+inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t) {
+  const float denom = glm::dot(r.d, L.direction);
+  t = glm::dot(L.position - r.o, L.direction) / denom;
+  const Vec3 q = r.o + t * r.d - L.position;
+  const float su = glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u);
+  const float sv = glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v);
+  // denom < 0: one-sided, seen from the front.
+  return denom < 0.f && t > r.tmin && t < tmax && !(std::fabs(su) > 0.5f) && !(std::fabs(sv) > 0.5f);
+}
+
 inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, float u1, float u2, float u3) const {
   LightSample s;
   auto finite_point = [&](const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area) {
-    Vec3 d = q - p;
-    float d2 = glm::dot(d, d);
-    if (!(d2 > 0.f)) return;
-    float dist = std::sqrt(d2);
-    Vec3 wi = d / dist;
-    float cos_l = -glm::dot(wi, nl);
-    if (!(cos_l > 0.f)) return;  // one-sided emitters
-    s.wi = wi;
-    s.target = offset_ray_origin(q, nl, scene.offset_scale);
-    s.dist = glm::length(s.target - p);
-    // Area pdf to solid angle: pdf_w = pdf_A * d^2 / cos_l.
-    s.value = radiance * (cos_l / (pdf_area * d2));
-    s.pdf = pdf_area * d2 / cos_l;
-    s.valid = std::isfinite(s.value.x) && std::isfinite(s.value.y) && std::isfinite(s.value.z);
+    s = finite_light_sample(p, q, nl, radiance, pdf_area, scene.offset_scale);
   };
   if (u.light < 0) {
     size_t k = size_t(std::upper_bound(mesh_cdf.begin(), mesh_cdf.end(), u3) - mesh_cdf.begin());
@@ -92,11 +117,8 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   }
   const Light& L = lights[size_t(u.light)];
   switch (L.kind) {
-    case LightKind::Area: {
-      Vec3 q = L.position + (u1 - 0.5f) * L.edge_u + (u2 - 0.5f) * L.edge_v;
-      finite_point(q, L.direction, L.radiance, 1.f / L.area);
-      return s;
-    }
+    case LightKind::Area:
+      return area_light_sample(L, p, u1, u2, scene.offset_scale);
     case LightKind::Point: {
       Vec3 d = L.position - p;
       float d2 = glm::dot(d, d);

@@ -5,13 +5,95 @@
 namespace pt {
 
 namespace {
-/// Entries whose random numbers are drawn together (sobol_get2_many), then shaded one by one.
+/// Entries shaded as one batch: their random numbers drawn together (sobol_get2_many), the common
+/// vertices (below) computed phase by phase in loops over the batch, the rest one by one.
 constexpr size_t kShadeChunk = 256;
 
-/// The batch of random numbers: rows of kShadeChunk floats (shade_vertex's `numbers` layout).
+/// SoA rows of one batch, kShadeChunk entries each.
+enum FastRow : uint32_t {
+  kFOx, kFOy, kFOz, kFDx, kFDy, kFDz, kFT, kFB1, kFB2, kFBetaR, kFBetaG, kFBetaB,  // gathered
+  kFAx, kFAy, kFAz, kFBx, kFBy, kFBz, kFCx, kFCy, kFCz,                            // triangle corners
+  kFNax, kFNay, kFNaz, kFNbx, kFNby, kFNbz, kFNcx, kFNcy, kFNcz,                   // their normals
+  kFRad, kFAlbR, kFAlbG, kFAlbB,                                                   // sphere radius, albedo
+  kFPx, kFPy, kFPz, kFNgx, kFNgy, kFNgz, kFNsx, kFNsy, kFNsz,                      // surface
+  kFSox, kFSoy, kFSoz,                                                             // shadow-ray origin
+  kFNox, kFNoy, kFNoz, kFNwx, kFNwy, kFNwz, kFNbR, kFNbG, kFNbB, kFNpdf,           // continuation
+  kFRows
+};
+#define PT_ROWS \
+  [[maybe_unused]] float* __restrict fOx = row(kFOx); \
+  [[maybe_unused]] float* __restrict fOy = row(kFOy); \
+  [[maybe_unused]] float* __restrict fOz = row(kFOz); \
+  [[maybe_unused]] float* __restrict fDx = row(kFDx); \
+  [[maybe_unused]] float* __restrict fDy = row(kFDy); \
+  [[maybe_unused]] float* __restrict fDz = row(kFDz); \
+  [[maybe_unused]] float* __restrict fT = row(kFT); \
+  [[maybe_unused]] float* __restrict fB1 = row(kFB1); \
+  [[maybe_unused]] float* __restrict fB2 = row(kFB2); \
+  [[maybe_unused]] float* __restrict fBetaR = row(kFBetaR); \
+  [[maybe_unused]] float* __restrict fBetaG = row(kFBetaG); \
+  [[maybe_unused]] float* __restrict fBetaB = row(kFBetaB); \
+  [[maybe_unused]] float* __restrict fAx = row(kFAx); \
+  [[maybe_unused]] float* __restrict fAy = row(kFAy); \
+  [[maybe_unused]] float* __restrict fAz = row(kFAz); \
+  [[maybe_unused]] float* __restrict fBx = row(kFBx); \
+  [[maybe_unused]] float* __restrict fBy = row(kFBy); \
+  [[maybe_unused]] float* __restrict fBz = row(kFBz); \
+  [[maybe_unused]] float* __restrict fCx = row(kFCx); \
+  [[maybe_unused]] float* __restrict fCy = row(kFCy); \
+  [[maybe_unused]] float* __restrict fCz = row(kFCz); \
+  [[maybe_unused]] float* __restrict fNax = row(kFNax); \
+  [[maybe_unused]] float* __restrict fNay = row(kFNay); \
+  [[maybe_unused]] float* __restrict fNaz = row(kFNaz); \
+  [[maybe_unused]] float* __restrict fNbx = row(kFNbx); \
+  [[maybe_unused]] float* __restrict fNby = row(kFNby); \
+  [[maybe_unused]] float* __restrict fNbz = row(kFNbz); \
+  [[maybe_unused]] float* __restrict fNcx = row(kFNcx); \
+  [[maybe_unused]] float* __restrict fNcy = row(kFNcy); \
+  [[maybe_unused]] float* __restrict fNcz = row(kFNcz); \
+  [[maybe_unused]] float* __restrict fRad = row(kFRad); \
+  [[maybe_unused]] float* __restrict fAlbR = row(kFAlbR); \
+  [[maybe_unused]] float* __restrict fAlbG = row(kFAlbG); \
+  [[maybe_unused]] float* __restrict fAlbB = row(kFAlbB); \
+  [[maybe_unused]] float* __restrict fPx = row(kFPx); \
+  [[maybe_unused]] float* __restrict fPy = row(kFPy); \
+  [[maybe_unused]] float* __restrict fPz = row(kFPz); \
+  [[maybe_unused]] float* __restrict fNgx = row(kFNgx); \
+  [[maybe_unused]] float* __restrict fNgy = row(kFNgy); \
+  [[maybe_unused]] float* __restrict fNgz = row(kFNgz); \
+  [[maybe_unused]] float* __restrict fNsx = row(kFNsx); \
+  [[maybe_unused]] float* __restrict fNsy = row(kFNsy); \
+  [[maybe_unused]] float* __restrict fNsz = row(kFNsz); \
+  [[maybe_unused]] float* __restrict fSox = row(kFSox); \
+  [[maybe_unused]] float* __restrict fSoy = row(kFSoy); \
+  [[maybe_unused]] float* __restrict fSoz = row(kFSoz); \
+  [[maybe_unused]] float* __restrict fNox = row(kFNox); \
+  [[maybe_unused]] float* __restrict fNoy = row(kFNoy); \
+  [[maybe_unused]] float* __restrict fNoz = row(kFNoz); \
+  [[maybe_unused]] float* __restrict fNwx = row(kFNwx); \
+  [[maybe_unused]] float* __restrict fNwy = row(kFNwy); \
+  [[maybe_unused]] float* __restrict fNwz = row(kFNwz); \
+  [[maybe_unused]] float* __restrict fNbR = row(kFNbR); \
+  [[maybe_unused]] float* __restrict fNbG = row(kFNbG); \
+  [[maybe_unused]] float* __restrict fNbB = row(kFNbB); \
+  [[maybe_unused]] float* __restrict fNpdf = row(kFNpdf);
+
+/// Rows of light sample k: direction, tmax, contribution.
+enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
+
 struct ShadeScratch {
-  std::vector<uint32_t> pixel, sample, bounce;
-  std::vector<float> rows;
+  std::vector<uint32_t> pixel, sample, bounce, prim, material;
+  std::vector<float> rows, fast_rows, light_rows;
+  /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
+  std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue;
+  void reserve(size_t light_pairs) {
+    for (auto* v : {&pixel, &sample, &bounce, &prim, &material}) v->resize(kShadeChunk);
+    rows.resize((kRowLight + 2 * light_pairs) * kShadeChunk);
+    fast_rows.resize(kFRows * kShadeChunk);
+    light_rows.resize(kLRows * light_pairs * kShadeChunk);
+    for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue}) v->resize(kShadeChunk);
+    light_ok.resize(light_pairs * kShadeChunk);
+  }
 };
 
 /// sample_cosine_hemisphere of n pairs, in a loop the compiler vectorizes.
@@ -24,6 +106,205 @@ void cosine_directions(const float* __restrict u1, const float* __restrict u2, s
     z[i] = l.z;
   }
 }
+
+/// One light sample of area light L for m batch entries (FastShade::light_samples' inner loop, a
+/// function of its own so that g++ sees plain restrict pointers and vectorizes it).
+void light_sample_rows(const Light L, size_t m, float scale, bool mis, float nsamples, float inv_n, const float* __restrict u1,
+                       const float* __restrict u2, const uint8_t* __restrict can_light, const uint8_t* __restrict can_continue,
+                       const float* __restrict fPx, const float* __restrict fPy, const float* __restrict fPz,
+                       const float* __restrict fNgx, const float* __restrict fNgy, const float* __restrict fNgz,
+                       const float* __restrict fNsx, const float* __restrict fNsy, const float* __restrict fNsz,
+                       const float* __restrict fSox, const float* __restrict fSoy, const float* __restrict fSoz,
+                       const float* __restrict fAlbR, const float* __restrict fAlbG, const float* __restrict fAlbB,
+                       const float* __restrict fBetaR, const float* __restrict fBetaG, const float* __restrict fBetaB,
+                       float* __restrict ldx, float* __restrict ldy, float* __restrict ldz, float* __restrict ltm,
+                       float* __restrict lcr, float* __restrict lcg, float* __restrict lcb, uint8_t* __restrict ok) {
+  for (size_t j = 0; j < m; ++j) {
+  const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]),
+      ns(fNsx[j], fNsy[j], fNsz[j]);
+  const LightSample ls = area_light_sample(L, p, u1[j], u2[j], scale);
+  const float cos_s = glm::dot(ns, ls.wi);
+  const Vec3 origin(fSox[j], fSoy[j], fSoz[j]);
+  const Vec3 d = ls.target - origin;
+  const float dist = glm::length(d);
+  const bool finite = std::isfinite(ls.dist);
+  const Vec3 dir = select3(finite, d / dist, ls.wi);
+  const float ph = power_heuristic(nsamples * ls.pdf, cos_s * kInvPi);
+  const float w = (mis & (can_continue[j] != 0)) ? ph : 1.f;
+  const Vec3 f = Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi;  // diffuse_f
+  const Vec3 c = Vec3(fBetaR[j], fBetaG[j], fBetaB[j]) * f * (cos_s * inv_n * w) * ls.value;
+  ok[j] = (can_light[j] != 0) & ls.valid & (cos_s > 0.f) & (glm::dot(ng, ls.wi) > 0.f) & (!finite | (dist > 0.f));
+  ldx[j] = dir.x; ldy[j] = dir.y; ldz[j] = dir.z;
+  ltm[j] = finite ? dist : kInf;
+  lcr[j] = c.x; lcg[j] = c.y; lcb[j] = c.z;
+}
+}
+
+/// The vertices the batch shades: a diffuse, non-emissive surface hit by a ray that found no area
+/// light in front of it, in a scene whose lights are all area lights, with next-event estimation
+/// (not -H). For them the loops below do what shade_vertex does, operation for operation (the same
+/// inline functions), so the film is the same bits as the per-path integrator's.
+struct FastShade {
+  const StageContext& ctx;
+  const RenderSettings& S;
+  const LightSet& lights;
+  ShadeScratch& sc;
+  size_t light_pairs;
+
+  float* row(uint32_t r) { return sc.fast_rows.data() + size_t(r) * kShadeChunk; }
+  float* lrow(size_t k, uint32_t r) { return sc.light_rows.data() + (k * kLRows + r) * kShadeChunk; }
+
+  /// Gathers the batch's rays, hits, path state, materials and primitives (scalar loads); marks
+  /// the entries the batch shades.
+  void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m) {
+    const Scene& scene = *ctx.scene;
+    const TriangleSoA& T = scene.tris;
+    const SphereSoA& Sp = scene.spheres;
+    const bool mis = S.mis && !S.hemisphere;
+    const bool smooth = T.has_normals();
+    PT_ROWS
+    float* R[kFRows];
+    for (uint32_t r = 0; r < kFRows; ++r) R[r] = row(r);
+    for (size_t j = 0; j < m; ++j) {
+      const size_t i = i0 + j;
+      const uint32_t p = rays.path[i];
+      fOx[j] = rays.ox[i]; fOy[j] = rays.oy[i]; fOz[j] = rays.oz[i];
+      fDx[j] = rays.dx[i]; fDy[j] = rays.dy[i]; fDz[j] = rays.dz[i];
+      fT[j] = hits.t[i]; fB1[j] = hits.b1[i]; fB2[j] = hits.b2[i];
+      fBetaR[j] = paths.beta_r[p]; fBetaG[j] = paths.beta_g[p]; fBetaB[j] = paths.beta_b[p];
+      const int depth = paths.depth[p];
+      sc.can_light[j] = ctx.direct_enabled && depth + 1 <= S.max_depth && bounce_recorded(S, depth + 1);
+      sc.can_continue[j] = depth + 1 < S.max_depth;
+      const uint32_t prim = hits.prim[i];
+      const bool sphere = prim != kNoHit && (prim & kSphereBit);
+      sc.sphere[j] = sphere;
+      bool fast = prim != kNoHit;
+      uint32_t mat = 0;
+      if (sphere) {
+        const uint32_t k = prim & ~kSphereBit;
+        mat = Sp.material[k];
+        fAx[j] = Sp.cx[k]; fAy[j] = Sp.cy[k]; fAz[j] = Sp.cz[k];
+        fRad[j] = Sp.r[k];
+      } else if (fast) {
+        mat = T.material[prim];
+        const uint32_t v[3] = {T.i0[prim], T.i1[prim], T.i2[prim]};
+        for (int c = 0; c < 3; ++c) {
+          R[kFAx + 3 * c][j] = T.px[v[c]]; R[kFAy + 3 * c][j] = T.py[v[c]]; R[kFAz + 3 * c][j] = T.pz[v[c]];
+          R[kFNax + 3 * c][j] = smooth ? T.nx[v[c]] : 0.f;
+          R[kFNay + 3 * c][j] = smooth ? T.ny[v[c]] : 0.f;
+          R[kFNaz + 3 * c][j] = smooth ? T.nz[v[c]] : 0.f;
+        }
+      }
+      const ShadingMaterial& M = ctx.materials[mat];
+      fAlbR[j] = M.albedo.x; fAlbG[j] = M.albedo.y; fAlbB[j] = M.albedo.z;
+      fast = fast && M.has_diffuse() && !M.is_delta() && !(M.emission.x > 0.f || M.emission.y > 0.f || M.emission.z > 0.f);
+      // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's case.
+      const bool sees_emitters = paths.specular[p] != 0 || (mis && depth > 0);
+      if (fast && sees_emitters) {
+        const Ray r = rays.ray(i);
+        for (int idx : lights.area_rects) {
+          float t;
+          if (area_light_hit(lights.lights[size_t(idx)], r, hits.t[i], t)) fast = false;
+        }
+      }
+      sc.fast[j] = fast;
+    }
+  }
+
+  /// Surface points and two-sided normals of the batch, from the gathered corners (branch-free;
+  /// entries that are not shaded here compute garbage that is never read).
+  void surfaces(size_t m) {
+    const Scene& scene = *ctx.scene;
+    const bool smooth = scene.tris.has_normals();
+    if (scene.spheres.size() > 0) surfaces_of<true>(m, smooth);
+    else surfaces_of<false>(m, smooth);
+  }
+  template <bool AnySphere>
+  void surfaces_of(size_t m, bool smooth) {
+    PT_ROWS
+    const uint8_t* __restrict sphere = sc.sphere.data();
+    for (size_t j = 0; j < m; ++j) {
+      const Vec3 o(fOx[j], fOy[j], fOz[j]), d(fDx[j], fDy[j], fDz[j]);
+      const Vec3 a(fAx[j], fAy[j], fAz[j]), b(fBx[j], fBy[j], fBz[j]), c(fCx[j], fCy[j], fCz[j]);
+      const Vec3 na(fNax[j], fNay[j], fNaz[j]), nb(fNbx[j], fNby[j], fNbz[j]),
+          nc(fNcx[j], fNcy[j], fNcz[j]);
+      Vec3 p, ng, ns;
+      triangle_surface(a, b, c, fB1[j], fB2[j], d, smooth, na, nb, nc, p, ng, ns);
+      if constexpr (AnySphere) {
+        Vec3 sp, sn;
+        sphere_surface(a, fRad[j], o, d, fT[j], sp, sn);
+        const bool s = sphere[j] != 0;
+        p = select3(s, sp, p);
+        ng = select3(s, sn, ng);
+        ns = select3(s, sn, ns);
+      }
+      const bool front = glm::dot(ng, d) < 0.f;
+      const Vec3 g = select3(front, ng, -ng);
+      const Vec3 n = select3(glm::dot(ns, g) < 0.f, -ns, ns);
+      fPx[j] = p.x; fPy[j] = p.y; fPz[j] = p.z;
+      fNgx[j] = g.x; fNgy[j] = g.y; fNgz[j] = g.z;
+      fNsx[j] = n.x; fNsy[j] = n.y; fNsz[j] = n.z;
+    }
+  }
+
+  /// Light samples: shadow rays and their contributions (shade_vertex's next-event loop).
+  void light_samples(size_t m, const float* numbers) {
+    const float scale = ctx.scene->offset_scale;
+    const bool mis = S.mis && !S.hemisphere;
+    PT_ROWS
+    const uint8_t* __restrict can_light = sc.can_light.data();
+    const uint8_t* __restrict can_continue = sc.can_continue.data();
+    for (size_t j = 0; j < m; ++j) {
+      const Vec3 o = offset_ray_origin(Vec3(fPx[j], fPy[j], fPz[j]), Vec3(fNgx[j], fNgy[j], fNgz[j]), scale);
+      fSox[j] = o.x; fSoy[j] = o.y; fSoz[j] = o.z;
+    }
+    size_t k = 0;
+    for (const LightUnit& u : lights.units) {
+      const Light L = lights.lights[size_t(u.light)];
+      const float inv_n = 1.f / float(u.samples);
+      const float nsamples = float(u.samples);
+      for (int s = 0; s < u.samples; ++s, ++k) {
+        const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kShadeChunk;
+        const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kShadeChunk;
+        float* __restrict ldx = lrow(k, kLDx);
+        float* __restrict ldy = lrow(k, kLDy);
+        float* __restrict ldz = lrow(k, kLDz);
+        float* __restrict ltm = lrow(k, kLTmax);
+        float* __restrict lcr = lrow(k, kLCr);
+        float* __restrict lcg = lrow(k, kLCg);
+        float* __restrict lcb = lrow(k, kLCb);
+        uint8_t* __restrict ok = sc.light_ok.data() + k * kShadeChunk;
+        light_sample_rows(L, m, scale, mis, nsamples, inv_n, u1, u2, can_light, can_continue, fPx, fPy, fPz, fNgx, fNgy,
+                          fNgz, fNsx, fNsy, fNsz, fSox, fSoy, fSoz, fAlbR, fAlbG, fAlbB, fBetaR, fBetaG, fBetaB, ldx, ldy,
+                          ldz, ltm, lcr, lcg, lcb, ok);
+      }
+    }
+  }
+
+  /// The cosine-sampled continuation (shade_vertex's sample_bsdf for a diffuse surface).
+  void continuations(size_t m, const float* numbers) {
+    const float scale = ctx.scene->offset_scale;
+    const float* __restrict lx = numbers + kRowCosX * kShadeChunk;
+    const float* __restrict ly = numbers + kRowCosY * kShadeChunk;
+    const float* __restrict lz = numbers + kRowCosZ * kShadeChunk;
+    PT_ROWS
+    const uint8_t* __restrict cont = sc.can_continue.data();
+    uint8_t* __restrict ok = sc.next_ok.data();
+    for (size_t j = 0; j < m; ++j) {
+      const Vec3 ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
+      const Vec3 l(lx[j], ly[j], lz[j]);
+      const Vec3 wi = to_world(l, ns);
+      const float cos_g = glm::dot(wi, ng);
+      const Vec3 nb = Vec3(fBetaR[j], fBetaG[j], fBetaB[j]) * Vec3(fAlbR[j], fAlbG[j], fAlbB[j]);
+      const Vec3 o = offset_ray_origin(Vec3(fPx[j], fPy[j], fPz[j]), ng, scale);
+      ok[j] = (cont[j] != 0) & (l.z > 0.f) & (cos_g > 0.f) & (max_component(nb) > 0.f);
+      fNox[j] = o.x; fNoy[j] = o.y; fNoz[j] = o.z;
+      fNwx[j] = wi.x; fNwy[j] = wi.y; fNwz[j] = wi.z;
+      fNbR[j] = nb.x; fNbG[j] = nb.y; fNbB[j] = nb.z;
+      fNpdf[j] = cosine_hemisphere_pdf(glm::dot(wi, ns));
+    }
+  }
+};
 }  // namespace
 
 void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths,
@@ -31,18 +312,19 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   next.clear();
   shadows.clear();
   const RenderSettings& S = *ctx.settings;
+  const LightSet& lights = *ctx.lights;
   const size_t n = rays.size();
   // Sobol numbers of light sampling (not -H) and the BSDF, drawn in vectorized batches.
   size_t light_pairs = 0;
-  for (const LightUnit& u : ctx.lights->units) light_pairs += size_t(u.samples);
+  for (const LightUnit& u : lights.units) light_pairs += size_t(u.samples);
   const bool batch = S.sampler == SamplerKind::Sobol && !S.hemisphere;
+  bool area_only = !lights.units.empty();
+  for (const LightUnit& u : lights.units)
+    area_only = area_only && u.light >= 0 && lights.lights[size_t(u.light)].kind == LightKind::Area;
+  const bool fast_path = batch && area_only && ctx.direct_enabled && S.mode == RenderMode::Path;
   thread_local ShadeScratch scratch;
-  if (batch) {
-    scratch.pixel.resize(kShadeChunk);
-    scratch.sample.resize(kShadeChunk);
-    scratch.bounce.resize(kShadeChunk);
-    scratch.rows.resize((kRowLight + 2 * light_pairs) * kShadeChunk);
-  }
+  if (batch) scratch.reserve(light_pairs);
+  FastShade fs{ctx, S, lights, scratch, light_pairs};
   for (size_t i0 = 0; i0 < n; i0 += kShadeChunk) {
     const size_t m = std::min(kShadeChunk, n - i0);
     float* rows = scratch.rows.data();
@@ -62,9 +344,38 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
                         uint32_t(kSlotLightBase + 3 * k), m, rows + (kRowLight + 2 * k) * kShadeChunk,
                         rows + (kRowLight + 1 + 2 * k) * kShadeChunk);
     }
+    if (fast_path) {
+      fs.gather(rays, hits, paths, i0, m);
+      fs.surfaces(m);
+      fs.light_samples(m, rows);
+      fs.continuations(m, rows);
+    }
     for (size_t j = 0; j < m; ++j) {
       const size_t i = i0 + j;
       const uint32_t p = rays.path[i];
+      if (fast_path && scratch.fast[j]) {
+        // In shade_vertex's order: the light samples, then the continuation.
+        const int depth = paths.depth[p];
+        if (depth + 1 > S.max_depth) continue;
+        Ray sr;
+        sr.o = Vec3(fs.row(kFSox)[j], fs.row(kFSoy)[j], fs.row(kFSoz)[j]);
+        for (size_t k = 0; k < light_pairs; ++k) {
+          if (!scratch.light_ok[k * kShadeChunk + j]) continue;
+          sr.d = Vec3(fs.lrow(k, kLDx)[j], fs.lrow(k, kLDy)[j], fs.lrow(k, kLDz)[j]);
+          sr.tmax = fs.lrow(k, kLTmax)[j];
+          shadows.push(sr, p, Vec3(fs.lrow(k, kLCr)[j], fs.lrow(k, kLCg)[j], fs.lrow(k, kLCb)[j]));
+        }
+        if (!scratch.next_ok[j]) continue;
+        Ray nr;
+        nr.o = Vec3(fs.row(kFNox)[j], fs.row(kFNoy)[j], fs.row(kFNoz)[j]);
+        nr.d = Vec3(fs.row(kFNwx)[j], fs.row(kFNwy)[j], fs.row(kFNwz)[j]);
+        paths.set_beta(p, Vec3(fs.row(kFNbR)[j], fs.row(kFNbG)[j], fs.row(kFNbB)[j]));
+        paths.depth[p] = uint16_t(depth + 1);
+        paths.specular[p] = 0;
+        paths.bsdf_pdf[p] = fs.row(kFNpdf)[j];
+        next.push(nr, p);
+        continue;
+      }
       const Ray r = rays.ray(i);
       const Hit h{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]};
       shade_vertex(
