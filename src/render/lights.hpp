@@ -91,7 +91,7 @@ inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t) {
   const float su = glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u);
   const float sv = glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v);
   // denom < 0: one-sided, seen from the front.
-  return denom < 0.f && t > r.tmin && t < tmax && !(std::fabs(su) > 0.5f) && !(std::fabs(sv) > 0.5f);
+  return (denom < 0.f) & (t > r.tmin) & (t < tmax) & !(std::fabs(su) > 0.5f) & !(std::fabs(sv) > 0.5f);
 }
 
 inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, float u1, float u2, float u3) const {

@@ -85,13 +85,13 @@ struct ShadeScratch {
   std::vector<uint32_t> pixel, sample, bounce, prim, material;
   std::vector<float> rows, fast_rows, light_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
-  std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue;
+  std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
   void reserve(size_t light_pairs) {
     for (auto* v : {&pixel, &sample, &bounce, &prim, &material}) v->resize(kShadeChunk);
     rows.resize((kRowLight + 2 * light_pairs) * kShadeChunk);
     fast_rows.resize(kFRows * kShadeChunk);
     light_rows.resize(kLRows * light_pairs * kShadeChunk);
-    for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue}) v->resize(kShadeChunk);
+    for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kShadeChunk);
     light_ok.resize(light_pairs * kShadeChunk);
   }
 };
@@ -198,16 +198,29 @@ struct FastShade {
       const ShadingMaterial& M = ctx.materials[mat];
       fAlbR[j] = M.albedo.x; fAlbG[j] = M.albedo.y; fAlbB[j] = M.albedo.z;
       fast = fast && M.has_diffuse() && !M.is_delta() && !(M.emission.x > 0.f || M.emission.y > 0.f || M.emission.z > 0.f);
-      // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's case.
-      const bool sees_emitters = paths.specular[p] != 0 || (mis && depth > 0);
-      if (fast && sees_emitters) {
-        const Ray r = rays.ray(i);
-        for (int idx : lights.area_rects) {
-          float t;
-          if (area_light_hit(lights.lights[size_t(idx)], r, hits.t[i], t)) fast = false;
-        }
-      }
+      // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's
+      // case (tested below for the whole batch).
+      sc.sees[j] = paths.specular[p] != 0 || (mis && depth > 0);
       sc.fast[j] = fast;
+    }
+    for (int idx : lights.area_rects) front_light_test(lights.lights[size_t(idx)], m);
+  }
+
+  /// Clears `fast` for entries that see emitters and whose ray meets area light L before its hit
+  /// (area_light_hit, branch-free, over the batch).
+  void front_light_test(const Light L, size_t m) {
+    PT_ROWS
+    const uint8_t* __restrict sees = sc.sees.data();
+    uint8_t* __restrict fast = sc.fast.data();
+#pragma GCC ivdep
+    for (size_t j = 0; j < m; ++j) {
+      Ray r;
+      r.o = Vec3(fOx[j], fOy[j], fOz[j]);
+      r.d = Vec3(fDx[j], fDy[j], fDz[j]);
+      r.tmin = 0.f;
+      float t;
+      const bool in_front = area_light_hit(L, r, fT[j], t);
+      fast[j] = uint8_t((fast[j] != 0) & !((sees[j] != 0) & in_front));
     }
   }
 
