@@ -1,11 +1,43 @@
 #include "render/shade_vertex.hpp"
 
+#include <algorithm>
+
 namespace pt {
+
+namespace {
+/// Camera rays made together: their pixel offsets drawn by sobol_get2_many, then filtered and
+/// turned into rays in one loop g++ vectorizes (camera_ray's operations on the same numbers, so the
+/// same bits). Thin-lens cameras and the random sampler take camera_ray one ray at a time.
+constexpr size_t kGenerateChunk = 256;
+
+template <bool BlackmanHarris>
+void pinhole_rays(const Camera& cam, const float* __restrict fx, const float* __restrict fy, float* __restrict jx,
+                  float* __restrict jy, size_t m, float width, float height, float* __restrict ox, float* __restrict oy,
+                  float* __restrict oz, float* __restrict dx, float* __restrict dy, float* __restrict dz,
+                  float* __restrict tmax) {
+  const BlackmanHarrisTable& bh = blackman_harris_table();
+  for (size_t j = 0; j < m; ++j) {
+    float u = jx[j], v = jy[j];
+    if constexpr (BlackmanHarris) {
+      u = 0.5f + bh.sample(u);
+      v = 0.5f + bh.sample(v);
+    }
+    const float sx = (fx[j] + u) / width;
+    // Row 0 is the top of the image; the sensor's (0,0) is bottom-left.
+    const float sy = 1.f - (fy[j] + v) / height;
+    const Ray r = cam.generate_ray(sx, sy);
+    ox[j] = r.o.x; oy[j] = r.o.y; oz[j] = r.o.z;
+    dx[j] = r.d.x; dy[j] = r.d.y; dz[j] = r.d.z;
+    tmax[j] = r.tmax;
+  }
+}
+}  // namespace
 
 void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
                     uint32_t sample_count, PathQueue& paths, RayQueue& rays) {
   paths.clear();
   rays.clear();
+  const RenderSettings& S = *ctx.settings;
   const size_t total = pixels.size() * size_t(sample_count);
   paths.reserve_slots(total);
   rays.reserve_slots(total);
@@ -19,8 +51,28 @@ void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels
       paths.depth[i] = 0;
       paths.specular[i] = 0;
       paths.bsdf_pdf[i] = 0.f;
-      rays.push(camera_ray(ctx, pixel, s), uint32_t(i));
     }
+  }
+  if (S.sampler != SamplerKind::Sobol || S.lens_radius > 0.f) {
+    for (size_t i = 0; i < total; ++i) rays.push(camera_ray(ctx, paths.pixel[i], paths.sample[i]), uint32_t(i));
+    return;
+  }
+  rays.count = total;
+  alignas(64) float jx[kGenerateChunk], jy[kGenerateChunk], fx[kGenerateChunk], fy[kGenerateChunk];
+  alignas(64) uint32_t bounce[kGenerateChunk] = {};
+  const uint32_t W = uint32_t(S.width);
+  for (size_t i0 = 0; i0 < total; i0 += kGenerateChunk) {
+    const size_t m = std::min(kGenerateChunk, total - i0);
+    sobol_get2_many(S.seed, paths.pixel.data() + i0, paths.sample.data() + i0, bounce, kSlotPixelX, m, jx, jy);
+    for (size_t j = 0; j < m; ++j) {
+      const uint32_t p = paths.pixel[i0 + j];
+      fx[j] = float(int(p % W));
+      fy[j] = float(int(p / W));
+      rays.path[i0 + j] = uint32_t(i0 + j);
+    }
+    auto* f = S.filter == PixelFilter::BlackmanHarris ? &pinhole_rays<true> : &pinhole_rays<false>;
+    f(*ctx.camera, fx, fy, jx, jy, m, float(S.width), float(S.height), rays.ox.data() + i0, rays.oy.data() + i0,
+      rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, rays.tmax.data() + i0);
   }
 }
 
