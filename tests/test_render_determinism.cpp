@@ -66,6 +66,35 @@ TEST_CASE("wavefront and per-path integrators produce the same film") {
   CHECK(differ == 0);
 }
 
+TEST_CASE("the batched shade stage gives the per-path integrator's film across scenes and settings") {
+  // The wavefront shades the common vertex (diffuse, area lights) in vectorized phases and the rest
+  // through shade_vertex; the per-path loop shades every vertex through shade_vertex.
+  struct Case {
+    const char* file;
+    int max_depth, light_samples;
+    bool accumulate, mis;
+  };
+  for (const Case& k : {Case{"sky/CBbunny.dae", 5, 1, false, true}, Case{"sky/CBspheres_microfacet_al_ag.dae", 4, 2, true, true},
+                        Case{"sky/CBspheres_lambertian.dae", 4, 3, true, false}, Case{"sky/CBgems.dae", 4, 1, true, true}}) {
+    CAPTURE(k.file);
+    Scene scene = load_dae(test::shared_scene(k.file));
+    RenderSettings s = test::small_settings(24, 18, 8);
+    s.max_depth = k.max_depth;
+    s.light_samples = k.light_samples;
+    s.accumulate_bounces = k.accumulate;
+    s.mis = k.mis;
+    RenderOutput w = Renderer(scene, s).render();
+    RenderSettings p = s;
+    p.wavefront = false;
+    RenderOutput q = Renderer(scene, p).render();
+    CHECK(w.stats.counters.rays() == q.stats.counters.rays());
+    size_t differ = 0;
+    for (size_t i = 0; i < w.film.pixels(); ++i)
+      differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.sum_g[i] != q.film.sum_g[i] || w.film.sum_b[i] != q.film.sum_b[i];
+    CHECK(differ == 0);
+  }
+}
+
 TEST_CASE("packets (camera rays, and the light samples of camera hits) leave the film unchanged") {
   for (const char* f : {"sky/CBbunny.dae", "sky/CBspheres_lambertian.dae"}) {
     CAPTURE(f);

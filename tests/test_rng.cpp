@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <set>
+#include <vector>
 
 using namespace pt;
 
@@ -57,4 +58,28 @@ TEST_CASE("Sobol sampler: 1D dimensions are stratified, pairs and pixels decorre
   CHECK(su / n == doctest::Approx(0.5).epsilon(0.01));
   CHECK(sv / n == doctest::Approx(0.5).epsilon(0.01));
   CHECK(suv / n - (su / n) * (sv / n) == doctest::Approx(0.0).epsilon(0.005));
+}
+
+TEST_CASE("sobol_get2_many draws PixelSampler::get2's numbers for a batch") {
+  Pcg32 g(7, 3);
+  constexpr size_t n = 300;
+  std::vector<uint32_t> pixel(n), sample(n), bounce(n);
+  for (size_t i = 0; i < n; ++i) {
+    pixel[i] = g.next() % 1000000u;
+    sample[i] = i < 20 ? uint32_t(i) : g.next() % 5000u;
+    bounce[i] = g.next() % 12u;
+  }
+  for (uint64_t seed : {0ull, 12345ull, 0xfffffffffull}) {
+    for (uint32_t slot : {0u, 4u, 8u, 29u}) {
+      std::vector<float> u(n), v(n);
+      sobol_get2_many(seed, pixel.data(), sample.data(), bounce.data(), slot, n, u.data(), v.data());
+      size_t differ = 0;
+      for (size_t i = 0; i < n; ++i) {
+        float a, b;
+        PixelSampler::make(SamplerKind::Sobol, seed, pixel[i], sample[i]).get2(bounce[i], slot, a, b);
+        differ += a != u[i] || b != v[i];
+      }
+      CHECK(differ == 0);
+    }
+  }
 }

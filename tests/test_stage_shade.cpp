@@ -144,3 +144,19 @@ TEST_CASE("shade stage: emission at the camera hit, l shadow rays per light, one
   CHECK(paths.beta(0).x == doctest::Approx(0.75f));  // white floor albedo
   CHECK(next.ray(0).d.y > 0.f);
 }
+
+TEST_CASE("sincos_2pi: sin and cos of 2 pi u within float rounding over all 2^24 grid values") {
+  double worst = 0.0;
+  for (uint32_t i = 0; i <= (1u << 24); ++i) {
+    const float u = float(i) * 0x1p-24f;
+    float s, c;
+    sincos_2pi(u, s, c);
+    const double phi = 2.0 * 3.14159265358979323846 * double(u);
+    worst = std::max(worst, std::max(std::fabs(double(s) - std::sin(phi)), std::fabs(double(c) - std::cos(phi))));
+  }
+  CHECK(worst < 2e-7);
+  float s, c;
+  sincos_2pi(0.25f, s, c);
+  CHECK(s == 1.f);
+  CHECK(c == doctest::Approx(0.0).epsilon(1e-7));
+}

@@ -330,7 +330,10 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   // Sobol numbers of light sampling (not -H) and the BSDF, drawn in vectorized batches.
   size_t light_pairs = 0;
   for (const LightUnit& u : lights.units) light_pairs += size_t(u.samples);
-  const bool batch = S.sampler == SamplerKind::Sobol && !S.hemisphere;
+  // Up to kMaxBatchPairs light samples per vertex the batch's rows stay within a few MiB per
+  // thread; more (-l up to 65536) go one vertex at a time.
+  constexpr size_t kMaxBatchPairs = 256;
+  const bool batch = S.sampler == SamplerKind::Sobol && !S.hemisphere && light_pairs <= kMaxBatchPairs;
   bool area_only = !lights.units.empty();
   for (const LightUnit& u : lights.units)
     area_only = area_only && u.light >= 0 && lights.lights[size_t(u.light)].kind == LightKind::Area;
