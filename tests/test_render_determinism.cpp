@@ -50,35 +50,23 @@ TEST_CASE("-t 1 and -t 2 give bit-identical PNG and HDR files") {
   CHECK(test::file_exists(dir + "/a_rate.png"));
 }
 
-TEST_CASE("wavefront and per-path integrators produce the same film") {
-  Scene scene = load_dae(test::shared_scene("sky/CBspheres_lambertian.dae"));
-  RenderSettings s = test::small_settings(24, 18, 8);
-  s.camera.file_camera = true;
-  s.max_depth = 5;
-  s.light_samples = 2;
-  RenderOutput w = Renderer(scene, s).render();
-  RenderSettings p = s;
-  p.wavefront = false;
-  RenderOutput q = Renderer(scene, p).render();
-  CHECK(w.stats.counters.rays() == q.stats.counters.rays());
-  size_t differ = 0;
-  for (size_t i = 0; i < w.film.pixels(); ++i) differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.n[i] != q.film.n[i];
-  CHECK(differ == 0);
-}
-
-TEST_CASE("the batched shade stage gives the per-path integrator's film across scenes and settings") {
+TEST_CASE("wavefront and per-path integrators produce the same film, across scenes and settings") {
   // The wavefront shades the common vertex (diffuse, area lights) in vectorized phases and the rest
   // through shade_vertex; the per-path loop shades every vertex through shade_vertex.
   struct Case {
     const char* file;
+    bool file_camera;
     int max_depth, light_samples;
     bool accumulate, mis;
   };
-  for (const Case& k : {Case{"sky/CBbunny.dae", 5, 1, false, true}, Case{"sky/CBspheres_microfacet_al_ag.dae", 4, 2, true, true},
-                        Case{"sky/CBspheres_lambertian.dae", 4, 3, true, false}, Case{"sky/CBgems.dae", 4, 1, true, true}}) {
+  for (const Case& k : {Case{"sky/CBspheres_lambertian.dae", true, 5, 2, true, true}, Case{"sky/CBbunny.dae", false, 5, 1, false, true},
+                        Case{"sky/CBspheres_microfacet_al_ag.dae", false, 4, 2, true, true},
+                        Case{"sky/CBspheres_lambertian.dae", false, 4, 3, true, false}, Case{"sky/CBgems.dae", false, 4, 1, true, true}}) {
     CAPTURE(k.file);
+    CAPTURE(k.max_depth);
     Scene scene = load_dae(test::shared_scene(k.file));
     RenderSettings s = test::small_settings(24, 18, 8);
+    s.camera.file_camera = k.file_camera;
     s.max_depth = k.max_depth;
     s.light_samples = k.light_samples;
     s.accumulate_bounces = k.accumulate;
@@ -90,7 +78,8 @@ TEST_CASE("the batched shade stage gives the per-path integrator's film across s
     CHECK(w.stats.counters.rays() == q.stats.counters.rays());
     size_t differ = 0;
     for (size_t i = 0; i < w.film.pixels(); ++i)
-      differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.sum_g[i] != q.film.sum_g[i] || w.film.sum_b[i] != q.film.sum_b[i];
+      differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.sum_g[i] != q.film.sum_g[i] || w.film.sum_b[i] != q.film.sum_b[i] ||
+                w.film.n[i] != q.film.n[i];
     CHECK(differ == 0);
   }
 }
