@@ -22,7 +22,7 @@ add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE ptcore)
 
 string(TOUPPER "${CMAKE_BUILD_TYPE}" PT_BT)
-set(PT_FLAGS_STR "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${PT_BT}} -ffp-contract=off")
+set(PT_FLAGS_STR "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${PT_BT}} -ffp-contract=off -fno-math-errno")
 if(PT_NATIVE)
   string(APPEND PT_FLAGS_STR " -march=native")
 endif()
