@@ -51,7 +51,8 @@ TEST_CASE("-t 1 and -t 2 give bit-identical PNG and HDR files") {
 }
 
 TEST_CASE("wavefront and per-path integrators produce the same film, across scenes and settings") {
-  // The wavefront shades the common vertex (diffuse, area lights) in vectorized phases and the rest
+  // The wavefront shades the common vertex (diffuse; area, point, directional or ambient lights:
+  // CBspheres_lambertian, bunny, cube, cow) in vectorized phases and the rest
   // through shade_vertex; the per-path loop shades every vertex through shade_vertex.
   struct Case {
     const char* file;
@@ -61,7 +62,9 @@ TEST_CASE("wavefront and per-path integrators produce the same film, across scen
   };
   for (const Case& k : {Case{"sky/CBspheres_lambertian.dae", true, 5, 2, true, true}, Case{"sky/CBbunny.dae", false, 5, 1, false, true},
                         Case{"sky/CBspheres_microfacet_al_ag.dae", false, 4, 2, true, true},
-                        Case{"sky/CBspheres_lambertian.dae", false, 4, 3, true, false}, Case{"sky/CBgems.dae", false, 4, 1, true, true}}) {
+                        Case{"sky/CBspheres_lambertian.dae", false, 4, 3, true, false}, Case{"sky/CBgems.dae", false, 4, 1, true, true},
+                        Case{"sky/bunny.dae", false, 4, 2, true, true}, Case{"simple/cube.dae", false, 3, 1, true, true},
+                        Case{"meshedit/cow.dae", false, 3, 1, false, true}}) {
     CAPTURE(k.file);
     CAPTURE(k.max_depth);
     Scene scene = load_dae(test::shared_scene(k.file));

@@ -83,6 +83,42 @@ inline LightSample area_light_sample(const Light& L, const Vec3& p, float u1, fl
   return finite_light_sample(p, q, L.direction, L.radiance, 1.f / L.area, offset_scale);
 }
 
+/// Point light L (intensity L.radiance, 1/r^2 falloff) seen from p; branch-free.
+inline LightSample point_light_sample(const Light& L, const Vec3& p) {
+  LightSample s;
+  const Vec3 d = L.position - p;
+  const float d2 = glm::dot(d, d);
+  s.dist = std::sqrt(d2);
+  s.wi = d / s.dist;
+  s.target = L.position;
+  s.value = L.radiance / d2;
+  s.valid = d2 > 0.f;
+  s.delta = true;
+  return s;
+}
+
+/// Directional light L (toward L.direction, radiance L.radiance).
+inline LightSample directional_light_sample(const Light& L) {
+  LightSample s;
+  s.wi = L.direction;
+  s.dist = kInf;
+  s.value = L.radiance;
+  s.valid = s.delta = true;
+  return s;
+}
+
+/// Ambient light L over the +Y hemisphere, cosine-weighted around +Y (pdf = cos_y / pi); branch-free.
+inline LightSample ambient_light_sample(const Light& L, float u1, float u2) {
+  LightSample s;
+  const Vec3 l = sample_cosine_hemisphere(u1, u2);
+  s.wi = Vec3(l.x, l.z, l.y);
+  s.dist = kInf;
+  s.value = L.radiance * (kPi / l.z);
+  s.pdf = l.z * kInvPi;
+  s.valid = l.z > 0.f;
+  return s;
+}
+
 /// Whether ray r meets the front of area light L at some t in (r.tmin, tmax); branch-free.
 inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t) {
   const float denom = glm::dot(r.d, L.direction);
@@ -119,35 +155,12 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   switch (L.kind) {
     case LightKind::Area:
       return area_light_sample(L, p, u1, u2, scene.offset_scale);
-    case LightKind::Point: {
-      Vec3 d = L.position - p;
-      float d2 = glm::dot(d, d);
-      if (!(d2 > 0.f)) return s;
-      s.dist = std::sqrt(d2);
-      s.wi = d / s.dist;
-      s.target = L.position;
-      s.value = L.radiance / d2;
-      s.valid = s.delta = true;
-      return s;
-    }
-    case LightKind::Directional: {
-      s.wi = L.direction;
-      s.dist = kInf;
-      s.value = L.radiance;
-      s.valid = s.delta = true;
-      return s;
-    }
-    case LightKind::Ambient: {
-      // Cosine-weighted around +Y: pdf = cos_y / pi, radiance L where wi.y > 0.
-      Vec3 l = sample_cosine_hemisphere(u1, u2);
-      if (!(l.z > 0.f)) return s;
-      s.wi = Vec3(l.x, l.z, l.y);
-      s.dist = kInf;
-      s.value = L.radiance * (kPi / l.z);
-      s.pdf = l.z * kInvPi;
-      s.valid = true;
-      return s;
-    }
+    case LightKind::Point:
+      return point_light_sample(L, p);
+    case LightKind::Directional:
+      return directional_light_sample(L);
+    case LightKind::Ambient:
+      return ambient_light_sample(L, u1, u2);
     case LightKind::Triangle: break;
   }
   return s;

@@ -107,9 +107,11 @@ void cosine_directions(const float* __restrict u1, const float* __restrict u2, s
   }
 }
 
-/// One light sample of area light L for m batch entries (FastShade::light_samples' inner loop, a
-/// function of its own so that g++ sees plain restrict pointers and vectorizes it).
-void light_sample_rows(const Light L, size_t m, float scale, bool mis, float nsamples, float inv_n, const float* __restrict u1,
+/// One light sample (sample(p, u1, u2): a LightSample of one light, delta for point and directional
+/// lights) for m batch entries (FastShade::light_samples' inner loop, a function of its own so that
+/// g++ sees plain restrict pointers and vectorizes it).
+template <class SampleFn>
+void light_sample_rows(SampleFn sample, bool delta, size_t m, bool mis, float nsamples, float inv_n, const float* __restrict u1,
                        const float* __restrict u2, const uint8_t* __restrict can_light, const uint8_t* __restrict can_continue,
                        const float* __restrict fPx, const float* __restrict fPy, const float* __restrict fPz,
                        const float* __restrict fNgx, const float* __restrict fNgy, const float* __restrict fNgz,
@@ -120,28 +122,28 @@ void light_sample_rows(const Light L, size_t m, float scale, bool mis, float nsa
                        float* __restrict ldx, float* __restrict ldy, float* __restrict ldz, float* __restrict ltm,
                        float* __restrict lcr, float* __restrict lcg, float* __restrict lcb, uint8_t* __restrict ok) {
   for (size_t j = 0; j < m; ++j) {
-  const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]),
-      ns(fNsx[j], fNsy[j], fNsz[j]);
-  const LightSample ls = area_light_sample(L, p, u1[j], u2[j], scale);
-  const float cos_s = glm::dot(ns, ls.wi);
-  const Vec3 origin(fSox[j], fSoy[j], fSoz[j]);
-  const Vec3 d = ls.target - origin;
-  const float dist = glm::length(d);
-  const bool finite = std::isfinite(ls.dist);
-  const Vec3 dir = select3(finite, d / dist, ls.wi);
-  const float ph = power_heuristic(nsamples * ls.pdf, cos_s * kInvPi);
-  const float w = (mis & (can_continue[j] != 0)) ? ph : 1.f;
-  const Vec3 f = Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi;  // diffuse_f
-  const Vec3 c = Vec3(fBetaR[j], fBetaG[j], fBetaB[j]) * f * (cos_s * inv_n * w) * ls.value;
-  ok[j] = (can_light[j] != 0) & ls.valid & (cos_s > 0.f) & (glm::dot(ng, ls.wi) > 0.f) & (!finite | (dist > 0.f));
-  ldx[j] = dir.x; ldy[j] = dir.y; ldz[j] = dir.z;
-  ltm[j] = finite ? dist : kInf;
-  lcr[j] = c.x; lcg[j] = c.y; lcb[j] = c.z;
-}
+    const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
+    const LightSample ls = sample(p, u1[j], u2[j]);
+    const float cos_s = glm::dot(ns, ls.wi);
+    const Vec3 origin(fSox[j], fSoy[j], fSoz[j]);
+    const Vec3 d = ls.target - origin;
+    const float dist = glm::length(d);
+    const bool finite = std::isfinite(ls.dist);
+    const Vec3 dir = select3(finite, d / dist, ls.wi);
+    const float ph = power_heuristic(nsamples * ls.pdf, cos_s * kInvPi);
+    const float w = (mis & !delta & (can_continue[j] != 0)) ? ph : 1.f;
+    const Vec3 f = Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi;  // diffuse_f
+    const Vec3 c = Vec3(fBetaR[j], fBetaG[j], fBetaB[j]) * f * (cos_s * inv_n * w) * ls.value;
+    ok[j] = (can_light[j] != 0) & ls.valid & (cos_s > 0.f) & (glm::dot(ng, ls.wi) > 0.f) & (!finite | (dist > 0.f));
+    ldx[j] = dir.x; ldy[j] = dir.y; ldz[j] = dir.z;
+    ltm[j] = finite ? dist : kInf;
+    lcr[j] = c.x; lcg[j] = c.y; lcb[j] = c.z;
+  }
 }
 
 /// The vertices the batch shades: a diffuse, non-emissive surface hit by a ray that found no area
-/// light in front of it, in a scene whose lights are all area lights, with next-event estimation
+/// light in front of it, in a scene whose lights are all light-list lights (area, point,
+/// directional, ambient; no emissive triangles), with next-event estimation
 /// (not -H). For them the loops below do what shade_vertex does, operation for operation (the same
 /// inline functions), so the film is the same bits as the per-path integrator's.
 struct FastShade {
@@ -287,9 +289,27 @@ struct FastShade {
         float* __restrict lcg = lrow(k, kLCg);
         float* __restrict lcb = lrow(k, kLCb);
         uint8_t* __restrict ok = sc.light_ok.data() + k * kShadeChunk;
-        light_sample_rows(L, m, scale, mis, nsamples, inv_n, u1, u2, can_light, can_continue, fPx, fPy, fPz, fNgx, fNgy,
-                          fNgz, fNsx, fNsy, fNsz, fSox, fSoy, fSoz, fAlbR, fAlbG, fAlbB, fBetaR, fBetaG, fBetaB, ldx, ldy,
-                          ldz, ltm, lcr, lcg, lcb, ok);
+        auto rows = [&](auto sample, bool delta) {
+          light_sample_rows(sample, delta, m, mis, nsamples, inv_n, u1, u2, can_light, can_continue, fPx, fPy, fPz, fNgx,
+                            fNgy, fNgz, fNsx, fNsy, fNsz, fSox, fSoy, fSoz, fAlbR, fAlbG, fAlbB, fBetaR, fBetaG, fBetaB,
+                            ldx, ldy, ldz, ltm, lcr, lcg, lcb, ok);
+        };
+        switch (L.kind) {
+          case LightKind::Area:
+            rows([L, scale](const Vec3& p, float a, float b) { return area_light_sample(L, p, a, b, scale); }, false);
+            break;
+          case LightKind::Point:
+            rows([L](const Vec3& p, float, float) { return point_light_sample(L, p); }, true);
+            break;
+          case LightKind::Directional:
+            rows([L](const Vec3&, float, float) { return directional_light_sample(L); }, true);
+            break;
+          case LightKind::Ambient:
+            rows([L](const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); }, false);
+            break;
+          case LightKind::Triangle:
+            break;  // never a light-list unit (fast_path excludes mesh lights)
+        }
       }
     }
   }
@@ -334,10 +354,12 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   // thread; more (-l up to 65536) go one vertex at a time.
   constexpr size_t kMaxBatchPairs = 256;
   const bool batch = S.sampler == SamplerKind::Sobol && !S.hemisphere && light_pairs <= kMaxBatchPairs;
-  bool area_only = !lights.units.empty();
+  // The batched vertex samples light-list lights (area, point, directional, ambient); emissive
+  // triangles (the mesh light, picked by a third number) go one vertex at a time.
+  bool list_lights = !lights.units.empty();
   for (const LightUnit& u : lights.units)
-    area_only = area_only && u.light >= 0 && lights.lights[size_t(u.light)].kind == LightKind::Area;
-  const bool fast_path = batch && area_only && ctx.direct_enabled && S.mode == RenderMode::Path;
+    list_lights = list_lights && u.light >= 0 && lights.lights[size_t(u.light)].kind != LightKind::Triangle;
+  const bool fast_path = batch && list_lights && ctx.direct_enabled && S.mode == RenderMode::Path;
   thread_local ShadeScratch scratch;
   if (batch) scratch.reserve(light_pairs);
   FastShade fs{ctx, S, lights, scratch, light_pairs};
