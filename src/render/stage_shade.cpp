@@ -9,74 +9,20 @@ namespace {
 /// vertices (below) computed phase by phase in loops over the batch, the rest one by one.
 constexpr size_t kShadeChunk = 256;
 
-/// SoA rows of one batch, kShadeChunk entries each.
-enum FastRow : uint32_t {
-  kFOx, kFOy, kFOz, kFDx, kFDy, kFDz, kFT, kFB1, kFB2, kFBetaR, kFBetaG, kFBetaB,  // gathered
-  kFAx, kFAy, kFAz, kFBx, kFBy, kFBz, kFCx, kFCy, kFCz,                            // triangle corners
-  kFNax, kFNay, kFNaz, kFNbx, kFNby, kFNbz, kFNcx, kFNcy, kFNcz,                   // their normals
-  kFRad, kFAlbR, kFAlbG, kFAlbB,                                                   // sphere radius, albedo
-  kFPx, kFPy, kFPz, kFNgx, kFNgy, kFNgz, kFNsx, kFNsy, kFNsz,                      // surface
-  kFSox, kFSoy, kFSoz,                                                             // shadow-ray origin
-  kFNox, kFNoy, kFNoz, kFNwx, kFNwy, kFNwz, kFNbR, kFNbG, kFNbB, kFNpdf,           // continuation
-  kFRows
-};
-#define PT_ROWS \
-  [[maybe_unused]] float* __restrict fOx = row(kFOx); \
-  [[maybe_unused]] float* __restrict fOy = row(kFOy); \
-  [[maybe_unused]] float* __restrict fOz = row(kFOz); \
-  [[maybe_unused]] float* __restrict fDx = row(kFDx); \
-  [[maybe_unused]] float* __restrict fDy = row(kFDy); \
-  [[maybe_unused]] float* __restrict fDz = row(kFDz); \
-  [[maybe_unused]] float* __restrict fT = row(kFT); \
-  [[maybe_unused]] float* __restrict fB1 = row(kFB1); \
-  [[maybe_unused]] float* __restrict fB2 = row(kFB2); \
-  [[maybe_unused]] float* __restrict fBetaR = row(kFBetaR); \
-  [[maybe_unused]] float* __restrict fBetaG = row(kFBetaG); \
-  [[maybe_unused]] float* __restrict fBetaB = row(kFBetaB); \
-  [[maybe_unused]] float* __restrict fAx = row(kFAx); \
-  [[maybe_unused]] float* __restrict fAy = row(kFAy); \
-  [[maybe_unused]] float* __restrict fAz = row(kFAz); \
-  [[maybe_unused]] float* __restrict fBx = row(kFBx); \
-  [[maybe_unused]] float* __restrict fBy = row(kFBy); \
-  [[maybe_unused]] float* __restrict fBz = row(kFBz); \
-  [[maybe_unused]] float* __restrict fCx = row(kFCx); \
-  [[maybe_unused]] float* __restrict fCy = row(kFCy); \
-  [[maybe_unused]] float* __restrict fCz = row(kFCz); \
-  [[maybe_unused]] float* __restrict fNax = row(kFNax); \
-  [[maybe_unused]] float* __restrict fNay = row(kFNay); \
-  [[maybe_unused]] float* __restrict fNaz = row(kFNaz); \
-  [[maybe_unused]] float* __restrict fNbx = row(kFNbx); \
-  [[maybe_unused]] float* __restrict fNby = row(kFNby); \
-  [[maybe_unused]] float* __restrict fNbz = row(kFNbz); \
-  [[maybe_unused]] float* __restrict fNcx = row(kFNcx); \
-  [[maybe_unused]] float* __restrict fNcy = row(kFNcy); \
-  [[maybe_unused]] float* __restrict fNcz = row(kFNcz); \
-  [[maybe_unused]] float* __restrict fRad = row(kFRad); \
-  [[maybe_unused]] float* __restrict fAlbR = row(kFAlbR); \
-  [[maybe_unused]] float* __restrict fAlbG = row(kFAlbG); \
-  [[maybe_unused]] float* __restrict fAlbB = row(kFAlbB); \
-  [[maybe_unused]] float* __restrict fPx = row(kFPx); \
-  [[maybe_unused]] float* __restrict fPy = row(kFPy); \
-  [[maybe_unused]] float* __restrict fPz = row(kFPz); \
-  [[maybe_unused]] float* __restrict fNgx = row(kFNgx); \
-  [[maybe_unused]] float* __restrict fNgy = row(kFNgy); \
-  [[maybe_unused]] float* __restrict fNgz = row(kFNgz); \
-  [[maybe_unused]] float* __restrict fNsx = row(kFNsx); \
-  [[maybe_unused]] float* __restrict fNsy = row(kFNsy); \
-  [[maybe_unused]] float* __restrict fNsz = row(kFNsz); \
-  [[maybe_unused]] float* __restrict fSox = row(kFSox); \
-  [[maybe_unused]] float* __restrict fSoy = row(kFSoy); \
-  [[maybe_unused]] float* __restrict fSoz = row(kFSoz); \
-  [[maybe_unused]] float* __restrict fNox = row(kFNox); \
-  [[maybe_unused]] float* __restrict fNoy = row(kFNoy); \
-  [[maybe_unused]] float* __restrict fNoz = row(kFNoz); \
-  [[maybe_unused]] float* __restrict fNwx = row(kFNwx); \
-  [[maybe_unused]] float* __restrict fNwy = row(kFNwy); \
-  [[maybe_unused]] float* __restrict fNwz = row(kFNwz); \
-  [[maybe_unused]] float* __restrict fNbR = row(kFNbR); \
-  [[maybe_unused]] float* __restrict fNbG = row(kFNbG); \
-  [[maybe_unused]] float* __restrict fNbB = row(kFNbB); \
-  [[maybe_unused]] float* __restrict fNpdf = row(kFNpdf);
+/// SoA rows of one batch, kShadeChunk entries each, declared once (STYLE.md's X-macro lists): the
+/// row index kF<name> and, inside FastShade's loops, the row pointer f<name> (PT_ROWS).
+#define PT_FAST_ROWS(X) \
+  /* gathered */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2) X(BetaR) X(BetaG) X(BetaB) \
+  /* triangle corners */ X(Ax) X(Ay) X(Az) X(Bx) X(By) X(Bz) X(Cx) X(Cy) X(Cz) \
+  /* their normals */ X(Nax) X(Nay) X(Naz) X(Nbx) X(Nby) X(Nbz) X(Ncx) X(Ncy) X(Ncz) \
+  /* sphere radius, albedo */ X(Rad) X(AlbR) X(AlbG) X(AlbB) \
+  /* surface point, two-sided normals */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz) \
+  /* shadow-ray origin */ X(Sox) X(Soy) X(Soz) \
+  /* continuation */ X(Nox) X(Noy) X(Noz) X(Nwx) X(Nwy) X(Nwz) X(NbR) X(NbG) X(NbB) X(Npdf)
+#define PT_ROW_ENUM(name) kF##name,
+enum FastRow : uint32_t { PT_FAST_ROWS(PT_ROW_ENUM) kFRows };
+#define PT_ROW_POINTER(name) [[maybe_unused]] float* __restrict f##name = row(kF##name);
+#define PT_ROWS PT_FAST_ROWS(PT_ROW_POINTER)
 
 /// Rows of light sample k: direction, tmax, contribution.
 enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
