@@ -77,10 +77,10 @@ inline const SobolDim1Tables& sobol_dim1_tables() {
   static const SobolDim1Tables tables;
   return tables;
 }
-inline uint32_t sobol_dim1_reversed(uint32_t index) {
-  const SobolDim1Tables& T = sobol_dim1_tables();
+inline uint32_t sobol_dim1_reversed(const SobolDim1Tables& T, uint32_t index) {
   return T.t[0][index & 255u] ^ T.t[1][(index >> 8) & 255u] ^ T.t[2][(index >> 16) & 255u] ^ T.t[3][index >> 24];
 }
+inline uint32_t sobol_dim1_reversed(uint32_t index) { return sobol_dim1_reversed(sobol_dim1_tables(), index); }
 
 enum class SamplerKind : uint8_t { Sobol, Random };
 
@@ -116,30 +116,29 @@ struct PixelSampler {
       v = rand_at(key, bounce, slot + 1);
       return;
     }
+    sobol_pair(sobol_dim1_tables(), bounce, slot, u, v);
+  }
+  /// get2 of a Sobol sampler, with the second dimension's tables given (loops over many samplers
+  /// look them up once).
+  __attribute__((always_inline)) void sobol_pair(const SobolDim1Tables& T, uint32_t bounce, uint32_t slot, float& u,
+                                                 float& v) const {
     const uint32_t ds = dim_seed(bounce, slot);
     const uint32_t i = shuffled(ds);
     u = to_unit(reverse_bits32(laine_karras(i, ds * 0x2c1b3c6du + 1u)));
-    v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(i), ds * 0x297a2d39u + 3u)));
+    v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(T, i), ds * 0x297a2d39u + 3u)));
   }
 };
 
 /// PixelSampler::get2(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
-/// render seed: the same numbers, in one branch-free loop the compiler vectorizes (integer
-/// multiplies, shifts and the table lookups as gathers), for the shade stage's batches.
+/// render seed, for the shade and generate stages' batches: the sampler itself (sobol_pair, tables
+/// looked up once), in a loop g++ vectorizes (integer multiplies, shifts, the table lookups as
+/// gathers).
 inline void sobol_get2_many(uint64_t render_seed, const uint32_t* __restrict pixel, const uint32_t* __restrict sample,
                             const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u,
                             float* __restrict v) {
   const SobolDim1Tables& T = sobol_dim1_tables();
-  const uint32_t rs = uint32_t(render_seed * 0x9e3779b9u);
-  const uint32_t slot_mix = slot * 0x85ebca6bu + 1u;
-  for (size_t i = 0; i < n; ++i) {
-    const uint32_t seed = hash32(rs ^ hash32(pixel[i] + 0x632be5abu));
-    const uint32_t ds = hash32(seed ^ (bounce[i] * 0x9e3779b9u + slot_mix));
-    const uint32_t idx = reverse_bits32(laine_karras(reverse_bits32(sample[i]), ds));
-    u[i] = PixelSampler::to_unit(reverse_bits32(laine_karras(idx, ds * 0x2c1b3c6du + 1u)));
-    const uint32_t d1 = T.t[0][idx & 255u] ^ T.t[1][(idx >> 8) & 255u] ^ T.t[2][(idx >> 16) & 255u] ^ T.t[3][idx >> 24];
-    v[i] = PixelSampler::to_unit(reverse_bits32(laine_karras(d1, ds * 0x297a2d39u + 3u)));
-  }
+  for (size_t i = 0; i < n; ++i)
+    PixelSampler::make(SamplerKind::Sobol, render_seed, pixel[i], sample[i]).sobol_pair(T, bounce[i], slot, u[i], v[i]);
 }
 
 /// O'Neill's PCG32 (XSH-RR), as RAYS.md specifies it for the benchmark ray sets.

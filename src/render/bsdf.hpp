@@ -25,6 +25,7 @@ struct ShadingMaterial {
   bool emission_camera_only = false;
   bool is_delta() const { return kind == MaterialKind::Mirror || kind == MaterialKind::Glass || kind == MaterialKind::Refraction; }
   bool has_diffuse() const { return kind == MaterialKind::Diffuse || kind == MaterialKind::Microfacet; }
+  bool emissive() const { return emission.x > 0.f || emission.y > 0.f || emission.z > 0.f; }
 };
 
 inline ShadingMaterial resolve_material(const Material& m) {
@@ -58,13 +59,13 @@ inline float fresnel_dielectric(float cos_i, float eta) {
   return 0.5f * (rs * rs + rp * rp);
 }
 
-/// The diffuse lobe's sample for the cosine-weighted local direction l (sample_cosine_hemisphere).
-inline BsdfSample diffuse_sample(const ShadingMaterial& m, const Vec3& l, const Vec3& n) {
+/// The diffuse lobe's sample for the cosine-weighted local direction l (sample_cosine_hemisphere);
+/// branch-free (the shade stage's batches vectorize it).
+inline BsdfSample diffuse_sample(const Vec3& albedo, const Vec3& l, const Vec3& n) {
   BsdfSample s;
-  if (!(l.z > 0.f)) return s;
   s.wi = to_world(l, n);
-  s.weight = m.albedo;  // (albedo/pi) cos / (cos/pi)
-  s.valid = true;
+  s.weight = albedo;  // (albedo/pi) cos / (cos/pi)
+  s.valid = l.z > 0.f;
   return s;
 }
 
@@ -75,7 +76,7 @@ inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Ve
   switch (m.kind) {
     case MaterialKind::Diffuse:
     case MaterialKind::Microfacet:
-      return diffuse_sample(m, sample_cosine_hemisphere(u1, u2), n);
+      return diffuse_sample(m.albedo, sample_cosine_hemisphere(u1, u2), n);
     case MaterialKind::Emission:
       return s;
     case MaterialKind::Mirror: {

@@ -53,9 +53,8 @@ bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, 
   bool hit = false;
   for (int idx : area_rects) {
     const Light& L = lights[size_t(idx)];
-    float t;
-    if (!area_light_hit(L, r, tmax, t)) continue;
-    const float denom = glm::dot(r.d, L.direction);
+    float t, denom;
+    if (!area_light_hit(L, r, tmax, t, denom)) continue;
     tmax = t;
     t_out = t;
     Le = L.radiance;

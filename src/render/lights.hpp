@@ -119,9 +119,10 @@ inline LightSample ambient_light_sample(const Light& L, float u1, float u2) {
   return s;
 }
 
-/// Whether ray r meets the front of area light L at some t in (r.tmin, tmax); branch-free.
-inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t) {
-  const float denom = glm::dot(r.d, L.direction);
+/// Whether ray r meets the front of area light L at some t in (r.tmin, tmax), with denom =
+/// dot(r.d, L.direction); branch-free.
+inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t, float& denom) {
+  denom = glm::dot(r.d, L.direction);
   t = glm::dot(L.position - r.o, L.direction) / denom;
   const Vec3 q = r.o + t * r.d - L.position;
   const float su = glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u);

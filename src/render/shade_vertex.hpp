@@ -26,6 +26,53 @@ inline float power_heuristic(float a, float b) {
   return a2 > 0.f ? a2 / (a2 + b2) : 0.f;
 }
 
+/// What one light sample at a surface point queues: the shadow ray from `origin` and its
+/// contribution beta * f * cos * w / n * value (w: the MIS weight when `mis`, the BSDF ray being
+/// able to find the light too); ok false when it queues nothing. Branch-free: shade_vertex and the
+/// shade stage's batches (which vectorize it) share it, so both give the same bits.
+struct LightShadow {
+  Ray ray;
+  Vec3 contrib{0.f};
+  bool ok = false;
+};
+inline LightShadow light_sample_shadow(const LightSample& ls, const Vec3& origin, const Vec3& ng, const Vec3& ns, const Vec3& beta,
+                                       const Vec3& f, int samples, bool mis) {
+  LightShadow s;
+  const float cos_s = glm::dot(ns, ls.wi);
+  const Vec3 d = ls.target - origin;
+  const float dist = glm::length(d);
+  const bool finite = std::isfinite(ls.dist);
+  s.ray.o = origin;
+  s.ray.d = select3(finite, d / dist, ls.wi);
+  s.ray.tmax = finite ? dist : kInf;
+  const float ph = power_heuristic(float(samples) * ls.pdf, cos_s * kInvPi);
+  const float w = (mis & !ls.delta) ? ph : 1.f;
+  s.contrib = beta * f * (cos_s * (1.f / float(samples)) * w) * ls.value;
+  s.ok = ls.valid & (cos_s > 0.f) & (glm::dot(ng, ls.wi) > 0.f) & (!finite | (dist > 0.f));
+  return s;
+}
+
+/// The continuation a BSDF sample makes at surface point p (ng, ns on the arriving side): the ray,
+/// the new throughput, the solid-angle pdf MIS needs (0 for delta lobes); ok false when the path
+/// ends. Branch-free, shared like light_sample_shadow.
+struct Continuation {
+  Ray ray;
+  Vec3 beta{0.f};
+  float pdf = 0.f;
+  bool ok = false;
+};
+inline Continuation bsdf_continuation(const BsdfSample& bs, const Vec3& p, const Vec3& ng, const Vec3& ns, const Vec3& beta,
+                                      float offset_scale) {
+  Continuation c;
+  const float cos_g = glm::dot(bs.wi, ng);
+  c.beta = beta * bs.weight;
+  c.ray.o = offset_ray_origin(p, select3(cos_g > 0.f, ng, -ng), offset_scale);
+  c.ray.d = bs.wi;
+  c.pdf = bs.delta ? 0.f : cosine_hemisphere_pdf(glm::dot(bs.wi, ns));
+  c.ok = bs.valid & (bs.delta | (cos_g > 0.f)) & (max_component(c.beta) > 0.f);
+  return c;
+}
+
 /// Rows of a shade batch (shade_stage): the BSDF pair, the cosine-weighted direction it maps to in
 /// the local frame, then light sample k's pair at kRowLight + 2k, + 2k + 1.
 enum ShadeRow : uint32_t { kRowBsdfU = 0, kRowBsdfV, kRowCosX, kRowCosY, kRowCosZ, kRowLight };
@@ -72,7 +119,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   Vec3 ns = sp.ns;
   if (glm::dot(ns, ng) < 0.f) ns = -ns;
 
-  if (mat.emission.x > 0.f || mat.emission.y > 0.f || mat.emission.z > 0.f) {
+  if (mat.emissive()) {
     const bool seen = depth == 0 ? (front || mat.emission_camera_only) : (sees_emitters && front && !mat.emission_camera_only);
     if (seen && bounce_recorded(S, depth)) {
       float w = 1.f;
@@ -96,13 +143,11 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     const Vec3 f = diffuse_f(mat);
     const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.scene->offset_scale);
     if (!S.hemisphere) {
-      uint32_t slot = kSlotLightBase;
+      uint32_t slot = kSlotLightBase, k = 0;
       for (const LightUnit& u : lights.units) {
-        const float inv_n = 1.f / float(u.samples);
-        for (int j = 0; j < u.samples; ++j, slot += 3) {
+        for (int j = 0; j < u.samples; ++j, slot += 3, ++k) {
           float u1, u2;
           if (numbers) {
-            const uint32_t k = (slot - kSlotLightBase) / 3;
             u1 = numbers[(kRowLight + 2 * k) * stride];
             u2 = numbers[(kRowLight + 1 + 2 * k) * stride];
           } else {
@@ -110,25 +155,9 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
           }
           // The third number picks a triangle of the mesh light; the other lights do not draw it.
           const float u3 = u.light < 0 ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
-          LightSample ls = lights.sample(*ctx.scene, u, sp.p, u1, u2, u3);
-          if (!ls.valid) continue;
-          const float cos_s = glm::dot(ns, ls.wi);
-          if (!(cos_s > 0.f) || !(glm::dot(ng, ls.wi) > 0.f)) continue;
-          Ray sr;
-          sr.o = origin;
-          if (std::isfinite(ls.dist)) {
-            Vec3 d = ls.target - origin;
-            float dist = glm::length(d);
-            if (!(dist > 0.f)) continue;
-            sr.d = d / dist;
-            sr.tmax = dist;
-          } else {
-            sr.d = ls.wi;
-            sr.tmax = kInf;
-          }
-          // The BSDF ray may find this light too (when it is traced): weight both.
-          const float w = (mis && can_continue && !ls.delta) ? power_heuristic(float(u.samples) * ls.pdf, cos_s * kInvPi) : 1.f;
-          shadow(sr, beta * f * (cos_s * inv_n * w) * ls.value);
+          const LightSample ls = lights.sample(*ctx.scene, u, sp.p, u1, u2, u3);
+          const LightShadow sh = light_sample_shadow(ls, origin, ng, ns, beta, f, u.samples, mis && can_continue);
+          if (sh.ok) shadow(sh.ray, sh.contrib);
         }
       }
     } else {
@@ -151,7 +180,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   if (!can_continue) return;
   BsdfSample bs;
   if (numbers && mat.has_diffuse()) {
-    bs = diffuse_sample(mat, Vec3(numbers[kRowCosX * stride], numbers[kRowCosY * stride], numbers[kRowCosZ * stride]), ns);
+    bs = diffuse_sample(mat.albedo, Vec3(numbers[kRowCosX * stride], numbers[kRowCosY * stride], numbers[kRowCosZ * stride]), ns);
   } else {
     float b0, b1;
     if (numbers) {
@@ -164,19 +193,13 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     const float b2 = mat.kind == MaterialKind::Glass ? rng.get1(uint32_t(depth), kSlotBsdf2) : 0.f;
     bs = sample_bsdf(mat, wo, ns, front, b0, b1, b2);
   }
-  if (!bs.valid) return;
-  const float cos_g = glm::dot(bs.wi, ng);
-  if (!bs.delta && !(cos_g > 0.f)) return;
-  const Vec3 nb = beta * bs.weight;
-  if (!(max_component(nb) > 0.f)) return;
-  Ray nr;
-  nr.o = offset_ray_origin(sp.p, cos_g > 0.f ? ng : -ng, ctx.scene->offset_scale);
-  nr.d = bs.wi;
-  paths.set_beta(p, nb);
+  const Continuation c = bsdf_continuation(bs, sp.p, ng, ns, beta, ctx.scene->offset_scale);
+  if (!c.ok) return;
+  paths.set_beta(p, c.beta);
   paths.depth[p] = uint16_t(depth + 1);
   paths.specular[p] = bs.delta ? 1 : 0;
-  paths.bsdf_pdf[p] = bs.delta ? 0.f : cosine_hemisphere_pdf(glm::dot(bs.wi, ns));
-  next(nr);
+  paths.bsdf_pdf[p] = c.pdf;
+  next(c.ray);
 }
 
 /// The -H probe: what a hemisphere sample sees (area rectangle, front of an emitter, or sky).
@@ -222,22 +245,29 @@ inline bool roulette_survives(const StageContext& ctx, uint32_t p, PathQueue& pa
   return true;
 }
 
-/// Camera ray of (pixel, sample): uniform offset inside the pixel, optional thin lens.
+/// Pinhole camera ray through pixel (x, y) at the offset (jx, jy) in [0,1)^2 drawn for it, warped
+/// by the pixel filter (bh: Blackman-Harris); inline and branch-free for a known filter, so the
+/// generate stage's batch vectorizes it.
+inline Ray pinhole_camera_ray(const Camera& cam, int width, int height, bool bh, float x, float y, float jx, float jy) {
+  if (bh) {
+    const BlackmanHarrisTable& t = blackman_harris_table();
+    jx = 0.5f + t.sample(jx);
+    jy = 0.5f + t.sample(jy);
+  }
+  const float sx = (x + jx) / float(width);
+  // Row 0 is the top of the image; the sensor's (0,0) is bottom-left.
+  const float sy = 1.f - (y + jy) / float(height);
+  return cam.generate_ray(sx, sy);
+}
+
+/// Camera ray of (pixel, sample): offset inside the pixel (pixel filter), optional thin lens.
 inline Ray camera_ray(const StageContext& ctx, uint32_t pixel, uint32_t sample) {
   const RenderSettings& S = *ctx.settings;
   const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, pixel, sample);
   const int x = int(pixel % uint32_t(S.width)), y = int(pixel / uint32_t(S.width));
   float jx, jy;
   rng.get2(0, kSlotPixelX, jx, jy);
-  if (S.filter == PixelFilter::BlackmanHarris) {
-    const BlackmanHarrisTable& bh = blackman_harris_table();
-    jx = 0.5f + bh.sample(jx);
-    jy = 0.5f + bh.sample(jy);
-  }
-  const float sx = (float(x) + jx) / float(S.width);
-  // Row 0 is the top of the image; the sensor's (0,0) is bottom-left.
-  const float sy = 1.f - (float(y) + jy) / float(S.height);
-  Ray r = ctx.camera->generate_ray(sx, sy);
+  Ray r = pinhole_camera_ray(*ctx.camera, S.width, S.height, S.filter == PixelFilter::BlackmanHarris, float(x), float(y), jx, jy);
   if (S.lens_radius > 0.f) {
     // Thin lens: focus plane at focal_distance along the view axis.
     const Vec3 view = -ctx.camera->c2w[2];

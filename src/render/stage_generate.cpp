@@ -6,26 +6,17 @@ namespace pt {
 
 namespace {
 /// Camera rays made together: their pixel offsets drawn by sobol_get2_many, then filtered and
-/// turned into rays in one loop g++ vectorizes (camera_ray's operations on the same numbers, so the
-/// same bits). Thin-lens cameras and the random sampler take camera_ray one ray at a time.
+/// turned into rays by pinhole_camera_ray (camera_ray's own) in one loop g++ vectorizes, so the
+/// same bits. Thin-lens cameras and the random sampler take camera_ray one ray at a time.
 constexpr size_t kGenerateChunk = 256;
 
 template <bool BlackmanHarris>
-void pinhole_rays(const Camera& cam, const float* __restrict fx, const float* __restrict fy, float* __restrict jx,
-                  float* __restrict jy, size_t m, float width, float height, float* __restrict ox, float* __restrict oy,
+void pinhole_rays(const Camera& cam, const float* __restrict fx, const float* __restrict fy, const float* __restrict jx,
+                  const float* __restrict jy, size_t m, int width, int height, float* __restrict ox, float* __restrict oy,
                   float* __restrict oz, float* __restrict dx, float* __restrict dy, float* __restrict dz,
                   float* __restrict tmax) {
-  const BlackmanHarrisTable& bh = blackman_harris_table();
   for (size_t j = 0; j < m; ++j) {
-    float u = jx[j], v = jy[j];
-    if constexpr (BlackmanHarris) {
-      u = 0.5f + bh.sample(u);
-      v = 0.5f + bh.sample(v);
-    }
-    const float sx = (fx[j] + u) / width;
-    // Row 0 is the top of the image; the sensor's (0,0) is bottom-left.
-    const float sy = 1.f - (fy[j] + v) / height;
-    const Ray r = cam.generate_ray(sx, sy);
+    const Ray r = pinhole_camera_ray(cam, width, height, BlackmanHarris, fx[j], fy[j], jx[j], jy[j]);
     ox[j] = r.o.x; oy[j] = r.o.y; oz[j] = r.o.z;
     dx[j] = r.d.x; dy[j] = r.d.y; dz[j] = r.d.z;
     tmax[j] = r.tmax;
@@ -71,7 +62,7 @@ void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels
       rays.path[i0 + j] = uint32_t(i0 + j);
     }
     auto* f = S.filter == PixelFilter::BlackmanHarris ? &pinhole_rays<true> : &pinhole_rays<false>;
-    f(*ctx.camera, fx, fy, jx, jy, m, float(S.width), float(S.height), rays.ox.data() + i0, rays.oy.data() + i0,
+    f(*ctx.camera, fx, fy, jx, jy, m, S.width, S.height, rays.ox.data() + i0, rays.oy.data() + i0,
       rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, rays.tmax.data() + i0);
   }
 }

@@ -53,40 +53,6 @@ void cosine_directions(const float* __restrict u1, const float* __restrict u2, s
   }
 }
 
-/// One light sample (sample(p, u1, u2): a LightSample of one light, delta for point and directional
-/// lights) for m batch entries (FastShade::light_samples' inner loop, a function of its own so that
-/// g++ sees plain restrict pointers and vectorizes it).
-template <class SampleFn>
-void light_sample_rows(SampleFn sample, bool delta, size_t m, bool mis, float nsamples, float inv_n, const float* __restrict u1,
-                       const float* __restrict u2, const uint8_t* __restrict can_light, const uint8_t* __restrict can_continue,
-                       const float* __restrict fPx, const float* __restrict fPy, const float* __restrict fPz,
-                       const float* __restrict fNgx, const float* __restrict fNgy, const float* __restrict fNgz,
-                       const float* __restrict fNsx, const float* __restrict fNsy, const float* __restrict fNsz,
-                       const float* __restrict fSox, const float* __restrict fSoy, const float* __restrict fSoz,
-                       const float* __restrict fAlbR, const float* __restrict fAlbG, const float* __restrict fAlbB,
-                       const float* __restrict fBetaR, const float* __restrict fBetaG, const float* __restrict fBetaB,
-                       float* __restrict ldx, float* __restrict ldy, float* __restrict ldz, float* __restrict ltm,
-                       float* __restrict lcr, float* __restrict lcg, float* __restrict lcb, uint8_t* __restrict ok) {
-  for (size_t j = 0; j < m; ++j) {
-    const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
-    const LightSample ls = sample(p, u1[j], u2[j]);
-    const float cos_s = glm::dot(ns, ls.wi);
-    const Vec3 origin(fSox[j], fSoy[j], fSoz[j]);
-    const Vec3 d = ls.target - origin;
-    const float dist = glm::length(d);
-    const bool finite = std::isfinite(ls.dist);
-    const Vec3 dir = select3(finite, d / dist, ls.wi);
-    const float ph = power_heuristic(nsamples * ls.pdf, cos_s * kInvPi);
-    const float w = (mis & !delta & (can_continue[j] != 0)) ? ph : 1.f;
-    const Vec3 f = Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi;  // diffuse_f
-    const Vec3 c = Vec3(fBetaR[j], fBetaG[j], fBetaB[j]) * f * (cos_s * inv_n * w) * ls.value;
-    ok[j] = (can_light[j] != 0) & ls.valid & (cos_s > 0.f) & (glm::dot(ng, ls.wi) > 0.f) & (!finite | (dist > 0.f));
-    ldx[j] = dir.x; ldy[j] = dir.y; ldz[j] = dir.z;
-    ltm[j] = finite ? dist : kInf;
-    lcr[j] = c.x; lcg[j] = c.y; lcb[j] = c.z;
-  }
-}
-
 /// The vertices the batch shades: a diffuse, non-emissive surface hit by a ray that found no area
 /// light in front of it, in a scene whose lights are all light-list lights (area, point,
 /// directional, ambient; no emissive triangles), with next-event estimation
@@ -145,7 +111,7 @@ struct FastShade {
       }
       const ShadingMaterial& M = ctx.materials[mat];
       fAlbR[j] = M.albedo.x; fAlbG[j] = M.albedo.y; fAlbB[j] = M.albedo.z;
-      fast = fast && M.has_diffuse() && !M.is_delta() && !(M.emission.x > 0.f || M.emission.y > 0.f || M.emission.z > 0.f);
+      fast = fast && M.has_diffuse() && !M.emissive();  // has_diffuse: no delta lobe
       // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's
       // case (tested below for the whole batch).
       sc.sees[j] = paths.specular[p] != 0 || (mis && depth > 0);
@@ -166,8 +132,8 @@ struct FastShade {
       r.o = Vec3(fOx[j], fOy[j], fOz[j]);
       r.d = Vec3(fDx[j], fDy[j], fDz[j]);
       r.tmin = 0.f;
-      float t;
-      const bool in_front = area_light_hit(L, r, fT[j], t);
+      float t, denom;
+      const bool in_front = area_light_hit(L, r, fT[j], t, denom);
       fast[j] = uint8_t((fast[j] != 0) & !((sees[j] != 0) & in_front));
     }
   }
@@ -211,10 +177,7 @@ struct FastShade {
   /// Light samples: shadow rays and their contributions (shade_vertex's next-event loop).
   void light_samples(size_t m, const float* numbers) {
     const float scale = ctx.scene->offset_scale;
-    const bool mis = S.mis && !S.hemisphere;
     PT_ROWS
-    const uint8_t* __restrict can_light = sc.can_light.data();
-    const uint8_t* __restrict can_continue = sc.can_continue.data();
     for (size_t j = 0; j < m; ++j) {
       const Vec3 o = offset_ray_origin(Vec3(fPx[j], fPy[j], fPz[j]), Vec3(fNgx[j], fNgy[j], fNgz[j]), scale);
       fSox[j] = o.x; fSoy[j] = o.y; fSoz[j] = o.z;
@@ -222,36 +185,20 @@ struct FastShade {
     size_t k = 0;
     for (const LightUnit& u : lights.units) {
       const Light L = lights.lights[size_t(u.light)];
-      const float inv_n = 1.f / float(u.samples);
-      const float nsamples = float(u.samples);
       for (int s = 0; s < u.samples; ++s, ++k) {
-        const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kShadeChunk;
-        const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kShadeChunk;
-        float* __restrict ldx = lrow(k, kLDx);
-        float* __restrict ldy = lrow(k, kLDy);
-        float* __restrict ldz = lrow(k, kLDz);
-        float* __restrict ltm = lrow(k, kLTmax);
-        float* __restrict lcr = lrow(k, kLCr);
-        float* __restrict lcg = lrow(k, kLCg);
-        float* __restrict lcb = lrow(k, kLCb);
-        uint8_t* __restrict ok = sc.light_ok.data() + k * kShadeChunk;
-        auto rows = [&](auto sample, bool delta) {
-          light_sample_rows(sample, delta, m, mis, nsamples, inv_n, u1, u2, can_light, can_continue, fPx, fPy, fPz, fNgx,
-                            fNgy, fNgz, fNsx, fNsy, fNsz, fSox, fSoy, fSoz, fAlbR, fAlbG, fAlbB, fBetaR, fBetaG, fBetaB,
-                            ldx, ldy, ldz, ltm, lcr, lcg, lcb, ok);
-        };
+        // The light's kind is the same for the whole loop: dispatch outside it.
         switch (L.kind) {
           case LightKind::Area:
-            rows([L, scale](const Vec3& p, float a, float b) { return area_light_sample(L, p, a, b, scale); }, false);
+            light_sample(k, u.samples, m, numbers, [L, scale](const Vec3& p, float a, float b) { return area_light_sample(L, p, a, b, scale); });
             break;
           case LightKind::Point:
-            rows([L](const Vec3& p, float, float) { return point_light_sample(L, p); }, true);
+            light_sample(k, u.samples, m, numbers, [L](const Vec3& p, float, float) { return point_light_sample(L, p); });
             break;
           case LightKind::Directional:
-            rows([L](const Vec3&, float, float) { return directional_light_sample(L); }, true);
+            light_sample(k, u.samples, m, numbers, [L](const Vec3&, float, float) { return directional_light_sample(L); });
             break;
           case LightKind::Ambient:
-            rows([L](const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); }, false);
+            light_sample(k, u.samples, m, numbers, [L](const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); });
             break;
           case LightKind::Triangle:
             break;  // never a light-list unit (fast_path excludes mesh lights)
@@ -260,7 +207,40 @@ struct FastShade {
     }
   }
 
-  /// The cosine-sampled continuation (shade_vertex's sample_bsdf for a diffuse surface).
+  /// Light sample k (one of `samples` of its light; sample(p, u1, u2) draws it) for the batch:
+  /// light_sample_shadow over the rows.
+  template <class SampleFn>
+  void light_sample(size_t k, int samples, size_t m, const float* numbers, SampleFn sample) {
+    const bool mis = S.mis && !S.hemisphere;
+    PT_ROWS
+    const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kShadeChunk;
+    const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kShadeChunk;
+    const uint8_t* __restrict can_light = sc.can_light.data();
+    const uint8_t* __restrict can_continue = sc.can_continue.data();
+    float* __restrict ldx = lrow(k, kLDx);
+    float* __restrict ldy = lrow(k, kLDy);
+    float* __restrict ldz = lrow(k, kLDz);
+    float* __restrict ltm = lrow(k, kLTmax);
+    float* __restrict lcr = lrow(k, kLCr);
+    float* __restrict lcg = lrow(k, kLCg);
+    float* __restrict lcb = lrow(k, kLCb);
+    uint8_t* __restrict ok = sc.light_ok.data() + k * kShadeChunk;
+    // The rows are distinct arrays of one scratch; g++ cannot prove it.
+#pragma GCC ivdep
+    for (size_t j = 0; j < m; ++j) {
+      const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
+      const LightShadow sh = light_sample_shadow(sample(p, u1[j], u2[j]), Vec3(fSox[j], fSoy[j], fSoz[j]), ng, ns,
+                                                 Vec3(fBetaR[j], fBetaG[j], fBetaB[j]),
+                                                 Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi,  // diffuse_f
+                                                 samples, mis & (can_continue[j] != 0));
+      ok[j] = (can_light[j] != 0) & sh.ok;
+      ldx[j] = sh.ray.d.x; ldy[j] = sh.ray.d.y; ldz[j] = sh.ray.d.z;
+      ltm[j] = sh.ray.tmax;
+      lcr[j] = sh.contrib.x; lcg[j] = sh.contrib.y; lcb[j] = sh.contrib.z;
+    }
+  }
+
+  /// The cosine-sampled continuation (shade_vertex's diffuse_sample and bsdf_continuation).
   void continuations(size_t m, const float* numbers) {
     const float scale = ctx.scene->offset_scale;
     const float* __restrict lx = numbers + kRowCosX * kShadeChunk;
@@ -269,18 +249,16 @@ struct FastShade {
     PT_ROWS
     const uint8_t* __restrict cont = sc.can_continue.data();
     uint8_t* __restrict ok = sc.next_ok.data();
+#pragma GCC ivdep
     for (size_t j = 0; j < m; ++j) {
       const Vec3 ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
-      const Vec3 l(lx[j], ly[j], lz[j]);
-      const Vec3 wi = to_world(l, ns);
-      const float cos_g = glm::dot(wi, ng);
-      const Vec3 nb = Vec3(fBetaR[j], fBetaG[j], fBetaB[j]) * Vec3(fAlbR[j], fAlbG[j], fAlbB[j]);
-      const Vec3 o = offset_ray_origin(Vec3(fPx[j], fPy[j], fPz[j]), ng, scale);
-      ok[j] = (cont[j] != 0) & (l.z > 0.f) & (cos_g > 0.f) & (max_component(nb) > 0.f);
-      fNox[j] = o.x; fNoy[j] = o.y; fNoz[j] = o.z;
-      fNwx[j] = wi.x; fNwy[j] = wi.y; fNwz[j] = wi.z;
-      fNbR[j] = nb.x; fNbG[j] = nb.y; fNbB[j] = nb.z;
-      fNpdf[j] = cosine_hemisphere_pdf(glm::dot(wi, ns));
+      const BsdfSample bs = diffuse_sample(Vec3(fAlbR[j], fAlbG[j], fAlbB[j]), Vec3(lx[j], ly[j], lz[j]), ns);
+      const Continuation c = bsdf_continuation(bs, Vec3(fPx[j], fPy[j], fPz[j]), ng, ns, Vec3(fBetaR[j], fBetaG[j], fBetaB[j]), scale);
+      ok[j] = (cont[j] != 0) & c.ok;
+      fNox[j] = c.ray.o.x; fNoy[j] = c.ray.o.y; fNoz[j] = c.ray.o.z;
+      fNwx[j] = c.ray.d.x; fNwy[j] = c.ray.d.y; fNwz[j] = c.ray.d.z;
+      fNbR[j] = c.beta.x; fNbG[j] = c.beta.y; fNbB[j] = c.beta.z;
+      fNpdf[j] = c.pdf;
     }
   }
 };
