@@ -138,3 +138,62 @@ TEST_CASE("shading normals interpolate barycentrically") {
   CHECK(sp.ns.z == doctest::Approx(std::sqrt(0.5f)));
   CHECK(sp.ng.z == doctest::Approx(1));
 }
+
+TEST_CASE("ray_is_valid: every field's NaN and infinity, zero and tiny directions") {
+  // The 4-lane version against the definition written out field by field.
+  auto reference = [](const Ray& r) {
+    return std::isfinite(r.o.x) && std::isfinite(r.o.y) && std::isfinite(r.o.z) && std::isfinite(r.d.x) &&
+           std::isfinite(r.d.y) && std::isfinite(r.d.z) && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f) &&
+           !std::isnan(r.tmin) && !std::isnan(r.tmax);
+  };
+  const float specials[] = {0.f, -0.f, 1.f, -2.5f, 1e-38f, 1e-45f, 3e38f, kInf, -kInf, std::nanf("")};
+  Ray base;
+  base.o = Vec3(1, 2, 3);
+  base.d = Vec3(0, 0, 1);
+  CHECK(ray_is_valid(base));
+  int checked = 0;
+  for (int field = 0; field < 8; ++field)
+    for (float v : specials) {
+      Ray r = base;
+      (&r.o.x)[field] = v;
+      CHECK_MESSAGE(ray_is_valid(r) == reference(r), "field ", field, " value ", v);
+      ++checked;
+    }
+  Ray z = base;
+  z.d = Vec3(0.f, -0.f, 0.f);
+  CHECK_FALSE(ray_is_valid(z));
+  z.d = Vec3(0.f, 1e-45f, 0.f);
+  CHECK(ray_is_valid(z));
+  z.d = Vec3(1, 0, 0);
+  z.tmax = kInf;
+  CHECK(ray_is_valid(z));
+  CHECK(checked == 80);
+}
+
+TEST_CASE("WatertightRay: the branch-free axis choice is the paper's rule") {
+  // kz = the largest |d| (ties to the later axis as written: ax > ay ? (ax > az ? 0 : 2) : (ay > az
+  // ? 1 : 2)), kx and ky the next axes cyclically, swapped when d[kz] < 0 (winding kept).
+  const float mags[] = {0.f, 0.5f, 1.f};
+  int checked = 0;
+  for (float mx : mags)
+    for (float my : mags)
+      for (float mz : mags)
+        for (int signs = 0; signs < 8; ++signs) {
+          const float d[3] = {signs & 1 ? -mx : mx, signs & 2 ? -my : my, signs & 4 ? -mz : mz};
+          if (mx == 0.f && my == 0.f && mz == 0.f) continue;
+          const float ax = std::fabs(d[0]), ay = std::fabs(d[1]), az = std::fabs(d[2]);
+          int kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
+          int kx = kz == 2 ? 0 : kz + 1;
+          int ky = kx == 2 ? 0 : kx + 1;
+          if (d[kz] < 0.f) std::swap(kx, ky);
+          const WatertightRay w(Vec3(d[0], d[1], d[2]));
+          CHECK(w.kz == kz);
+          CHECK(w.kx == kx);
+          CHECK(w.ky == ky);
+          CHECK(w.sx == d[kx] / d[kz]);
+          CHECK(w.sy == d[ky] / d[kz]);
+          CHECK(w.sz == 1.0f / d[kz]);
+          ++checked;
+        }
+  CHECK(checked > 150);
+}

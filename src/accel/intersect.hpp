@@ -1,6 +1,7 @@
 #pragma once
 // Scalar reference ray/primitive tests. The SIMD leaf kernels compute bit-identical answers.
 #include "core/math.hpp"
+#include "core/simd.hpp"
 #include "scene/scene.hpp"
 
 #include <utility>
@@ -31,10 +32,15 @@ struct WatertightRay {
   explicit inline __attribute__((always_inline)) WatertightRay(const Vec3& dir) {
     const float d[3] = {dir.x, dir.y, dir.z};
     const float ax = std::fabs(d[0]), ay = std::fabs(d[1]), az = std::fabs(d[2]);
-    kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2);
-    kx = kz == 2 ? 0 : kz + 1;
-    ky = kx == 2 ? 0 : kx + 1;
-    if (d[kz] < 0.f) std::swap(kx, ky);
+    // kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2), kx and ky the next axes cyclically,
+    // swapped when d[kz] < 0: as integer arithmetic on the comparisons, without branches (the
+    // axis comparisons of random directions mispredict).
+    const int xy = ax > ay, xz = ax > az, yz = ay > az;
+    kz = 2 - 2 * (xy & xz) - ((xy ^ 1) & yz);
+    const int nx = 0x021 >> (4 * kz) & 15, ny = 0x102 >> (4 * kz) & 15;  // (kz + 1) % 3, (kz + 2) % 3
+    const int swap = -int(d[kz] < 0.f), diff = (nx ^ ny) & swap;
+    kx = nx ^ diff;
+    ky = ny ^ diff;
     sx = d[kx] / d[kz];
     sy = d[ky] / d[kz];
     sz = 1.0f / d[kz];
@@ -104,9 +110,18 @@ inline bool intersect_sphere(const Ray& r, const Vec3& c, float radius, float& t
 }
 
 /// Reject rays that no kernel can answer meaningfully (NaN/Inf origin or direction, zero direction).
+/// The ray's 8 floats are tested as two 4-lane batches (o.xyz d.x, d.yz tmin tmax): a few
+/// instructions and one branch instead of eight scalar tests (it runs once per traced ray).
 inline bool ray_is_valid(const Ray& r) {
-  return all_finite(r.o) && all_finite(r.d) && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f) &&
-         !std::isnan(r.tmin) && !std::isnan(r.tmax);
+  static_assert(sizeof(Ray) == 8 * sizeof(float), "Ray is o, d, tmin, tmax packed");
+  const float* f = &r.o.x;
+  const vfloat4 a = vfloat4::load_unaligned(f), b = vfloat4::load_unaligned(f + 4);
+  const vfloat4 inf(kInf), zero(0.f);
+  // finite: o.xyz, d.xyz (lanes 0-3 of a, 0-1 of b); not NaN: tmin, tmax (lanes 2-3 of b)
+  const uint32_t finite = lane_mask(xsimd::abs(a) < inf) | lane_mask(xsimd::abs(b) < inf) << 4;
+  const uint32_t ordered = lane_mask(b == b) << 4;
+  const uint32_t nonzero_dir = (lane_mask(a != zero) & 8u) | (lane_mask(b != zero) & 3u);
+  return ((finite & 0x3fu) | (ordered & 0xc0u)) == 0xffu && nonzero_dir != 0;
 }
 
 /// The brute-force oracle: every primitive, no acceleration structure.

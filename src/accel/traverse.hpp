@@ -13,22 +13,26 @@
 
 namespace pt {
 
-/// Per-ray constants for box tests.
+/// Per-ray constants for box tests, computed 4 lanes at a time from the ray's floats (the 4th lane
+/// is scratch).
 struct BoxRay {
-  float org[3], inv[3];
+  alignas(16) float org[4], inv[4];
   int near_idx[3], far_idx[3];
   BoxRay() = default;
   explicit BoxRay(const Ray& r) {
+    const vfloat4 o = vfloat4::load_unaligned(&r.o.x);  // o.xyz, d.x
+    vfloat4 d = vfloat4::load_unaligned(&r.d.x);        // d.xyz, tmin
+    // A zero component gets a huge finite reciprocal: (bound - org) * inv is then +-inf or 0,
+    // never the NaN of 0 * inf.
+    const vfloat4 tiny(1e-30f);
+    d = xsimd::select(xsimd::abs(d) < tiny, (d & vfloat4(-0.f)) | tiny, d);
+    const vfloat4 iv = vfloat4(1.0f) / d;
+    o.store_aligned(org);
+    iv.store_aligned(inv);
+    const uint32_t neg = lane_mask(iv < vfloat4(0.f));
     for (int a = 0; a < 3; ++a) {
-      org[a] = r.o[a];
-      // A zero component gets a huge finite reciprocal: (bound - org) * inv is then +-inf or 0,
-      // never the NaN of 0 * inf.
-      float d = r.d[a];
-      if (std::fabs(d) < 1e-30f) d = std::copysign(1e-30f, d);
-      inv[a] = 1.0f / d;
-      const int neg = inv[a] < 0.f;
-      near_idx[a] = 2 * a + neg;
-      far_idx[a] = 2 * a + 1 - neg;
+      near_idx[a] = 2 * a + int(neg >> a & 1u);
+      far_idx[a] = near_idx[a] ^ 1;
     }
   }
 };
@@ -54,7 +58,8 @@ PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float t
 /// reference (its double fallback), so answers match intersect_triangle bit for bit.
 PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay& w, float tmax,
                                float* t_out, float* b1_out, float* b2_out) {  // 16-byte aligned arrays of 4
-  const vfloat4 ox(r.o[w.kx]), oy(r.o[w.ky]), oz(r.o[w.kz]);
+  const float* o = &r.o.x;  // indexed as an array: glm's operator[] is a switch (branches on kx)
+  const vfloat4 ox(o[w.kx]), oy(o[w.ky]), oz(o[w.kz]);
   const vfloat4 sx(w.sx), sy(w.sy), sz(w.sz);
   const vfloat4 Ax = vfloat4::load_aligned(p.v[0][w.kx]) - ox, Ay = vfloat4::load_aligned(p.v[0][w.ky]) - oy,
                 Az = vfloat4::load_aligned(p.v[0][w.kz]) - oz;
