@@ -472,3 +472,55 @@ TEST_CASE("stream traversal gives every ray the single-ray answer, with the same
     CHECK(o[i] == 0);
   }
 }
+
+TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
+  // A Cornell-like box (five walls of two triangles) around a cluster of small triangles. The plain
+  // SAH keeps several walls in one leaf (its box spans the room, so every bounce and shadow ray
+  // inside tests it); interior_cost makes each leaf hold one wall's triangles only.
+  Scene s = soup(200, 5, 0.3f, 0.05f);
+  const uint32_t m = 0;
+  const uint32_t first_wall = uint32_t(s.tris.size());
+  auto quad = [&](Vec3 a, Vec3 b, Vec3 c, Vec3 d) {
+    const uint32_t ia = s.tris.add_vertex(a), ib = s.tris.add_vertex(b), ic = s.tris.add_vertex(c),
+                   id = s.tris.add_vertex(d);
+    s.tris.add_triangle(ia, ib, ic, m);
+    s.tris.add_triangle(ia, ic, id, m);
+  };
+  quad({-1, 0, -1}, {1, 0, -1}, {1, 0, 1}, {-1, 0, 1});          // floor
+  quad({-1, 1.5f, -1}, {-1, 1.5f, 1}, {1, 1.5f, 1}, {1, 1.5f, -1});  // ceiling
+  quad({-1, 0, -1}, {-1, 0, 1}, {-1, 1.5f, 1}, {-1, 1.5f, -1});  // left
+  quad({1, 0, -1}, {1, 1.5f, -1}, {1, 1.5f, 1}, {1, 0, 1});      // right
+  quad({-1, 0, -1}, {-1, 1.5f, -1}, {1, 1.5f, -1}, {1, 0, -1});  // back
+  s.finalize();
+  auto mixed_leaves = [&](const Bvh4& bvh) {
+    int mixed = 0;
+    for (const Tri4& p : bvh.tri_packs) {
+      std::set<uint32_t> walls;
+      for (uint32_t id : p.prim)
+        if (id != kNoHit && id >= first_wall) walls.insert((id - first_wall) / 2);
+      mixed += walls.size() > 1;
+    }
+    return mixed;
+  };
+  BuildOptions plain;
+  plain.interior_leaf_splits = false;
+  const Bvh4 on = build_bvh4(s), off = build_bvh4(s, plain);
+  CHECK(mixed_leaves(off) > 0);  // what the rule is for
+  CHECK(mixed_leaves(on) == 0);
+  CHECK(validate_bvh4(on, s) == "");
+  check_scene(s, 20000, 23);  // answers still equal the oracle's
+  // Rays from the floor to the ceiling test fewer triangles.
+  TraceCounters c_on, c_off;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<float> U(-0.9f, 0.9f);
+  for (int i = 0; i < 2000; ++i) {
+    Ray r;
+    r.o = Vec3(U(rng), 1e-4f, U(rng));
+    const Vec3 target(U(rng), 1.49f, U(rng));
+    r.d = glm::normalize(target - r.o);
+    r.tmax = glm::length(target - r.o);
+    const bool a = any_hit<true, false, true>(on, s, r, c_on), b = any_hit<true, false, true>(off, s, r, c_off);
+    CHECK(a == b);
+  }
+  CHECK(c_on.prim_tests < c_off.prim_tests);
+}

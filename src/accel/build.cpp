@@ -60,6 +60,11 @@ void finish_range(Range& r) {
   }
 }
 
+double volume_d(const Bounds3& b) {
+  if (!b.valid()) return 0.0;
+  return (double(b.hi.x) - b.lo.x) * (double(b.hi.y) - b.lo.y) * (double(b.hi.z) - b.lo.z);
+}
+
 /// Leaves are tested 4 primitives at a time: SAH counts packs.
 inline double packs(uint32_t n) { return double((n + 3) / 4); }
 
@@ -135,7 +140,108 @@ PrimRef make_ref(const Bounds3& b, uint32_t id) {
 
 class Builder {
  public:
-  Builder(const Scene& scene, const BuildOptions& opt, double root_area) : scene_(scene), opt_(opt), root_area_(root_area) {}
+  Builder(const Scene& scene, const BuildOptions& opt, const Bounds3& root)
+      : scene_(scene), opt_(opt), root_area_(half_area_d(root)) {
+    const double v = volume_d(root);
+    chord_ = root_area_ > 0 && v > 0 ? 2.0 * v / root_area_ : 0.0;  // 4V / S, S = 2 * half area
+  }
+
+  /// The chance that an interior ray segment overlaps box b, up to a common factor (see
+  /// BuildOptions::interior_leaf_splits); a flat box (one wall) costs its area, a box around
+  /// several walls also its volume.
+  double interior_cost(const Bounds3& b) const {
+    return half_area_d(b) + (chord_ > 0 ? 2.0 * volume_d(b) / chord_ : 0.0);
+  }
+
+  /// The best cut of a small range (2..max_leaf references) into two leaves by centroid order along
+  /// one axis, by interior_cost; cost = +inf when there is none.
+  struct SmallCut {
+    double cost = std::numeric_limits<double>::infinity();
+    int axis = -1;
+    uint32_t left = 0;  ///< references on the left after sorting
+  };
+  static void sort_small(std::vector<PrimRef>& refs, int axis) {
+    std::sort(refs.begin(), refs.end(), [axis](const PrimRef& a, const PrimRef& b) {
+      if (a.c[axis] != b.c[axis]) return a.c[axis] < b.c[axis];
+      if (a.id != b.id) return a.id < b.id;
+      return a.lo[axis] < b.lo[axis];
+    });
+  }
+  SmallCut best_small_cut(const Range& r) const {
+    SmallCut best;
+    const uint32_t n = r.size();
+    if (!opt_.interior_leaf_splits || n < 2) return best;
+    std::vector<PrimRef> refs = r.refs;
+    for (int axis = 0; axis < 3; ++axis) {
+      sort_small(refs, axis);
+      for (uint32_t k = 1; k < n; ++k) {
+        Bounds3 lb, rb;
+        for (uint32_t i = 0; i < n; ++i) {
+          Bounds3& b = i < k ? lb : rb;
+          b.grow(refs[i].lo);
+          b.grow(refs[i].hi);
+        }
+        const double cost = interior_cost(lb) * packs(k) + interior_cost(rb) * packs(n - k);
+        if (cost < best.cost) best = SmallCut{cost, axis, k};
+      }
+    }
+    return best;
+  }
+  void cut_small(Range& r, const SmallCut& cut, Range& left, Range& right) const {
+    sort_small(r.refs, cut.axis);
+    left.refs.assign(r.refs.begin(), r.refs.begin() + cut.left);
+    right.refs.assign(r.refs.begin() + cut.left, r.refs.end());
+    finish_range(left);
+    finish_range(right);
+    share_budget(r, left, right);
+  }
+  /// A small range is worth splitting in a free slot of its parent when the two leaves cost less
+  /// than the one.
+  bool small_cut_pays(const Range& r, const SmallCut& cut) const {
+    return cut.axis >= 0 && cut.cost < interior_cost(r.box) * packs(r.size());
+  }
+
+  /// The best grouping of a small range (2..4 references) into 2-4 leaves under one node of its
+  /// own, over every set partition (restricted growth strings: 15 for 4 references), when it costs
+  /// less than one leaf with the node's test added; returns the number of groups (0: stay a leaf)
+  /// and each reference's group.
+  int best_partition(const Range& r, int group[4]) const {
+    const int n = int(r.size());
+    if (!opt_.interior_leaf_splits || n < 2 || n > 4) return 0;
+    const double leaf = interior_cost(r.box);
+    double best = leaf - opt_.node_cost * leaf;  // the groups must cost less than this
+    int best_k = 0;
+    int a[4] = {0, 0, 0, 0};
+    while (true) {
+      int k = 0;
+      for (int i = 0; i < n; ++i) k = std::max(k, a[i] + 1);
+      if (k >= 2) {
+        Bounds3 gb[4];
+        for (int i = 0; i < n; ++i) {
+          gb[a[i]].grow(r.refs[i].lo);
+          gb[a[i]].grow(r.refs[i].hi);
+        }
+        double cost = 0.0;
+        for (int g = 0; g < k; ++g) cost += interior_cost(gb[g]);
+        if (cost < best) {
+          best = cost;
+          best_k = k;
+          for (int i = 0; i < n; ++i) group[i] = a[i];
+        }
+      }
+      // Next restricted growth string: a[0] = 0, a[i] <= 1 + max(a[0..i-1]).
+      int i = n - 1;
+      for (; i > 0; --i) {
+        int m = 0;
+        for (int j = 0; j < i; ++j) m = std::max(m, a[j]);
+        if (a[i] <= m) break;
+      }
+      if (i == 0) break;
+      ++a[i];
+      for (int j = i + 1; j < n; ++j) a[j] = 0;
+    }
+    return best_k;
+  }
 
   /// Split r in two; always succeeds for r.size() >= 2 (falls back to the object median).
   void split(Range& r, int depth, Range& left, Range& right) {
@@ -215,15 +321,27 @@ class Builder {
   }
 
   ChildRef build(Range& r, int depth, Subtree& out) {
-    if (r.size() <= uint32_t(opt_.max_leaf)) return make_leaf(r, out);
     Range kids[4];
     int nk = 1;
-    kids[0] = std::move(r);
+    if (r.size() <= uint32_t(opt_.max_leaf)) {
+      int group[4];
+      nk = best_partition(r, group);
+      if (nk == 0) return make_leaf(r, out);
+      for (uint32_t i = 0; i < r.size(); ++i) kids[group[i]].refs.push_back(r.refs[i]);
+      for (int g = 0; g < nk; ++g) finish_range(kids[g]);  // spatial-split budget: none left to use
+    } else {
+      kids[0] = std::move(r);
+    }
+    SmallCut cuts[4];
     while (nk < 4) {
       int pick = -1;
       double best = -1;
       for (int i = 0; i < nk; ++i) {
-        if (kids[i].size() <= uint32_t(opt_.max_leaf)) continue;
+        if (kids[i].size() <= uint32_t(opt_.max_leaf)) {
+          // A small range takes a free slot only where two leaves cost less than one.
+          cuts[i] = best_small_cut(kids[i]);
+          if (!small_cut_pays(kids[i], cuts[i])) continue;
+        }
         const double a = half_area_d(kids[i].box);
         // Largest box first; equal boxes (identical or zero-area input): the largest range.
         if (a > best || (a == best && pick >= 0 && kids[i].size() > kids[pick].size())) {
@@ -233,7 +351,8 @@ class Builder {
       }
       if (pick < 0) break;
       Range a, b;
-      split(kids[pick], depth, a, b);
+      if (kids[pick].size() <= uint32_t(opt_.max_leaf)) cut_small(kids[pick], cuts[pick], a, b);
+      else split(kids[pick], depth, a, b);
       kids[pick] = std::move(a);
       kids[nk++] = std::move(b);
     }
@@ -412,6 +531,7 @@ class Builder {
   const Scene& scene_;
   BuildOptions opt_;
   double root_area_;
+  double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
 };
 
 }  // namespace
@@ -464,7 +584,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   all.budget = opt.spatial_splits ? size_t(std::max(0.0, opt.split_budget) * double(nt)) : 0;
   bvh.bounds = all.box;
 
-  Builder builder(scene, opt, half_area_d(all.box));
+  Builder builder(scene, opt, all.box);
   Subtree tree;
   bvh.root = builder.build(all, 0, tree);
   bvh.nodes = std::move(tree.nodes);

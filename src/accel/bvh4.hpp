@@ -54,6 +54,14 @@ struct BuildOptions {
   double split_budget = 0.5;        ///< extra references spatial splits may add, as a fraction of the triangles
   double spatial_alpha = 1e-3;      ///< try a spatial split when the object split's children overlap by this much of the root area
   int spatial_bins = 16;            ///< bins per axis of the spatial-split search
+  /// Ranges of up to max_leaf references are split further when that lowers their cost for rays
+  /// that start inside the scene (bounce and shadow rays): a box's cost is its half area plus
+  /// 2 * volume / chord (a segment of length chord from a random interior origin overlaps a
+  /// convex box with probability proportional to V + S/4 * chord; Cauchy's mean projection), chord
+  /// the root box's mean chord length 4V/S. The plain SAH, which assumes rays from outside, keeps
+  /// big triangles of different walls in one leaf whose box every interior ray enters.
+  bool interior_leaf_splits = true;
+  double node_cost = 0.25;          ///< a node test's cost against one Tri4 pack test's (leaf-split decisions)
 };
 
 struct Bvh4 {

@@ -58,7 +58,8 @@ inline void watertight_edges_double(float ax, float ay, float bx, float by, floa
 /// Returns true and fills t, b1, b2 when the ray hits triangle (v0, v1, v2) with tmin <= t <= tmax.
 inline bool intersect_triangle(const Ray& r, const WatertightRay& w, const Vec3& v0, const Vec3& v1,
                                const Vec3& v2, float& t_out, float& b1_out, float& b2_out) {
-  const Vec3 A = v0 - r.o, B = v1 - r.o, C = v2 - r.o;
+  const Vec3 Av = v0 - r.o, Bv = v1 - r.o, Cv = v2 - r.o;
+  const float *A = &Av.x, *B = &Bv.x, *C = &Cv.x;  // arrays: Vec3::operator[] is a switch
   const float ax = A[w.kx] - w.sx * A[w.kz], ay = A[w.ky] - w.sy * A[w.kz];
   const float bx = B[w.kx] - w.sx * B[w.kz], by = B[w.ky] - w.sy * B[w.kz];
   const float cx = C[w.kx] - w.sx * C[w.kz], cy = C[w.ky] - w.sy * C[w.kz];
