@@ -524,3 +524,27 @@ TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
   }
   CHECK(c_on.prim_tests < c_off.prim_tests);
 }
+
+TEST_CASE("the sweep's volume term: CBbunny's floor-to-light shadow rays visit fewer nodes") {
+  Scene s = load_dae(test::shared_scene("sky/CBbunny.dae"));
+  BuildOptions plain;
+  plain.sweep_chord_scale = 0;
+  const Bvh4 on = build_bvh4(s), off = build_bvh4(s, plain);
+  CHECK(validate_bvh4(on, s) == "");
+  const Bounds3 b = s.bounds();
+  TraceCounters c_on, c_off;
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<float> U(0.05f, 0.95f);
+  int disagree = 0;
+  for (int i = 0; i < 4000; ++i) {
+    Ray r;
+    r.o = Vec3(b.lo.x + U(rng) * (b.hi.x - b.lo.x), b.lo.y + 1e-4f, b.lo.z + U(rng) * (b.hi.z - b.lo.z));
+    const Vec3 target(0.4f * (2 * U(rng) - 1), b.hi.y - 0.02f, 0.3f * (2 * U(rng) - 1));
+    r.d = glm::normalize(target - r.o);
+    r.tmax = glm::length(target - r.o);
+    disagree += any_hit<true, false, true>(on, s, r, c_on) != any_hit<true, false, true>(off, s, r, c_off);
+  }
+  CHECK(disagree == 0);
+  MESSAGE("nodes per ray: ", double(c_on.nodes_visited) / 4000, " against ", double(c_off.nodes_visited) / 4000);
+  CHECK(c_on.nodes_visited < c_off.nodes_visited);
+}

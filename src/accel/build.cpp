@@ -70,9 +70,10 @@ inline double packs(uint32_t n) { return double((n + 3) / 4); }
 
 /// SAH sweep over nb bins: for the plane after bin b (b < nb - 1) with references on both sides,
 /// f(b, cost, n_left, n_right, left_box, right_box). Left counts add lc over the bins, right
-/// counts rc: object bins pass their counts twice, spatial bins their entries and exits.
-template <class F>
-void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc, F&& f) {
+/// counts rc: object bins pass their counts twice, spatial bins their entries and exits. area(box)
+/// is the box's cost per pack.
+template <class A, class F>
+void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc, A&& area, F&& f) {
   Bounds3 right_box[64];
   uint32_t right_cnt[64];
   Bounds3 acc;
@@ -89,7 +90,7 @@ void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc
     acc.grow(bb[b]);
     n += lc[b];
     if (n == 0 || right_cnt[b + 1] == 0) continue;
-    f(b, half_area_d(acc) * packs(n) + half_area_d(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
+    f(b, area(acc) * packs(n) + area(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
       right_box[b + 1]);
   }
 }
@@ -144,6 +145,12 @@ class Builder {
       : scene_(scene), opt_(opt), root_area_(half_area_d(root)) {
     const double v = volume_d(root);
     chord_ = root_area_ > 0 && v > 0 ? 2.0 * v / root_area_ : 0.0;  // 4V / S, S = 2 * half area
+    sweep_chord_ = opt.sweep_chord_scale > 0 ? chord_ * opt.sweep_chord_scale : 0.0;
+  }
+
+  /// The SAH sweep's cost of a box per pack (BuildOptions::sweep_chord_scale).
+  double sweep_area(const Bounds3& b) const {
+    return half_area_d(b) + (sweep_chord_ > 0 ? 2.0 * volume_d(b) / sweep_chord_ : 0.0);
   }
 
   /// The chance that an interior ray segment overlaps box b, up to a common factor (see
@@ -265,7 +272,7 @@ class Builder {
           bb[b].grow(p.hi);
           ++cnt[b];
         }
-        sah_sweep(nb, bb, cnt, cnt, [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
+        sah_sweep(nb, bb, cnt, cnt, [this](const Bounds3& b) { return sweep_area(b); }, [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
           // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
           // degenerate input still gets a shallow tree.
           const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
@@ -482,7 +489,7 @@ class Builder {
           if (b + 1 == b1) bb[b1].grow(rb);
         }
       }
-      sah_sweep(nb, bb, enter, exit_, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
+      sah_sweep(nb, bb, enter, exit_, [this](const Bounds3& b) { return sweep_area(b); }, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
         if (cost < best_cost) {
           best_cost = cost;
           best_axis = axis;
@@ -532,6 +539,7 @@ class Builder {
   BuildOptions opt_;
   double root_area_;
   double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
+  double sweep_chord_ = 0.0;  ///< sweep_area's chord (0: plain SAH)
 };
 
 }  // namespace
