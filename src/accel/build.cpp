@@ -1,7 +1,10 @@
 // Binned SAH build (Wald 2007, "On fast Construction of SAH-based Bounding Volume Hierarchies"),
 // splitting each BVH4 node's references twice or three times, largest child first, so the 4-wide
 // tree comes out directly without a binary intermediate; where object splits leave children that
-// overlap, binned spatial splits (Stich et al. 2009) may cut triangle references instead. Subtrees
+// overlap, binned spatial splits (Stich et al. 2009) may cut triangle references instead. Ranges of
+// up to 4 references are split further where that is cheaper for rays that start inside the scene
+// (Builder::interior_cost: the SAH with a box's volume term, BuildOptions::interior_leaf_splits),
+// and the sweeps carry a weak form of that term (sweep_chord_scale). Subtrees
 // above a size threshold are TBB tasks; their output is appended in a fixed order, so the tree
 // does not depend on the thread count.
 #include "accel/bvh4.hpp"
