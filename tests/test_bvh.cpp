@@ -317,11 +317,14 @@ TEST_CASE("spatial splits: within budget, valid, equal to brute force; off gives
   // The default build splits references (SBVH); every CS184 scene above was checked with it.
   // Here: the budget holds, the tree gets better by the SAH, and without splits every primitive
   // sits in exactly one leaf.
+  // (CBbunny's tree, whose walls the size axis now separates from the bunny, gets no spatial
+  // splits by default: it is checked here with the size axis off.)
   for (const char* f : {"keenan/building.dae", "sky/CBbunny.dae"}) {
     std::string name = f;
     CAPTURE(name);
     Scene s = load_dae(test::shared_scene(f));
     BuildOptions on, off;
+    on.size_splits = off.size_splits = std::string(f) != "sky/CBbunny.dae";
     off.spatial_splits = false;
     Bvh4 a = build_bvh4(s, on), b = build_bvh4(s, off);
     CHECK(a.stats.split_refs > 0);
@@ -525,10 +528,11 @@ TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
   CHECK(c_on.prim_tests < c_off.prim_tests);
 }
 
-TEST_CASE("the sweep's volume term: CBbunny's floor-to-light shadow rays visit fewer nodes") {
+TEST_CASE("the size axis: CBbunny's walls apart from the bunny, fewer nodes for floor-to-light shadow rays") {
+  // The bunny's small triangles and the walls share centroids: only the size key separates them.
   Scene s = load_dae(test::shared_scene("sky/CBbunny.dae"));
   BuildOptions plain;
-  plain.sweep_chord_scale = 0;
+  plain.size_splits = false;
   const Bvh4 on = build_bvh4(s), off = build_bvh4(s, plain);
   CHECK(validate_bvh4(on, s) == "");
   const Bounds3 b = s.bounds();
@@ -547,4 +551,5 @@ TEST_CASE("the sweep's volume term: CBbunny's floor-to-light shadow rays visit f
   CHECK(disagree == 0);
   MESSAGE("nodes per ray: ", double(c_on.nodes_visited) / 4000, " against ", double(c_off.nodes_visited) / 4000);
   CHECK(c_on.nodes_visited < c_off.nodes_visited);
+  check_scene(s, 20000, 29);
 }

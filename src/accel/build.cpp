@@ -4,7 +4,7 @@
 // overlap, binned spatial splits (Stich et al. 2009) may cut triangle references instead. Ranges of
 // up to 4 references are split further where that is cheaper for rays that start inside the scene
 // (Builder::interior_cost: the SAH with a box's volume term, BuildOptions::interior_leaf_splits),
-// and the sweeps carry a weak form of that term (sweep_chord_scale). Subtrees
+// and the split search bins by primitive size too (BuildOptions::size_splits). Subtrees
 // above a size threshold are TBB tasks; their output is appended in a fixed order, so the tree
 // does not depend on the thread count.
 #include "accel/bvh4.hpp"
@@ -24,12 +24,20 @@ struct PrimRef {
   Vec3 lo, hi;
   Vec3 c;
   uint32_t id;
+  float size = 0.f;  ///< log2 of the box's half area (the split search's fourth axis)
 };
+
+/// log2 of a box's half area, floored at 2^-100 (points and flat slivers).
+float size_key(const Vec3& lo, const Vec3& hi) {
+  const Vec3 e = hi - lo;
+  return std::log2(std::fmax(e.x * e.y + e.y * e.z + e.z * e.x, 7.9e-31f));
+}
 
 /// A node's references (its own vector: spatial splits add references) and their bounds.
 struct Range {
   std::vector<PrimRef> refs;
   Bounds3 box, cbox;
+  float size_lo = 0.f, size_hi = 0.f;  ///< range of the references' size keys
   uint32_t size() const { return uint32_t(refs.size()); }
   size_t budget = 0;  ///< spatial-split references this subtree may still add
 };
@@ -56,10 +64,14 @@ Bounds3 intersect_boxes(const Bounds3& a, const Bounds3& b) {
 void finish_range(Range& r) {
   r.box = Bounds3();
   r.cbox = Bounds3();
+  r.size_lo = std::numeric_limits<float>::infinity();
+  r.size_hi = -std::numeric_limits<float>::infinity();
   for (const PrimRef& p : r.refs) {
     r.box.grow(p.lo);
     r.box.grow(p.hi);
     r.cbox.grow(p.c);
+    r.size_lo = std::fmin(r.size_lo, p.size);
+    r.size_hi = std::fmax(r.size_hi, p.size);
   }
 }
 
@@ -68,15 +80,17 @@ double volume_d(const Bounds3& b) {
   return (double(b.hi.x) - b.lo.x) * (double(b.hi.y) - b.lo.y) * (double(b.hi.z) - b.lo.z);
 }
 
+/// Size keys (log2 of half areas) differ by more than this before the split search bins by size.
+inline constexpr float kSizeSpread = 8.f;
+
 /// Leaves are tested 4 primitives at a time: SAH counts packs.
 inline double packs(uint32_t n) { return double((n + 3) / 4); }
 
 /// SAH sweep over nb bins: for the plane after bin b (b < nb - 1) with references on both sides,
 /// f(b, cost, n_left, n_right, left_box, right_box). Left counts add lc over the bins, right
-/// counts rc: object bins pass their counts twice, spatial bins their entries and exits. area(box)
-/// is the box's cost per pack.
-template <class A, class F>
-void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc, A&& area, F&& f) {
+/// counts rc: object bins pass their counts twice, spatial bins their entries and exits.
+template <class F>
+void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc, F&& f) {
   Bounds3 right_box[64];
   uint32_t right_cnt[64];
   Bounds3 acc;
@@ -93,7 +107,7 @@ void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc
     acc.grow(bb[b]);
     n += lc[b];
     if (n == 0 || right_cnt[b + 1] == 0) continue;
-    f(b, area(acc) * packs(n) + area(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
+    f(b, half_area_d(acc) * packs(n) + half_area_d(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
       right_box[b + 1]);
   }
 }
@@ -139,6 +153,7 @@ PrimRef make_ref(const Bounds3& b, uint32_t id) {
   p.hi = b.hi;
   p.c = 0.5f * p.lo + 0.5f * p.hi;
   p.id = id;
+  p.size = size_key(p.lo, p.hi);
   return p;
 }
 
@@ -148,12 +163,6 @@ class Builder {
       : scene_(scene), opt_(opt), root_area_(half_area_d(root)) {
     const double v = volume_d(root);
     chord_ = root_area_ > 0 && v > 0 ? 2.0 * v / root_area_ : 0.0;  // 4V / S, S = 2 * half area
-    sweep_chord_ = opt.sweep_chord_scale > 0 ? chord_ * opt.sweep_chord_scale : 0.0;
-  }
-
-  /// The SAH sweep's cost of a box per pack (BuildOptions::sweep_chord_scale).
-  double sweep_area(const Bounds3& b) const {
-    return half_area_d(b) + (sweep_chord_ > 0 ? 2.0 * volume_d(b) / sweep_chord_ : 0.0);
   }
 
   /// The chance that an interior ray segment overlaps box b, up to a common factor (see
@@ -262,20 +271,27 @@ class Builder {
     Bounds3 best_lbox, best_rbox;
     const bool sah = depth < 48;  // beyond that, medians keep the depth logarithmic
     auto& refs = r.refs;
+    // Keys: the centroid's x, y, z, and (axis 3) the reference's size, where sizes in the range
+    // differ by more than kSizeSpread (2^8 in area): big primitives (a room's walls) around small
+    // ones (the mesh inside) share centroids with them, so no centroid plane separates the two.
+    const bool by_size = opt_.size_splits && r.size_hi - r.size_lo > kSizeSpread;
+    auto key_lo = [&](int axis) { return axis < 3 ? double(r.cbox.lo[axis]) : double(r.size_lo); };
+    auto key_ext = [&](int axis) { return axis < 3 ? double(r.cbox.hi[axis]) - r.cbox.lo[axis] : double(r.size_hi) - r.size_lo; };
+    auto key = [](const PrimRef& p, int axis) { return axis < 3 ? p.c[axis] : p.size; };
     if (sah) {
-      for (int axis = 0; axis < 3; ++axis) {
-        double lo = r.cbox.lo[axis], ext = double(r.cbox.hi[axis]) - lo;
+      for (int axis = 0; axis < (by_size ? 4 : 3); ++axis) {
+        double lo = key_lo(axis), ext = key_ext(axis);
         if (!(ext > 0)) continue;
         double scale = nb / ext;
         Bounds3 bb[64];
         uint32_t cnt[64] = {};
         for (const PrimRef& p : refs) {
-          int b = std::min(nb - 1, int((p.c[axis] - lo) * scale));
+          int b = std::min(nb - 1, int((key(p, axis) - lo) * scale));
           bb[b].grow(p.lo);
           bb[b].grow(p.hi);
           ++cnt[b];
         }
-        sah_sweep(nb, bb, cnt, cnt, [this](const Bounds3& b) { return sweep_area(b); }, [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
+        sah_sweep(nb, bb, cnt, cnt, [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
           // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
           // degenerate input still gets a shallow tree.
           const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
@@ -296,19 +312,21 @@ class Builder {
     // triangles then cost no spatial search.
     if (sah && opt_.spatial_splits && r.budget > 0 && best_axis >= 0) {
       const Bounds3 overlap = intersect_boxes(best_lbox, best_rbox);
-      const double thick = double(overlap.hi[best_axis]) - overlap.lo[best_axis];
-      const double node_ext = double(r.box.hi[best_axis]) - r.box.lo[best_axis];
+      const Vec3 oe = overlap.extent();
+      const int ta = best_axis < 3 ? best_axis : (oe.x >= oe.y && oe.x >= oe.z ? 0 : (oe.y >= oe.z ? 1 : 2));
+      const double thick = double(overlap.hi[ta]) - overlap.lo[ta];
+      const double node_ext = double(r.box.hi[ta]) - r.box.lo[ta];
       if (half_area_d(overlap) > opt_.spatial_alpha * root_area_ && thick * opt_.spatial_bins > node_ext &&
           spatial_split(r, best_cost, left, right))
         return;
     }
     uint32_t mid;
     if (best_axis >= 0) {
-      double lo = r.cbox.lo[best_axis], ext = double(r.cbox.hi[best_axis]) - lo;
+      double lo = key_lo(best_axis), ext = key_ext(best_axis);
       double scale = nb / ext;
       int axis = best_axis, bin = best_bin;
       auto it = std::partition(refs.begin(), refs.end(), [&](const PrimRef& p) {
-        return std::min(nb - 1, int((p.c[axis] - lo) * scale)) <= bin;
+        return std::min(nb - 1, int((key(p, axis) - lo) * scale)) <= bin;
       });
       mid = uint32_t(it - refs.begin());
     } else {
@@ -492,7 +510,7 @@ class Builder {
           if (b + 1 == b1) bb[b1].grow(rb);
         }
       }
-      sah_sweep(nb, bb, enter, exit_, [this](const Bounds3& b) { return sweep_area(b); }, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
+      sah_sweep(nb, bb, enter, exit_, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
         if (cost < best_cost) {
           best_cost = cost;
           best_axis = axis;
@@ -542,7 +560,6 @@ class Builder {
   BuildOptions opt_;
   double root_area_;
   double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
-  double sweep_chord_ = 0.0;  ///< sweep_area's chord (0: plain SAH)
 };
 
 }  // namespace
@@ -578,6 +595,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     r.hi = glm::max(a, glm::max(b, c));
     r.c = 0.5f * r.lo + 0.5f * r.hi;
     r.id = uint32_t(i);
+    r.size = size_key(r.lo, r.hi);
   }
   for (size_t i = 0; i < ns; ++i) {
     PrimRef& r = refs[nt + i];
@@ -588,6 +606,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     r.hi = Vec3(next_float_up(c.x + rad), next_float_up(c.y + rad), next_float_up(c.z + rad));
     r.c = c;
     r.id = uint32_t(i) | kSphereBit;
+    r.size = size_key(r.lo, r.hi);
   }
   bvh.stats.primitives = refs.size();
   if (refs.empty()) return bvh;

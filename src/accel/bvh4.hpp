@@ -62,12 +62,10 @@ struct BuildOptions {
   /// big triangles of different walls in one leaf whose box every interior ray enters.
   bool interior_leaf_splits = true;
   double node_cost = 0.25;          ///< a node test's cost against one Tri4 pack test's (leaf-split decisions)
-  /// The binned SAH sweeps (object and spatial splits) add the same volume term with a chord this
-  /// many times longer (0: plain SAH): weak, it breaks the SAH's ties and near-ties between splits
-  /// in favour of thin boxes (the walls of a room; CBbunny's render shadow rays 1.43x faster) and
-  /// leaves trees of meshes without big flat parts as they were (building, bunny, peter: same
-  /// nodes and tests per ray; with scale 1, building's shadow rays were 8% slower).
-  double sweep_chord_scale = 16.0;
+  /// The object-split search bins by each reference's size (log2 of its box's half area) as a
+  /// fourth axis, where sizes in a range differ by more than 2^8: big primitives around small ones
+  /// (a room's walls around a mesh) share centroids with them, so no centroid plane separates them.
+  bool size_splits = true;
 };
 
 struct Bvh4 {
