@@ -267,6 +267,19 @@ TEST_CASE("degenerate input builds valid trees with correct answers") {
     CHECK(validate_bvh4(bvh, huge) == "");
     CHECK(bvh.stats.depth < 40);
     check_scene(soup(2000, 13, 1e15f, 1e14f), 20000, 14);
+    // Sizes from 1e-3 to 1e30 in one tree (the split search's size axis: keys stay finite).
+    Scene mixed = soup(1000, 15, 1e30f, 1e29f);
+    const Scene tiny = soup(1000, 16, 1.f, 1e-3f);
+    const uint32_t m = 0;
+    for (size_t t = 0; t < tiny.tris.size(); ++t) {
+      Vec3 a, b, c;
+      tiny.tris.corners(t, a, b, c);
+      mixed.tris.add_triangle(mixed.tris.add_vertex(a), mixed.tris.add_vertex(b), mixed.tris.add_vertex(c), m);
+    }
+    mixed.finalize();
+    Bvh4 mb = build_bvh4(mixed);
+    CHECK(validate_bvh4(mb, mixed) == "");
+    CHECK(mb.stats.depth < 40);
   }
 }
 

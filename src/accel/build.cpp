@@ -27,10 +27,11 @@ struct PrimRef {
   float size = 0.f;  ///< log2 of the box's half area (the split search's fourth axis)
 };
 
-/// log2 of a box's half area, floored at 2^-100 (points and flat slivers).
+/// log2 of a box's half area, floored at 2^-100 (points and flat slivers); in double, so that
+/// boxes up to the float range (1e38) give finite keys.
 float size_key(const Vec3& lo, const Vec3& hi) {
-  const Vec3 e = hi - lo;
-  return std::log2(std::fmax(e.x * e.y + e.y * e.z + e.z * e.x, 7.9e-31f));
+  const double x = double(hi.x) - lo.x, y = double(hi.y) - lo.y, z = double(hi.z) - lo.z;
+  return float(std::log2(std::fmax(x * y + y * z + z * x, 7.9e-31)));
 }
 
 /// A node's references (its own vector: spatial splits add references) and their bounds.
