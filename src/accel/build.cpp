@@ -173,69 +173,19 @@ class Builder {
     return half_area_d(b) + (chord_ > 0 ? 2.0 * volume_d(b) / chord_ : 0.0);
   }
 
-  /// The best cut of a small range (2..max_leaf references) into two leaves by centroid order along
-  /// one axis, by interior_cost; cost = +inf when there is none.
-  struct SmallCut {
-    double cost = std::numeric_limits<double>::infinity();
-    int axis = -1;
-    uint32_t left = 0;  ///< references on the left after sorting
-  };
-  static void sort_small(std::vector<PrimRef>& refs, int axis) {
-    std::sort(refs.begin(), refs.end(), [axis](const PrimRef& a, const PrimRef& b) {
-      if (a.c[axis] != b.c[axis]) return a.c[axis] < b.c[axis];
-      if (a.id != b.id) return a.id < b.id;
-      return a.lo[axis] < b.lo[axis];
-    });
-  }
-  SmallCut best_small_cut(const Range& r) const {
-    SmallCut best;
-    const uint32_t n = r.size();
-    if (!opt_.interior_leaf_splits || n < 2) return best;
-    std::vector<PrimRef> refs = r.refs;
-    for (int axis = 0; axis < 3; ++axis) {
-      sort_small(refs, axis);
-      for (uint32_t k = 1; k < n; ++k) {
-        Bounds3 lb, rb;
-        for (uint32_t i = 0; i < n; ++i) {
-          Bounds3& b = i < k ? lb : rb;
-          b.grow(refs[i].lo);
-          b.grow(refs[i].hi);
-        }
-        const double cost = interior_cost(lb) * packs(k) + interior_cost(rb) * packs(n - k);
-        if (cost < best.cost) best = SmallCut{cost, axis, k};
-      }
-    }
-    return best;
-  }
-  void cut_small(Range& r, const SmallCut& cut, Range& left, Range& right) const {
-    sort_small(r.refs, cut.axis);
-    left.refs.assign(r.refs.begin(), r.refs.begin() + cut.left);
-    right.refs.assign(r.refs.begin() + cut.left, r.refs.end());
-    finish_range(left);
-    finish_range(right);
-    share_budget(r, left, right);
-  }
-  /// A small range is worth splitting in a free slot of its parent when the two leaves cost less
-  /// than the one.
-  bool small_cut_pays(const Range& r, const SmallCut& cut) const {
-    return cut.axis >= 0 && cut.cost < interior_cost(r.box) * packs(r.size());
-  }
-
-  /// The best grouping of a small range (2..4 references) into 2-4 leaves under one node of its
-  /// own, over every set partition (restricted growth strings: 15 for 4 references), when it costs
-  /// less than one leaf with the node's test added; returns the number of groups (0: stay a leaf)
-  /// and each reference's group.
-  int best_partition(const Range& r, int group[4]) const {
+  /// The cheapest grouping of a small range (2..4 references) into 2..max_groups leaves, over every
+  /// set partition (restricted growth strings: 15 for 4 references), by interior_cost; returns the
+  /// number of groups and each reference's group, or 0 when no grouping costs less than limit.
+  int best_grouping(const Range& r, int max_groups, double limit, int group[4]) const {
     const int n = int(r.size());
     if (!opt_.interior_leaf_splits || n < 2 || n > 4) return 0;
-    const double leaf = interior_cost(r.box);
-    double best = leaf - opt_.node_cost * leaf;  // the groups must cost less than this
+    double best = limit;
     int best_k = 0;
     int a[4] = {0, 0, 0, 0};
     while (true) {
       int k = 0;
       for (int i = 0; i < n; ++i) k = std::max(k, a[i] + 1);
-      if (k >= 2) {
+      if (k >= 2 && k <= max_groups) {
         Bounds3 gb[4];
         for (int i = 0; i < n; ++i) {
           gb[a[i]].grow(r.refs[i].lo);
@@ -261,6 +211,13 @@ class Builder {
       for (int j = i + 1; j < n; ++j) a[j] = 0;
     }
     return best_k;
+  }
+  /// A small range's references, k groups, into out[0..k) (small ranges are never split spatially:
+  /// no budget).
+  static void take_groups(const Range& r, const int* group, int k, Range* out) {
+    for (int g = 0; g < k; ++g) out[g].refs.clear();
+    for (uint32_t i = 0; i < r.size(); ++i) out[group[i]].refs.push_back(r.refs[i]);
+    for (int g = 0; g < k; ++g) finish_range(out[g]);
   }
 
   /// Split r in two; always succeeds for r.size() >= 2 (falls back to the object median).
@@ -353,23 +310,27 @@ class Builder {
     Range kids[4];
     int nk = 1;
     if (r.size() <= uint32_t(opt_.max_leaf)) {
+      // A node of its own when the groups cost less than the leaf with the node's test added.
       int group[4];
-      nk = best_partition(r, group);
+      const double leaf = interior_cost(r.box);
+      nk = best_grouping(r, 4, leaf - opt_.node_cost * leaf, group);
       if (nk == 0) return make_leaf(r, out);
-      for (uint32_t i = 0; i < r.size(); ++i) kids[group[i]].refs.push_back(r.refs[i]);
-      for (int g = 0; g < nk; ++g) finish_range(kids[g]);  // spatial-split budget: none left to use
+      take_groups(r, group, nk, kids);
     } else {
       kids[0] = std::move(r);
     }
-    SmallCut cuts[4];
+    // A small range takes a free slot only where two leaves cost less than one (each kid's
+    // grouping is searched once: kids[i] changes only when it is split).
+    int cut[4][4], cut_k[4];
+    bool searched[4] = {};
     while (nk < 4) {
       int pick = -1;
       double best = -1;
       for (int i = 0; i < nk; ++i) {
         if (kids[i].size() <= uint32_t(opt_.max_leaf)) {
-          // A small range takes a free slot only where two leaves cost less than one.
-          cuts[i] = best_small_cut(kids[i]);
-          if (!small_cut_pays(kids[i], cuts[i])) continue;
+          if (!searched[i]) cut_k[i] = best_grouping(kids[i], 2, interior_cost(kids[i].box), cut[i]);
+          searched[i] = true;
+          if (cut_k[i] == 0) continue;
         }
         const double a = half_area_d(kids[i].box);
         // Largest box first; equal boxes (identical or zero-area input): the largest range.
@@ -379,11 +340,13 @@ class Builder {
         }
       }
       if (pick < 0) break;
-      Range a, b;
-      if (kids[pick].size() <= uint32_t(opt_.max_leaf)) cut_small(kids[pick], cuts[pick], a, b);
-      else split(kids[pick], depth, a, b);
-      kids[pick] = std::move(a);
-      kids[nk++] = std::move(b);
+      Range two[2];
+      if (kids[pick].size() <= uint32_t(opt_.max_leaf)) take_groups(kids[pick], cut[pick], 2, two);
+      else split(kids[pick], depth, two[0], two[1]);
+      kids[pick] = std::move(two[0]);
+      kids[nk] = std::move(two[1]);
+      searched[pick] = searched[nk] = false;
+      ++nk;
     }
     // Every split leaves references on both sides (split() falls back to the object median), and
     // spatial splits consume a finite budget, so the recursion ends.
@@ -591,23 +554,17 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     const uint32_t i = tri_ids[k];
     Vec3 a, b, c;
     scene.tris.corners(i, a, b, c);
-    PrimRef& r = refs[k];
-    r.lo = glm::min(a, glm::min(b, c));
-    r.hi = glm::max(a, glm::max(b, c));
-    r.c = 0.5f * r.lo + 0.5f * r.hi;
-    r.id = uint32_t(i);
-    r.size = size_key(r.lo, r.hi);
+    refs[k] = make_ref(Bounds3{glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c))}, uint32_t(i));
   }
   for (size_t i = 0; i < ns; ++i) {
-    PrimRef& r = refs[nt + i];
     Vec3 c = scene.spheres.center(i);
     float rad = scene.spheres.r[i];
     // Conservative: the float sums may round inward.
-    r.lo = Vec3(next_float_down(c.x - rad), next_float_down(c.y - rad), next_float_down(c.z - rad));
-    r.hi = Vec3(next_float_up(c.x + rad), next_float_up(c.y + rad), next_float_up(c.z + rad));
+    PrimRef& r = refs[nt + i] = make_ref(
+        Bounds3{Vec3(next_float_down(c.x - rad), next_float_down(c.y - rad), next_float_down(c.z - rad)),
+                Vec3(next_float_up(c.x + rad), next_float_up(c.y + rad), next_float_up(c.z + rad))},
+        uint32_t(i) | kSphereBit);
     r.c = c;
-    r.id = uint32_t(i) | kSphereBit;
-    r.size = size_key(r.lo, r.hi);
   }
   bvh.stats.primitives = refs.size();
   if (refs.empty()) return bvh;
