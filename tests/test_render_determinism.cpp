@@ -35,7 +35,7 @@ RenderSettings kernel_test_settings() {
 
 TEST_CASE("-t 1 and -t 2 give bit-identical PNG and HDR files") {
   std::string dir = test::temp_dir();
-  for (const char* extra : {"-m 4", "-m 4 -a 8 0.05 -s 64", "-H -m 2"}) {
+  for (const char* extra : {"-m 4", "-m 4 -a 8 0.05 -s 64", "-H -m 2", "-m 4 --allocate error -s 24"}) {
     CAPTURE(extra);
     std::string common = std::string("--quiet -r 48 36 -s 16 -l 2 ") + extra + " " + test::source_path("scenes/cornell_spheres.dae");
     auto r1 = test::run_cli("-t 1 -f " + dir + "/a.png --hdr " + dir + "/a.pfm " + common);
@@ -85,6 +85,29 @@ TEST_CASE("wavefront and per-path integrators produce the same film, across scen
                 w.film.n[i] != q.film.n[i];
     CHECK(differ == 0);
   }
+  // Samples placed by --allocate error: both integrators take the same samples of each pixel.
+  Scene scene = load_dae(test::shared_scene("sky/CBspheres_lambertian.dae"));
+  RenderSettings s = test::small_settings(24, 18, 20);
+  s.max_depth = 4;
+  s.allocate_error = true;
+  RenderOutput w = Renderer(scene, s).render();
+  RenderSettings p = s;
+  p.wavefront = false;
+  RenderOutput q = Renderer(scene, p).render();
+  CHECK(w.stats.counters.rays() == q.stats.counters.rays());
+  size_t differ = 0, uneven = 0;
+  for (size_t i = 0; i < w.film.pixels(); ++i) {
+    differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.sum_g[i] != q.film.sum_g[i] || w.film.sum_b[i] != q.film.sum_b[i] ||
+              w.film.n[i] != q.film.n[i];
+    uneven += w.film.n[i] != 20u;
+  }
+  CHECK(differ == 0);
+  CHECK(uneven > 0);
+  // Rendered in progressive passes (--error-log, --time), the same rounds and the same film.
+  size_t passes = 0;
+  RenderOutput r = Renderer(scene, s).render({}, [&](const PassReport&, const RgbImage&) { return ++passes > 0; });
+  CHECK(passes >= 4);  // 1, 2, 4, 8 (the pilot), 16, 20
+  CHECK(film_differences(w, r) == 0);
 }
 
 TEST_CASE("packets (camera rays, and the light samples of camera hits) leave the film unchanged") {

@@ -75,7 +75,7 @@ int run(int argc, char** argv) {
   if (s.output.empty()) s.output = default_output(s.scene_file);
   // Every output path is checked before the render starts.
   check_output_writable(s.output);
-  if (s.adaptive) check_output_writable(rate_path(s.output));
+  if (s.adaptive || s.allocate_error) check_output_writable(rate_path(s.output));
   if (!s.hdr_output.empty()) check_output_writable(s.hdr_output);
   if (!s.stats_json.empty()) check_output_writable(s.stats_json);
   if (!s.error_log.empty()) check_output_writable(s.error_log);

@@ -40,6 +40,10 @@ Long options:
                                    with -H there is no MIS)
   --filter <box|bh>                pixel filter: box (the course's, default) or Blackman-Harris 1.5 px
   --sampler <sobol|random>         Owen-scrambled Sobol per pixel (default) or independent numbers
+  --allocate <uniform|error>       where the samples go: -s in every pixel (default), or -s per pixel
+                                   on average, placed in rounds of doubling budgets (a uniform pilot
+                                   of 8) by each pixel's estimated relative error, to lower relMSE
+                                   (writes the _rate.png sample-rate image)
   --tonemap <srgb|cs184>           PNG tone map (default srgb)
   --hdr <FILE.pfm>                 also write the linear radiance as PFM
   --stats-json <FILE>              write the counters and timings as JSON
@@ -187,6 +191,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
       const int k = r.choice({"auto", "on", "off"});
       s.streams = k == 0 ? -1 : k == 1 ? 1 : 0;
     } else if (a == "--mis") s.mis = r.choice({"on", "off"}) == 0;
+    else if (a == "--allocate") s.allocate_error = r.choice({"uniform", "error"}) == 1;
     else if (a == "--filter") s.filter = r.choice({"box", "bh|blackman-harris"}) == 0 ? PixelFilter::Box : PixelFilter::BlackmanHarris;
     else if (a == "--sampler") s.sampler = r.choice({"sobol", "random"}) == 0 ? SamplerKind::Sobol : SamplerKind::Random;
     else if (a == "--reference") s.reference = r.next();
@@ -209,13 +214,15 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   if ((s.time_budget > 0 || s.target_error > 0) && !spp_given) s.spp = 1 << 20;
   if (s.threads == 0) s.threads = int(std::max(1u, std::thread::hardware_concurrency()));
   if (s.adaptive && s.batch > s.spp) s.batch = s.spp;
+  if (s.adaptive && s.allocate_error) throw InputError("-a and --allocate error are two ways of placing samples: choose one");
   return res;
 }
 
 void check_render_limits(const RenderSettings& s) {
   const double pixels = double(s.width) * double(s.height);
-  // Film: 5 doubles + 1 count per pixel, plus a float RGB image and the 8-bit copy.
-  const double bytes = pixels * (5 * 8 + 4 + 12 + 3);
+  // Film: 5 doubles + 1 count per pixel, plus a float RGB image and the 8-bit copy; --allocate
+  // error adds 3 doubles of moments, the taken and target counts and allocate_samples' rows.
+  const double bytes = pixels * (5 * 8 + 4 + 12 + 3 + (s.allocate_error ? 3 * 8 + 9 + 28 : 0));
   long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
   const double mem = pages > 0 && page > 0 ? double(pages) * double(page) : 8.0 * (1ULL << 30);
   if (bytes > 0.5 * mem)

@@ -1,29 +1,39 @@
 #pragma once
 // Pixel accumulators in double (a million samples per pixel must not drift) plus the illuminance
-// moments the adaptive stage needs.
+// moments the adaptive stage needs and the RGB second moments the error-driven allocation needs.
 #include "core/math.hpp"
 
 #include <vector>
 
 namespace pt {
 
+/// relMSE's offset: the mean of (x - r)^2 / (r^2 + kRelMseEpsilon) (error_metrics.hpp).
+inline constexpr double kRelMseEpsilon = 0.01;
+
 struct Film {
   int width = 0, height = 0;
   std::vector<double> sum_r, sum_g, sum_b, sum_y, sum_y2;
+  std::vector<double> sum_r2, sum_g2, sum_b2;  ///< only with rgb_moments
   std::vector<uint32_t> n;
-  bool moments = true;  ///< keep the illuminance moments (only the adaptive stage needs them)
+  bool moments = true;       ///< keep the illuminance moments (only the adaptive stage needs them)
+  bool rgb_moments = false;  ///< keep the RGB second moments (only allocate_samples needs them)
 
   Film() = default;
-  Film(int w, int h, bool with_moments = true) : width(w), height(h), moments(with_moments) {
+  Film(int w, int h, bool with_moments = true, bool with_rgb_moments = false)
+      : width(w), height(h), moments(with_moments), rgb_moments(with_rgb_moments) {
     size_t np = size_t(w) * size_t(h);
     sum_r.assign(np, 0.0); sum_g.assign(np, 0.0); sum_b.assign(np, 0.0);
     sum_y.assign(np, 0.0); sum_y2.assign(np, 0.0);
+    if (rgb_moments) { sum_r2.assign(np, 0.0); sum_g2.assign(np, 0.0); sum_b2.assign(np, 0.0); }
     n.assign(np, 0u);
   }
   size_t pixels() const { return n.size(); }
   void add(uint32_t p, const Vec3& L) {
     sum_r[p] += L.x; sum_g[p] += L.y; sum_b[p] += L.z;
     ++n[p];
+    if (rgb_moments) {
+      sum_r2[p] += double(L.x) * L.x; sum_g2[p] += double(L.y) * L.y; sum_b2[p] += double(L.z) * L.z;
+    }
     if (!moments) return;
     double y = luminance(L);
     sum_y[p] += y;
@@ -33,6 +43,19 @@ struct Film {
     if (n[p] == 0) return Vec3(0.f);
     double inv = 1.0 / n[p];
     return Vec3(float(sum_r[p] * inv), float(sum_g[p] * inv), float(sum_b[p] * inv));
+  }
+  /// Expected relMSE of this pixel's mean, times its sample count: the sum over channels of the
+  /// sample variance over (mean^2 + 0.01), divided by 3 (the relMSE of src/render/error_metrics.cpp,
+  /// estimated from the pixel's own samples). Needs rgb_moments and n >= 2.
+  double relative_variance(uint32_t p) const {
+    const uint32_t k = n[p];
+    if (k < 2) return 0.0;
+    const double inv = 1.0 / k;
+    auto term = [&](double s, double s2) {
+      const double mu = s * inv;
+      return std::max(0.0, (s2 - k * mu * mu) / double(k - 1)) / (mu * mu + kRelMseEpsilon);
+    };
+    return (term(sum_r[p], sum_r2[p]) + term(sum_g[p], sum_g2[p]) + term(sum_b[p], sum_b2[p])) / 3.0;
   }
   /// The course's convergence test: 1.96 sigma / sqrt(n) <= tol * mean illuminance.
   bool converged(uint32_t p, float tol) const {

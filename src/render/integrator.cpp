@@ -117,11 +117,6 @@ void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Fi
       const uint32_t p = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
       if (!done[p]) pixels.push_back(p);
     }
-  PathQueue& paths = q.paths;
-  RayQueue& rays = q.rays;
-  RayQueue& next = q.next;
-  HitQueue& hits = q.hits;
-  ShadowQueue& shadows = q.shadows;
   const uint32_t batch = uint32_t(std::max(1, settings_.batch));
   uint32_t begin = s0;
   while (begin < s1 && !pixels.empty()) {
@@ -130,33 +125,9 @@ void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Fi
     pass = std::min(pass, s1 - begin);
     {
       StageTimer tm(c, TraceCounters::kGenerate);
-      generate_stage(ctx_, pixels, begin, pass, paths, rays);
+      generate_stage(ctx_, pixels, begin, pass, q.paths, q.rays);
     }
-    bool camera = true;
-    while (!rays.empty()) {
-      {
-        StageTimer tm(c, TraceCounters::kIntersect);
-        intersect_stage(ctx_, rays, hits, camera, c);
-      }
-      {
-        StageTimer tm(c, TraceCounters::kShade);
-        shade_stage(ctx_, rays, hits, paths, next, shadows);
-      }
-      if (!shadows.empty()) {
-        StageTimer tm(c, TraceCounters::kShadow);
-        shadow_stage(ctx_, shadows, paths, c, camera);
-      }
-      if (!next.empty()) {
-        StageTimer tm(c, TraceCounters::kRoulette);
-        roulette_stage(ctx_, next, paths);
-      }
-      std::swap(rays, next);
-      camera = false;
-    }
-    {
-      StageTimer tm(c, TraceCounters::kAccumulate);
-      accumulate_stage(paths, film, c);
-    }
+    trace_paths(film, c, q);
     begin += pass;
     if (settings_.adaptive && (begin % batch == 0 || begin == uint32_t(settings_.spp))) {
       StageTimer tm(c, TraceCounters::kAdaptive);
@@ -173,8 +144,71 @@ void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Fi
   }
 }
 
+void Renderer::trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) const {
+  PathQueue& paths = q.paths;
+  RayQueue& rays = q.rays;
+  RayQueue& next = q.next;
+  HitQueue& hits = q.hits;
+  ShadowQueue& shadows = q.shadows;
+  bool camera = true;
+  while (!rays.empty()) {
+    {
+      StageTimer tm(c, TraceCounters::kIntersect);
+      intersect_stage(ctx_, rays, hits, camera, c);
+    }
+    {
+      StageTimer tm(c, TraceCounters::kShade);
+      shade_stage(ctx_, rays, hits, paths, next, shadows);
+    }
+    if (!shadows.empty()) {
+      StageTimer tm(c, TraceCounters::kShadow);
+      shadow_stage(ctx_, shadows, paths, c, camera);
+    }
+    if (!next.empty()) {
+      StageTimer tm(c, TraceCounters::kRoulette);
+      roulette_stage(ctx_, next, paths);
+    }
+    std::swap(rays, next);
+    camera = false;
+  }
+  StageTimer tm(c, TraceCounters::kAccumulate);
+  accumulate_stage(paths, film, c);
+}
+
+void Renderer::render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken,
+                                   Film& film, TraceCounters& c, WavefrontQueues& q) const {
+  std::vector<uint32_t>& pixels = q.pixels;
+  pixels.clear();
+  for (int y = t.y0; y < t.y1; ++y)
+    for (int x = t.x0; x < t.x1; ++x) {
+      const uint32_t p = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
+      if (taken[p] < target[p]) pixels.push_back(p);
+    }
+  while (!pixels.empty()) {
+    // About kPathsPerPass paths per pass, the same share for each pixel that still has samples to take.
+    const uint32_t share = uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
+    q.first.resize(pixels.size());
+    q.count.resize(pixels.size());
+    for (size_t k = 0; k < pixels.size(); ++k) {
+      const uint32_t p = pixels[k];
+      q.first[k] = taken[p];
+      q.count[k] = std::min(share, target[p] - taken[p]);
+      taken[p] += q.count[k];
+    }
+    {
+      StageTimer tm(c, TraceCounters::kGenerate);
+      generate_stage(ctx_, pixels, q.first, q.count, q.paths, q.rays);
+    }
+    trace_paths(film, c, q);
+    size_t kept = 0;
+    for (uint32_t p : pixels)
+      if (taken[p] < target[p]) pixels[kept++] = p;
+    pixels.resize(kept);
+  }
+}
+
 void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
-                                TraceCounters& c) const {
+                                TraceCounters& c, const std::vector<uint32_t>* target, std::vector<uint32_t>* taken) const {
   PathQueue one;
   one.reserve_slots(1);
   one.count = 1;
@@ -183,7 +217,9 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
     for (int x = t.x0; x < t.x1; ++x) {
       const uint32_t pixel = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
       if (done[pixel]) continue;
-      for (uint32_t s = s0; s < s1; ++s) {
+      const uint32_t first = taken ? (*taken)[pixel] : s0, last = target ? (*target)[pixel] : s1;
+      if (taken) (*taken)[pixel] = std::max(first, last);
+      for (uint32_t s = first; s < last; ++s) {
         one.beta_r[0] = one.beta_g[0] = one.beta_b[0] = 1.f;
         one.L_r[0] = one.L_g[0] = one.L_b[0] = 0.f;
         one.pixel[0] = pixel;
@@ -289,30 +325,86 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
                mx * 0.25f, mx * 0.5f, mx * 0.75f, mx, mean);
     }
   } else {
-    Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels);
+    const bool allocate = settings_.allocate_error;
+    Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
     std::vector<uint8_t> done(film.pixels(), 0);
     tbb::enumerable_thread_specific<WavefrontQueues> queues;
     const uint32_t spp = uint32_t(settings_.spp);
+    // --allocate error: samples taken and wanted per pixel; the pixels of the tiles (-p) share the budget.
+    std::vector<uint32_t> taken, target;
+    std::vector<uint8_t> active;
+    uint64_t active_pixels = 0;
+    if (allocate) {
+      taken.assign(film.pixels(), 0);
+      target.assign(film.pixels(), 0);
+      active.assign(film.pixels(), 0);
+      for (const Tile& t : tl)
+        for (int y = t.y0; y < t.y1; ++y)
+          for (int x = t.x0; x < t.x1; ++x) active[size_t(y) * size_t(W) + size_t(x)] = 1;
+      for (uint8_t a : active) active_pixels += a;
+    }
+    // --allocate error: rounds of doubling mean budgets, kAllocatePilot, twice that, ..., spp;
+    // uniform up to the pilot, each later round placed by allocate_samples at its start. A pass
+    // may end inside a round (--time, the 2 s cap of progressive passes): it takes the same share
+    // of every pixel's samples of the round, so a round's image does not depend on how it was split.
+    const uint32_t pilot = std::min(spp, kAllocatePilot);
+    auto round_end = [&](uint32_t end) {  // the end of the round that a pass starting at `end` is in
+      uint32_t b = pilot;
+      while (b <= end && b < spp) b = std::min<uint32_t>(spp, 2 * b);
+      return b;
+    };
+    uint32_t round_begin = 0, round_last = 0;  // the round in progress, [round_begin, round_last)
+    std::vector<uint32_t> round_from, round_to;
+    // Progress without on_pass: tiles done over all rounds.
+    size_t progress_base = 0, progress_total = tl.size();
+    // Samples [s0, s1) of every pixel; with --allocate error, a mean budget of s1 samples per pixel.
     auto sweep = [&](uint32_t s0, uint32_t s1) {
+      if (allocate && s1 <= pilot) {
+        for (size_t p = 0; p < active.size(); ++p) target[p] = active[p] ? std::max(taken[p], s1) : 0;
+      } else if (allocate) {
+        if (s0 >= round_last) {  // a new round
+          StageTimer tm(tc.local(), TraceCounters::kAdaptive);
+          round_begin = s0;
+          round_last = round_end(s0);
+          round_from = taken;
+          const uint32_t most = uint32_t(std::min<uint64_t>(uint64_t(round_last) * kAllocateMaxFactor, uint64_t(1) << 31));
+          allocate_samples(film, active, taken, uint64_t(round_last) * active_pixels, most, round_to);
+        }
+        const uint64_t num = s1 - round_begin, den = round_last - round_begin;
+        for (size_t p = 0; p < active.size(); ++p)
+          target[p] = round_from[p] + uint32_t(uint64_t(round_to[p] - round_from[p]) * num / den);
+      }
       done_tiles = 0;
       tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
         TraceCounters& c = tc.local();
         WavefrontQueues& q = queues.local();
         for (size_t i = r.begin(); i != r.end(); ++i) {
           const uint64_t before = c.rays();
-          if (settings_.wavefront) render_tile_wavefront(tl[i], s0, s1, film, done, c, q);
+          if (allocate && settings_.wavefront) render_tile_targets(tl[i], target, taken, film, c, q);
+          else if (allocate) render_tile_path(tl[i], s0, s1, film, done, c, &target, &taken);
+          else if (settings_.wavefront) render_tile_wavefront(tl[i], s0, s1, film, done, c, q);
           else render_tile_path(tl[i], s0, s1, film, done, c);
           tile_rays(c, before);
           size_t d = ++done_tiles;
-          if (progress && !on_pass) progress(d, tl.size(), rays_so_far.load());
+          if (progress && !on_pass) progress(progress_base + d, progress_total, rays_so_far.load());
         }
       });
+      progress_base += tl.size();
     };
     auto mean_image = [&](RgbImage& img) {
       for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) img.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
     };
-    if (!on_pass) {
+    if (!on_pass && allocate) {
+      std::vector<uint32_t> rounds{pilot};
+      while (rounds.back() < spp) rounds.push_back(round_end(rounds.back()));
+      progress_total = rounds.size() * tl.size();
+      uint32_t prev = 0;
+      for (uint32_t b : rounds) {
+        sweep(prev, b);
+        prev = b;
+      }
+    } else if (!on_pass) {
       sweep(0, spp);
     } else {
       uint32_t end = 0;
@@ -320,6 +412,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
       uint32_t last_count = 0;
       while (end < spp) {
         uint32_t next = std::min<uint32_t>(spp, std::max<uint32_t>(1, 2 * end));
+        if (allocate && end >= pilot) next = std::min(next, round_end(end));  // passes do not cross rounds
         if (last_count > 0) {
           // Keep passes to about 2 s (a row every few seconds) and inside --time.
           const double per_sample = last_pass / last_count;
@@ -349,12 +442,16 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
     }
     mean_image(out.image);
     for (uint32_t k : film.n) out.stats.samples += k;
-    if (settings_.adaptive) {
+    if (settings_.adaptive || allocate) {
+      // -a: samples over -s; --allocate error: over the most any pixel took.
+      uint32_t most = 1;
+      if (allocate)
+        for (uint32_t k : film.n) most = std::max(most, k);
+      const float scale = 1.f / float(allocate ? most : uint32_t(settings_.spp));
       out.has_rate = true;
       out.rate = RgbImage(W, H);
       for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x)
-          out.rate.at(x, y) = rate_colour(float(film.n[size_t(y) * size_t(W) + size_t(x)]) / float(settings_.spp));
+        for (int x = 0; x < W; ++x) out.rate.at(x, y) = rate_colour(float(film.n[size_t(y) * size_t(W) + size_t(x)]) * scale);
     }
     out.film = std::move(film);
   }

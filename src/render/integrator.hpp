@@ -47,7 +47,7 @@ struct WavefrontQueues {
   RayQueue rays, next;
   HitQueue hits;
   ShadowQueue shadows;
-  std::vector<uint32_t> pixels, pixels_before;
+  std::vector<uint32_t> pixels, pixels_before, first, count;
 };
 
 class Renderer {
@@ -56,6 +56,8 @@ class Renderer {
   /// Renders every sample in one sweep, or, with on_pass, in passes of 1, 2, 4, ... samples per
   /// pixel (at most ~2 s each; --time caps them too) calling on_pass after each. Both give the
   /// same image for the same samples: each pixel adds its samples in sample order either way.
+  /// With --allocate error the passes are rounds of a mean budget (uniform up to the pilot,
+  /// allocate_samples after it); without on_pass the rounds double from the pilot to -s.
   RenderOutput render(const ProgressFn& progress = {}, const PassFn& on_pass = {});
   const StageContext& context() const { return ctx_; }
   const Camera& camera() const { return camera_; }
@@ -68,10 +70,19 @@ class Renderer {
   /// sampling stops them.
   void render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
                              WavefrontQueues& q) const;
-  void render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c) const;
+  /// --allocate error: samples [taken[p], target[p]) of each of the tile's pixels p; advances taken.
+  void render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken, Film& film,
+                           TraceCounters& c, WavefrontQueues& q) const;
+  /// The per-path loop: samples [s0, s1) of each pixel, or with target and taken given, samples
+  /// [taken[p], target[p]) (advancing taken).
+  void render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
+                        const std::vector<uint32_t>* target = nullptr, std::vector<uint32_t>* taken = nullptr) const;
 
  private:
   void render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const;
+  /// The stage loop over the generated paths in q (intersect, shade, shadow, roulette until no ray
+  /// is left), then accumulate.
+  void trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) const;
 
   const Scene& scene_;
   RenderSettings settings_;

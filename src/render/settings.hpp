@@ -29,6 +29,9 @@ struct RenderSettings {
   bool adaptive = false;       ///< -a given
   int batch = 32;              ///< -a BATCH
   float tolerance = 0.05f;     ///< -a TOL
+  /// --allocate error: -s is the mean samples per pixel, placed in rounds of doubling budgets
+  /// where each pixel's estimated error says they lower relMSE most (allocate_samples)
+  bool allocate_error = false;
   RenderMode mode = RenderMode::Path;
   RouletteMode rr = RouletteMode::Throughput;
   float rr_termination = 0.35f;  ///< --rr P: fixed termination probability

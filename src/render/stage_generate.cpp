@@ -22,28 +22,34 @@ void pinhole_rays(const Camera& cam, const float* __restrict fx, const float* __
     tmax[j] = r.tmax;
   }
 }
-}  // namespace
-
-void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
-                    uint32_t sample_count, PathQueue& paths, RayQueue& rays) {
+/// Paths of the pixels' samples, pixel-major: samples [first(k), first(k) + count(k)) of pixels[k].
+template <class First, class Count>
+size_t start_paths(const std::vector<uint32_t>& pixels, First first, Count count, PathQueue& paths, RayQueue& rays) {
   paths.clear();
   rays.clear();
-  const RenderSettings& S = *ctx.settings;
-  const size_t total = pixels.size() * size_t(sample_count);
+  size_t total = 0;
+  for (size_t k = 0; k < pixels.size(); ++k) total += count(k);
   paths.reserve_slots(total);
   rays.reserve_slots(total);
-  for (uint32_t pixel : pixels) {
-    for (uint32_t s = sample_begin; s < sample_begin + sample_count; ++s) {
+  for (size_t k = 0; k < pixels.size(); ++k) {
+    const uint32_t s0 = first(k), s1 = s0 + count(k);
+    for (uint32_t s = s0; s < s1; ++s) {
       const size_t i = paths.grow_one();
       paths.beta_r[i] = paths.beta_g[i] = paths.beta_b[i] = 1.f;
       paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
-      paths.pixel[i] = pixel;
+      paths.pixel[i] = pixels[k];
       paths.sample[i] = s;
       paths.depth[i] = 0;
       paths.specular[i] = 0;
       paths.bsdf_pdf[i] = 0.f;
     }
   }
+  return total;
+}
+
+/// The camera rays of the started paths.
+void camera_rays(const StageContext& ctx, const PathQueue& paths, size_t total, RayQueue& rays) {
+  const RenderSettings& S = *ctx.settings;
   if (S.sampler != SamplerKind::Sobol || S.lens_radius > 0.f) {
     for (size_t i = 0; i < total; ++i) rays.push(camera_ray(ctx, paths.pixel[i], paths.sample[i]), uint32_t(i));
     return;
@@ -65,6 +71,21 @@ void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels
     f(*ctx.camera, fx, fy, jx, jy, m, S.width, S.height, rays.ox.data() + i0, rays.oy.data() + i0,
       rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, rays.tmax.data() + i0);
   }
+}
+}  // namespace
+
+void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
+                    uint32_t sample_count, PathQueue& paths, RayQueue& rays) {
+  const size_t total = start_paths(
+      pixels, [=](size_t) { return sample_begin; }, [=](size_t) { return sample_count; }, paths, rays);
+  camera_rays(ctx, paths, total, rays);
+}
+
+void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, const std::vector<uint32_t>& first,
+                    const std::vector<uint32_t>& count, PathQueue& paths, RayQueue& rays) {
+  const size_t total = start_paths(
+      pixels, [&](size_t k) { return first[k]; }, [&](size_t k) { return count[k]; }, paths, rays);
+  camera_rays(ctx, paths, total, rays);
 }
 
 }  // namespace pt

@@ -29,11 +29,12 @@ enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 
 struct ShadeScratch {
   std::vector<uint32_t> pixel, sample, bounce, prim, material;
+  std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
   std::vector<float> rows, fast_rows, light_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
   std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
   void reserve(size_t light_pairs) {
-    for (auto* v : {&pixel, &sample, &bounce, &prim, &material}) v->resize(kShadeChunk);
+    for (auto* v : {&pixel, &sample, &bounce, &prim, &material, &corner[0], &corner[1], &corner[2]}) v->resize(kShadeChunk);
     rows.resize((kRowLight + 2 * light_pairs) * kShadeChunk);
     fast_rows.resize(kFRows * kShadeChunk);
     light_rows.resize(kLRows * light_pairs * kShadeChunk);
@@ -79,6 +80,7 @@ struct FastShade {
     PT_ROWS
     float* R[kFRows];
     for (uint32_t r = 0; r < kFRows; ++r) R[r] = row(r);
+    uint32_t* __restrict vi[3] = {sc.corner[0].data(), sc.corner[1].data(), sc.corner[2].data()};
     for (size_t j = 0; j < m; ++j) {
       const size_t i = i0 + j;
       const uint32_t p = rays.path[i];
@@ -94,6 +96,7 @@ struct FastShade {
       sc.sphere[j] = sphere;
       bool fast = prim != kNoHit;
       uint32_t mat = 0;
+      vi[0][j] = vi[1][j] = vi[2][j] = 0;
       if (sphere) {
         const uint32_t k = prim & ~kSphereBit;
         mat = Sp.material[k];
@@ -101,13 +104,7 @@ struct FastShade {
         fRad[j] = Sp.r[k];
       } else if (fast) {
         mat = T.material[prim];
-        const uint32_t v[3] = {T.i0[prim], T.i1[prim], T.i2[prim]};
-        for (int c = 0; c < 3; ++c) {
-          R[kFAx + 3 * c][j] = T.px[v[c]]; R[kFAy + 3 * c][j] = T.py[v[c]]; R[kFAz + 3 * c][j] = T.pz[v[c]];
-          R[kFNax + 3 * c][j] = smooth ? T.nx[v[c]] : 0.f;
-          R[kFNay + 3 * c][j] = smooth ? T.ny[v[c]] : 0.f;
-          R[kFNaz + 3 * c][j] = smooth ? T.nz[v[c]] : 0.f;
-        }
+        vi[0][j] = T.i0[prim]; vi[1][j] = T.i1[prim]; vi[2][j] = T.i2[prim];
       }
       const ShadingMaterial& M = ctx.materials[mat];
       fAlbR[j] = M.albedo.x; fAlbG[j] = M.albedo.y; fAlbB[j] = M.albedo.z;
@@ -117,6 +114,26 @@ struct FastShade {
       sc.sees[j] = paths.specular[p] != 0 || (mis && depth > 0);
       sc.fast[j] = fast;
     }
+    // The corners in a loop of their own: its loads do not wait on one another, so their cache
+    // misses overlap (in the loop above they queued behind the index loads).
+    const uint8_t* __restrict sphere = sc.sphere.data();
+    for (size_t j = 0; j < m; ++j) {
+      if (sphere[j]) continue;
+      for (int c = 0; c < 3; ++c) {
+        const uint32_t v = vi[c][j];
+        R[kFAx + 3 * c][j] = T.px[v]; R[kFAy + 3 * c][j] = T.py[v]; R[kFAz + 3 * c][j] = T.pz[v];
+      }
+    }
+    if (smooth)
+      for (size_t j = 0; j < m; ++j) {
+        if (sphere[j]) continue;
+        for (int c = 0; c < 3; ++c) {
+          const uint32_t v = vi[c][j];
+          R[kFNax + 3 * c][j] = T.nx[v]; R[kFNay + 3 * c][j] = T.ny[v]; R[kFNaz + 3 * c][j] = T.nz[v];
+        }
+      }
+    else
+      for (uint32_t r = kFNax; r <= kFNcz; ++r) std::fill(R[r], R[r] + m, 0.f);
     for (int idx : lights.area_rects) front_light_test(lights.lights[size_t(idx)], m);
   }
 

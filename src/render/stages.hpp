@@ -87,6 +87,10 @@ inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, s
 /// when -b > 0). Paths are laid out pixel-major, samples in order.
 void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
                     uint32_t sample_count, PathQueue& paths, RayQueue& rays);
+/// generate with a sample range per pixel: samples [first[k], first[k] + count[k]) of pixels[k]
+/// (--allocate error), laid out the same way.
+void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, const std::vector<uint32_t>& first,
+                    const std::vector<uint32_t>& count, PathQueue& paths, RayQueue& rays);
 
 /// intersect: closest hit of every queued ray. camera_rays selects the counter and adds the
 /// camera-only emitters.
@@ -112,5 +116,30 @@ void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c);
 
 /// adaptive: keep the pixels that have not converged and still have samples left.
 void adaptive_stage(const Film& film, const RenderSettings& s, std::vector<uint32_t>& pixels);
+
+/// --allocate error: no pixel takes more than this many times the round's mean budget.
+inline constexpr uint32_t kAllocateMaxFactor = 16;
+/// --allocate error: the uniform pilot's samples per pixel (at most -s); the rounds after it double
+/// the mean budget (on CBbunny at 44 samples a pilot of 8 gave 2% lower relMSE than 11, 0.6% higher
+/// than 4).
+inline constexpr uint32_t kAllocatePilot = 8;
+
+/// allocate_samples' floor: weights sqrt(e + kAllocateShrink * mean e).
+inline constexpr float kAllocateShrink = 1.f / 64.f;
+/// allocate_samples' targets are multiples of this: a pixel's Owen-scrambled Sobol points are
+/// best stratified at multiples of a power of two (uniform -s 32 on cornell_spheres: relMSE x
+/// samples 0.0362, against 0.0380 at 31 and 0.0376 at 33). Targets to any count lost 4% against
+/// uniform sampling there; to multiples of 8, 0.4% (and 3% more gain on CBbunny; 16: no better).
+inline constexpr uint32_t kAllocateQuantum = 8;
+
+/// allocate (--allocate error): per-pixel sample targets for `budget` samples in all over the
+/// active pixels. n_i proportional to sqrt(e_i) minimises sum_i e_i / n_i (the expected relMSE,
+/// e_i = Film::relative_variance) for a fixed sum of n_i (a Lagrange multiplier; the classic
+/// optimal allocation of stratified sampling, Neyman 1934); e_i is averaged over a 3x3 window, no
+/// weight falls below sqrt(kAllocateShrink) of the root mean e, targets are multiples of
+/// kAllocateQuantum, none below taken[p] or above max_spp (unless taken already is).
+/// Deterministic: the same film, the same targets, whatever the thread count.
+void allocate_samples(const Film& film, const std::vector<uint8_t>& active, const std::vector<uint32_t>& taken,
+                      uint64_t budget, uint32_t max_spp, std::vector<uint32_t>& target);
 
 }  // namespace pt
