@@ -40,7 +40,7 @@ TEST_CASE("roulette keeps the expected throughput over 1e6 paths (throughput and
     const float beta = 0.3f;
     fill(paths, rays, n, beta, 5);
     roulette_stage(r.context(), rays, paths);
-    const double p = mode == RouletteMode::Fixed ? 0.65 : 0.3;
+    const double p = mode == RouletteMode::Fixed ? 0.65 : std::sqrt(0.3);  // throughput: sqrt(max beta)
     double sum = 0;
     for (size_t i = 0; i < rays.size(); ++i) sum += paths.beta_r[rays.path[i]];
     const double mean = sum / n;

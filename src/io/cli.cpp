@@ -32,9 +32,10 @@ Long options:
   --mode <path|normals|bvh-cost>   what to render (default path)
   --integrator <wavefront|path>    wavefront stages (default) or the per-path baseline loop
   --spp <INT>                      same as -s
-  --rr <auto|off|P>                Russian roulette: throughput-based (default), off, or fixed
+  --rr <auto|off|P>                Russian roulette: by the square root of the path throughput
+                                   (default), off, or fixed
                                    termination probability P (the course used 0.35)
-  --rr-depth <INT>                 bounces before throughput roulette starts (default 5)
+  --rr-depth <INT>                 bounces before throughput roulette starts (default 4)
   --seed <INT>                     random seed (default 0)
   --mis <on|off>                   combine light and BSDF sampling by the power heuristic (default on;
                                    with -H there is no MIS)

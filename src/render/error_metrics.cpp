@@ -29,7 +29,7 @@ ImageError image_error(const RgbImage& x, const RgbImage& ref) {
 std::string reference_cache_key(const std::string& scene_bytes, const RenderSettings& s) {
   // FNV-1a 64 over the scene bytes and a canonical settings string.
   char settings[512];
-  std::snprintf(settings, sizeof settings, "v5 alloc%d mis%d sampler%d filter%d %dx%d s%d l%d m%d o%d H%d rr%d:%g:%d seed%llu fc%d look%d %g %g %g %g %g %g %g %g %g vfov%g b%g d%g",
+  std::snprintf(settings, sizeof settings, "v6 alloc%d mis%d sampler%d filter%d %dx%d s%d l%d m%d o%d H%d rr%d:%g:%d seed%llu fc%d look%d %g %g %g %g %g %g %g %g %g vfov%g b%g d%g",
                 int(s.allocate_error), int(s.mis), int(s.sampler), int(s.filter), s.width, s.height, s.spp, s.light_samples, s.max_depth, int(s.accumulate_bounces), int(s.hemisphere), int(s.rr),
                 double(s.rr_termination), s.rr_min_depth, (unsigned long long)s.seed, int(s.camera.file_camera), int(s.camera.has_look),
                 double(s.camera.look_from.x), double(s.camera.look_from.y), double(s.camera.look_from.z), double(s.camera.look_at.x),

@@ -35,7 +35,7 @@ struct RenderSettings {
   RenderMode mode = RenderMode::Path;
   RouletteMode rr = RouletteMode::Throughput;
   float rr_termination = 0.35f;  ///< --rr P: fixed termination probability
-  int rr_min_depth = 5;          ///< throughput roulette starts after this many bounces (Mitsuba 3's rr_depth; docs/convergence.md: 15-34% lower relMSE at equal time than 3)
+  int rr_min_depth = 4;          ///< throughput roulette starts after this many bounces (Mitsuba 3's rr_depth; survival_probability says why 4)
   uint64_t seed = 0;
   SamplerKind sampler = SamplerKind::Sobol;  ///< --sampler sobol|random
   PixelFilter filter = PixelFilter::Box;     ///< --filter box|bh
