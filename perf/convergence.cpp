@@ -133,6 +133,7 @@ int main(int argc, char** argv) {
         {"rr fixed 0.35", [](RenderSettings& s) { s.rr = RouletteMode::Fixed; }},
         {"rr off", [](RenderSettings& s) { s.rr = RouletteMode::Off; }},
         {"adaptive 32 0.05", [](RenderSettings& s) { s.adaptive = true; s.batch = 32; s.tolerance = 0.05f; }},
+        {"allocate error", [](RenderSettings& s) { s.allocate_error = true; }},
     };
     std::vector<Curve> curves;
     std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);

@@ -18,12 +18,19 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
     } else {
       for (size_t j = 0; j < m; ++j) h[j] = trace_closest(ctx, r[j], true, c);
     }
+    // Reserved above: the answers go straight into the rows (no capacity check per hit, and the
+    // rows' pointers loaded once).
+    const size_t k0 = hits.count;
+    hits.count += m;
+    float* __restrict t = hits.t.data() + k0;
+    uint32_t* __restrict prim = hits.prim.data() + k0;
+    float* __restrict b1 = hits.b1.data() + k0;
+    float* __restrict b2 = hits.b2.data() + k0;
     for (size_t j = 0; j < m; ++j) {
-      const size_t k = hits.grow_one();
-      hits.t[k] = h[j].t;
-      hits.prim[k] = h[j].prim;
-      hits.b1[k] = h[j].b1;
-      hits.b2[k] = h[j].b2;
+      t[j] = h[j].t;
+      prim[j] = h[j].prim;
+      b1[j] = h[j].b1;
+      b2[j] = h[j].b2;
     }
   });
 }

@@ -79,7 +79,22 @@ void for_each_ray_chunk(const Queue& q, F&& f) {
 /// answers as trace_closest ray by ray. Counts the rays.
 inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, size_t n, Hit* h, TraceCounters& c) {
   ctx.accel->closest_packet(r, n, h, c);
-  for (size_t i = 0; i < n; ++i) add_camera_only_hit(ctx, r[i], h[i], c);
+  if (ctx.camera_only) {
+    // The camera-only emitters in front of each hit, as packets too (add_camera_only_hit's answers).
+    constexpr size_t P = Accel::kPacketRays;
+    Ray r2[P];
+    Hit h2[P];
+    for (size_t i = 0; i < n; i += P) {
+      const size_t k = std::min(P, n - i);
+      for (size_t j = 0; j < k; ++j) {
+        r2[j] = r[i + j];
+        r2[j].tmax = h[i + j].valid() ? h[i + j].t : r[i + j].tmax;
+      }
+      ctx.camera_only->closest_packet(r2, k, h2, c);
+      for (size_t j = 0; j < k; ++j)
+        if (h2[j].valid() && closer(h2[j].t, h2[j].prim, h[i + j])) h[i + j] = h2[j];
+    }
+  }
   c.camera_rays += n;
 }
 
