@@ -36,7 +36,7 @@ TEST_CASE("-h prints usage listing every flag and exits 0") {
   auto r = test::run_cli("-h");
   CHECK(r.exit_code == 0);
   for (const char* f : {"-s ", "-l ", "-t ", "-m ", "-o ", "-e ", "-b ", "-d ", "-f ", "-r ", "-c ", "-a ", "-H ", "-p ", "-h",
-                        "--mode", "--hdr", "--stats-json", "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet"})
+                        "--mode", "--hdr", "--stats-json", "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet", "--allocate"})
     CHECK(r.output.find(f) != std::string::npos);
 }
 
@@ -160,7 +160,8 @@ TEST_CASE("bad input: resolution or sample count too large") {
 }
 
 TEST_CASE("bad usage: unknown flag, missing value, bad number") {
-  for (const char* a : {"--frobnicate x.dae", "-s", "-s abc x.dae", "-r 10 x.dae", "--mode fancy x.dae", ""}) {
+  for (const char* a : {"--frobnicate x.dae", "-s", "-s abc x.dae", "-r 10 x.dae", "--mode fancy x.dae", "",
+                        "--allocate sometimes x.dae", "--allocate error -a 8 0.05 x.dae"}) {
     CAPTURE(a);
     auto r = test::run_cli(a);
     CHECK(r.exit_code != 0);
