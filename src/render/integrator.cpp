@@ -370,7 +370,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
           const uint32_t most = uint32_t(std::min<uint64_t>(uint64_t(round_last) * kAllocateMaxFactor, uint64_t(1) << 31));
           allocate_samples(film, active, taken, uint64_t(round_last) * active_pixels, most, round_to);
         }
-        const uint64_t num = s1 - round_begin, den = round_last - round_begin;
+        const uint64_t den = round_last - round_begin, num = std::min<uint64_t>(s1 - round_begin, den);
         for (size_t p = 0; p < active.size(); ++p)
           target[p] = round_from[p] + uint32_t(uint64_t(round_to[p] - round_from[p]) * num / den);
       }
@@ -412,7 +412,8 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
       uint32_t last_count = 0;
       while (end < spp) {
         uint32_t next = std::min<uint32_t>(spp, std::max<uint32_t>(1, 2 * end));
-        if (allocate && end >= pilot) next = std::min(next, round_end(end));  // passes do not cross rounds
+        // Passes do not cross rounds, nor the end of the uniform pilot.
+        if (allocate) next = std::min(next, end < pilot ? pilot : round_end(end));
         if (last_count > 0) {
           // Keep passes to about 2 s (a row every few seconds) and inside --time.
           const double per_sample = last_pass / last_count;
