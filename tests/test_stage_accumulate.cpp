@@ -158,6 +158,21 @@ TEST_CASE("allocate: samples go as the square root of each pixel's relative vari
   MESSAGE("constant block's middle " << middle << ", noisy " << noisy);
   CHECK(middle > 8u);
   CHECK(double(middle) == doctest::Approx(noisy / 8.0).epsilon(0.2));
+  // Extreme samples (1e30 against 0): the relative variance stays finite (about 8/7, against
+  // 0.044 for the rest), the targets valid, the extreme pixel the most sampled, the budget kept.
+  Film wild(W, H, false, true);
+  for (int p = 0; p < W * H; ++p)
+    for (int k = 0; k < 8; ++k) wild.add(uint32_t(p), Vec3(p == 7 ? (k % 2 ? 1e30f : 0.f) : (k % 2 ? 0.6f : 0.4f)));
+  allocate_samples(wild, all, eight, 32 * uint64_t(W * H), 256, target);
+  uint64_t wsum = 0;
+  for (uint32_t t : target) {
+    CHECK(t >= 8u);
+    CHECK(t <= 256u);
+    wsum += t;
+  }
+  CHECK(wild.relative_variance(7) == doctest::Approx(8.0 / 7.0).epsilon(1e-3));
+  CHECK(target[7] > 2 * target[size_t(5 * W + 12)]);
+  CHECK(wsum <= 32 * uint64_t(W * H));
 }
 
 TEST_CASE("--allocate error: the same mean, lower relMSE than uniform sampling at the same samples") {

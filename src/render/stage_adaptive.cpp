@@ -109,16 +109,17 @@ void allocate_samples(const Film& film, const std::vector<uint8_t>& active, cons
   });
   std::vector<uint64_t> row_placed(H, 0);
   const float q = float(kAllocateQuantum), iq = 1.f / q;
+  // lambda w rounded to a multiple of the quantum, clamped (an infinite weight gets the cap).
+  auto count = [q, iq](float l, float w, float lo, float hi) { return std::min(std::max(q * std::floor(l * w * iq + 0.5f), lo), hi); };
   auto place = [&](float l, bool write) {
     rows([&](size_t y) {
       uint64_t sum = 0;
       const float* __restrict wr = w.data() + y * W;
       const float* __restrict lr = lo_n.data() + y * W;
       const float* __restrict hr = hi_n.data() + y * W;
-      for (size_t x = 0; x < W; ++x) sum += uint32_t(std::min(std::max((q * std::floor(l * wr[x] * iq + 0.5f)), lr[x]), hr[x]));
+      for (size_t x = 0; x < W; ++x) sum += uint32_t(count(l, wr[x], lr[x], hr[x]));
       if (write)
-        for (size_t x = 0; x < W; ++x)
-          target[y * W + x] = uint32_t(std::min(std::max((q * std::floor(l * wr[x] * iq + 0.5f)), lr[x]), hr[x]));
+        for (size_t x = 0; x < W; ++x) target[y * W + x] = uint32_t(count(l, wr[x], lr[x], hr[x]));
       row_placed[y] = sum;
     });
     uint64_t total = 0;
@@ -129,6 +130,7 @@ void allocate_samples(const Film& film, const std::vector<uint8_t>& active, cons
   // Bracket the scale (budget / sum of weights places the budget when no clamp binds), then the
   // largest scale that places at most the budget, to float precision (24 halvings of the bracket).
   double lo = 0, hi = double(budget) / std::max(w_total, 1e-300);
+  if (!(hi > 0.0 && hi < 1e30)) hi = 1.0;  // an infinite weight (overflowing variance) makes the sum infinite
   while (place(float(hi), false) <= budget && hi < 1e30) {
     lo = hi;
     hi *= 2;
