@@ -221,9 +221,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
 
 void check_render_limits(const RenderSettings& s) {
   const double pixels = double(s.width) * double(s.height);
-  // Film: 5 doubles + 1 count per pixel, plus a float RGB image and the 8-bit copy; --allocate
-  // error adds 3 doubles of moments, the taken and target counts and allocate_samples' rows.
-  const double bytes = pixels * (5 * 8 + 4 + 12 + 3 + (s.allocate_error ? 3 * 8 + 9 + 28 : 0));
+  // Film: 5 doubles + 1 count per pixel, plus a float RGB image and the 8-bit copy; the samples
+  // taken and wanted and the active mask (all but -a); --allocate error adds 3 doubles of moments
+  // and allocate_samples' rows.
+  const double bytes = pixels * (5 * 8 + 4 + 12 + 3 + (s.adaptive ? 0 : 9) + (s.allocate_error ? 3 * 8 + 28 : 0));
   long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
   const double mem = pages > 0 && page > 0 ? double(pages) * double(page) : 8.0 * (1ULL << 30);
   if (bytes > 0.5 * mem)

@@ -108,28 +108,22 @@ std::vector<Renderer::Tile> Renderer::tiles() const {
   return out;
 }
 
-void Renderer::render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
-                                     TraceCounters& c, WavefrontQueues& q) const {
+void Renderer::render_tile_adaptive(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
+                                    TraceCounters& c, WavefrontQueues& q) const {
   std::vector<uint32_t>& pixels = q.pixels;
-  pixels.clear();
-  for (int y = t.y0; y < t.y1; ++y)
-    for (int x = t.x0; x < t.x1; ++x) {
-      const uint32_t p = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
-      if (!done[p]) pixels.push_back(p);
-    }
+  tile_pixels(t, [&](uint32_t p) { return !done[p]; }, pixels);
   const uint32_t batch = uint32_t(std::max(1, settings_.batch));
   uint32_t begin = s0;
   while (begin < s1 && !pixels.empty()) {
-    // Adaptive: chunks end on batch boundaries, where the convergence test runs.
-    uint32_t pass = settings_.adaptive ? batch - begin % batch : uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
-    pass = std::min(pass, s1 - begin);
+    // Chunks end on batch boundaries, where the convergence test runs.
+    const uint32_t pass = std::min(batch - begin % batch, s1 - begin);
     {
       StageTimer tm(c, TraceCounters::kGenerate);
       generate_stage(ctx_, pixels, begin, pass, q.paths, q.rays);
     }
     trace_paths(film, c, q);
     begin += pass;
-    if (settings_.adaptive && (begin % batch == 0 || begin == uint32_t(settings_.spp))) {
+    if (begin % batch == 0 || begin == uint32_t(settings_.spp)) {
       StageTimer tm(c, TraceCounters::kAdaptive);
       // The stage compacts the list in order; what it drops is done.
       std::vector<uint32_t>& before = q.pixels_before;
@@ -178,12 +172,7 @@ void Renderer::trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) con
 void Renderer::render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken,
                                    Film& film, TraceCounters& c, WavefrontQueues& q) const {
   std::vector<uint32_t>& pixels = q.pixels;
-  pixels.clear();
-  for (int y = t.y0; y < t.y1; ++y)
-    for (int x = t.x0; x < t.x1; ++x) {
-      const uint32_t p = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
-      if (taken[p] < target[p]) pixels.push_back(p);
-    }
+  tile_pixels(t, [&](uint32_t p) { return taken[p] < target[p]; }, pixels);
   while (!pixels.empty()) {
     // About kPathsPerPass paths per pass, the same share for each pixel that still has samples to take.
     const uint32_t share = uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
@@ -330,11 +319,13 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
     std::vector<uint8_t> done(film.pixels(), 0);
     tbb::enumerable_thread_specific<WavefrontQueues> queues;
     const uint32_t spp = uint32_t(settings_.spp);
-    // --allocate error: samples taken and wanted per pixel; the pixels of the tiles (-p) share the budget.
+    // Samples taken and wanted per pixel (every mode but -a, whose batches stop pixels instead);
+    // the pixels of the tiles (-p) are the active ones, and with --allocate error share the budget.
+    const bool ranges = !settings_.adaptive;
     std::vector<uint32_t> taken, target;
     std::vector<uint8_t> active;
     uint64_t active_pixels = 0;
-    if (allocate) {
+    if (ranges) {
       taken.assign(film.pixels(), 0);
       target.assign(film.pixels(), 0);
       active.assign(film.pixels(), 0);
@@ -359,7 +350,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
     size_t progress_base = 0, progress_total = tl.size();
     // Samples [s0, s1) of every pixel; with --allocate error, a mean budget of s1 samples per pixel.
     auto sweep = [&](uint32_t s0, uint32_t s1) {
-      if (allocate && s1 <= pilot) {
+      if (ranges && (!allocate || s1 <= pilot)) {
         for (size_t p = 0; p < active.size(); ++p) target[p] = active[p] ? std::max(taken[p], s1) : 0;
       } else if (allocate) {
         if (s0 >= round_last) {  // a new round
@@ -380,9 +371,9 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
         WavefrontQueues& q = queues.local();
         for (size_t i = r.begin(); i != r.end(); ++i) {
           const uint64_t before = c.rays();
-          if (allocate && settings_.wavefront) render_tile_targets(tl[i], target, taken, film, c, q);
-          else if (allocate) render_tile_path(tl[i], s0, s1, film, done, c, &target, &taken);
-          else if (settings_.wavefront) render_tile_wavefront(tl[i], s0, s1, film, done, c, q);
+          if (ranges && settings_.wavefront) render_tile_targets(tl[i], target, taken, film, c, q);
+          else if (ranges) render_tile_path(tl[i], s0, s1, film, done, c, &target, &taken);
+          else if (settings_.wavefront) render_tile_adaptive(tl[i], s0, s1, film, done, c, q);
           else render_tile_path(tl[i], s0, s1, film, done, c);
           tile_rays(c, before);
           size_t d = ++done_tiles;

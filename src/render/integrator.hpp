@@ -66,20 +66,31 @@ class Renderer {
 
   struct Tile { int x0, y0, x1, y1; };
   std::vector<Tile> tiles() const;
-  /// Samples [s0, s1) of the tile's pixels that are not done; marks pixels done when adaptive
-  /// sampling stops them.
-  void render_tile_wavefront(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
-                             WavefrontQueues& q) const;
-  /// --allocate error: samples [taken[p], target[p]) of each of the tile's pixels p; advances taken.
+  /// -a: samples [s0, s1) of the tile's pixels that are not done, in chunks that end on the
+  /// batch boundaries where the convergence test runs; marks pixels done when it stops them.
+  void render_tile_adaptive(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
+                            WavefrontQueues& q) const;
+  /// Every other mode (uniform and --allocate error): samples [taken[p], target[p]) of each of the
+  /// tile's pixels p, about kPathsPerPass paths per pass; advances taken.
   void render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken, Film& film,
                            TraceCounters& c, WavefrontQueues& q) const;
-  /// The per-path loop: samples [s0, s1) of each pixel, or with target and taken given, samples
+  /// The per-path loop: samples [s0, s1) of each pixel (-a), or with target and taken given, samples
   /// [taken[p], target[p]) (advancing taken).
   void render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
                         const std::vector<uint32_t>* target = nullptr, std::vector<uint32_t>* taken = nullptr) const;
 
  private:
   void render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const;
+  /// The tile's pixels (row-major image indices) for which keep(p) holds, in row order.
+  template <class Keep>
+  void tile_pixels(const Tile& t, Keep keep, std::vector<uint32_t>& out) const {
+    out.clear();
+    for (int y = t.y0; y < t.y1; ++y)
+      for (int x = t.x0; x < t.x1; ++x) {
+        const uint32_t p = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
+        if (keep(p)) out.push_back(p);
+      }
+  }
   /// The stage loop over the generated paths in q (intersect, shade, shadow, roulette until no ray
   /// is left), then accumulate.
   void trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) const;

@@ -103,8 +103,7 @@ void allocate_samples(const Film& film, const std::vector<uint8_t>& active, cons
   rows([&](size_t y) {
     for (size_t p = y * W; p < (y + 1) * W; ++p) {
       lo_n[p] = active[p] ? float(taken[p]) : 0.f;
-      hi_n[p] = active[p] ? float(std::max(max_spp, taken[p])) : 0.f;
-      if (!active[p]) w[p] = 0.f;
+      hi_n[p] = active[p] ? float(std::max(max_spp, taken[p])) : 0.f;  // w[p] is 0 there already
     }
   });
   std::vector<uint64_t> row_placed(H, 0);

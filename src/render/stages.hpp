@@ -39,13 +39,21 @@ enum RandSlot : uint32_t {
   kSlotBsdf0, kSlotBsdf1, kSlotBsdf2, kSlotRoulette, kSlotLightBase
 };
 
+/// The ray that looks for camera-only emitters in front of camera ray r's closest hit h, and the
+/// merge of what it finds (add_camera_only_hit, and trace_closest_camera_packet's packets).
+inline Ray camera_only_ray(const Ray& r, const Hit& h) {
+  Ray r2 = r;
+  r2.tmax = h.valid() ? h.t : r.tmax;
+  return r2;
+}
+inline void merge_camera_only_hit(const Hit& h2, Hit& h) {
+  if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
+}
+
 /// A camera ray also sees the camera-only emitters in front of its closest hit h.
 inline void add_camera_only_hit(const StageContext& ctx, const Ray& r, Hit& h, TraceCounters& c) {
   if (!ctx.camera_only) return;
-  Ray r2 = r;
-  r2.tmax = h.valid() ? h.t : r.tmax;
-  const Hit h2 = ctx.camera_only->closest(r2, c);
-  if (h2.valid() && closer(h2.t, h2.prim, h)) h = h2;
+  merge_camera_only_hit(ctx.camera_only->closest(camera_only_ray(r, h), c), h);
 }
 
 /// Closest hit of one ray; camera rays also see the camera-only emitters. Counts the ray.
@@ -86,13 +94,9 @@ inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, s
     Hit h2[P];
     for (size_t i = 0; i < n; i += P) {
       const size_t k = std::min(P, n - i);
-      for (size_t j = 0; j < k; ++j) {
-        r2[j] = r[i + j];
-        r2[j].tmax = h[i + j].valid() ? h[i + j].t : r[i + j].tmax;
-      }
+      for (size_t j = 0; j < k; ++j) r2[j] = camera_only_ray(r[i + j], h[i + j]);
       ctx.camera_only->closest_packet(r2, k, h2, c);
-      for (size_t j = 0; j < k; ++j)
-        if (h2[j].valid() && closer(h2[j].t, h2[j].prim, h[i + j])) h[i + j] = h2[j];
+      for (size_t j = 0; j < k; ++j) merge_camera_only_hit(h2[j], h[i + j]);
     }
   }
   c.camera_rays += n;
