@@ -125,6 +125,7 @@ int main(int argc, char** argv) {
         {"importance -l 1", [](RenderSettings&) {}},
         {"importance -l 1 random", [](RenderSettings& s) { s.sampler = SamplerKind::Random; }},
         {"importance -l 1 no MIS", [](RenderSettings& s) { s.mis = false; }},
+        {"importance -l 1 uniform area", [](RenderSettings& s) { s.area_product = false; }},
         {"importance -l 4", [](RenderSettings& s) { s.light_samples = 4; }},
         {"importance -l 16", [](RenderSettings& s) { s.light_samples = 16; }},
         {"importance -l 64", [](RenderSettings& s) { s.light_samples = 64; }},

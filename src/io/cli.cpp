@@ -41,6 +41,10 @@ Long options:
                                    with -H there is no MIS)
   --filter <box|bh>                pixel filter: box (the course's, default) or Blackman-Harris 1.5 px
   --sampler <sobol|random>         Owen-scrambled Sobol per pixel (default) or independent numbers
+  --area-sampling <product|uniform>
+                                   points on area lights: by a bilinear density fitted to the
+                                   light's cosines and distances at its corners (default), or
+                                   uniform in area (the course's)
   --allocate <uniform|error>       where the samples go: -s in every pixel (default), or -s per pixel
                                    on average, placed in rounds of doubling budgets (a uniform pilot
                                    of 8) by each pixel's estimated relative error, to lower relMSE
@@ -192,6 +196,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
       const int k = r.choice({"auto", "on", "off"});
       s.streams = k == 0 ? -1 : k == 1 ? 1 : 0;
     } else if (a == "--mis") s.mis = r.choice({"on", "off"}) == 0;
+    else if (a == "--area-sampling") s.area_product = r.choice({"product", "uniform"}) == 0;
     else if (a == "--allocate") s.allocate_error = r.choice({"uniform", "error"}) == 1;
     else if (a == "--filter") s.filter = r.choice({"box", "bh|blackman-harris"}) == 0 ? PixelFilter::Box : PixelFilter::BlackmanHarris;
     else if (a == "--sampler") s.sampler = r.choice({"sobol", "random"}) == 0 ? SamplerKind::Sobol : SamplerKind::Random;

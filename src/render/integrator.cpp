@@ -37,6 +37,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   ctx_.materials.reserve(scene.materials.size());
   for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m));
   lights_ = LightSet::build(scene, settings_.light_samples);
+  lights_.product_area_sampling = settings_.area_product;
   stats_.collect_seconds = seconds_since(t0);
   log_line("Collecting primitives... Done! (%.4f sec)", stats_.collect_seconds);
 

@@ -49,7 +49,7 @@ float LightSet::mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) c
   return prob / area * t * t / cos_l;
 }
 
-bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, float* pdf) const {
+bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, float* pdf, const Vec3& n) const {
   bool hit = false;
   for (int idx : area_rects) {
     const Light& L = lights[size_t(idx)];
@@ -60,7 +60,16 @@ bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, 
     Le = L.radiance;
     if (pdf) {
       const float len = glm::length(r.d);
-      *pdf = (t * len) * (t * len) / (L.area * (-denom / len));
+      float density = 1.f;  // over the parameter square
+      if (product_area_sampling) {
+        float w[4];
+        area_light_weights(L, r.o, n, w);
+        const Vec3 q = r.o + t * r.d - (L.position - 0.5f * (L.edge_u + L.edge_v));
+        const float x = std::clamp(glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u), 0.f, 1.f);
+        const float y = std::clamp(glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v), 0.f, 1.f);
+        density = bilinear_pdf(x, y, w);
+      }
+      *pdf = density * (t * len) * (t * len) / (L.area * (-denom / len));
     }
     hit = true;
   }

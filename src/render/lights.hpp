@@ -39,15 +39,17 @@ struct LightSet {
   std::vector<int> area_rects;         ///< indices of area lights (for probe/specular hits)
   std::vector<int32_t> tri_light;      ///< triangle -> index into mesh_tris, or -1
   int samples_per_light = 1;           ///< -l: next-event samples per area, mesh and ambient light
+  bool product_area_sampling = true;   ///< area lights: bilinear product density (false: uniform in area)
   bool has_ambient = false;
   Vec3 ambient{0.f};
 
   static LightSet build(const Scene& scene, int light_samples);
   /// Sample light unit u from point p (ng: geometric normal toward the side being lit).
-  LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, float u1, float u2, float u3) const;
+  LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2, float u3) const;
   /// Closest front-facing hit of an area rectangle in (0, tmax): radiance, distance and, for MIS,
-  /// the solid-angle pdf with which next-event estimation would have sampled that point.
-  bool hit_area_light(const Ray& r, float tmax, float& t, Vec3& L, float* pdf = nullptr) const;
+  /// the solid-angle pdf with which next-event estimation would have sampled that point from the
+  /// ray's origin with shading normal n.
+  bool hit_area_light(const Ray& r, float tmax, float& t, Vec3& L, float* pdf = nullptr, const Vec3& n = Vec3(0.f)) const;
   /// Solid-angle pdf of next-event sampling of emissive triangle `tri` at a point seen at distance
   /// t with cosine cos_l (0 if the triangle is no light).
   float mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) const;
@@ -77,10 +79,51 @@ inline LightSample finite_light_sample(const Vec3& p, const Vec3& q, const Vec3&
   return s;
 }
 
-/// Uniform sample (u1, u2) of area light L seen from p.
-inline LightSample area_light_sample(const Light& L, const Vec3& p, float u1, float u2, float offset_scale) {
-  const Vec3 q = L.position + (u1 - 0.5f) * L.edge_u + (u2 - 0.5f) * L.edge_v;
-  return finite_light_sample(p, q, L.direction, L.radiance, 1.f / L.area, offset_scale);
+/// Floor of the corner weights (area_light_weights), as a fraction of the largest.
+inline constexpr float kAreaWeightFloor = 0.01f;
+
+/// Corner weights of area light L's bilinear sampling density seen from p with normal n: the
+/// unoccluded integrand's geometric factor cos_s * cos_l / d^2 at the corners (0,0) = centre -
+/// (edge_u + edge_v) / 2, (1,0), (0,1), (1,1), each at least kAreaWeightFloor of the largest so that
+/// the density is positive wherever the integrand can be; all 1 (uniform) when none is positive
+/// and finite. Product sampling by a bilinear warp of the light's parameter square (Hart et al.
+/// 2020, "Practical Product Sampling by Fitting and Composing Warps", EGSR; here on the area
+/// parametrization). Branch-free.
+// Forced inline: a call would stop the shade stage's batches from vectorizing.
+inline __attribute__((always_inline)) void area_light_weights(const Light& L, const Vec3& p, const Vec3& n, float w[4]) {
+  const Vec3 c00 = L.position - 0.5f * (L.edge_u + L.edge_v) - p;
+  // Maxima as selects: std::fmax is a libm call here, and the corners written out rather than
+  // looped over, so that the shade stage's batches vectorize this.
+  auto weight = [&](const Vec3& d) {
+    const float inv = 1.f / std::sqrt(glm::dot(d, d));
+    const float cs = glm::dot(n, d) * inv, cl = -glm::dot(L.direction, d) * inv;
+    const float g = cs * cl * (inv * inv);
+    return (cs > 0.f) & (cl > 0.f) ? g : 0.f;
+  };
+  const float g0 = weight(c00), g1 = weight(c00 + L.edge_u), g2 = weight(c00 + L.edge_v),
+              g3 = weight(c00 + L.edge_u + L.edge_v);
+  const float m01 = g0 > g1 ? g0 : g1, m23 = g2 > g3 ? g2 : g3, gmax = m01 > m23 ? m01 : m23;
+  const bool usable = (gmax > 0.f) & (gmax < kInf);
+  const float floor = kAreaWeightFloor * gmax;
+  w[0] = usable ? (g0 > floor ? g0 : floor) : 1.f;
+  w[1] = usable ? (g1 > floor ? g1 : floor) : 1.f;
+  w[2] = usable ? (g2 > floor ? g2 : floor) : 1.f;
+  w[3] = usable ? (g3 > floor ? g3 : floor) : 1.f;
+}
+
+/// Sample (u1, u2) of area light L seen from p (shading normal n): uniform in area, or (product)
+/// by the bilinear density of area_light_weights.
+inline __attribute__((always_inline)) LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
+                                                                   float u2, float offset_scale, bool product) {
+  float w[4];
+  area_light_weights(L, p, n, w);
+  float x, y;
+  sample_bilinear(u1, u2, w, x, y);
+  x = product ? x : u1;
+  y = product ? y : u2;
+  const float pdf = product ? bilinear_pdf(x, y, w) : 1.f;
+  const Vec3 q = L.position + (x - 0.5f) * L.edge_u + (y - 0.5f) * L.edge_v;
+  return finite_light_sample(p, q, L.direction, L.radiance, pdf / L.area, offset_scale);
 }
 
 /// Point light L (intensity L.radiance, 1/r^2 falloff) seen from p; branch-free.
@@ -131,7 +174,8 @@ inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t, f
   return (denom < 0.f) & (t > r.tmin) & (t < tmax) & !(std::fabs(su) > 0.5f) & !(std::fabs(sv) > 0.5f);
 }
 
-inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, float u1, float u2, float u3) const {
+inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2,
+                                    float u3) const {
   LightSample s;
   auto finite_point = [&](const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area) {
     s = finite_light_sample(p, q, nl, radiance, pdf_area, scene.offset_scale);
@@ -155,7 +199,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   const Light& L = lights[size_t(u.light)];
   switch (L.kind) {
     case LightKind::Area:
-      return area_light_sample(L, p, u1, u2, scene.offset_scale);
+      return area_light_sample(L, p, n, u1, u2, scene.offset_scale, product_area_sampling);
     case LightKind::Point:
       return point_light_sample(L, p);
     case LightKind::Directional:

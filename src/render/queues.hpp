@@ -63,16 +63,20 @@ struct HitQueue {
 };
 
 /// Path state: throughput, radiance so far, where it came from, how deep it is, and the solid-angle
-/// pdf of the BSDF sample that made its current ray (for MIS when that ray finds a light).
+/// pdf of the BSDF sample that made its current ray and the shading normal of the vertex it left
+/// (for MIS when that ray finds a light).
 #define PT_PATH_FIELDS(X)                                                            \
   X(float, beta_r) X(float, beta_g) X(float, beta_b) X(float, L_r) X(float, L_g) X(float, L_b) \
-  X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular) X(float, bsdf_pdf)
+  X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular) X(float, bsdf_pdf)     \
+  X(float, from_nx) X(float, from_ny) X(float, from_nz)
 struct PathQueue {
   PT_QUEUE_BODY(PT_PATH_FIELDS)
   Vec3 beta(size_t i) const { return Vec3(beta_r[i], beta_g[i], beta_b[i]); }
   Vec3 radiance(size_t i) const { return Vec3(L_r[i], L_g[i], L_b[i]); }
   void set_beta(size_t i, const Vec3& b) { beta_r[i] = b.x; beta_g[i] = b.y; beta_b[i] = b.z; }
   void add_radiance(size_t i, const Vec3& c) { L_r[i] += c.x; L_g[i] += c.y; L_b[i] += c.z; }
+  Vec3 from_normal(size_t i) const { return Vec3(from_nx[i], from_ny[i], from_nz[i]); }
+  void set_from_normal(size_t i, const Vec3& n) { from_nx[i] = n.x; from_ny[i] = n.y; from_nz[i] = n.z; }
 };
 
 /// Shadow rays (any-hit: add `contrib` when unoccluded) and, with -H, probe rays (closest hit:

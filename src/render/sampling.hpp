@@ -97,6 +97,31 @@ inline const BlackmanHarrisTable& blackman_harris_table() {
   return t;
 }
 
+/// Sample of the density on [0,1] proportional to (1 - x) a + x b (a, b >= 0, a + b > 0), by
+/// the inverse CDF in the form without cancellation when a ~ b (Pharr, Jakob, Humphreys 2023,
+/// pbrt-v4 SampleLinear); branch-free.
+inline float sample_linear(float u, float a, float b) {
+  const float x = u * (a + b) / (a + std::sqrt((1.f - u) * a * a + u * b * b));
+  // Selects, not std::fmin (a libm call, which would stop the shade batches' vectorization).
+  const float safe = (u == 0.f) | !(x == x) ? 0.f : x;
+  return safe < 0x1.fffffep-1f ? safe : 0x1.fffffep-1f;
+}
+
+/// Sample (x, y) of the density on [0,1]^2 proportional to the bilinear interpolation of corner
+/// weights w[0] at (0,0), w[1] at (1,0), w[2] at (0,1), w[3] at (1,1), all > 0 (pbrt-v4
+/// SampleBilinear): y from its marginal, then x given y.
+inline void sample_bilinear(float u1, float u2, const float w[4], float& x, float& y) {
+  y = sample_linear(u2, w[0] + w[1], w[2] + w[3]);
+  x = sample_linear(u1, (1.f - y) * w[0] + y * w[2], (1.f - y) * w[1] + y * w[3]);
+}
+
+/// Its density at (x, y).
+inline float bilinear_pdf(float x, float y, const float w[4]) {
+  const float sum = w[0] + w[1] + w[2] + w[3];
+  const float b = (1.f - x) * (1.f - y) * w[0] + x * (1.f - y) * w[1] + (1.f - x) * y * w[2] + x * y * w[3];
+  return 4.f * b / sum;
+}
+
 /// Local frame to world around unit n.
 inline Vec3 to_world(const Vec3& local, const Vec3& n) {
   Vec3 t, b;

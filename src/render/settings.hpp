@@ -24,6 +24,9 @@ struct RenderSettings {
   int threads = 0;             ///< -t; 0: all hardware threads
   bool hemisphere = false;     ///< -H: direct light by uniform hemisphere sampling
   bool mis = true;             ///< --mis on|off: light and BSDF samples combined (power heuristic)
+  /// --area-sampling product|uniform: area-light points by a bilinear density fitted to the
+  /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
+  bool area_product = true;
   float lens_radius = 0.f;     ///< -b
   float focal_distance = 4.7f; ///< -d
   bool adaptive = false;       ///< -a given

@@ -103,7 +103,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   if (sees_emitters && !lights.area_rects.empty()) {
     float tl, lpdf = 0.f;
     Vec3 Le;
-    if (lights.hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le, &lpdf)) {
+    if (lights.hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le, &lpdf, paths.from_normal(p))) {
       const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lpdf);
       if (bounce_recorded(S, depth)) paths.add_radiance(p, beta * Le * w);
       return;
@@ -159,7 +159,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
           }
           // The third number picks a triangle of the mesh light; the other lights do not draw it.
           const float u3 = u.light < 0 ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
-          const LightSample ls = lights.sample(*ctx.scene, u, sp.p, u1, u2, u3);
+          const LightSample ls = lights.sample(*ctx.scene, u, sp.p, ns, u1, u2, u3);
           const LightShadow sh = light_sample_shadow(ls, origin, ng, ns, beta, f, u.samples, mis && can_continue);
           if (sh.ok) shadow(sh.ray, sh.contrib);
         }
@@ -203,6 +203,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   paths.depth[p] = uint16_t(depth + 1);
   paths.specular[p] = bs.delta ? 1 : 0;
   paths.bsdf_pdf[p] = c.pdf;
+  paths.set_from_normal(p, ns);
   next(c.ray);
 }
 

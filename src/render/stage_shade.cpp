@@ -206,16 +206,21 @@ struct FastShade {
         // The light's kind is the same for the whole loop: dispatch outside it.
         switch (L.kind) {
           case LightKind::Area:
-            light_sample(k, u.samples, m, numbers, [L, scale](const Vec3& p, float a, float b) { return area_light_sample(L, p, a, b, scale); });
+            if (lights.product_area_sampling)
+              light_sample(k, u.samples, m, numbers,
+                           [L, scale](const Vec3& p, const Vec3& n, float a, float b) { return area_light_sample(L, p, n, a, b, scale, true); });
+            else
+              light_sample(k, u.samples, m, numbers,
+                           [L, scale](const Vec3& p, const Vec3& n, float a, float b) { return area_light_sample(L, p, n, a, b, scale, false); });
             break;
           case LightKind::Point:
-            light_sample(k, u.samples, m, numbers, [L](const Vec3& p, float, float) { return point_light_sample(L, p); });
+            light_sample(k, u.samples, m, numbers, [L](const Vec3& p, const Vec3&, float, float) { return point_light_sample(L, p); });
             break;
           case LightKind::Directional:
-            light_sample(k, u.samples, m, numbers, [L](const Vec3&, float, float) { return directional_light_sample(L); });
+            light_sample(k, u.samples, m, numbers, [L](const Vec3&, const Vec3&, float, float) { return directional_light_sample(L); });
             break;
           case LightKind::Ambient:
-            light_sample(k, u.samples, m, numbers, [L](const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); });
+            light_sample(k, u.samples, m, numbers, [L](const Vec3&, const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); });
             break;
           case LightKind::Triangle:
             break;  // never a light-list unit (fast_path excludes mesh lights)
@@ -246,7 +251,7 @@ struct FastShade {
 #pragma GCC ivdep
     for (size_t j = 0; j < m; ++j) {
       const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
-      const LightShadow sh = light_sample_shadow(sample(p, u1[j], u2[j]), Vec3(fSox[j], fSoy[j], fSoz[j]), ng, ns,
+      const LightShadow sh = light_sample_shadow(sample(p, ns, u1[j], u2[j]), Vec3(fSox[j], fSoy[j], fSoz[j]), ng, ns,
                                                  Vec3(fBetaR[j], fBetaG[j], fBetaB[j]),
                                                  Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi,  // diffuse_f
                                                  samples, mis & (can_continue[j] != 0));
@@ -352,6 +357,7 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
         paths.depth[p] = uint16_t(depth + 1);
         paths.specular[p] = 0;
         paths.bsdf_pdf[p] = fs.row(kFNpdf)[j];
+        paths.set_from_normal(p, Vec3(fs.row(kFNsx)[j], fs.row(kFNsy)[j], fs.row(kFNsz)[j]));
         next.push(nr, p);
         continue;
       }

@@ -100,7 +100,7 @@ TEST_CASE("a light of area 1e-8 and radiance 1e8 gives the irradiance of a light
     double sum = 0, sum2 = 0;
     const int n = 100000;
     for (int i = 0; i < n; ++i) {
-      LightSample smp = ls.sample(s, ls.units[0], Vec3(0.f), U(rng), U(rng), U(rng));
+      LightSample smp = ls.sample(s, ls.units[0], Vec3(0.f), Vec3(0, 1, 0), U(rng), U(rng), U(rng));
       double e = smp.valid ? double(smp.value.x) * std::max(0.f, smp.wi.y) : 0.0;
       sum += e;
       sum2 += e * e;
