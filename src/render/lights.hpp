@@ -44,7 +44,8 @@ struct LightSet {
   Vec3 ambient{0.f};
 
   static LightSet build(const Scene& scene, int light_samples);
-  /// Sample light unit u from point p (ng: geometric normal toward the side being lit).
+  /// Sample light unit u from point p with shading normal n on the lit side (area lights fit
+  /// their density to it; the other kinds ignore it).
   LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2, float u3) const;
   /// Closest front-facing hit of an area rectangle in (0, tmax): radiance, distance and, for MIS,
   /// the solid-angle pdf with which next-event estimation would have sampled that point from the
@@ -88,12 +89,11 @@ inline constexpr float kAreaWeightFloor = 0.01f;
 /// the density is positive wherever the integrand can be; all 1 (uniform) when none is positive
 /// and finite. Product sampling by a bilinear warp of the light's parameter square (Hart et al.
 /// 2020, "Practical Product Sampling by Fitting and Composing Warps", EGSR; here on the area
-/// parametrization). Branch-free.
-// Forced inline: a call would stop the shade stage's batches from vectorizing.
+/// parametrization). Branch-free and forced inline, the corners written out rather than looped over
+/// and the maxima as selects (std::fmax is a libm call without -ffast-math): any of those stopped
+/// the shade stage's batches from vectorizing (1.35x the render time).
 inline __attribute__((always_inline)) void area_light_weights(const Light& L, const Vec3& p, const Vec3& n, float w[4]) {
   const Vec3 c00 = L.position - 0.5f * (L.edge_u + L.edge_v) - p;
-  // Maxima as selects: std::fmax is a libm call here, and the corners written out rather than
-  // looped over, so that the shade stage's batches vectorize this.
   auto weight = [&](const Vec3& d) {
     const float inv = 1.f / std::sqrt(glm::dot(d, d));
     const float cs = glm::dot(n, d) * inv, cl = -glm::dot(L.direction, d) * inv;
