@@ -53,8 +53,8 @@ bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, 
   bool hit = false;
   for (int idx : area_rects) {
     const Light& L = lights[size_t(idx)];
-    float t, denom;
-    if (!area_light_hit(L, r, tmax, t, denom)) continue;
+    float t, denom, su, sv;
+    if (!area_light_hit(L, r, tmax, t, denom, su, sv)) continue;
     tmax = t;
     t_out = t;
     Le = L.radiance;
@@ -64,10 +64,7 @@ bool LightSet::hit_area_light(const Ray& r, float tmax, float& t_out, Vec3& Le, 
       if (product_area_sampling) {
         float w[4];
         area_light_weights(L, r.o, n, w);
-        const Vec3 q = r.o + t * r.d - (L.position - 0.5f * (L.edge_u + L.edge_v));
-        const float x = std::clamp(glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u), 0.f, 1.f);
-        const float y = std::clamp(glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v), 0.f, 1.f);
-        density = bilinear_pdf(x, y, w);
+        density = bilinear_pdf(std::clamp(su + 0.5f, 0.f, 1.f), std::clamp(sv + 0.5f, 0.f, 1.f), w);
       }
       *pdf = density * (t * len) * (t * len) / (L.area * (-denom / len));
     }

@@ -115,15 +115,16 @@ inline __attribute__((always_inline)) void area_light_weights(const Light& L, co
 /// by the bilinear density of area_light_weights.
 inline __attribute__((always_inline)) LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
                                                                    float u2, float offset_scale, bool product) {
+  auto at = [&](float x, float y, float density) {  // density over the parameter square
+    const Vec3 q = L.position + (x - 0.5f) * L.edge_u + (y - 0.5f) * L.edge_v;
+    return finite_light_sample(p, q, L.direction, L.radiance, density / L.area, offset_scale);
+  };
+  if (!product) return at(u1, u2, 1.f);  // a constant in the shade stage's batches: no branch there
   float w[4];
   area_light_weights(L, p, n, w);
   float x, y;
   sample_bilinear(u1, u2, w, x, y);
-  x = product ? x : u1;
-  y = product ? y : u2;
-  const float pdf = product ? bilinear_pdf(x, y, w) : 1.f;
-  const Vec3 q = L.position + (x - 0.5f) * L.edge_u + (y - 0.5f) * L.edge_v;
-  return finite_light_sample(p, q, L.direction, L.radiance, pdf / L.area, offset_scale);
+  return at(x, y, bilinear_pdf(x, y, w));
 }
 
 /// Point light L (intensity L.radiance, 1/r^2 falloff) seen from p; branch-free.
@@ -163,13 +164,14 @@ inline LightSample ambient_light_sample(const Light& L, float u1, float u2) {
 }
 
 /// Whether ray r meets the front of area light L at some t in (r.tmin, tmax), with denom =
-/// dot(r.d, L.direction); branch-free.
-inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t, float& denom) {
+/// dot(r.d, L.direction) and the point's coordinates (su, sv) along the edges, in [-1/2, 1/2] on
+/// the light; branch-free.
+inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t, float& denom, float& su, float& sv) {
   denom = glm::dot(r.d, L.direction);
   t = glm::dot(L.position - r.o, L.direction) / denom;
   const Vec3 q = r.o + t * r.d - L.position;
-  const float su = glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u);
-  const float sv = glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v);
+  su = glm::dot(q, L.edge_u) / glm::dot(L.edge_u, L.edge_u);
+  sv = glm::dot(q, L.edge_v) / glm::dot(L.edge_v, L.edge_v);
   // denom < 0: one-sided, seen from the front.
   return (denom < 0.f) & (t > r.tmin) & (t < tmax) & !(std::fabs(su) > 0.5f) & !(std::fabs(sv) > 0.5f);
 }

@@ -1,6 +1,7 @@
 #include "render/shade_vertex.hpp"
 
 #include <algorithm>
+#include <type_traits>
 
 namespace pt {
 
@@ -28,13 +29,13 @@ enum FastRow : uint32_t { PT_FAST_ROWS(PT_ROW_ENUM) kFRows };
 enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 
 struct ShadeScratch {
-  std::vector<uint32_t> pixel, sample, bounce, prim, material;
+  std::vector<uint32_t> pixel, sample, bounce;
   std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
   std::vector<float> rows, fast_rows, light_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
   std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
   void reserve(size_t light_pairs) {
-    for (auto* v : {&pixel, &sample, &bounce, &prim, &material, &corner[0], &corner[1], &corner[2]}) v->resize(kShadeChunk);
+    for (auto* v : {&pixel, &sample, &bounce, &corner[0], &corner[1], &corner[2]}) v->resize(kShadeChunk);
     rows.resize((kRowLight + 2 * light_pairs) * kShadeChunk);
     fast_rows.resize(kFRows * kShadeChunk);
     light_rows.resize(kLRows * light_pairs * kShadeChunk);
@@ -149,8 +150,8 @@ struct FastShade {
       r.o = Vec3(fOx[j], fOy[j], fOz[j]);
       r.d = Vec3(fDx[j], fDy[j], fDz[j]);
       r.tmin = 0.f;
-      float t, denom;
-      const bool in_front = area_light_hit(L, r, fT[j], t, denom);
+      float t, denom, su, sv;
+      const bool in_front = area_light_hit(L, r, fT[j], t, denom, su, sv);
       fast[j] = uint8_t((fast[j] != 0) & !((sees[j] != 0) & in_front));
     }
   }
@@ -205,14 +206,17 @@ struct FastShade {
       for (int s = 0; s < u.samples; ++s, ++k) {
         // The light's kind is the same for the whole loop: dispatch outside it.
         switch (L.kind) {
-          case LightKind::Area:
-            if (lights.product_area_sampling)
-              light_sample(k, u.samples, m, numbers,
-                           [L, scale](const Vec3& p, const Vec3& n, float a, float b) { return area_light_sample(L, p, n, a, b, scale, true); });
-            else
-              light_sample(k, u.samples, m, numbers,
-                           [L, scale](const Vec3& p, const Vec3& n, float a, float b) { return area_light_sample(L, p, n, a, b, scale, false); });
+          case LightKind::Area: {
+            // The sampling as a compile-time constant, so that each loop holds only its own.
+            auto area = [&](auto product) {
+              light_sample(k, u.samples, m, numbers, [L, scale](const Vec3& p, const Vec3& n, float a, float b) {
+                return area_light_sample(L, p, n, a, b, scale, decltype(product)::value);
+              });
+            };
+            if (lights.product_area_sampling) area(std::true_type{});
+            else area(std::false_type{});
             break;
+          }
           case LightKind::Point:
             light_sample(k, u.samples, m, numbers, [L](const Vec3& p, const Vec3&, float, float) { return point_light_sample(L, p); });
             break;
