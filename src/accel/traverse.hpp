@@ -13,44 +13,72 @@
 
 namespace pt {
 
+/// Ize 2013's scale of far distances (DESIGN.md): 1 + 2 * gamma(3).
+inline constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
+
+/// Far-plane distances are computed with reciprocals scaled by this (and tmax by kFarScale), so
+/// that the scale costs no multiply on the node test's dependent chain. Still conservative (Ize
+/// 2013's argument with one more rounding): a far distance t = (b - o) * (inv * s) carries four
+/// roundings, t >= t_exact * s * (1 - u)^4 >= t_exact * (1 + 6u) for s = 1 + 10u (u = 2^-24), while
+/// a near distance carries three, t <= t_exact * (1 + 3u); so a box whose exact near distance is at
+/// most its exact far distance always passes. 1 + 2 * gamma(3) (1 + 6u) would not be enough here.
+inline constexpr float kFarInvScale = 1.0f + 2.0f * gamma(5);
+
 /// Per-ray constants for box tests, computed 4 lanes at a time from the ray's floats (the 4th lane
-/// is scratch).
+/// is scratch). The node test computes (org - bound) * -inv, which equals (bound - org) * inv bit
+/// for bit and lets the bound be the subtraction's memory operand.
 struct BoxRay {
   alignas(16) float org[4], inv[4];
-  int near_idx[3], far_idx[3];
+  /// The origin the far planes are measured from: org, except on an axis whose direction component
+  /// is (nearly) zero, where it moves 2 ulps (at least 1e-10) away from the far plane. A ray lying
+  /// in a face plane of a box (o.x == hi.x, d.x == 0) is then inside that slab for every t, as
+  /// the exact test says, instead of leaving it at t = 0 ((hi - o) * inv = 0 with the finite
+  /// reciprocal); far planes within that distance of the origin count as touched (conservative).
+  alignas(16) float org_far[4];
+  alignas(16) float near_inv[4];  ///< -inv
+  alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
+  uint32_t near_off[3];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ 16)
   BoxRay() = default;
   explicit BoxRay(const Ray& r) {
     const vfloat4 o = vfloat4::load_unaligned(&r.o.x);  // o.xyz, d.x
     vfloat4 d = vfloat4::load_unaligned(&r.d.x);        // d.xyz, tmin
-    // A zero component gets a huge finite reciprocal: (bound - org) * inv is then +-inf or 0,
-    // never the NaN of 0 * inf.
+    // A zero component gets a huge finite reciprocal: (bound - org) * inv is then huge or 0,
+    // never the NaN of 0 * inf (the 0 of a far plane through the origin: org_far).
     const vfloat4 tiny(1e-30f);
-    d = xsimd::select(xsimd::abs(d) < tiny, (d & vfloat4(-0.f)) | tiny, d);
+    const vbool4 flat = xsimd::abs(d) < tiny;
+    d = xsimd::select(flat, (d & vfloat4(-0.f)) | tiny, d);
     const vfloat4 iv = vfloat4(1.0f) / d;
     o.store_aligned(org);
+    const vfloat4 nudge = xsimd::max(xsimd::abs(o) * vfloat4(0x1p-22f), vfloat4(1e-10f)) | (d & vfloat4(-0.f));
+    xsimd::select(flat, o - nudge, o).store_aligned(org_far);
     iv.store_aligned(inv);
+    (-iv).store_aligned(near_inv);
+    (-iv * vfloat4(kFarInvScale)).store_aligned(far_inv);
     const uint32_t neg = lane_mask(iv < vfloat4(0.f));
-    for (int a = 0; a < 3; ++a) {
-      near_idx[a] = 2 * a + int(neg >> a & 1u);
-      far_idx[a] = near_idx[a] ^ 1;
-    }
+    for (uint32_t a = 0; a < 3; ++a) near_off[a] = 32u * a + 16u * (neg >> a & 1u);
   }
 };
 
 /// Distances to the four child boxes; returns the mask of boxes the ray overlaps in [tmin, tmax].
+/// tnear holds the entry distances of those boxes and +inf in the other lanes.
 PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloat4& tnear) {
-  constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
   const vfloat4 ox(br.org[0]), oy(br.org[1]), oz(br.org[2]);
-  const vfloat4 ix(br.inv[0]), iy(br.inv[1]), iz(br.inv[2]);
-  const vfloat4 tx0 = (vfloat4::load_aligned(n.bounds[br.near_idx[0]]) - ox) * ix;
-  const vfloat4 ty0 = (vfloat4::load_aligned(n.bounds[br.near_idx[1]]) - oy) * iy;
-  const vfloat4 tz0 = (vfloat4::load_aligned(n.bounds[br.near_idx[2]]) - oz) * iz;
-  const vfloat4 tx1 = (vfloat4::load_aligned(n.bounds[br.far_idx[0]]) - ox) * ix;
-  const vfloat4 ty1 = (vfloat4::load_aligned(n.bounds[br.far_idx[1]]) - oy) * iy;
-  const vfloat4 tz1 = (vfloat4::load_aligned(n.bounds[br.far_idx[2]]) - oz) * iz;
-  tnear = xsimd::max(xsimd::max(tx0, ty0), xsimd::max(tz0, vfloat4(tmin)));
-  const vfloat4 tfar = xsimd::min(xsimd::min(tx1, ty1), xsimd::min(tz1, vfloat4(tmax))) * vfloat4(kFarScale);
-  return lane_mask(tnear <= tfar);
+  const vfloat4 nx(br.near_inv[0]), ny(br.near_inv[1]), nz(br.near_inv[2]);
+  const vfloat4 fx(br.far_inv[0]), fy(br.far_inv[1]), fz(br.far_inv[2]);
+  const vfloat4 qx(br.org_far[0]), qy(br.org_far[1]), qz(br.org_far[2]);
+  const char* b = reinterpret_cast<const char*>(n.bounds);
+  auto row = [b](uint32_t off) { return vfloat4::load_aligned(reinterpret_cast<const float*>(b + off)); };
+  const vfloat4 tx0 = (ox - row(br.near_off[0])) * nx;
+  const vfloat4 ty0 = (oy - row(br.near_off[1])) * ny;
+  const vfloat4 tz0 = (oz - row(br.near_off[2])) * nz;
+  const vfloat4 tx1 = (qx - row(br.near_off[0] ^ 16u)) * fx;
+  const vfloat4 ty1 = (qy - row(br.near_off[1] ^ 16u)) * fy;
+  const vfloat4 tz1 = (qz - row(br.near_off[2] ^ 16u)) * fz;
+  const vfloat4 tn = xsimd::max(xsimd::max(tx0, ty0), xsimd::max(tz0, vfloat4(tmin)));
+  const vfloat4 tfar = xsimd::min(xsimd::min(tx1, ty1), xsimd::min(tz1, vfloat4(tmax * kFarScale)));
+  const vbool4 hit = tn <= tfar;
+  tnear = xsimd::select(hit, tn, vfloat4(kInf));
+  return lane_mask(hit);
 }
 
 /// Watertight test of one ray against a Tri4 pack: mask of hits in [tmin, tmax], with t and
@@ -175,13 +203,7 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
 template <bool TrisOnly>
 PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
                                            int& sp) {
-  alignas(16) float d[4];
-  tn.store_aligned(d);
-  int first = __builtin_ctz(mask);
-  for (uint32_t m = mask & (mask - 1); m; m &= m - 1) {
-    const int i = __builtin_ctz(m);
-    first = d[i] < d[first] ? i : first;
-  }
+  const int first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
   for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) {
     const int i = __builtin_ctz(m);
     ref_stack[sp] = n.child[i];
@@ -249,7 +271,7 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
 /// One ray's walk through the tree: what closest_hit, any_hit and the stream kernel keep per ray
 /// (the stack of deferred children apart, in a TraversalStack).
 struct RayWalk {
-  Ray ray;
+  const Ray* ray = nullptr;  ///< the caller's ray, which outlives the walk
   BoxRay br;
   WatertightRay wr;
   float tmax = 0.f;  ///< the closest hit's t so far (any hit: the ray's tmax)
@@ -257,7 +279,7 @@ struct RayWalk {
   ChildRef cur = kEmptyChild;
   int sp = 0;
   RayWalk() = default;
-  RayWalk(const Ray& r, ChildRef root) : ray(r), br(r), wr(r.d), tmax(r.tmax), cur(root) {}
+  RayWalk(const Ray& r, ChildRef root) : ray(&r), br(r), wr(r.d), tmax(r.tmax), cur(root) {}
 };
 
 /// One step of a walk: visits w.cur. At a node with hit children it goes on to the nearest (closest
@@ -265,7 +287,10 @@ struct RayWalk {
 /// order, push_nearest_first) and starts loading it; at a leaf, or a node none of whose children is
 /// hit, it tests the leaf and pops the next child (closest hit: the next still in front of the
 /// closest hit). Returns true when the walk is over: stack empty, or (Any) a hit found, hit set.
-template <bool Tris, bool Spheres, bool Any>
+/// PrefetchNext starts loading the node the walk goes on to: the stream kernel's next step for this
+/// ray comes after the other rays' steps; a single ray loads it at once (the prefetch only cost
+/// instructions there: 1.03x the rate without it, building shadow rays).
+template <bool Tris, bool Spheres, bool Any, bool PrefetchNext>
 PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
                               uint64_t& tests, bool& hit) {
   constexpr bool kTrisOnly = Tris && !Spheres;
@@ -273,15 +298,15 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
     const Node4& n = bvh.nodes[w.cur];
     ++nodes;
     vfloat4 tn;
-    const uint32_t mask = intersect_node(n, w.br, w.ray.tmin, w.tmax, tn);
+    const uint32_t mask = intersect_node(n, w.br, w.ray->tmin, w.tmax, tn);
     if (mask) {
       if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
       else if constexpr (Any) w.cur = push_nearest_first<kTrisOnly>(bvh, n, mask, tn, st.ref, w.sp);
       else w.cur = push_hit_children<kTrisOnly>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
-      prefetch_child<kTrisOnly>(bvh, w.cur);
+      if constexpr (PrefetchNext) prefetch_child<kTrisOnly>(bvh, w.cur);
       return false;
     }
-  } else if (leaf_test<Tris, Spheres, Any>(bvh, scene, w.cur, w.ray, w.wr, w.tmax, w.best, tests)) {
+  } else if (leaf_test<Tris, Spheres, Any>(bvh, scene, w.cur, *w.ray, w.wr, w.tmax, w.best, tests)) {
     return hit = true;
   }
   if constexpr (Any) {
@@ -310,7 +335,7 @@ PT_FORCEINLINE Hit walk_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray,
   RayWalk w(ray, bvh.root);
   TraversalStack st;
   uint64_t nodes = 0, tests = 0;
-  while (!walk_step<Tris, Spheres, Any>(bvh, scene, w, st, nodes, tests, hit)) {
+  while (!walk_step<Tris, Spheres, Any, false>(bvh, scene, w, st, nodes, tests, hit)) {
   }
   if constexpr (Stats) {
     c.nodes_visited += nodes;
@@ -389,7 +414,7 @@ void trace_stream(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n
   while (nlive > 0) {
     for (int k = 0; k < L; ++k) {
       bool hit = false;
-      if (!live[k] || !walk_step<Tris, Spheres, Any>(bvh, scene, walk[k], stack[k], nodes, tests, hit)) continue;
+      if (!live[k] || !walk_step<Tris, Spheres, Any, true>(bvh, scene, walk[k], stack[k], nodes, tests, hit)) continue;
       finish(index[k], hit, walk[k].best);
       if (!(live[k] = start(k))) --nlive;
     }
@@ -416,8 +441,7 @@ struct PacketStack {
 template <bool Tris, bool Spheres, bool Any, int K>
 void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   constexpr int N = 4 * K;
-  constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
-  alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
+  alignas(16) float ox[N], oy[N], oz[N], qx[N], qy[N], qz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
   WatertightRay wr[N];
   Hit best[N];
   uint32_t alive = 0;
@@ -425,6 +449,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
     const Ray& r = rays[l < n ? l : 0];
     const BoxRay br(r);
     ox[l] = br.org[0]; oy[l] = br.org[1]; oz[l] = br.org[2];
+    qx[l] = br.org_far[0]; qy[l] = br.org_far[1]; qz[l] = br.org_far[2];
     ix[l] = br.inv[0]; iy[l] = br.inv[1]; iz[l] = br.inv[2];
     tmin[l] = r.tmin;
     tmax[l] = r.tmax;
@@ -481,8 +506,10 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
                           giz = vfloat4::load_aligned(iz + 4 * g);
             const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
                                           xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
-            const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
-                                          xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
+            const vfloat4 gqx = vfloat4::load_aligned(qx + 4 * g), gqy = vfloat4::load_aligned(qy + 4 * g),
+                          gqz = vfloat4::load_aligned(qz + 4 * g);
+            const vfloat4 tf = xsimd::min(xsimd::min((fx - gqx) * gix, (fy - gqy) * giy),
+                                          xsimd::min((fz - gqz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
                                vfloat4(kFarScale);
             m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
             tn.store_aligned(ctn[k] + 4 * g);

@@ -25,4 +25,20 @@ inline uint32_t lane_mask(const vbool4& b) {
 #endif
 }
 
+namespace detail {
+struct SwapPairs {  // lanes 1 0 3 2
+  static constexpr uint32_t get(unsigned i, unsigned) { return i ^ 1u; }
+};
+struct SwapHalves {  // lanes 2 3 0 1
+  static constexpr uint32_t get(unsigned i, unsigned) { return i ^ 2u; }
+};
+}  // namespace detail
+
+/// Bit i set when lane i holds the smallest value of v (two shuffles and two minimums).
+inline uint32_t min_lanes(const vfloat4& v) {
+  using Idx = xsimd::batch<uint32_t, vfloat4::arch_type>;
+  const vfloat4 m = xsimd::min(v, xsimd::swizzle(v, xsimd::make_batch_constant<Idx, detail::SwapPairs>()));
+  return lane_mask(v == xsimd::min(m, xsimd::swizzle(m, xsimd::make_batch_constant<Idx, detail::SwapHalves>())));
+}
+
 }  // namespace pt

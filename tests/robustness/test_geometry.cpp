@@ -320,3 +320,90 @@ TEST_CASE("rays: zero direction components, origins on a box face, NaN direction
   CHECK_FALSE(h0.valid());
   CHECK(tc.rejected_rays - rejected_before == 3);
 }
+
+namespace {
+
+/// The exact slab interval of box [lo, hi] for the float ray (o, d) in long double, per axis; an
+/// axis with d = 0 keeps the whole line when lo <= o <= hi and empties the interval otherwise.
+void exact_slabs(const Vec3& lo, const Vec3& hi, const Vec3& o, const Vec3& d, long double& t0, long double& t1) {
+  t0 = -INFINITY;
+  t1 = INFINITY;
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0.f) {
+      if (o[a] < lo[a] || o[a] > hi[a]) t0 = INFINITY;
+      continue;
+    }
+    long double u = ((long double)lo[a] - o[a]) / d[a], v = ((long double)hi[a] - o[a]) / d[a];
+    if (u > v) std::swap(u, v);
+    t0 = std::max(t0, u);
+    t1 = std::min(t1, v);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("ray/box: the node test never misses a box the exact segment touches (ends on entry, starts at exit, grazes)") {
+  // Segments that end within one float step past the box's entry, start within one step before
+  // its exit, or run in one of its faces: the exact segment touches the box (long double says so
+  // with margin to spare over its own rounding), so the conservative test must pass, for boxes
+  // from 1e-3 to 1e4 in size, 0 to 1e4 away from the origin.
+  size_t cases = 0, missed = 0, skipped = 0;
+  for (int k = 0; k < 200000; ++k) {
+    const float scale = std::pow(10.f, uni(-3.f, 4.f)), off = std::pow(10.f, uni(0.f, 4.f)) * (k & 1 ? 1.f : -1.f);
+    Vec3 lo(uni(-1, 1), uni(-1, 1), uni(-1, 1)), ext(uni(0.01f, 1), uni(0.01f, 1), uni(0.01f, 1));
+    lo = lo * scale + Vec3(off);
+    const Vec3 hi = lo + ext * scale;
+    Ray r;
+    r.o = Vec3(uni(-3, 3), uni(-3, 3), uni(-3, 3)) * scale + Vec3(off);
+    const Vec3 aim = lo + Vec3(uni(), uni(), uni()) * (hi - lo);  // a point of the box
+    r.d = aim - r.o;
+    if (!(glm::length(r.d) > 0.f)) continue;
+    r.d = glm::normalize(r.d);
+    const int kind = k % 4;
+    if (kind == 3) {  // grazing: the ray in the plane of a face
+      const int a = (k / 4) % 3;
+      r.o[a] = (k & 8) ? lo[a] : hi[a];
+      r.d[a] = 0.f;
+      if (r.d == Vec3(0.f)) continue;
+    }
+    long double t0, t1;
+    exact_slabs(lo, hi, r.o, r.d, t0, t1);
+    if (!(t0 <= t1) || t1 < 0) continue;  // the line misses the box, or it lies behind
+    const long double slack = 1e-12L * std::max<long double>(std::fabs(t0), std::fabs(t1));
+    if (kind == 0) {  // the segment ends just past the entry
+      if (t0 <= 0) continue;
+      r.tmin = 0.f;
+      r.tmax = float(t0 + slack);
+      if ((long double)r.tmax < t0 + slack) r.tmax = next_float_up(r.tmax);
+    } else if (kind == 1) {  // the segment starts just before the exit
+      r.tmin = float(t1 - slack);
+      if ((long double)r.tmin > t1 - slack) r.tmin = next_float_down(r.tmin);
+      if (r.tmin < 0.f) continue;
+      r.tmax = kInf;
+    } else {  // a segment that contains the whole interval, or the grazing ray
+      r.tmin = 0.f;
+      r.tmax = kInf;
+    }
+    if (t1 - t0 < slack && kind >= 2) {
+      ++skipped;  // touching a corner or edge only: too close to call in long double
+      continue;
+    }
+    Node4 n;
+    for (int lane = 0; lane < 4; ++lane)
+      for (int a = 0; a < 3; ++a) {
+        // Lane 0 is the box; the others are empty (lo > hi).
+        n.bounds[2 * a][lane] = lane == 0 ? lo[a] : kInf;
+        n.bounds[2 * a + 1][lane] = lane == 0 ? hi[a] : -kInf;
+      }
+    for (int lane = 0; lane < 4; ++lane) n.child[lane] = lane == 0 ? 0u : kEmptyChild;
+    const BoxRay br(r);
+    vfloat4 tnear;
+    const uint32_t mask = intersect_node(n, br, r.tmin, r.tmax, tnear);
+    ++cases;
+    missed += (mask & 1u) == 0;
+    CHECK((mask & ~1u) == 0);  // empty lanes are never hit
+  }
+  MESSAGE(cases << " touching segments tested (" << skipped << " corner cases skipped): " << missed << " missed");
+  CHECK(cases > 100000);
+  CHECK(missed == 0);
+}
