@@ -5,9 +5,11 @@
 #include <array>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <string>
+#include <vector>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -22,11 +24,28 @@ inline bool file_exists(const std::string& p) {
   return ::stat(p.c_str(), &st) == 0;
 }
 
-/// A fresh folder under /tmp, one per call.
+/// The folders temp_dir made, removed with their contents when the test program exits.
+struct TempDirs {
+  std::vector<std::string> dirs;
+  ~TempDirs() {
+    for (const std::string& d : dirs) {
+      std::error_code ec;
+      std::filesystem::remove_all(d, ec);
+    }
+  }
+};
+inline TempDirs& temp_dirs() {
+  static TempDirs t;
+  return t;
+}
+
+/// A fresh folder under /tmp, one per call, gone when the test program exits.
 inline std::string temp_dir() {
   char tmpl[] = "/tmp/pt_test_XXXXXX";
   char* d = ::mkdtemp(tmpl);
-  return d ? std::string(d) : std::string("/tmp");
+  if (!d) return std::string("/tmp");
+  temp_dirs().dirs.push_back(d);
+  return std::string(d);
 }
 
 inline void write_text(const std::string& path, const std::string& text) {
