@@ -1,7 +1,9 @@
 // bench_traverse: the RAYS.md ray sets (primary, diffuse, shadow) through our BVH4 and, when
 // libembree-dev is installed, Embree 3 (rtcIntersect1 / rtcOccluded1, build quality high), in the
 // same run: build time, bytes per triangle, Mrays/s with 1 and 2 threads (median of 5 after a
-// warm-up), our/Embree ratios, and a ray-by-ray agreement check against Embree.
+// warm-up) for each of our ways to trace a set (one ray per call, many rays per call, packets,
+// streams) and for the renderer's choice among them, our/Embree ratios, and a ray-by-ray agreement
+// check against Embree.
 #include "accel/bvh4.hpp"
 #include "accel/traverse.hpp"
 #include "bench_common.hpp"
@@ -188,8 +190,12 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
     std::vector<Ray> rays;
     bool occ;
   } sets[] = {{"primary", to_rays(primary), false}, {"diffuse", to_rays(diffuse), false}, {"shadow", to_rays(shadow), true}};
-  std::printf("%-8s %7s %10s %10s %8s %10s %10s %10s %8s %8s %10s %8s %8s %6s\n", "rays", "threads", "ours Mr/s", "Embree", "ratio", "nodes/ray",
-              "tests/ray", "packet", "pk/ours", "pk/Emb", "stream", "st/ours", "st/Emb", "differ");
+  // Our columns: one ray per call (Accel::closest / occluded), many rays per call with single-ray
+  // walks (closest_many / occluded_many with streams off: the renderer's call for incoherent rays
+  // on trees under Accel::kStreamMinBytes), packets and streams. "kernel" is the renderer's choice
+  // for the set: packets for primary rays, streams or the loop for the others by the tree's size.
+  std::printf("%-8s %7s %9s %9s %6s %9s %6s %9s %6s %9s %6s %-8s %6s %9s %9s %6s\n", "rays", "threads", "Embree", "1/call", "/Emb",
+              "loop", "/Emb", "packets", "/Emb", "streams", "/Emb", "kernel", "/Emb", "nodes/ray", "tests/ray", "differ");
   for (auto& set : sets) {
     const size_t n = set.rays.size();
     std::vector<Hit> hits(n);
@@ -206,43 +212,50 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
           }
         });
       };
-      double our_rate = mrays(n, opt.reps, ours);
+      const double call_rate = mrays(n, opt.reps, ours);
       TraceCounters tot = merge(tc);
       double nodes = double(tot.nodes_visited), tests = double(tot.prim_tests);
       double traced = double(n) * double(opt.reps + 1);
       tc.clear();
-      // Packets of Accel::kPacketRays consecutive rays of the set, and streams (Accel::kStreamSlots
-      // rays interleaved): the same answers ray by ray.
+      // Batches of the set's rays: the loop of single-ray walks, packets of Accel::kPacketRays
+      // consecutive rays, and streams (Accel::kStreamSlots rays interleaved): the same answers and
+      // (loop, streams) the same counters ray by ray.
       struct BatchRun {
         double rate = 0, nodes_per_ray = 0;
-        size_t differ = 0;  ///< rays whose answer differs from the single-ray one
+        size_t differ = 0;  ///< rays whose answer differs from the one-ray-per-call answer
       };
-      auto batched = [&](bool stream) {
+      enum class Kind { loop, packet, stream };
+      auto batched = [&](Kind kind) {
         std::vector<Hit> bh(n);
         std::vector<uint8_t> bo(n);
+        const bool streams_were = accel.streams();
+        accel.set_streams(kind == Kind::stream);
         auto run = [&] {
           tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
             TraceCounters& c = tc.local();
             const Ray* rr = set.rays.data() + r.begin();
             if (set.occ) {
-              if (stream) accel.occluded_stream(rr, r.size(), bo.data() + r.begin(), c);
-              else accel.occluded_packet(rr, r.size(), bo.data() + r.begin(), c);
+              if (kind == Kind::packet) accel.occluded_packet(rr, r.size(), bo.data() + r.begin(), c);
+              else accel.occluded_many(rr, r.size(), bo.data() + r.begin(), c);
             } else {
-              if (stream) accel.closest_stream(rr, r.size(), bh.data() + r.begin(), c);
-              else accel.closest_packet(rr, r.size(), bh.data() + r.begin(), c);
+              if (kind == Kind::packet) accel.closest_packet(rr, r.size(), bh.data() + r.begin(), c);
+              else accel.closest_many(rr, r.size(), bh.data() + r.begin(), c);
             }
           });
         };
         BatchRun b;
         b.rate = mrays(n, opt.reps, run);
+        accel.set_streams(streams_were);
         b.nodes_per_ray = double(merge(tc).nodes_visited) / traced;
         tc.clear();
         for (size_t i = 0; i < n; ++i) b.differ += set.occ ? bo[i] != occ[i] : (bh[i].prim != hits[i].prim || bh[i].t != hits[i].t);
         return b;
       };
-      const BatchRun packet = batched(false), stream = batched(true);
-      if (stream.nodes_per_ray != nodes / traced)
-        std::printf("         stream node count differs from single rays: %.4f vs %.4f\n", stream.nodes_per_ray, nodes / traced);
+      const BatchRun loop = batched(Kind::loop), packet = batched(Kind::packet), stream = batched(Kind::stream);
+      for (const BatchRun* b : {&loop, &stream})
+        if (b->nodes_per_ray != nodes / traced)
+          std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n", b == &loop ? "loop" : "stream",
+                      b->nodes_per_ray, nodes / traced);
       double emb_rate = 0;
 #ifdef PT_HAVE_EMBREE
       std::vector<Hit> eh(n);
@@ -275,9 +288,12 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       }
 #endif
       const double e = emb_rate > 0 ? emb_rate : std::nan("");
-      std::printf("%-8s %7d %10.2f %10.2f %8.2f %10.2f %10.2f %10.2f %8.2f %8.2f %10.2f %8.2f %8.2f %6zu\n", set.name, threads, our_rate, emb_rate,
-                  our_rate / e, nodes / traced, tests / traced, packet.rate, packet.rate / our_rate, packet.rate / e, stream.rate,
-                  stream.rate / our_rate, stream.rate / e, packet.differ + stream.differ);
+      const bool primary = std::strcmp(set.name, "primary") == 0;
+      const char* kernel = primary ? "packets" : accel.streams() ? "streams" : "loop";
+      const double kernel_rate = primary ? packet.rate : accel.streams() ? stream.rate : loop.rate;
+      std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads, emb_rate,
+                  call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e, kernel,
+                  kernel_rate / e, nodes / traced, tests / traced, loop.differ + packet.differ + stream.differ);
       tc.clear();
     }
   }
