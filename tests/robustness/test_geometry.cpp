@@ -346,8 +346,8 @@ TEST_CASE("ray/box: the node test never misses a box the exact segment touches (
   // Segments that end within one float step past the box's entry, start within one step before
   // its exit, or run in one of its faces: the exact segment touches the box (long double says so
   // with margin to spare over its own rounding), so the conservative test must pass, for boxes
-  // from 1e-3 to 1e4 in size, 0 to 1e4 away from the origin.
-  size_t cases = 0, missed = 0, skipped = 0;
+  // from 1e-3 to 1e4 in size, 1 to 1e4 away from the world's origin.
+  size_t cases = 0, missed = 0, skipped = 0, empty_hit = 0;
   for (int k = 0; k < 200000; ++k) {
     const float scale = std::pow(10.f, uni(-3.f, 4.f)), off = std::pow(10.f, uni(0.f, 4.f)) * (k & 1 ? 1.f : -1.f);
     Vec3 lo(uni(-1, 1), uni(-1, 1), uni(-1, 1)), ext(uni(0.01f, 1), uni(0.01f, 1), uni(0.01f, 1));
@@ -401,9 +401,11 @@ TEST_CASE("ray/box: the node test never misses a box the exact segment touches (
     const uint32_t mask = intersect_node(n, br, r.tmin, r.tmax, tnear);
     ++cases;
     missed += (mask & 1u) == 0;
-    CHECK((mask & ~1u) == 0);  // empty lanes are never hit
+    empty_hit += (mask & ~1u) != 0;  // empty lanes are never hit
   }
-  MESSAGE(cases << " touching segments tested (" << skipped << " corner cases skipped): " << missed << " missed");
+  MESSAGE(cases << " touching segments tested (" << skipped << " corner cases skipped): " << missed << " missed, "
+                << empty_hit << " with an empty lane hit");
   CHECK(cases > 100000);
   CHECK(missed == 0);
+  CHECK(empty_hit == 0);
 }
