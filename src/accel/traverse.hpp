@@ -39,17 +39,21 @@ struct BoxRay {
   alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
   uint32_t near_off[3];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ 16)
   BoxRay() = default;
+  /// The reciprocal of d = (d.xyz, scratch) with a huge finite stand-in for (nearly) zero
+  /// components, which are marked in flat: (bound - org) * inv is then huge or 0, never the NaN of
+  /// 0 * inf (the 0 of a far plane through the origin: org_far).
+  static PT_FORCEINLINE vfloat4 safe_inverse(vfloat4 d, vbool4& flat) {
+    const vfloat4 tiny(1e-30f);
+    flat = xsimd::abs(d) < tiny;
+    return vfloat4(1.0f) / xsimd::select(flat, (d & vfloat4(-0.f)) | tiny, d);
+  }
   explicit BoxRay(const Ray& r) {
     const vfloat4 o = vfloat4::load_unaligned(&r.o.x);  // o.xyz, d.x
-    vfloat4 d = vfloat4::load_unaligned(&r.d.x);        // d.xyz, tmin
-    // A zero component gets a huge finite reciprocal: (bound - org) * inv is then huge or 0,
-    // never the NaN of 0 * inf (the 0 of a far plane through the origin: org_far).
-    const vfloat4 tiny(1e-30f);
-    const vbool4 flat = xsimd::abs(d) < tiny;
-    d = xsimd::select(flat, (d & vfloat4(-0.f)) | tiny, d);
-    const vfloat4 iv = vfloat4(1.0f) / d;
+    const vfloat4 d = vfloat4::load_unaligned(&r.d.x);  // d.xyz, tmin
+    vbool4 flat;
+    const vfloat4 iv = safe_inverse(d, flat);
     o.store_aligned(org);
-    const vfloat4 nudge = xsimd::max(xsimd::abs(o) * vfloat4(0x1p-22f), vfloat4(1e-10f)) | (d & vfloat4(-0.f));
+    const vfloat4 nudge = xsimd::max(xsimd::abs(o) * vfloat4(0x1p-22f), vfloat4(1e-10f)) | (iv & vfloat4(-0.f));
     xsimd::select(flat, o - nudge, o).store_aligned(org_far);
     iv.store_aligned(inv);
     (-iv).store_aligned(near_inv);
@@ -441,23 +445,37 @@ struct PacketStack {
 template <bool Tris, bool Spheres, bool Any, int K>
 void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   constexpr int N = 4 * K;
-  alignas(16) float ox[N], oy[N], oz[N], qx[N], qy[N], qz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
+  alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
   WatertightRay wr[N];
   Hit best[N];
   uint32_t alive = 0;
+  bool flat = false;  // a ray with a zero direction component: its far planes need BoxRay::org_far
   for (int l = 0; l < N; ++l) {
     const Ray& r = rays[l < n ? l : 0];
-    const BoxRay br(r);
-    ox[l] = br.org[0]; oy[l] = br.org[1]; oz[l] = br.org[2];
-    qx[l] = br.org_far[0]; qy[l] = br.org_far[1]; qz[l] = br.org_far[2];
-    ix[l] = br.inv[0]; iy[l] = br.inv[1]; iz[l] = br.inv[2];
+    vbool4 fl;
+    alignas(16) float iv[4];
+    BoxRay::safe_inverse(vfloat4::load_unaligned(&r.d.x), fl).store_aligned(iv);
+    flat |= l < n && (lane_mask(fl) & 7u);
+    ox[l] = r.o.x; oy[l] = r.o.y; oz[l] = r.o.z;
+    ix[l] = iv[0]; iy[l] = iv[1]; iz[l] = iv[2];
     tmin[l] = r.tmin;
     tmax[l] = r.tmax;
     wr[l] = WatertightRay(r.d);
     if (l < n && ray_is_valid(r)) alive |= 1u << l;
   }
   // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
-  // rays point into different octants is traced ray by ray.
+  // rays point into different octants, or that holds a ray with a zero direction component (whose
+  // far planes are measured from BoxRay::org_far), is traced ray by ray.
+  auto ray_by_ray = [&] {
+    for (int l = 0; l < n; ++l) {
+      if constexpr (Any) occluded[l] = any_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+      else hits[l] = closest_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+    }
+  };
+  if (flat) {
+    ray_by_ray();
+    return;
+  }
   int near_idx[3], far_idx[3];
   if (alive) {
     const int leader = __builtin_ctz(alive);
@@ -468,10 +486,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
       far_idx[a] = 2 * a + 1 - neg;
       for (uint32_t m = alive; m; m &= m - 1)
         if ((inv[a][__builtin_ctz(m)] < 0.f) != neg) {
-          for (int l = 0; l < n; ++l) {
-            if constexpr (Any) occluded[l] = any_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
-            else hits[l] = closest_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
-          }
+          ray_by_ray();
           return;
         }
     }
@@ -506,10 +521,8 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
                           giz = vfloat4::load_aligned(iz + 4 * g);
             const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
                                           xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
-            const vfloat4 gqx = vfloat4::load_aligned(qx + 4 * g), gqy = vfloat4::load_aligned(qy + 4 * g),
-                          gqz = vfloat4::load_aligned(qz + 4 * g);
-            const vfloat4 tf = xsimd::min(xsimd::min((fx - gqx) * gix, (fy - gqy) * giy),
-                                          xsimd::min((fz - gqz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
+            const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
+                                          xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
                                vfloat4(kFarScale);
             m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
             tn.store_aligned(ctn[k] + 4 * g);
