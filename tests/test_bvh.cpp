@@ -386,7 +386,8 @@ TEST_CASE("packet traversal gives every ray the single-ray answer") {
     return hits;
   };
   // Coherent rays: a pinhole camera's grid (rays of one packet share an octant), with a
-  // count that is not a multiple of the packet size, a NaN ray and a shortened ray among them.
+  // count that is not a multiple of the packet size, a NaN ray and a shortened ray among them; the
+  // centre column and row have zero direction components (their packets go ray by ray).
   Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
   Bvh4 bb = build_bvh4(bunny);
   const Bounds3 box = bunny.bounds();
