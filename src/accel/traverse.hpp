@@ -28,14 +28,14 @@ inline constexpr float kFarInvScale = 1.0f + 2.0f * gamma(5);
 /// is scratch). The node test computes (org - bound) * -inv, which equals (bound - org) * inv bit
 /// for bit and lets the bound be the subtraction's memory operand.
 struct BoxRay {
-  alignas(16) float org[4], inv[4];
+  alignas(16) float org[4];
   /// The origin the far planes are measured from: org, except on an axis whose direction component
   /// is (nearly) zero, where it moves 2 ulps (at least 1e-10) away from the far plane. A ray lying
   /// in a face plane of a box (o.x == hi.x, d.x == 0) is then inside that slab for every t, as
   /// the exact test says, instead of leaving it at t = 0 ((hi - o) * inv = 0 with the finite
   /// reciprocal); far planes within that distance of the origin count as touched (conservative).
   alignas(16) float org_far[4];
-  alignas(16) float near_inv[4];  ///< -inv
+  alignas(16) float near_inv[4];  ///< -inv, inv the direction's reciprocal (safe_inverse)
   alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
   uint32_t near_off[3];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ 16)
   BoxRay() = default;
@@ -55,7 +55,6 @@ struct BoxRay {
     o.store_aligned(org);
     const vfloat4 nudge = xsimd::max(xsimd::abs(o) * vfloat4(0x1p-22f), vfloat4(1e-10f)) | (iv & vfloat4(-0.f));
     xsimd::select(flat, o - nudge, o).store_aligned(org_far);
-    iv.store_aligned(inv);
     (-iv).store_aligned(near_inv);
     (-iv * vfloat4(kFarInvScale)).store_aligned(far_inv);
     const uint32_t neg = lane_mask(iv < vfloat4(0.f));
@@ -217,8 +216,9 @@ PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint
 }
 
 /// Entry distances are rounded like exit distances; culling against the closest hit allows for it
-/// so that hits at equal t (shared edges) in another subtree are still found (tie rule).
-inline constexpr float kCullScale = 1.0f + 2.0f * gamma(3);
+/// with the same factor so that hits at equal t (shared edges) in another subtree are still found
+/// (tie rule).
+inline constexpr float kCullScale = kFarScale;
 
 /// The leaf record every leaf of a triangle-only tree shares: one pack, no spheres.
 inline constexpr LeafRecord kOnePackLeaf{0, 1, 0, 0};
