@@ -357,8 +357,8 @@ TEST_CASE("spatial splits: within budget, valid, equal to brute force; off gives
   REQUIRE(bvh.stats.split_refs > 0);
   REQUIRE(validate_bvh4(bvh, s) == "");
   Bvh4 broken = bvh;
-  uint32_t victim = broken.tri_packs[0].prim[0];
-  for (Tri4& p : broken.tri_packs)
+  uint32_t victim = broken.tri_packs()[0].prim[0];
+  for (Tri4& p : broken.tri_packs())
     for (uint32_t& id : p.prim)
       if (id == victim) id = kNoHit;
   CHECK(validate_bvh4(broken, s) != "");
@@ -511,7 +511,7 @@ TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
   s.finalize();
   auto mixed_leaves = [&](const Bvh4& bvh) {
     int mixed = 0;
-    for (const Tri4& p : bvh.tri_packs) {
+    for (const Tri4& p : bvh.tri_packs()) {
       std::set<uint32_t> walls;
       for (uint32_t id : p.prim)
         if (id != kNoHit && id >= first_wall) walls.insert((id - first_wall) / 2);

@@ -14,7 +14,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstring>
 #include <functional>
+#include <stdexcept>
 
 namespace pt {
 
@@ -528,6 +530,42 @@ class Builder {
 
 }  // namespace
 
+bool Bvh4::valid_ref(ChildRef c) const {
+  if (c == kEmptyChild) return false;
+  const size_t r = c & ~kLeafBit;
+  if (!(c & kLeafBit)) return r % kNodeUnits == 0 && r / kNodeUnits < node_count_;
+  return leaves_are_packs() ? valid_pack(uint32_t(r)) : r < leaves.size();
+}
+
+bool Bvh4::valid_pack(uint32_t ref) const {
+  const size_t off = size_t(ref) * kRefUnit;
+  return off >= pack_offset() && (off - pack_offset()) % sizeof(Tri4) == 0 && (off - pack_offset()) / sizeof(Tri4) < pack_count_;
+}
+
+void Bvh4::set_storage(std::vector<Node4>&& nodes, const std::vector<Tri4>& packs) {
+  const size_t bytes = nodes.size() * sizeof(Node4) + packs.size() * sizeof(Tri4);
+  // References are 31 bits of kRefUnit-byte units (kLeafBit apart; kEmptyChild is all ones).
+  if (bytes / kRefUnit >= size_t(kLeafBit - 1) || leaves.size() >= size_t(kLeafBit - 1))
+    throw std::length_error("BVH4 of " + std::to_string(bytes >> 20) + " MiB: references address at most 16 GiB");
+  node_count_ = nodes.size();
+  pack_count_ = packs.size();
+  storage_.assign((bytes + sizeof(Line) - 1) / sizeof(Line), Line{});
+  unsigned char* out = storage_.empty() ? nullptr : storage_.data()->b;
+  auto rewrite = [&](ChildRef c) {
+    if (c == kEmptyChild) return c;
+    if (!(c & kLeafBit)) return node_ref(c);
+    return leaves_are_packs() ? (kLeafBit | pack_ref(leaves[c & ~kLeafBit].tri_first)) : c;
+  };
+  for (Node4& n : nodes)
+    for (ChildRef& c : n.child) c = rewrite(c);
+  root = rewrite(root);
+  if (!nodes.empty()) std::memcpy(out, nodes.data(), nodes.size() * sizeof(Node4));
+  if (!packs.empty()) std::memcpy(out + pack_offset(), packs.data(), packs.size() * sizeof(Tri4));
+  for (LeafRecord& L : leaves) L.tri_first = pack_ref(L.tri_first);
+  nodes.clear();
+  nodes.shrink_to_fit();
+}
+
 size_t BuildStats::bytes() const {
   return nodes * sizeof(Node4) + leaves * sizeof(LeafRecord) + tri_packs * sizeof(Tri4);
 }
@@ -575,15 +613,15 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   Builder builder(scene, opt, all.box);
   Subtree tree;
   bvh.root = builder.build(all, 0, tree);
-  bvh.nodes = std::move(tree.nodes);
 
   // Leaf packs: triangles in Tri4 packs, spheres listed after them.
   bvh.leaves.reserve(tree.leaf_spans.size());
   size_t leaf_refs = 0;
   std::vector<uint32_t> tris;
+  std::vector<Tri4> packs;
   for (const auto& span : tree.leaf_spans) {
     LeafRecord rec;
-    rec.tri_first = uint32_t(bvh.tri_packs.size());
+    rec.tri_first = uint32_t(packs.size());
     rec.sph_first = uint32_t(bvh.sphere_order.size());
     tris.clear();
     for (uint32_t i = span.first; i < span.second; ++i) {
@@ -605,37 +643,38 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
           for (int ax = 0; ax < 3; ++ax) p.v[vi][ax][lane] = v[vi][ax];
         p.prim[lane] = used ? t : kNoHit;
       }
-      bvh.tri_packs.push_back(p);
+      packs.push_back(p);
       ++rec.tri_count;
     }
     rec.sph_count = uint16_t(bvh.sphere_order.size() - rec.sph_first);
     bvh.leaves.push_back(rec);
   }
   bvh.stats.split_refs = leaf_refs - nt;
+  bvh.set_storage(std::move(tree.nodes), packs);
 
   // Statistics: depth, SAH cost (traversal 1 per node, 1 per leaf pack), leaf sizes.
   BuildStats& st = bvh.stats;
-  st.nodes = bvh.nodes.size();
+  st.nodes = bvh.nodes().size();
   st.leaves = bvh.leaves.size();
-  st.tri_packs = bvh.tri_packs.size();
+  st.tri_packs = bvh.tri_packs().size();
   const double root_area = std::max(1e-300, half_area_d(bvh.bounds));
   size_t leaf_prims = 0;
   std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
     st.depth = std::max(st.depth, d);
     double rel = half_area_d(b) / root_area;
     if (c & kLeafBit) {
-      const LeafRecord& L = bvh.leaves[c & ~kLeafBit];
+      const LeafRecord& L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
       int n = 0;
       for (uint32_t k = 0; k < L.tri_count; ++k)
-        for (int lane = 0; lane < 4; ++lane) n += bvh.tri_packs[L.tri_first + k].prim[lane] != kNoHit;
+        for (int lane = 0; lane < 4; ++lane) n += bvh.pack(L.tri_first + k * kPackUnits).prim[lane] != kNoHit;
       n += L.sph_count;
       leaf_prims += size_t(n);
       st.max_leaf_prims = std::max(st.max_leaf_prims, n);
       return;
     }
     st.sah_cost += rel;
-    const Node4& n = bvh.nodes[c];
+    const Node4& n = bvh.node(c);
     for (int i = 0; i < 4; ++i) {
       if (n.child[i] == kEmptyChild) continue;
       Bounds3 cb;
@@ -665,12 +704,13 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
   std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
     if (!err.empty()) return;
     if (d > 200) { err = "depth above 200"; return; }
+    if (!bvh.valid_ref(c)) { err = (c & kLeafBit) ? "leaf reference out of range" : "node reference out of range"; return; }
     if (c & kLeafBit) {
-      uint32_t li = c & ~kLeafBit;
-      if (li >= bvh.leaves.size()) { err = "leaf index out of range"; return; }
-      const LeafRecord& L = bvh.leaves[li];
+      const LeafRecord& L = bvh.leaf(c);
       for (uint32_t k = 0; k < L.tri_count; ++k) {
-        const Tri4& p = bvh.tri_packs[L.tri_first + k];
+        const uint32_t pr = L.tri_first + k * kPackUnits;
+        if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }
+        const Tri4& p = bvh.pack(pr);
         for (int lane = 0; lane < 4; ++lane) {
           uint32_t t = p.prim[lane];
           if (t == kNoHit) continue;
@@ -704,8 +744,7 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
       }
       return;
     }
-    if (c >= bvh.nodes.size()) { err = "node index out of range"; return; }
-    const Node4& n = bvh.nodes[c];
+    const Node4& n = bvh.node(c);
     for (int i = 0; i < 4; ++i) {
       for (int k = 0; k < 6; ++k)
         if (std::isnan(n.bounds[k][i])) { err = "NaN in a node box"; return; }

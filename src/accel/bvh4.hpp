@@ -3,14 +3,21 @@
 #include "core/math.hpp"
 #include "scene/scene.hpp"
 
+#include <string>
 #include <vector>
 
 namespace pt {
 
-/// A child reference: a node index, or (kLeafBit | leaf index), or kEmptyChild.
+/// A child reference: where the child lies in the tree's storage (Bvh4::node, Bvh4::pack), in units
+/// of kRefUnit bytes: a node, or (kLeafBit | its Tri4 pack) in triangle-only trees; in trees with
+/// spheres (kLeafBit | leaf index); or kEmptyChild. Offsets into one block rather than indices into
+/// two arrays: the walk adds a reference to one base pointer, scaled by the addressing mode, where
+/// indices took a multiply and a second base register per step (building's shadow rays, trace_rays
+/// -t 1 alternating on one core: 1.063x the rate, median of 8).
 using ChildRef = uint32_t;
 inline constexpr ChildRef kLeafBit = 0x80000000u;
 inline constexpr ChildRef kEmptyChild = 0xffffffffu;
+inline constexpr size_t kRefUnit = 8;
 
 /// Four children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (4 lanes each),
 /// so a ray picks its near/far planes by octant with an index (near x = bounds[sign_x]).
@@ -27,9 +34,24 @@ struct alignas(16) Tri4 {
   float v[3][3][4];
   uint32_t prim[4];
 };
+inline constexpr uint32_t kNodeUnits = sizeof(Node4) / kRefUnit;  ///< a node's size in ChildRef units
+inline constexpr uint32_t kPackUnits = sizeof(Tri4) / kRefUnit;   ///< a pack's size in ChildRef units
+static_assert(sizeof(Node4) % kRefUnit == 0 && sizeof(Tri4) % kRefUnit == 0, "references address whole nodes and packs");
+
+/// A view of n consecutive T (the tree's nodes or packs).
+template <class T>
+struct Span {
+  T* ptr = nullptr;
+  size_t count = 0;
+  T* begin() const { return ptr; }
+  T* end() const { return ptr + count; }
+  size_t size() const { return count; }
+  bool empty() const { return count == 0; }
+  T& operator[](size_t i) const { return ptr[i]; }
+};
 
 struct LeafRecord {
-  uint32_t tri_first = 0;  ///< first Tri4 pack
+  uint32_t tri_first = 0;  ///< the first Tri4 pack, as a reference (Bvh4::pack); the others follow it
   uint16_t tri_count = 0;  ///< number of Tri4 packs
   uint16_t sph_count = 0;  ///< number of spheres
   uint32_t sph_first = 0;  ///< first entry of sphere_order
@@ -69,14 +91,47 @@ struct BuildOptions {
 };
 
 struct Bvh4 {
-  std::vector<Node4> nodes;
   std::vector<LeafRecord> leaves;
-  std::vector<Tri4> tri_packs;
   std::vector<uint32_t> sphere_order;  ///< sphere indices, grouped by leaf
   ChildRef root = kEmptyChild;
   Bounds3 bounds;
   BuildStats stats;
   bool has_tris = false, has_spheres = false;
+
+  /// The node or pack a reference addresses (without kLeafBit for packs).
+  const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(c) * kRefUnit); }
+  const Tri4& pack(uint32_t ref) const { return *reinterpret_cast<const Tri4*>(base() + size_t(ref) * kRefUnit); }
+  /// Nodes and packs by index (node 0 is the root when the tree has nodes), for checks and statistics.
+  Span<const Node4> nodes() const { return {reinterpret_cast<const Node4*>(base()), node_count_}; }
+  Span<const Tri4> tri_packs() const { return {reinterpret_cast<const Tri4*>(base() + pack_offset()), pack_count_}; }
+  Span<Tri4> tri_packs() { return {reinterpret_cast<Tri4*>(const_cast<unsigned char*>(base()) + pack_offset()), pack_count_}; }
+  /// References of node i and pack j, and back.
+  static ChildRef node_ref(size_t i) { return ChildRef(i * kNodeUnits); }
+  uint32_t pack_ref(size_t j) const { return uint32_t((pack_offset() + j * sizeof(Tri4)) / kRefUnit); }
+  static size_t node_index(ChildRef c) { return c / kNodeUnits; }
+  /// Whether leaf references address their pack (triangle-only trees) rather than a LeafRecord.
+  bool leaves_are_packs() const { return has_tris && !has_spheres; }
+  /// The leaf record of a leaf reference (kLeafBit set), in either encoding.
+  const LeafRecord& leaf(ChildRef c) const {
+    const uint32_t r = c & ~kLeafBit;
+    return leaves[leaves_are_packs() ? (size_t(r) * kRefUnit - pack_offset()) / sizeof(Tri4) : r];
+  }
+  /// Whether c is a reference this tree can follow (a node's or, with kLeafBit, a leaf's).
+  bool valid_ref(ChildRef c) const;
+  bool valid_pack(uint32_t ref) const;  ///< whether ref addresses a pack
+  /// Stores nodes and packs in one block (nodes first) and rewrites the references of nodes, root
+  /// and leaf records, given as indices (node i; kLeafBit | leaf index; LeafRecord::tri_first a
+  /// pack index), into references. Throws std::length_error beyond what 31-bit references address.
+  void set_storage(std::vector<Node4>&& nodes, const std::vector<Tri4>& packs);
+
+ private:
+  struct alignas(64) Line {
+    unsigned char b[64];
+  };
+  std::vector<Line> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
+  size_t node_count_ = 0, pack_count_ = 0;
+  const unsigned char* base() const { return storage_.empty() ? nullptr : storage_.data()->b; }
+  size_t pack_offset() const { return node_count_ * sizeof(Node4); }
 };
 
 /// Build over the scene's triangles and spheres; with tri_mask, only triangles whose entry is

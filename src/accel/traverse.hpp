@@ -137,11 +137,11 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
 template <bool TrisOnly>
 PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
   if (!(c & kLeafBit)) {
-    const char* p = reinterpret_cast<const char*>(&bvh.nodes[c]);
+    const char* p = reinterpret_cast<const char*>(&bvh.node(c));
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
   } else if constexpr (TrisOnly) {
-    const char* p = reinterpret_cast<const char*>(&bvh.tri_packs[c & ~kLeafBit]);
+    const char* p = reinterpret_cast<const char*>(&bvh.pack(c & ~kLeafBit));
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
     __builtin_prefetch(p + 128);
@@ -234,12 +234,12 @@ struct TraversalStack {
 template <bool Tris, bool Spheres, bool Any>
 PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
                               float& tmax, Hit& best, uint64_t& tests) {
-  // Triangle-only trees hold one Tri4 pack per leaf, stored at the leaf's index.
-  const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaves[leaf & ~kLeafBit];
+  // Triangle-only trees hold one Tri4 pack per leaf, which the leaf's reference addresses.
+  const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaf(leaf);
   const uint32_t first = (Tris && !Spheres) ? (leaf & ~kLeafBit) : L.tri_first;
   if constexpr (Tris) {
     for (uint32_t k = 0; k < L.tri_count; ++k) {
-      const Tri4& p = bvh.tri_packs[first + k];
+      const Tri4& p = bvh.pack(first + k * kPackUnits);
       alignas(16) float t[4], b1[4], b2[4];
       uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
       for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
@@ -299,7 +299,7 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
                               uint64_t& tests, bool& hit) {
   constexpr bool kTrisOnly = Tris && !Spheres;
   if (!(w.cur & kLeafBit)) {
-    const Node4& n = bvh.nodes[w.cur];
+    const Node4& n = bvh.node(w.cur);
     ++nodes;
     vfloat4 tn;
     const uint32_t mask = intersect_node(n, w.br, w.ray->tmin, w.tmax, tn);
@@ -500,7 +500,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
     uint32_t cur_mask = alive;
     while (true) {
       if (!(cur & kLeafBit)) {
-        const Node4& nd = bvh.nodes[cur];
+        const Node4& nd = bvh.node(cur);
         nodes += uint64_t(__builtin_popcount(cur_mask));
         ChildRef cref[4];
         uint32_t cmask[4];
@@ -595,7 +595,7 @@ class Accel {
  public:
   /// generic: always the triangle+sphere kernel (to measure what specialization saves).
   Accel(const Scene& scene, const Bvh4& bvh, bool generic = false) : scene_(&scene), bvh_(&bvh) {
-    if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs.size() != bvh.leaves.size())
+    if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs().size() != bvh.leaves.size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
     stream_ = bvh.stats.bytes() >= kStreamMinBytes;
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
