@@ -171,8 +171,8 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n", opt.reps,
               our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
   Accel accel(mesh, bvh);
-  std::printf("renderer's kernel for incoherent rays: %s (tree %.1f MiB; streams from %.0f MiB)\n", accel.streams() ? "streams" : "single rays",
-              double(bvh.stats.bytes()) / double(1 << 20), double(Accel::kStreamMinBytes) / double(1 << 20));
+  std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays: the loop or streams, whichever measures faster per kind of query\n",
+              double(bvh.stats.bytes()) / double(1 << 20));
 #ifdef PT_HAVE_EMBREE
   EmbreeScene es;
   es.accel = opt.embree_accel;
@@ -191,9 +191,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
     bool occ;
   } sets[] = {{"primary", to_rays(primary), false}, {"diffuse", to_rays(diffuse), false}, {"shadow", to_rays(shadow), true}};
   // Our columns: one ray per call (Accel::closest / occluded), many rays per call with single-ray
-  // walks (closest_many / occluded_many with streams off: the renderer's call for incoherent rays
-  // on trees under Accel::kStreamMinBytes), packets and streams. "kernel" is the renderer's choice
-  // for the set: packets for primary rays, streams or the loop for the others by the tree's size.
+  // walks (closest_many / occluded_many with streams off), packets and streams. "kernel" is the
+  // renderer's call for the set: packets for primary rays, and for the others closest_many /
+  // occluded_many in the tuned mode (the tuner measured afresh in the warm-up: it picks the loop or
+  // streams on these rays, and its label says which).
   std::printf("%-8s %7s %9s %9s %6s %9s %6s %9s %6s %9s %6s %-8s %6s %9s %9s %6s\n", "rays", "threads", "Embree", "1/call", "/Emb",
               "loop", "/Emb", "packets", "/Emb", "streams", "/Emb", "kernel", "/Emb", "nodes/ray", "tests/ray", "differ");
   for (auto& set : sets) {
@@ -224,12 +225,15 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         double rate = 0, nodes_per_ray = 0;
         size_t differ = 0;  ///< rays whose answer differs from the one-ray-per-call answer
       };
-      enum class Kind { loop, packet, stream };
+      enum class Kind { loop, packet, stream, tuned };
       auto batched = [&](Kind kind) {
         std::vector<Hit> bh(n);
         std::vector<uint8_t> bo(n);
-        const bool streams_were = accel.streams();
-        accel.set_streams(kind == Kind::stream);
+        const Accel::StreamMode mode_was = accel.stream_mode();
+        accel.set_stream_mode(kind == Kind::stream ? Accel::StreamMode::on
+                              : kind == Kind::tuned ? Accel::StreamMode::tuned
+                                                    : Accel::StreamMode::off);
+        accel.retune();
         auto run = [&] {
           tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
             TraceCounters& c = tc.local();
@@ -245,16 +249,19 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         };
         BatchRun b;
         b.rate = mrays(n, opt.reps, run);
-        accel.set_streams(streams_were);
+        accel.set_stream_mode(mode_was);
         b.nodes_per_ray = double(merge(tc).nodes_visited) / traced;
         tc.clear();
         for (size_t i = 0; i < n; ++i) b.differ += set.occ ? bo[i] != occ[i] : (bh[i].prim != hits[i].prim || bh[i].t != hits[i].t);
         return b;
       };
       const BatchRun loop = batched(Kind::loop), packet = batched(Kind::packet), stream = batched(Kind::stream);
-      for (const BatchRun* b : {&loop, &stream})
+      const bool primary = std::strcmp(set.name, "primary") == 0;
+      const BatchRun tuned = primary ? packet : batched(Kind::tuned);
+      const std::string tuned_kernel = accel.incoherent_kernel(set.occ);
+      for (const BatchRun* b : {&loop, &stream, &tuned})
         if (b->nodes_per_ray != nodes / traced)
-          std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n", b == &loop ? "loop" : "stream",
+          std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n", b == &loop ? "loop" : b == &stream ? "stream" : "tuned",
                       b->nodes_per_ray, nodes / traced);
       double emb_rate = 0;
 #ifdef PT_HAVE_EMBREE
@@ -288,12 +295,11 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       }
 #endif
       const double e = emb_rate > 0 ? emb_rate : std::nan("");
-      const bool primary = std::strcmp(set.name, "primary") == 0;
-      const char* kernel = primary ? "packets" : accel.streams() ? "streams" : "loop";
-      const double kernel_rate = primary ? packet.rate : accel.streams() ? stream.rate : loop.rate;
+      // The tuner's label after the run: "tuned: loop" or "tuned: streams" (the kind it chose).
+      const std::string kernel = primary ? "packets" : tuned_kernel.substr(tuned_kernel.find(' ') + 1);
       std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads, emb_rate,
-                  call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e, kernel,
-                  kernel_rate / e, nodes / traced, tests / traced, loop.differ + packet.differ + stream.differ);
+                  call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e, kernel.c_str(),
+                  tuned.rate / e, nodes / traced, tests / traced, loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ));
       tc.clear();
     }
   }

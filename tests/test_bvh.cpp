@@ -567,3 +567,89 @@ TEST_CASE("the size axis: CBbunny's walls apart from the bunny, fewer nodes for 
   CHECK(c_on.nodes_visited < c_off.nodes_visited);
   check_scene(s, 20000, 29);
 }
+
+TEST_CASE("the kernel tuner picks the faster kernel by time per ray and measures again after serving") {
+  auto run = [](uint64_t ns0, uint64_t ns1) {
+    KernelTuner t;
+    constexpr uint64_t kRays = 1000;
+    uint64_t calls[2] = {0, 0}, warm = 0;
+    int guard = 0;
+    while (t.choice() < 0 && ++guard < 100000) {
+      KernelTuner::Phase ph;
+      const int k = t.pick(ph);
+      REQUIRE((k == 0 || k == 1));
+      warm += ph == KernelTuner::Phase::warmup;
+      if (ph == KernelTuner::Phase::trial) ++calls[k];
+      t.report(k, ph, kRays, k == 0 ? ns0 : ns1);
+    }
+    CHECK(warm == KernelTuner::kWarmupCalls);
+    // Both kernels were measured on at least kTrialRays rays, neither far more than the other.
+    CHECK(calls[0] * kRays >= KernelTuner::kTrialRays);
+    CHECK(calls[1] * kRays >= KernelTuner::kTrialRays);
+    CHECK(calls[0] < 3 * calls[1]);
+    CHECK(calls[1] < 3 * calls[0]);
+    const int chosen = t.choice();
+    // Serving: the choice holds until kServeRays rays, then the tuner measures again.
+    uint64_t served = 0;
+    while (t.choice() == chosen && served < 2 * KernelTuner::kServeRays) {
+      KernelTuner::Phase ph;
+      const int k = t.pick(ph);
+      CHECK(ph == KernelTuner::Phase::serve);
+      CHECK(k == chosen);
+      t.report(k, ph, kRays, 1);
+      served += kRays;
+    }
+    CHECK(served >= KernelTuner::kServeRays);
+    CHECK(served < KernelTuner::kServeRays + 2 * kRays);
+    CHECK(t.choice() == -1);
+    return chosen;
+  };
+  CHECK(run(300, 100) == 1);  // kernel 1 three times as fast
+  CHECK(run(100, 300) == 0);
+  CHECK(run(1000, 970) == 1);  // 3% apart: the faster one
+  CHECK(run(1000, 990) == 0);  // 1% apart, within KernelTuner::kMargin: the default
+}
+
+TEST_CASE("tuned incoherent-ray calls give every ray the single-ray answer, with the same counters") {
+  Scene building = load_dae(test::shared_scene("keenan/building.dae"));
+  const Bvh4 bvh = build_bvh4(building);
+  Accel acc(building, bvh);
+  REQUIRE(acc.stream_mode() == Accel::StreamMode::tuned);  // the default
+  CHECK(std::string(acc.incoherent_kernel(false)) == "tuning");
+  const std::vector<Ray> rays = random_rays(building, 20000, 53);
+  TraceCounters single, tuned;
+  std::vector<Hit> sh(rays.size());
+  std::vector<uint8_t> so(rays.size());
+  for (size_t i = 0; i < rays.size(); ++i) {
+    sh[i] = acc.closest(rays[i], single);
+    so[i] = acc.occluded(rays[i], single);
+  }
+  // Enough calls of 256 rays for the tuners to finish their trial: 6 passes over the rays.
+  size_t hit_diff = 0, occ_diff = 0;
+  constexpr int kPasses = 6;
+  for (int pass = 0; pass < kPasses; ++pass) {
+    for (size_t i = 0; i < rays.size(); i += 256) {
+      const size_t m = std::min<size_t>(256, rays.size() - i);
+      Hit h[256];
+      uint8_t o[256];
+      acc.closest_many(rays.data() + i, m, h, tuned);
+      acc.occluded_many(rays.data() + i, m, o, tuned);
+      for (size_t j = 0; j < m; ++j) {
+        hit_diff += h[j].prim != sh[i + j].prim || h[j].t != sh[i + j].t || h[j].b1 != sh[i + j].b1 || h[j].b2 != sh[i + j].b2;
+        occ_diff += o[j] != so[i + j];
+      }
+    }
+  }
+  CHECK(hit_diff == 0);
+  CHECK(occ_diff == 0);
+  CHECK(tuned.nodes_visited == kPasses * single.nodes_visited);
+  CHECK(tuned.prim_tests == kPasses * single.prim_tests);
+  const std::string ck = acc.incoherent_kernel(false), ak = acc.incoherent_kernel(true);
+  MESSAGE("tuned kernels on building's random rays: closest " << ck << ", any " << ak);
+  CHECK((ck == "tuned: loop" || ck == "tuned: streams"));
+  CHECK((ak == "tuned: loop" || ak == "tuned: streams"));
+  acc.retune();
+  CHECK(std::string(acc.incoherent_kernel(true)) == "tuning");
+  acc.set_streams(true);
+  CHECK(std::string(acc.incoherent_kernel(true)) == "streams");
+}

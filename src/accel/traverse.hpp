@@ -8,7 +8,10 @@
 #include "core/simd.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cstring>
+#include <mutex>
 #include <stdexcept>
 
 namespace pt {
@@ -590,6 +593,73 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
   }
 }
 
+/// Picks, for one kind of query, the faster of two kernels that give every ray the same answer, by
+/// timing the calls themselves (online autotuning, as FFTW's planner measures its candidates): each
+/// call runs one of the two, by a hash of the call's number (so that neither a thread nor a
+/// periodic pattern of calls favours one), until each has traced kTrialRays rays after a warm-up
+/// of kWarmupCalls calls; then the one with less time per ray serves kServeRays rays, and a new
+/// trial starts (the rays' mix changes during a render). Kernel 0 is the default: kernel 1 is
+/// chosen only when it takes under 1 - kMargin of kernel 0's time per ray, so that near ties, where
+/// timing noise decides, keep the default (a building render, whose two kernels are 2.5% apart, ran
+/// 1.015x as long tuned without the margin as with streams off). Only the speed depends on the
+/// timing: both kernels give the same answers and count the same work, so images and counters do not.
+class KernelTuner {
+ public:
+  static constexpr uint64_t kWarmupCalls = 8, kTrialRays = uint64_t(1) << 15, kServeRays = uint64_t(1) << 23;
+  static constexpr double kMargin = 0.02;
+  enum class Phase { warmup, trial, serve };
+  /// The kernel (0 or 1) for the next call, and the phase it runs in.
+  int pick(Phase& phase) const {
+    const int c = choice_.load(std::memory_order_acquire);
+    if (c >= 0) {
+      phase = Phase::serve;
+      return c;
+    }
+    const uint64_t n = calls_.fetch_add(1, std::memory_order_relaxed);
+    phase = n < kWarmupCalls ? Phase::warmup : Phase::trial;
+    uint64_t z = n + 0x9e3779b97f4a7c15ull;  // splitmix64's finalizer (Steele et al. 2014)
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    return int((z ^ (z >> 31)) & 1u);
+  }
+  /// What a call of kernel k in phase took: rays and nanoseconds.
+  void report(int k, Phase phase, uint64_t rays, uint64_t ns) const {
+    if (phase == Phase::warmup) return;
+    if (phase == Phase::serve) {
+      if (served_.fetch_add(rays, std::memory_order_relaxed) + rays >= kServeRays) retune();
+      return;
+    }
+    ns_[k].fetch_add(ns, std::memory_order_relaxed);
+    const uint64_t mine = rays_[k].fetch_add(rays, std::memory_order_relaxed) + rays;
+    if (mine < kTrialRays || rays_[k ^ 1].load(std::memory_order_relaxed) < kTrialRays) return;
+    std::lock_guard<std::mutex> lock(m_);
+    if (choice_.load(std::memory_order_relaxed) >= 0) return;
+    // Time per ray: ns1 / rays1 < (1 - kMargin) ns0 / rays0.
+    const double t0 = double(ns_[0].load()) * double(rays_[1].load()), t1 = double(ns_[1].load()) * double(rays_[0].load());
+    served_.store(0, std::memory_order_relaxed);
+    choice_.store(t1 < (1.0 - kMargin) * t0 ? 1 : 0, std::memory_order_release);
+  }
+  /// Forgets the choice: the next calls measure again.
+  void retune() const {
+    std::lock_guard<std::mutex> lock(m_);
+    for (int k = 0; k < 2; ++k) {
+      ns_[k].store(0, std::memory_order_relaxed);
+      rays_[k].store(0, std::memory_order_relaxed);
+    }
+    calls_.store(0, std::memory_order_relaxed);
+    served_.store(0, std::memory_order_relaxed);
+    choice_.store(-1, std::memory_order_release);
+  }
+  /// The kernel chosen (0 or 1), or -1 while measuring.
+  int choice() const { return choice_.load(std::memory_order_acquire); }
+
+ private:
+  mutable std::mutex m_;
+  mutable std::atomic<int> choice_{-1};
+  mutable std::atomic<uint64_t> calls_{0}, served_{0};
+  mutable std::atomic<uint64_t> ns_[2] = {{0}, {0}}, rays_[2] = {{0}, {0}};
+};
+
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
 class Accel {
  public:
@@ -597,7 +667,6 @@ class Accel {
   Accel(const Scene& scene, const Bvh4& bvh, bool generic = false) : scene_(&scene), bvh_(&bvh) {
     if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs().size() != bvh.leaves.size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
-    stream_ = bvh.stats.bytes() >= kStreamMinBytes;
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
     if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();
     else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
@@ -608,11 +677,12 @@ class Accel {
   static constexpr int kPacketRays = 4 * kPacketGroups;
   /// Rays in flight per thread in the stream kernels.
   static constexpr int kStreamSlots = 16;
-  /// Trees at least this large (nodes and leaf packs) trace incoherent rays as streams. Measured on
-  /// this project's machine (perf/README.md, bench_traverse and trace_rays --streams): streams win
-  /// once the tree outgrows the caches (+17-30% at 100k triangles / 6 MiB, 2.4-3x at 1M) and mostly
-  /// lose on the CS184 meshes (1.7-3.1 MiB: -5% to -30%, maxplanck +6-19%).
-  static constexpr size_t kStreamMinBytes = size_t(4) << 20;
+  /// How closest_many / occluded_many trace incoherent rays: one at a time (off), as streams (on),
+  /// or tuned, the default: whichever of the two measures faster on the calls at hand (KernelTuner,
+  /// one per kind of query; one ray at a time is its default, streams its kernel 1). Streams hide memory latency and win where each ray's nodes miss the
+  /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
+  /// consecutive rays share their nodes (a render's tile) or walks are short.
+  enum class StreamMode { tuned, off, on };
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -627,15 +697,28 @@ class Accel {
   /// the same answers as closest() / occluded() ray by ray.
   void closest_stream(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { closest_stream_(*bvh_, *scene_, r, n, out, nullptr, c); }
   void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
-  /// n incoherent rays with the kernel chosen for this tree (streams or one ray at a time).
+  /// n incoherent rays with the kernel of the stream mode (streams or one ray at a time).
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
-    (stream_ ? closest_stream_ : closest_single_)(*bvh_, *scene_, r, n, out, nullptr, c);
+    many(closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
   }
   void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
-    (stream_ ? any_stream_ : any_single_)(*bvh_, *scene_, r, n, nullptr, out, c);
+    many(any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
   }
-  bool streams() const { return stream_; }
-  void set_streams(bool on) { stream_ = on; }
+  StreamMode stream_mode() const { return mode_; }
+  void set_stream_mode(StreamMode m) { mode_ = m; }
+  void set_streams(bool on) { mode_ = on ? StreamMode::on : StreamMode::off; }
+  /// Starts the tuners' measurement afresh.
+  void retune() const {
+    closest_tuner_.retune();
+    any_tuner_.retune();
+  }
+  /// The kernel closest_many (any = false) or occluded_many uses now: "streams", "loop", or in the
+  /// tuned mode "tuned: streams", "tuned: loop", "tuning".
+  const char* incoherent_kernel(bool any) const {
+    if (mode_ != StreamMode::tuned) return mode_ == StreamMode::on ? "streams" : "loop";
+    const int k = (any ? any_tuner_ : closest_tuner_).choice();
+    return k < 0 ? "tuning" : k == 1 ? "tuned: streams" : "tuned: loop";
+  }
   Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
   bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
   const char* kernel_name() const {
@@ -647,13 +730,27 @@ class Accel {
  private:
   const Scene* scene_;
   const Bvh4* bvh_;
-  bool stream_ = false;
+  StreamMode mode_ = StreamMode::tuned;
+  KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   using PacketFn = void (*)(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
   PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
   using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
+  template <class F>
+  void many(const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ, TraceCounters& c) const {
+    if (mode_ != StreamMode::tuned) {
+      (mode_ == StreamMode::on ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+      return;
+    }
+    KernelTuner::Phase phase;
+    const int k = tuner.pick(phase);
+    const auto t0 = std::chrono::steady_clock::now();
+    (k == 1 ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    tuner.report(k, phase, n, uint64_t(std::max<int64_t>(0, ns)));
+  }
   template <bool Tris, bool Spheres>
   void bind() {
     closest_ = &closest_hit<Tris, Spheres, true>;

@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   try {
     std::vector<std::string> pos;
     bool occluded = false;
-    int streams = -1;  // the renderer's choice by tree size
+    int streams = -1;  // the renderer's choice: whichever measures faster (Accel::StreamMode::tuned)
     int threads = int(std::max(1u, std::thread::hardware_concurrency()));
     for (int i = 1; i < argc; ++i) {
       std::string a = argv[i];
@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
       if (!out) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
     }
     if (std::rename(tmp.c_str(), pos[2].c_str()) != 0) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
-    std::printf("rays: %zu  triangles: %zu  threads: %d  kernel: %s\n", n, scene.tris.size(), threads, accel.streams() ? "streams" : "single rays");
+    std::printf("rays: %zu  triangles: %zu  threads: %d  kernel: %s\n", n, scene.tris.size(), threads, accel.incoherent_kernel(occluded));
     const TraceCounters tot = merge(tc);
     std::printf("nodes/ray: %.3f  tests/ray: %.3f\n", double(tot.nodes_visited) / double(std::max<size_t>(1, n)),
                 double(tot.prim_tests) / double(std::max<size_t>(1, n)));

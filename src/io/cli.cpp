@@ -59,7 +59,7 @@ Long options:
                                    coherent 16-ray packets for camera rays (on = camera, default)
                                    and, with camera+shadow, the light samples of camera hits
   --streams <auto|on|off>          bounce and shadow rays traced 16 at a time, interleaved (auto:
-                                   when the BVH4 holds 4 MiB or more; the answers are the same)
+                                   where that measures faster than one at a time; same answers)
   --reference <REF.pfm>            reference image: report error after each pass
   --error-log <FILE.csv>           rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction
   --time <SECONDS>                 stop after the pass that reaches this wall-clock budget

@@ -50,7 +50,7 @@ struct RenderSettings {
   bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)
   bool packets = true;          ///< --packets: camera rays traced as coherent packets
   bool shadow_packets = false;  ///< --packets camera+shadow: also the light samples of camera-ray hits
-  int streams = -1;             ///< --streams: incoherent rays interleaved (1), one at a time (0), by tree size (-1)
+  int streams = -1;             ///< --streams: incoherent rays interleaved (1), one at a time (0), whichever measures faster (-1)
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;
