@@ -260,7 +260,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       const BatchRun tuned = primary ? packet : batched(Kind::tuned);
       const std::string tuned_kernel = accel.incoherent_kernel(set.occ);
       for (const BatchRun* b : {&loop, &stream, &tuned})
-        if (b->nodes_per_ray != nodes / traced)
+        if (b->nodes_per_ray != nodes / traced && !(primary && b == &tuned))  // primary: tuned is the packet run
           std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n", b == &loop ? "loop" : b == &stream ? "stream" : "tuned",
                       b->nodes_per_ray, nodes / traced);
       double emb_rate = 0;

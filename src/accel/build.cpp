@@ -10,6 +10,8 @@
 #include "accel/bvh4.hpp"
 #include "accel/intersect.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/task_group.h>
 
 #include <algorithm>
@@ -542,28 +544,32 @@ bool Bvh4::valid_pack(uint32_t ref) const {
   return off >= pack_offset() && (off - pack_offset()) % sizeof(Tri4) == 0 && (off - pack_offset()) / sizeof(Tri4) < pack_count_;
 }
 
-void Bvh4::set_storage(std::vector<Node4>&& nodes, const std::vector<Tri4>& packs) {
-  const size_t bytes = nodes.size() * sizeof(Node4) + packs.size() * sizeof(Tri4);
+Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
+  const size_t bytes = nodes * sizeof(Node4) + packs * sizeof(Tri4);
   // References are 31 bits of kRefUnit-byte units (kLeafBit apart; kEmptyChild is all ones).
   if (bytes / kRefUnit >= size_t(kLeafBit - 1) || leaves.size() >= size_t(kLeafBit - 1))
     throw std::length_error("BVH4 of " + std::to_string(bytes >> 20) + " MiB: references address at most 16 GiB");
-  node_count_ = nodes.size();
-  pack_count_ = packs.size();
-  storage_.assign((bytes + sizeof(Line) - 1) / sizeof(Line), Line{});
-  unsigned char* out = storage_.empty() ? nullptr : storage_.data()->b;
+  node_count_ = nodes;
+  pack_count_ = packs;
+  storage_.clear();
+  storage_.resize((bytes + sizeof(Line) - 1) / sizeof(Line));  // not zeroed (LineAllocator)
+  return tri_packs();
+}
+
+void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
+  if (nodes.size() != node_count_) throw std::logic_error("Bvh4::set_nodes: node count differs from allocate()");
   auto rewrite = [&](ChildRef c) {
     if (c == kEmptyChild) return c;
     if (!(c & kLeafBit)) return node_ref(c);
     return leaves_are_packs() ? (kLeafBit | pack_ref(leaves[c & ~kLeafBit].tri_first)) : c;
   };
-  for (Node4& n : nodes)
-    for (ChildRef& c : n.child) c = rewrite(c);
+  Node4* out = reinterpret_cast<Node4*>(const_cast<unsigned char*>(base()));
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    out[i] = nodes[i];
+    for (ChildRef& c : out[i].child) c = rewrite(c);
+  }
   root = rewrite(root);
-  if (!nodes.empty()) std::memcpy(out, nodes.data(), nodes.size() * sizeof(Node4));
-  if (!packs.empty()) std::memcpy(out + pack_offset(), packs.data(), packs.size() * sizeof(Tri4));
   for (LeafRecord& L : leaves) L.tri_first = pack_ref(L.tri_first);
-  nodes.clear();
-  nodes.shrink_to_fit();
 }
 
 size_t BuildStats::bytes() const {
@@ -614,43 +620,53 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   Subtree tree;
   bvh.root = builder.build(all, 0, tree);
 
-  // Leaf packs: triangles in Tri4 packs, spheres listed after them.
+  // Leaf packs: triangles in Tri4 packs, spheres listed after them. First each leaf's triangles
+  // (deduplicated: fragments of one triangle) and records, then the packs, written straight into
+  // the tree's storage.
   bvh.leaves.reserve(tree.leaf_spans.size());
-  size_t leaf_refs = 0;
-  std::vector<uint32_t> tris;
-  std::vector<Tri4> packs;
-  for (const auto& span : tree.leaf_spans) {
+  size_t leaf_refs = 0, npacks = 0;
+  for (auto& span : tree.leaf_spans) {
     LeafRecord rec;
-    rec.tri_first = uint32_t(packs.size());
+    rec.tri_first = uint32_t(npacks);
     rec.sph_first = uint32_t(bvh.sphere_order.size());
-    tris.clear();
+    uint32_t* ids = tree.leaf_ids.data();
+    uint32_t end = span.first;
     for (uint32_t i = span.first; i < span.second; ++i) {
-      const uint32_t id = tree.leaf_ids[i];
+      const uint32_t id = ids[i];
       if (id & kSphereBit) bvh.sphere_order.push_back(id & ~kSphereBit);
-      else tris.push_back(id);
+      else ids[end++] = id;
     }
-    std::sort(tris.begin(), tris.end());
-    tris.erase(std::unique(tris.begin(), tris.end()), tris.end());  // fragments of one triangle
-    leaf_refs += tris.size();
-    for (size_t k = 0; k < tris.size(); k += 4) {
-      Tri4 p;
-      for (int lane = 0; lane < 4; ++lane) {
-        bool used = k + lane < tris.size();
-        uint32_t t = tris[used ? k + lane : k];
-        Vec3 v[3];
-        scene.tris.corners(t, v[0], v[1], v[2]);
-        for (int vi = 0; vi < 3; ++vi)
-          for (int ax = 0; ax < 3; ++ax) p.v[vi][ax][lane] = v[vi][ax];
-        p.prim[lane] = used ? t : kNoHit;
-      }
-      packs.push_back(p);
-      ++rec.tri_count;
-    }
+    std::sort(ids + span.first, ids + end);
+    span.second = uint32_t(std::unique(ids + span.first, ids + end) - ids);
+    const uint32_t nt_leaf = span.second - span.first;
+    leaf_refs += nt_leaf;
+    rec.tri_count = uint16_t((nt_leaf + 3) / 4);
+    npacks += rec.tri_count;
     rec.sph_count = uint16_t(bvh.sphere_order.size() - rec.sph_first);
     bvh.leaves.push_back(rec);
   }
   bvh.stats.split_refs = leaf_refs - nt;
-  bvh.set_storage(std::move(tree.nodes), packs);
+  const Span<Tri4> packs = bvh.allocate(tree.nodes.size(), npacks);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, tree.leaf_spans.size(), 4096), [&](const tbb::blocked_range<size_t>& range) {
+    for (size_t l = range.begin(); l != range.end(); ++l) {
+      const auto& span = tree.leaf_spans[l];
+      const uint32_t* tris = tree.leaf_ids.data() + span.first;
+      const uint32_t count = span.second - span.first;
+      Tri4* out = packs.begin() + bvh.leaves[l].tri_first;
+      for (uint32_t k = 0; k < count; k += 4, ++out) {
+        for (int lane = 0; lane < 4; ++lane) {
+          const bool used = k + lane < count;
+          const uint32_t t = tris[used ? k + lane : k];
+          Vec3 v[3];
+          scene.tris.corners(t, v[0], v[1], v[2]);
+          for (int vi = 0; vi < 3; ++vi)
+            for (int ax = 0; ax < 3; ++ax) out->v[vi][ax][lane] = v[vi][ax];
+          out->prim[lane] = used ? t : kNoHit;
+        }
+      }
+    }
+  });
+  bvh.set_nodes(tree.nodes);
 
   // Statistics: depth, SAH cost (traversal 1 per node, 1 per leaf pack), leaf sizes.
   BuildStats& st = bvh.stats;

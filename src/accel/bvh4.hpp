@@ -3,7 +3,9 @@
 #include "core/math.hpp"
 #include "scene/scene.hpp"
 
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace pt {
@@ -119,16 +121,38 @@ struct Bvh4 {
   /// Whether c is a reference this tree can follow (a node's or, with kLeafBit, a leaf's).
   bool valid_ref(ChildRef c) const;
   bool valid_pack(uint32_t ref) const;  ///< whether ref addresses a pack
-  /// Stores nodes and packs in one block (nodes first) and rewrites the references of nodes, root
-  /// and leaf records, given as indices (node i; kLeafBit | leaf index; LeafRecord::tri_first a
-  /// pack index), into references. Throws std::length_error beyond what 31-bit references address.
-  void set_storage(std::vector<Node4>&& nodes, const std::vector<Tri4>& packs);
+  /// The build's two steps into the storage (one block, nodes first): allocate room for the nodes
+  /// and packs (the leaf records already in place) and return the packs to fill; then set_nodes
+  /// copies the nodes and rewrites the references of nodes, root and leaf records, given as indices
+  /// (node i; kLeafBit | leaf index; LeafRecord::tri_first a pack index), into references.
+  /// allocate throws std::length_error beyond what 31-bit references address (16 GiB).
+  Span<Tri4> allocate(size_t nodes, size_t packs);
+  void set_nodes(const std::vector<Node4>& nodes);
 
  private:
   struct alignas(64) Line {
     unsigned char b[64];
   };
-  std::vector<Line> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
+  /// Leaves new lines uninitialized (the build writes every byte the walk reads).
+  template <class T>
+  struct LineAllocator : std::allocator<T> {
+    template <class U>
+    struct rebind {
+      using other = LineAllocator<U>;
+    };
+    LineAllocator() = default;
+    template <class U>
+    LineAllocator(const LineAllocator<U>&) noexcept {}
+    template <class U>
+    void construct(U* p) noexcept {
+      ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... A>
+    void construct(U* p, A&&... a) {
+      ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+    }
+  };
+  std::vector<Line, LineAllocator<Line>> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
   size_t node_count_ = 0, pack_count_ = 0;
   const unsigned char* base() const { return storage_.empty() ? nullptr : storage_.data()->b; }
   size_t pack_offset() const { return node_count_ * sizeof(Node4); }
