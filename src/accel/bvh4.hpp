@@ -107,10 +107,9 @@ struct Bvh4 {
   Span<const Node4> nodes() const { return {reinterpret_cast<const Node4*>(base()), node_count_}; }
   Span<const Tri4> tri_packs() const { return {reinterpret_cast<const Tri4*>(base() + pack_offset()), pack_count_}; }
   Span<Tri4> tri_packs() { return {reinterpret_cast<Tri4*>(const_cast<unsigned char*>(base()) + pack_offset()), pack_count_}; }
-  /// References of node i and pack j, and back.
+  /// References of node i and pack j.
   static ChildRef node_ref(size_t i) { return ChildRef(i * kNodeUnits); }
   uint32_t pack_ref(size_t j) const { return uint32_t((pack_offset() + j * sizeof(Tri4)) / kRefUnit); }
-  static size_t node_index(ChildRef c) { return c / kNodeUnits; }
   /// Whether leaf references address their pack (triangle-only trees) rather than a LeafRecord.
   bool leaves_are_packs() const { return has_tris && !has_spheres; }
   /// The leaf record of a leaf reference (kLeafBit set), in either encoding.

@@ -600,8 +600,8 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
 /// of kWarmupCalls calls; then the one with less time per ray serves kServeRays rays, and a new
 /// trial starts (the rays' mix changes during a render). Kernel 0 is the default: kernel 1 is
 /// chosen only when it takes under 1 - kMargin of kernel 0's time per ray, so that near ties, where
-/// timing noise decides, keep the default (a building render, whose two kernels are 2.5% apart, ran
-/// 1.015x as long tuned without the margin as with streams off). Only the speed depends on the
+/// timing noise decides, keep the default (a building render, whose two kernels are 2.5% apart, took
+/// 1.015x the loop's time tuned without the margin, 1.009x with it). Only the speed depends on the
 /// timing: both kernels give the same answers and count the same work, so images and counters do not.
 class KernelTuner {
  public:
@@ -679,9 +679,10 @@ class Accel {
   static constexpr int kStreamSlots = 16;
   /// How closest_many / occluded_many trace incoherent rays: one at a time (off), as streams (on),
   /// or tuned, the default: whichever of the two measures faster on the calls at hand (KernelTuner,
-  /// one per kind of query; one ray at a time is its default, streams its kernel 1). Streams hide memory latency and win where each ray's nodes miss the
-  /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
-  /// consecutive rays share their nodes (a render's tile) or walks are short.
+  /// one per kind of query; one ray at a time is its default, streams its kernel 1). Streams hide
+  /// memory latency and win where each ray's nodes miss the caches (large trees, rays in random
+  /// order: perf/README.md); one ray at a time wins where consecutive rays share their nodes (a
+  /// render's tile) or walks are short.
   enum class StreamMode { tuned, off, on };
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
