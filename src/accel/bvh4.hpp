@@ -153,7 +153,8 @@ struct Bvh4 {
   };
   std::vector<Line, LineAllocator<Line>> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
   size_t node_count_ = 0, pack_count_ = 0;
-  const unsigned char* base() const { return storage_.empty() ? nullptr : storage_.data()->b; }
+  /// The block's start (data(): no branch on emptiness in the walk; an empty tree reads nothing).
+  const unsigned char* base() const { return reinterpret_cast<const unsigned char*>(storage_.data()); }
   size_t pack_offset() const { return node_count_ * sizeof(Node4); }
 };
 

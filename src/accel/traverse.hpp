@@ -40,7 +40,7 @@ struct BoxRay {
   alignas(16) float org_far[4];
   alignas(16) float near_inv[4];  ///< -inv, inv the direction's reciprocal (safe_inverse)
   alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
-  uint32_t near_off[3];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ 16)
+  alignas(16) uint32_t near_off[4];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ 16)
   BoxRay() = default;
   /// The reciprocal of d = (d.xyz, scratch) with a huge finite stand-in for (nearly) zero
   /// components, which are marked in flat: (bound - org) * inv is then huge or 0, never the NaN of
@@ -60,8 +60,12 @@ struct BoxRay {
     xsimd::select(flat, o - nudge, o).store_aligned(org_far);
     (-iv).store_aligned(near_inv);
     (-iv * vfloat4(kFarInvScale)).store_aligned(far_inv);
-    const uint32_t neg = lane_mask(iv < vfloat4(0.f));
-    for (uint32_t a = 0; a < 3; ++a) near_off[a] = 32u * a + 16u * (neg >> a & 1u);
+    // 32 bytes per axis, plus 16 (the upper row) where the direction is negative: iv's sign bit
+    // shifted down to bit 4 (iv is never -0 or NaN, so its sign bit is iv < 0).
+    using vuint4 = xsimd::batch<uint32_t, vfloat4::arch_type>;
+    const vuint4 upper = (xsimd::bitwise_cast<vuint4>(iv) >> 27) & vuint4(16u);
+    alignas(16) static constexpr uint32_t kAxisRow[4] = {0u, 32u, 64u, 96u};
+    (upper + vuint4::load_aligned(kAxisRow)).store_aligned(near_off);
   }
 };
 
