@@ -536,7 +536,11 @@ bool Bvh4::valid_ref(ChildRef c) const {
   if (c == kEmptyChild) return false;
   const size_t r = c & ~kLeafBit;
   if (!(c & kLeafBit)) return r % kNodeUnits == 0 && r / kNodeUnits < node_count_;
-  return leaves_are_packs() ? valid_pack(uint32_t(r)) : r < leaves.size();
+  if (!leaves_are_packs()) return r < leaves.size();
+  if (!valid_pack(leaf_pack(c))) return false;
+  uint32_t n = 0;  // the count the reference carries is the pack's
+  for (uint32_t id : pack(leaf_pack(c)).prim) n += id != kNoHit;
+  return n == leaf_prims(c);
 }
 
 bool Bvh4::valid_pack(uint32_t ref) const {
@@ -558,10 +562,16 @@ Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
 
 void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
   if (nodes.size() != node_count_) throw std::logic_error("Bvh4::set_nodes: node count differs from allocate()");
+  static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == kPackCountMask + 1,
+                "pack references are multiples of 4 units: the low 2 bits hold the count");
   auto rewrite = [&](ChildRef c) {
     if (c == kEmptyChild) return c;
     if (!(c & kLeafBit)) return node_ref(c);
-    return leaves_are_packs() ? (kLeafBit | pack_ref(leaves[c & ~kLeafBit].tri_first)) : c;
+    if (!leaves_are_packs()) return c;
+    const uint32_t j = leaves[c & ~kLeafBit].tri_first;
+    uint32_t n = 0;
+    for (uint32_t id : tri_packs()[j].prim) n += id != kNoHit;
+    return kLeafBit | pack_ref(j) | (n - 1);
   };
   Node4* out = reinterpret_cast<Node4*>(const_cast<unsigned char*>(base()));
   for (size_t i = 0; i < nodes.size(); ++i) {

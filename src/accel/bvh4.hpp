@@ -11,8 +11,9 @@
 namespace pt {
 
 /// A child reference: where the child lies in the tree's storage (Bvh4::node, Bvh4::pack), in units
-/// of kRefUnit bytes: a node, or (kLeafBit | its Tri4 pack) in triangle-only trees; in trees with
-/// spheres (kLeafBit | leaf index); or kEmptyChild. Offsets into one block rather than indices into
+/// of kRefUnit bytes: a node, or (kLeafBit | its Tri4 pack | the pack's primitive count - 1) in
+/// triangle-only trees (packs start at multiples of 32 bytes, so the count fits the 2 low bits); in
+/// trees with spheres (kLeafBit | leaf index); or kEmptyChild. Offsets into one block rather than indices into
 /// two arrays: the walk adds a reference to one base pointer, scaled by the addressing mode, where
 /// indices took a multiply and a second base register per step (building's shadow rays, trace_rays
 /// -t 1 alternating on one core: 1.063x the rate, median of 8).
@@ -20,6 +21,11 @@ using ChildRef = uint32_t;
 inline constexpr ChildRef kLeafBit = 0x80000000u;
 inline constexpr ChildRef kEmptyChild = 0xffffffffu;
 inline constexpr size_t kRefUnit = 8;
+inline constexpr ChildRef kPackCountMask = 3;  ///< a triangle-only tree's leaf reference: primitives - 1
+/// A triangle-only tree's leaf reference: its pack, and the pack's primitive count (1 to 4; the
+/// primitive tests a visit counts, without reading the pack's ids).
+inline uint32_t leaf_pack(ChildRef c) { return c & ~(kLeafBit | kPackCountMask); }
+inline uint32_t leaf_prims(ChildRef c) { return (c & kPackCountMask) + 1; }
 
 /// Four children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (4 lanes each),
 /// so a ray picks its near/far planes by octant with an index (near x = bounds[sign_x]).
@@ -114,8 +120,7 @@ struct Bvh4 {
   bool leaves_are_packs() const { return has_tris && !has_spheres; }
   /// The leaf record of a leaf reference (kLeafBit set), in either encoding.
   const LeafRecord& leaf(ChildRef c) const {
-    const uint32_t r = c & ~kLeafBit;
-    return leaves[leaves_are_packs() ? (size_t(r) * kRefUnit - pack_offset()) / sizeof(Tri4) : r];
+    return leaves[leaves_are_packs() ? (size_t(leaf_pack(c)) * kRefUnit - pack_offset()) / sizeof(Tri4) : c & ~kLeafBit];
   }
   /// Whether c is a reference this tree can follow (a node's or, with kLeafBit, a leaf's).
   bool valid_ref(ChildRef c) const;

@@ -148,7 +148,7 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
   } else if constexpr (TrisOnly) {
-    const char* p = reinterpret_cast<const char*>(&bvh.pack(c & ~kLeafBit));
+    const char* p = reinterpret_cast<const char*>(&bvh.pack(leaf_pack(c)));
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
     __builtin_prefetch(p + 128);
@@ -243,13 +243,15 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
                               float& tmax, Hit& best, uint64_t& tests) {
   // Triangle-only trees hold one Tri4 pack per leaf, which the leaf's reference addresses.
   const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaf(leaf);
-  const uint32_t first = (Tris && !Spheres) ? (leaf & ~kLeafBit) : L.tri_first;
+  const uint32_t first = (Tris && !Spheres) ? leaf_pack(leaf) : L.tri_first;
   if constexpr (Tris) {
     for (uint32_t k = 0; k < L.tri_count; ++k) {
       const Tri4& p = bvh.pack(first + k * kPackUnits);
       alignas(16) float t[4], b1[4], b2[4];
       uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
-      for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
+      if constexpr (Tris && !Spheres) tests += leaf_prims(leaf);  // the count the reference carries
+      else
+        for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
       for (; m; m &= m - 1) {
         const int lane = __builtin_ctz(m);
         if (p.prim[lane] == kNoHit) continue;
