@@ -233,7 +233,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         accel.set_stream_mode(kind == Kind::stream ? Accel::StreamMode::on
                               : kind == Kind::tuned ? Accel::StreamMode::tuned
                                                     : Accel::StreamMode::off);
-        accel.retune();
+        if (kind == Kind::tuned) accel.retune();  // measured afresh, as in a new process
         auto run = [&] {
           tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
             TraceCounters& c = tc.local();

@@ -537,10 +537,7 @@ bool Bvh4::valid_ref(ChildRef c) const {
   const size_t r = c & ~kLeafBit;
   if (!(c & kLeafBit)) return r % kNodeUnits == 0 && r / kNodeUnits < node_count_;
   if (!leaves_are_packs()) return r < leaves.size();
-  if (!valid_pack(leaf_pack(c))) return false;
-  uint32_t n = 0;  // the count the reference carries is the pack's
-  for (uint32_t id : pack(leaf_pack(c)).prim) n += id != kNoHit;
-  return n == leaf_prims(c);
+  return valid_pack(leaf_pack(c)) && pack(leaf_pack(c)).prim_count() == leaf_prims(c);  // the count it carries is the pack's
 }
 
 bool Bvh4::valid_pack(uint32_t ref) const {
@@ -569,9 +566,7 @@ void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
     if (!(c & kLeafBit)) return node_ref(c);
     if (!leaves_are_packs()) return c;
     const uint32_t j = leaves[c & ~kLeafBit].tri_first;
-    uint32_t n = 0;
-    for (uint32_t id : tri_packs()[j].prim) n += id != kNoHit;
-    return kLeafBit | pack_ref(j) | (n - 1);
+    return kLeafBit | pack_ref(j) | (tri_packs()[j].prim_count() - 1);
   };
   Node4* out = reinterpret_cast<Node4*>(const_cast<unsigned char*>(base()));
   for (size_t i = 0; i < nodes.size(); ++i) {
@@ -692,8 +687,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
       const LeafRecord& L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
       int n = 0;
-      for (uint32_t k = 0; k < L.tri_count; ++k)
-        for (int lane = 0; lane < 4; ++lane) n += bvh.pack(L.tri_first + k * kPackUnits).prim[lane] != kNoHit;
+      for (uint32_t k = 0; k < L.tri_count; ++k) n += int(bvh.pack(L.tri_first + k * kPackUnits).prim_count());
       n += L.sph_count;
       leaf_prims += size_t(n);
       st.max_leaf_prims = std::max(st.max_leaf_prims, n);

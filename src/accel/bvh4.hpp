@@ -1,5 +1,6 @@
 #pragma once
 // The 4-wide BVH: node layout, leaf packs and the build entry point.
+#include "accel/intersect.hpp"
 #include "core/math.hpp"
 #include "scene/scene.hpp"
 
@@ -41,6 +42,12 @@ static_assert(sizeof(Node4) == 128, "one node = two cache lines");
 struct alignas(16) Tri4 {
   float v[3][3][4];
   uint32_t prim[4];
+  /// The lanes that hold a triangle (1 to 4 in a built tree).
+  uint32_t prim_count() const {
+    uint32_t n = 0;
+    for (uint32_t id : prim) n += id != kNoHit;
+    return n;
+  }
 };
 inline constexpr uint32_t kNodeUnits = sizeof(Node4) / kRefUnit;  ///< a node's size in ChildRef units
 inline constexpr uint32_t kPackUnits = sizeof(Tri4) / kRefUnit;   ///< a pack's size in ChildRef units

@@ -5,6 +5,7 @@
 #include "accel/bvh4.hpp"
 #include "accel/intersect.hpp"
 #include "core/counters.hpp"
+#include "core/rng.hpp"
 #include "core/simd.hpp"
 
 #include <algorithm>
@@ -62,7 +63,6 @@ struct BoxRay {
     (-iv * vfloat4(kFarInvScale)).store_aligned(far_inv);
     // 32 bytes per axis, plus 16 (the upper row) where the direction is negative: iv's sign bit
     // shifted down to bit 4 (iv is never -0 or NaN, so its sign bit is iv < 0).
-    using vuint4 = xsimd::batch<uint32_t, vfloat4::arch_type>;
     const vuint4 upper = (xsimd::bitwise_cast<vuint4>(iv) >> 27) & vuint4(16u);
     alignas(16) static constexpr uint32_t kAxisRow[4] = {0u, 32u, 64u, 96u};
     (upper + vuint4::load_aligned(kAxisRow)).store_aligned(near_off);
@@ -249,9 +249,7 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
       const Tri4& p = bvh.pack(first + k * kPackUnits);
       alignas(16) float t[4], b1[4], b2[4];
       uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
-      if constexpr (Tris && !Spheres) tests += leaf_prims(leaf);  // the count the reference carries
-      else
-        for (int lane = 0; lane < 4; ++lane) tests += p.prim[lane] != kNoHit;
+      tests += (Tris && !Spheres) ? leaf_prims(leaf) : p.prim_count();  // triangle-only: the count the reference carries
       for (; m; m &= m - 1) {
         const int lane = __builtin_ctz(m);
         if (p.prim[lane] == kNoHit) continue;
@@ -623,10 +621,7 @@ class KernelTuner {
     }
     const uint64_t n = calls_.fetch_add(1, std::memory_order_relaxed);
     phase = n < kWarmupCalls ? Phase::warmup : Phase::trial;
-    uint64_t z = n + 0x9e3779b97f4a7c15ull;  // splitmix64's finalizer (Steele et al. 2014)
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return int((z ^ (z >> 31)) & 1u);
+    return int(mix64(n + 0x9e3779b97f4a7c15ull) & 1u);
   }
   /// What a call of kernel k in phase took: rays and nanoseconds.
   void report(int k, Phase phase, uint64_t rays, uint64_t ns) const {

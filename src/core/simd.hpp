@@ -12,6 +12,7 @@ namespace pt {
 
 using vfloat4 = xsimd::make_sized_batch_t<float, 4>;
 using vbool4 = xsimd::batch_bool<float, vfloat4::arch_type>;
+using vuint4 = xsimd::batch<uint32_t, vfloat4::arch_type>;  ///< 4 lanes of bits (offsets, swizzle indices)
 static_assert(vfloat4::size == 4, "the BVH4 needs 4-lane float batches");
 
 /// Bit i set when lane i is true.
@@ -36,9 +37,8 @@ struct SwapHalves {  // lanes 2 3 0 1
 
 /// Bit i set when lane i holds the smallest value of v (two shuffles and two minimums).
 inline uint32_t min_lanes(const vfloat4& v) {
-  using Idx = xsimd::batch<uint32_t, vfloat4::arch_type>;
-  const vfloat4 m = xsimd::min(v, xsimd::swizzle(v, xsimd::make_batch_constant<Idx, detail::SwapPairs>()));
-  return lane_mask(v == xsimd::min(m, xsimd::swizzle(m, xsimd::make_batch_constant<Idx, detail::SwapHalves>())));
+  const vfloat4 m = xsimd::min(v, xsimd::swizzle(v, xsimd::make_batch_constant<vuint4, detail::SwapPairs>()));
+  return lane_mask(v == xsimd::min(m, xsimd::swizzle(m, xsimd::make_batch_constant<vuint4, detail::SwapHalves>())));
 }
 
 }  // namespace pt

@@ -72,10 +72,9 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   else {
     k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
     k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
-         (!settings_.wavefront ? ""
-          : accel_->stream_mode() == Accel::StreamMode::on  ? ", ray streams"
-          : accel_->stream_mode() == Accel::StreamMode::off ? ""
-                                                             : ", ray streams where they measure faster") +
+         (!settings_.wavefront || accel_->stream_mode() == Accel::StreamMode::off ? ""
+          : accel_->stream_mode() == Accel::StreamMode::on                      ? ", ray streams"
+                                                                                 : ", ray streams where they measure faster") +
          (cam_only ? " + camera-only emitters" : "") + ")";
     k += ", shade (";
     k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";
