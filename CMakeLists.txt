@@ -35,18 +35,36 @@ endif()
 
 include(third_party/deps.cmake)
 
-file(GLOB_RECURSE PT_LIB_SOURCES CONFIGURE_DEPENDS src/core/*.cpp src/scene/*.cpp src/accel/*.cpp
-     src/render/*.cpp src/io/*.cpp)
-add_library(ptcore STATIC ${PT_LIB_SOURCES} third_party/stb_impl.cpp)
-target_include_directories(ptcore PUBLIC src)
-target_link_libraries(ptcore PUBLIC pt_deps)
+# One library per layer (DESIGN.md): core <- scene <- accel <- render <- io <- app. Each links
+# only the layers it may use; tests/check_layers.cmake fails on an include that runs back up.
+function(pt_layer name)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/${name}/*.cpp)
+  add_library(pt_${name} STATIC ${srcs} ${ARGN})
+  target_include_directories(pt_${name} PUBLIC ${CMAKE_SOURCE_DIR}/src)
+endfunction()
+pt_layer(core)
+target_link_libraries(pt_core PUBLIC pt_deps_core TBB::tbb)
+pt_layer(scene)
+target_link_libraries(pt_scene PUBLIC pt_core PRIVATE pugixml::pugixml tinyobjloader::tinyobjloader)
+pt_layer(accel)
+target_link_libraries(pt_accel PUBLIC pt_scene)
+pt_layer(render)
+target_link_libraries(pt_render PUBLIC pt_accel)
+pt_layer(io ${CMAKE_SOURCE_DIR}/third_party/stb_impl.cpp)
+target_link_libraries(pt_io PUBLIC pt_core PRIVATE pt_deps_stb)
+# app: the CLI parser as a library of its own, so that tests can call it; main and trace_rays.
+add_library(pt_app STATIC src/app/cli.cpp)
+target_link_libraries(pt_app PUBLIC pt_render pt_io)
+# Everything, for tests and benchmarks.
+add_library(pt_all INTERFACE)
+target_link_libraries(pt_all INTERFACE pt_app)
 
 add_executable(pathtracer src/app/main.cpp)
-target_link_libraries(pathtracer PRIVATE ptcore)
+target_link_libraries(pathtracer PRIVATE pt_app)
 set_target_properties(pathtracer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 add_executable(trace_rays src/app/trace_rays.cpp)
-target_link_libraries(trace_rays PRIVATE ptcore)
+target_link_libraries(trace_rays PRIVATE pt_accel)
 set_target_properties(trace_rays PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 if(PT_FUZZ)

@@ -4,11 +4,11 @@ find_package(embree 3 QUIET)
 # The RAYS.md generator must evaluate exactly as specified: no FMA contraction, no SLP
 # vectorization (g++ 12 drops a float rounding there, see RAYS.md).
 add_library(pt_raysets STATIC raysets.cpp)
-target_link_libraries(pt_raysets PUBLIC ptcore)
+target_link_libraries(pt_raysets PUBLIC pt_all)
 target_compile_options(pt_raysets PRIVATE -fno-tree-vectorize -ffp-contract=off)
 
 add_executable(bench_traverse bench_traverse.cpp)
-target_link_libraries(bench_traverse PRIVATE pt_raysets ptcore)
+target_link_libraries(bench_traverse PRIVATE pt_raysets pt_all)
 if(embree_FOUND)
   target_compile_definitions(bench_traverse PRIVATE PT_HAVE_EMBREE=1)
   target_link_libraries(bench_traverse PRIVATE embree)
@@ -16,10 +16,10 @@ if(embree_FOUND)
 endif()
 
 add_executable(make_rays make_rays.cpp)
-target_link_libraries(make_rays PRIVATE pt_raysets ptcore)
+target_link_libraries(make_rays PRIVATE pt_raysets pt_all)
 
 add_executable(bench_render bench_render.cpp)
-target_link_libraries(bench_render PRIVATE ptcore)
+target_link_libraries(bench_render PRIVATE pt_all)
 
 string(TOUPPER "${CMAKE_BUILD_TYPE}" PT_BT)
 set(PT_FLAGS_STR "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${PT_BT}} -ffp-contract=off -fno-math-errno")
@@ -33,7 +33,7 @@ endforeach()
 set_target_properties(bench_traverse make_rays bench_render PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/perf)
 
 add_executable(convergence convergence.cpp)
-target_link_libraries(convergence PRIVATE ptcore)
+target_link_libraries(convergence PRIVATE pt_all)
 target_compile_definitions(convergence PRIVATE PT_BENCH_FLAGS="${PT_FLAGS_STR}")
 target_include_directories(convergence PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 set_target_properties(convergence PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/perf)

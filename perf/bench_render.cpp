@@ -3,7 +3,7 @@
 // same process: time, rays/s (every ray counted), ratio, where the wavefront's time goes, and what
 // kernel specialization saves (the generic triangle+sphere kernel and adaptive moments forced on).
 #include "bench_common.hpp"
-#include "io/log.hpp"
+#include "core/log.hpp"
 #include "render/integrator.hpp"
 
 #include <tbb/global_control.h>

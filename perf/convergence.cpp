@@ -3,8 +3,9 @@
 // writes error against time: a CSV, a markdown table (time to relMSE 1e-2 and 1e-3, error at equal
 // time) and, through plot_convergence.py (Debian's python3-matplotlib), a log-log plot.
 #include "bench_common.hpp"
-#include "io/error.hpp"
-#include "io/log.hpp"
+#include "core/error.hpp"
+#include "core/log.hpp"
+#include "io/image.hpp"
 #include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
 

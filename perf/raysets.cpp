@@ -2,7 +2,7 @@
 #include "raysets.hpp"
 
 #include "core/rng.hpp"
-#include "io/error.hpp"
+#include "core/error.hpp"
 
 #include <algorithm>
 #include <cstring>

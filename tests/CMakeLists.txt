@@ -2,7 +2,7 @@
 find_package(doctest REQUIRED)
 
 add_library(pt_test_main OBJECT test_main.cpp)
-target_link_libraries(pt_test_main PUBLIC ptcore doctest::doctest)
+target_link_libraries(pt_test_main PUBLIC pt_all doctest::doctest)
 
 set(PT_TEST_DEFS
     PT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
@@ -12,7 +12,7 @@ set(PT_TEST_DEFS
 
 function(pt_add_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE pt_test_main ptcore doctest::doctest)
+  target_link_libraries(${name} PRIVATE pt_test_main pt_all doctest::doctest)
   target_compile_definitions(${name} PRIVATE ${PT_TEST_DEFS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} pathtracer trace_rays)
@@ -38,3 +38,11 @@ if(PT_SANITIZE)
   add_test(NAME test_bvh_sanitized_subset
            COMMAND test_bvh "-tc=spatial*,packet*,stream*,degenerate*,counters*,rays with*")
 endif()
+
+# Layering: every include in src/ stays within its layer's allowed set; the same check must refuse
+# tests/layers_bad, whose scene file includes render.
+add_test(NAME check_layers COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR}/src -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
+add_test(NAME check_layers_refuses_upward_include
+         COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_CURRENT_SOURCE_DIR}/layers_bad -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
+set_tests_properties(check_layers_refuses_upward_include PROPERTIES
+                     PASS_REGULAR_EXPRESSION "1 include\\(s\\) run back up the layers:.*upward.hpp")

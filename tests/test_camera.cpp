@@ -1,5 +1,5 @@
 // Camera: sensor corners, unit directions, camera-to-world, framing rules, settings files.
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/camera.hpp"
 #include "test_util.hpp"
 

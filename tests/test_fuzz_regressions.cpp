@@ -1,6 +1,6 @@
 // Every input under tests/fuzz/regressions (seeds, and each crash or hang the fuzzers found, after
 // its fix) is loaded again: it must load or fail with InputError, never crash or throw anything else.
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/camera.hpp"
 #include "test_util.hpp"
 

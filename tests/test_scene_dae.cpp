@@ -1,5 +1,5 @@
 // COLLADA loader: every CS184 file loads with the counts of the scene set's README table.
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 #include "test_util.hpp"
 

@@ -1,5 +1,5 @@
 // OBJ/MTL loader: Kd, Ke, per-face materials, normals, polygon fans, errors with line numbers.
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 #include "test_util.hpp"
 

@@ -1,8 +1,8 @@
 // The CLI: parse, load, render, write. Everything else lives in the library.
-#include "io/cli.hpp"
-#include "io/error.hpp"
+#include "app/cli.hpp"
+#include "core/error.hpp"
 #include "io/image.hpp"
-#include "io/log.hpp"
+#include "core/log.hpp"
 #include "io/progress.hpp"
 #include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
@@ -152,7 +152,7 @@ int run(int argc, char** argv) {
   if (c.rejected_rays) log_line("Rejected %llu rays with a NaN/Inf origin or direction.", (unsigned long long)c.rejected_rays);
 
   if (!s.quiet) std::printf("[PathTracer] Saving to file: %s... ", s.output.c_str());
-  write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, s.tonemap));
+  write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
   if (!s.quiet) std::printf("Done!\n");
   if (out.has_rate) {
     std::string rp = rate_path(s.output);

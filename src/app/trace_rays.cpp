@@ -2,7 +2,7 @@
 // RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
 #include "accel/bvh4.hpp"
 #include "accel/traverse.hpp"
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 
 #include <tbb/blocked_range.h>

@@ -1,6 +1,6 @@
 #include "io/image.hpp"
 
-#include "io/error.hpp"
+#include "core/error.hpp"
 
 #include <stb_image_write.h>
 
@@ -91,16 +91,6 @@ RgbImage read_pfm(const std::string& path) {
     for (int x = 0; x < w; ++x) in.read(reinterpret_cast<char*>(&img.at(x, y)), 12);
   if (!in) throw InputError(FileLoc{path, 0, ""}, "PFM is shorter than its header says");
   return img;
-}
-
-Vec3 rate_colour(float rate) {
-  rate = std::fmin(1.f, std::fmax(0.f, rate));
-  if (rate <= 0.5f) {
-    float t = rate / 0.5f;
-    return Vec3(0.f, t, 1.f - t);
-  }
-  float t = (rate - 0.5f) / 0.5f;
-  return Vec3(t, 1.f - t, 0.f);
 }
 
 }  // namespace pt

@@ -1,7 +1,7 @@
 #pragma once
 // Image error against a reference: RMSE, relMSE (mean of (x - r)^2 / (r^2 + 0.01), per channel),
 // mean absolute error. Used by --reference/--error-log and perf/convergence.
-#include "io/image.hpp"
+#include "core/image.hpp"
 #include "render/settings.hpp"
 
 #include <string>

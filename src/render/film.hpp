@@ -67,4 +67,15 @@ struct Film {
   }
 };
 
+/// The course's sample-rate colours: blue at 0, green at 0.5, red at 1, linear in between.
+inline Vec3 rate_colour(float rate) {
+  rate = std::fmin(1.f, std::fmax(0.f, rate));
+  if (rate <= 0.5f) {
+    const float t = rate / 0.5f;
+    return Vec3(0.f, t, 1.f - t);
+  }
+  const float t = (rate - 0.5f) / 0.5f;
+  return Vec3(t, 1.f - t, 0.f);
+}
+
 }  // namespace pt

@@ -1,6 +1,6 @@
 #include "render/integrator.hpp"
 
-#include "io/log.hpp"
+#include "core/log.hpp"
 #include "render/shade_vertex.hpp"
 
 #include <tbb/blocked_range.h>

@@ -3,7 +3,7 @@
 // pixels (TBB parallel_for), or the per-path baseline, or a debug mode.
 #include "accel/bvh4.hpp"
 #include "accel/traverse.hpp"
-#include "io/image.hpp"
+#include "core/image.hpp"
 #include "render/film.hpp"
 #include "render/stages.hpp"
 

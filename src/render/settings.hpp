@@ -1,5 +1,5 @@
 #pragma once
-// Everything a render is told; the CLI fills it (io/cli.hpp), the stages read it.
+// Everything a render is told; the CLI fills it (app/cli.hpp), the stages read it.
 #include "core/rng.hpp"
 #include "scene/camera.hpp"
 
@@ -10,7 +10,6 @@ namespace pt {
 
 enum class RenderMode { Path, Normals, BvhCost };
 enum class RouletteMode { Throughput, Fixed, Off };
-enum class Tonemap { Srgb, Cs184 };
 /// Pixel filter, by filter importance sampling of the camera-ray offsets: box (the course's
 /// uniform offsets inside the pixel) or Blackman-Harris 1.5 px (Cycles' default).
 enum class PixelFilter { Box, BlackmanHarris };
@@ -44,7 +43,6 @@ struct RenderSettings {
   PixelFilter filter = PixelFilter::Box;     ///< --filter box|bh
   bool has_cell = false;       ///< -p X Y DX DY: render only that cell
   int cell_x = 0, cell_y = 0, cell_w = 0, cell_h = 0;
-  Tonemap tonemap = Tonemap::Srgb;
   bool wavefront = true;       ///< --integrator wavefront|path (path: the per-path baseline)
   bool pixel_variance = false; ///< keep per-pixel illuminance moments without -a (tests, error bars)
   bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)

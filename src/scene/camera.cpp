@@ -1,6 +1,6 @@
 #include "scene/camera.hpp"
 
-#include "io/error.hpp"
+#include "core/error.hpp"
 
 #include <cerrno>
 #include <cstring>

@@ -1,6 +1,6 @@
 // COLLADA loader for the CS184 subset (scene README: up axis, nested <matrix> nodes, camera, CGL
 // lights, materials and spheres, polylist/triangles meshes).
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 
 #include <pugixml.hpp>

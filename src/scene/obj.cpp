@@ -1,6 +1,6 @@
 // OBJ/MTL loader on tinyobjloader (Debian's libtinyobjloader). Triangulation is ours (fan, in file
 // order), so triangle indices match RAYS.md's primID convention.
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 
 #include <tiny_obj_loader.h>

@@ -1,6 +1,6 @@
 #include "scene/scene.hpp"
 
-#include "io/error.hpp"
+#include "core/error.hpp"
 
 #include <algorithm>
 #include <cctype>

@@ -1,5 +1,5 @@
 // libFuzzer target: the course's camera settings parser (-c).
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/camera.hpp"
 
 #include <cstdint>

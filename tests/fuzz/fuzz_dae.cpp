@@ -1,5 +1,5 @@
 // libFuzzer target: the COLLADA loader. Bad input must end in InputError, nothing else.
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 
 #include <cstdint>

@@ -1,5 +1,5 @@
 // libFuzzer target: the OBJ loader (no MTL files are read: the folder is empty).
-#include "io/error.hpp"
+#include "core/error.hpp"
 #include "scene/scene.hpp"
 
 #include <cstdint>

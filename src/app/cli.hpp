@@ -1,5 +1,6 @@
 #pragma once
 // The command line: the course program's flags with its meanings, plus long options.
+#include "io/image.hpp"
 #include "render/settings.hpp"
 
 #include <string>
@@ -10,6 +11,7 @@ namespace pt {
 struct CliResult {
   RenderSettings settings;
   bool help = false;
+  Tonemap tonemap = Tonemap::Srgb;  ///< --tonemap: the PNG's transfer curve
 };
 
 /// Throws InputError with a message naming the flag on bad usage.

@@ -1,6 +1,6 @@
-#include "io/cli.hpp"
+#include "app/cli.hpp"
 
-#include "io/error.hpp"
+#include "core/error.hpp"
 
 #include <initializer_list>
 #include <thread>
@@ -178,7 +178,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
       }
     } else if (a == "--rr-depth") s.rr_min_depth = int(r.integer(1, 1 << 20));
     else if (a == "--seed") s.seed = uint64_t(r.integer(0, std::numeric_limits<long long>::max()));
-    else if (a == "--tonemap") s.tonemap = r.choice({"srgb", "cs184"}) == 0 ? Tonemap::Srgb : Tonemap::Cs184;
+    else if (a == "--tonemap") res.tonemap = r.choice({"srgb", "cs184"}) == 0 ? Tonemap::Srgb : Tonemap::Cs184;
     else if (a == "--hdr") s.hdr_output = r.next();
     else if (a == "--stats-json") s.stats_json = r.next();
     else if (a == "--file-camera") s.camera.file_camera = true;

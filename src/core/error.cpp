@@ -1,4 +1,4 @@
-#include "io/error.hpp"
+#include "core/error.hpp"
 
 #include <cerrno>
 #include <cstdio>
