@@ -54,17 +54,17 @@ pt_layer(io ${CMAKE_SOURCE_DIR}/third_party/stb_impl.cpp)
 target_link_libraries(pt_io PUBLIC pt_core PRIVATE pt_deps_stb)
 # app: the CLI parser as a library of its own, so that tests can call it; main and trace_rays.
 add_library(pt_app STATIC src/app/cli.cpp)
-target_link_libraries(pt_app PUBLIC pt_render pt_io)
+target_link_libraries(pt_app PUBLIC pt_render pt_io PRIVATE CLI11::CLI11)
 # Everything, for tests and benchmarks.
 add_library(pt_all INTERFACE)
 target_link_libraries(pt_all INTERFACE pt_app)
 
 add_executable(pathtracer src/app/main.cpp)
-target_link_libraries(pathtracer PRIVATE pt_app)
+target_link_libraries(pathtracer PRIVATE pt_app nlohmann_json::nlohmann_json)
 set_target_properties(pathtracer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 add_executable(trace_rays src/app/trace_rays.cpp)
-target_link_libraries(trace_rays PRIVATE pt_accel)
+target_link_libraries(trace_rays PRIVATE pt_accel pt_io)
 set_target_properties(trace_rays PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
 if(PT_FUZZ)

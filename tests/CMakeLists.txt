@@ -12,7 +12,7 @@ set(PT_TEST_DEFS
 
 function(pt_add_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE pt_test_main pt_all doctest::doctest)
+  target_link_libraries(${name} PRIVATE pt_test_main pt_all doctest::doctest nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE ${PT_TEST_DEFS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} pathtracer trace_rays)

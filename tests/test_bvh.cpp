@@ -614,7 +614,8 @@ TEST_CASE("tuned incoherent-ray calls give every ray the single-ray answer, with
   Scene building = load_dae(test::shared_scene("keenan/building.dae"));
   const Bvh4 bvh = build_bvh4(building);
   Accel acc(building, bvh);
-  REQUIRE(acc.stream_mode() == Accel::StreamMode::tuned);  // the default
+  REQUIRE(acc.stream_mode() == Accel::StreamMode::rule);  // the default
+  acc.set_stream_mode(Accel::StreamMode::tuned);
   CHECK(std::string(acc.incoherent_kernel(false)) == "tuning");
   const std::vector<Ray> rays = random_rays(building, 20000, 53);
   TraceCounters single, tuned;
@@ -652,4 +653,33 @@ TEST_CASE("tuned incoherent-ray calls give every ray the single-ray answer, with
   CHECK(std::string(acc.incoherent_kernel(true)) == "tuning");
   acc.set_streams(true);
   CHECK(std::string(acc.incoherent_kernel(true)) == "streams");
+}
+
+TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size, the same on every run") {
+  Scene building = load_dae(test::shared_scene("keenan/building.dae"));
+  const Bvh4 small = build_bvh4(building);
+  REQUIRE(small.stats.bytes() <= Accel::kStreamTreeBytes);
+  const Accel a(building, small);
+  CHECK(a.stream_mode() == Accel::StreamMode::rule);
+  CHECK_FALSE(a.rule_streams());
+  CHECK(std::string(a.incoherent_kernel(false)) == "rule: loop");
+  CHECK(std::string(a.incoherent_kernel(true)) == "rule: loop");
+  const Scene big = soup(80000, 11);
+  const Bvh4 large = build_bvh4(big);
+  REQUIRE(large.stats.bytes() > Accel::kStreamTreeBytes);
+  Accel b(big, large);
+  CHECK(b.rule_streams());
+  CHECK(std::string(b.incoherent_kernel(true)) == "rule: streams");
+  // The rule's streams give the single-ray answers (the kernels' equality is tested above).
+  const std::vector<Ray> rays = random_rays(big, 2000, 59);
+  TraceCounters c1, c2;
+  std::vector<Hit> h(rays.size());
+  b.closest_many(rays.data(), rays.size(), h.data(), c1);
+  size_t diff = 0;
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const Hit one = b.closest(rays[i], c2);
+    diff += one.prim != h[i].prim || one.t != h[i].t;
+  }
+  CHECK(diff == 0);
+  CHECK(c1.nodes_visited == c2.nodes_visited);
 }

@@ -3,6 +3,7 @@
 #include "test_util.hpp"
 
 #include <doctest/doctest.h>
+#include <nlohmann/json.hpp>
 
 using namespace pt;
 
@@ -36,8 +37,14 @@ TEST_CASE("-h prints usage listing every flag and exits 0") {
   auto r = test::run_cli("-h");
   CHECK(r.exit_code == 0);
   for (const char* f : {"-s ", "-l ", "-t ", "-m ", "-o ", "-e ", "-b ", "-d ", "-f ", "-r ", "-c ", "-a ", "-H ", "-p ", "-h",
-                        "--mode", "--hdr", "--stats-json", "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet", "--allocate"})
-    CHECK(r.output.find(f) != std::string::npos);
+                        "--mode", "--hdr", "--stats-json", "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet", "--allocate",
+                        "--config"}) {
+    // A flag is listed as "-s INT" or, with a long name beside it, "-s, --spp INT".
+    std::string flag = f;
+    if (flag.back() == ' ') flag.pop_back();
+    CAPTURE(flag);
+    CHECK((r.output.find(flag + " ") != std::string::npos || r.output.find(flag + ",") != std::string::npos));
+  }
 }
 
 TEST_CASE("a normal render prints the course's log lines in order") {
@@ -167,4 +174,53 @@ TEST_CASE("bad usage: unknown flag, missing value, bad number") {
     CHECK(r.exit_code != 0);
     CHECK(r.output.find("error") != std::string::npos);
   }
+}
+
+TEST_CASE("--config reads the same options from a TOML file; the command line wins; the log lists them") {
+  Case c;
+  const std::string cfg = c.write("render.toml", "# a render\nr = [20, 10]\ns = 2\nm = 2\nseed = 7\nfilter = \"bh\"\n");
+  auto r = test::run_cli("--no-progress -s 3 --config " + cfg + " -f " + c.out + " " + test::source_path("scenes/cornell_spheres.dae"));
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK(test::file_exists(c.out));
+  const size_t at = r.output.find("[PathTracer] Settings: ");
+  REQUIRE(at != std::string::npos);
+  const std::string line = r.output.substr(at, r.output.find('\n', at) - at);
+  CAPTURE(line);
+  for (const char* kv : {"r=[20, 10]", "spp=3", "m=2", "seed=7", "filter=\"bh\""}) CHECK(line.find(kv) != std::string::npos);
+  int w = 0, h = 0;
+  CHECK(test::png_size(c.out, w, h));
+  CHECK(w == 20);
+  CHECK(h == 10);
+  // A bad value inside the file is named like one on the command line; a missing file is named.
+  const std::string bad = c.write("bad.toml", "s = many\n");
+  Case c2;
+  expect_failure(c2, test::run_cli("--config " + bad + " -f " + c2.out + " " + test::source_path("scenes/cornell_spheres.dae")),
+                 {"spp", "expected an integer, got 'many'"});
+  Case c3;
+  expect_failure(c3, test::run_cli("--config " + c3.dir + "/none.toml -f " + c3.out + " " + test::source_path("scenes/cornell_spheres.dae")),
+                 {"none.toml"});
+}
+
+TEST_CASE("--stats-json writes valid JSON whatever the scene path holds") {
+  Case c;
+  const std::string odd = c.dir + "/we\"ird\\name.dae";
+  test::write_text(odd, test::read_text(test::source_path("scenes/cornell_spheres.dae")));
+  const std::string json = c.dir + "/stats.json";
+  auto r = test::run_cli({"--quiet", "-r", "16", "12", "-f", c.out, "--stats-json", json, odd});
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  const nlohmann::json j = nlohmann::json::parse(test::read_text(json));
+  CHECK(j["scene"] == odd);
+  CHECK(j["rays"].get<uint64_t>() > 0);
+  CHECK(j["width"] == 16);
+  CHECK(j["incoherent_kernel"].get<std::string>().find("loop") != std::string::npos);
+  CHECK(j["bvh"]["depth"].get<int>() > 0);
+}
+
+TEST_CASE("bad usage: -p outside the image is refused") {
+  Case c;
+  expect_failure(c, c.run("-p 16 0 4 4 " + test::source_path("scenes/cornell_spheres.dae")), {"-p 16 0 4 4", "outside the 16x12 image"});
+  Case c2;
+  expect_failure(c2, c2.run("-p 0 0 0 4 " + test::source_path("scenes/cornell_spheres.dae")), {"-p"});
 }

@@ -53,6 +53,28 @@ inline void write_text(const std::string& path, const std::string& text) {
   f << text;
 }
 
+inline std::string read_text(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+/// A PNG's size from its IHDR chunk; false when the file is not a PNG.
+inline bool png_size(const std::string& path, int& w, int& h) {
+  const std::string b = read_text(path);
+  if (b.size() < 24 || b.compare(1, 3, "PNG") != 0) return false;
+  auto be32 = [&](size_t i) { return int(uint32_t(uint8_t(b[i])) << 24 | uint32_t(uint8_t(b[i + 1])) << 16 | uint32_t(uint8_t(b[i + 2])) << 8 | uint8_t(b[i + 3])); };
+  w = be32(16);
+  h = be32(20);
+  return true;
+}
+
+/// One argument quoted for the shell (single quotes; a single quote inside as '\'').
+inline std::string shell_quote(const std::string& a) {
+  std::string q = "'";
+  for (char ch : a) q += ch == '\'' ? std::string("'\\''") : std::string(1, ch);
+  return q + "'";
+}
+
 struct RunResult {
   int exit_code = -1;
   std::string output;  ///< stdout and stderr together
@@ -70,6 +92,13 @@ inline RunResult run_cli(const std::string& args, const char* bin = PT_PATHTRACE
   int status = ::pclose(p);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+/// Run the CLI with each argument quoted (paths with spaces, quotes, backslashes).
+inline RunResult run_cli(const std::vector<std::string>& args, const char* bin = PT_PATHTRACER_BIN) {
+  std::string line;
+  for (const std::string& a : args) line += (line.empty() ? "" : " ") + shell_quote(a);
+  return run_cli(line, bin);
 }
 
 /// A small valid COLLADA scene (Y_UP): one quad at z = 0 facing +z, a camera at z = 3, a point

@@ -29,7 +29,7 @@ struct WatertightRay {
   int kx = 0, ky = 1, kz = 2;
   float sx = 0.f, sy = 0.f, sz = 1.f;
   WatertightRay() = default;
-  explicit inline __attribute__((always_inline)) WatertightRay(const Vec3& dir) {
+  PT_FORCEINLINE explicit WatertightRay(const Vec3& dir) {
     const float d[3] = {dir.x, dir.y, dir.z};
     const float ax = std::fabs(d[0]), ay = std::fabs(d[1]), az = std::fabs(d[2]);
     // kz = ax > ay ? (ax > az ? 0 : 2) : (ay > az ? 1 : 2), kx and ky the next axes cyclically,

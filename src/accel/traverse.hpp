@@ -672,6 +672,7 @@ class Accel {
     if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();
     else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
     else bind<true, true>();
+    rule_streams_ = bvh.stats.bytes() > kStreamTreeBytes;
   }
   /// Rays per packet: groups of 4 lanes.
   static constexpr int kPacketGroups = 4;
@@ -679,12 +680,16 @@ class Accel {
   /// Rays in flight per thread in the stream kernels.
   static constexpr int kStreamSlots = 16;
   /// How closest_many / occluded_many trace incoherent rays: one at a time (off), as streams (on),
-  /// or tuned, the default: whichever of the two measures faster on the calls at hand (KernelTuner,
-  /// one per kind of query; one ray at a time is its default, streams its kernel 1). Streams hide
-  /// memory latency and win where each ray's nodes miss the caches (large trees, rays in random
-  /// order: perf/README.md); one ray at a time wins where consecutive rays share their nodes (a
-  /// render's tile) or walks are short.
-  enum class StreamMode { tuned, off, on };
+  /// by the tree-size rule (rule, the default: streams when the tree exceeds kStreamTreeBytes), or
+  /// tuned: whichever of the two measures faster on the calls at hand (KernelTuner, one per kind of
+  /// query; one ray at a time is its default, streams its kernel 1), which makes the code that runs
+  /// depend on timing noise. Streams hide memory latency and win where each ray's nodes miss the
+  /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
+  /// consecutive rays share their nodes (a render's tile) or walks are short.
+  enum class StreamMode { rule, tuned, off, on };
+  /// The rule's threshold: trees of CBbunny (2.2 MB), building (3.5 MB) and maxplanck (4.0 MB) render
+  /// faster one ray at a time, a 1M-triangle mesh (80 MB) with streams (perf/README.md).
+  static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -709,15 +714,22 @@ class Accel {
   StreamMode stream_mode() const { return mode_; }
   void set_stream_mode(StreamMode m) { mode_ = m; }
   void set_streams(bool on) { mode_ = on ? StreamMode::on : StreamMode::off; }
+  /// Whether the rule picks streams for this tree.
+  bool rule_streams() const { return rule_streams_; }
   /// Starts the tuners' measurement afresh.
   void retune() const {
     closest_tuner_.retune();
     any_tuner_.retune();
   }
-  /// The kernel closest_many (any = false) or occluded_many uses now: "streams", "loop", or in the
-  /// tuned mode "tuned: streams", "tuned: loop", "tuning".
+  /// The kernel closest_many (any = false) or occluded_many uses now: "streams", "loop", by the rule
+  /// "rule: streams", "rule: loop", or tuned "tuned: streams", "tuned: loop", "tuning".
   const char* incoherent_kernel(bool any) const {
-    if (mode_ != StreamMode::tuned) return mode_ == StreamMode::on ? "streams" : "loop";
+    switch (mode_) {
+      case StreamMode::on: return "streams";
+      case StreamMode::off: return "loop";
+      case StreamMode::rule: return rule_streams_ ? "rule: streams" : "rule: loop";
+      case StreamMode::tuned: break;
+    }
     const int k = (any ? any_tuner_ : closest_tuner_).choice();
     return k < 0 ? "tuning" : k == 1 ? "tuned: streams" : "tuned: loop";
   }
@@ -732,7 +744,8 @@ class Accel {
  private:
   const Scene* scene_;
   const Bvh4* bvh_;
-  StreamMode mode_ = StreamMode::tuned;
+  StreamMode mode_ = StreamMode::rule;
+  bool rule_streams_ = false;
   KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
@@ -743,7 +756,8 @@ class Accel {
   template <class F>
   void many(const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ, TraceCounters& c) const {
     if (mode_ != StreamMode::tuned) {
-      (mode_ == StreamMode::on ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+      const bool streams = mode_ == StreamMode::on || (mode_ == StreamMode::rule && rule_streams_);
+      (streams ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
       return;
     }
     KernelTuner::Phase phase;

@@ -2,225 +2,341 @@
 
 #include "core/error.hpp"
 
-#include <initializer_list>
+#include <CLI/CLI.hpp>
+
+#include <cerrno>
+#include <cmath>
+#include <limits>
 #include <thread>
 #include <unistd.h>
 
 namespace pt {
 
-std::string usage_text() {
-  return R"(Usage: pathtracer [options] <scenefile.dae|scenefile.obj>
-
-Course flags (UC Berkeley CS184 PathTracer):
-  -s <INT>        camera rays per pixel (default 1; the maximum with -a)
-  -l <INT>        samples per area light (default 1)
-  -t <INT>        render threads (default: all hardware threads)
-  -m <INT>        maximum ray depth (default 1)
-  -o <INT>        1: accumulate every bounce up to -m (default); 0: only the m-th bounce
-  -e <PATH>       environment map (not supported: warns and ignores)
-  -b <FLOAT>      lens radius (default 0: pinhole)
-  -d <FLOAT>      focal distance (default 4.7)
-  -f <FILE>       PNG output file; renders without a window
-  -r <W> <H>      output size (default 800 600)
-  -c <FILE>       camera settings file (the course's six-line format)
-  -a <N> <TOL>    adaptive sampling: batch of N samples, stop when 1.96 sigma/sqrt(n) <= TOL mean
-  -H              direct light by uniform hemisphere sampling (default: light importance sampling)
-  -p <X> <Y> <DX> <DY>  render only that cell of the image
-  -h, --help      this text
-
-Long options:
-  --mode <path|normals|bvh-cost>   what to render (default path)
-  --integrator <wavefront|path>    wavefront stages (default) or the per-path baseline loop
-  --spp <INT>                      same as -s
-  --rr <auto|off|P>                Russian roulette: by the square root of the path throughput
-                                   (default), off, or fixed
-                                   termination probability P (the course used 0.35)
-  --rr-depth <INT>                 bounces before throughput roulette starts (default 4)
-  --seed <INT>                     random seed (default 0)
-  --mis <on|off>                   combine light and BSDF sampling by the power heuristic (default on;
-                                   with -H there is no MIS)
-  --filter <box|bh>                pixel filter: box (the course's, default) or Blackman-Harris 1.5 px
-  --sampler <sobol|random>         Owen-scrambled Sobol per pixel (default) or independent numbers
-  --area-sampling <product|uniform>
-                                   points on area lights: by a bilinear density fitted to the
-                                   light's cosines and distances at its corners (default), or
-                                   uniform in area (the course's)
-  --allocate <uniform|error>       where the samples go: -s in every pixel (default), or -s per pixel
-                                   on average, placed in rounds of doubling budgets (a uniform pilot
-                                   of 8) by each pixel's estimated relative error, to lower relMSE
-                                   (writes the _rate.png sample-rate image)
-  --tonemap <srgb|cs184>           PNG tone map (default srgb)
-  --hdr <FILE.pfm>                 also write the linear radiance as PFM
-  --stats-json <FILE>              write the counters and timings as JSON
-  --file-camera                    use the .dae camera as written (default: the course framing)
-  --look-from X Y Z  --look-at X Y Z  --up X Y Z  --vfov DEG   camera override
-  --generic-kernels                no kernel specialization (benchmarks what it saves)
-  --packets <on|camera|camera+shadow|off>
-                                   coherent 16-ray packets for camera rays (on = camera, default)
-                                   and, with camera+shadow, the light samples of camera hits
-  --streams <auto|on|off>          bounce and shadow rays traced 16 at a time, interleaved (auto:
-                                   where that measures faster than one at a time; same answers)
-  --reference <REF.pfm>            reference image: report error after each pass
-  --error-log <FILE.csv>           rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction
-  --time <SECONDS>                 stop after the pass that reaches this wall-clock budget
-  --target-error <E>               stop when relMSE against --reference reaches E
-  --quiet                          no log lines and no progress
-  --no-progress                    log lines but no progress bar
-)";
-}
-
 namespace {
 
-struct ArgReader {
-  const std::vector<std::string>& a;
-  size_t i = 0;
-  std::string flag;
-  const std::string& next() {
-    if (i + 1 >= a.size()) throw InputError("option " + flag + " needs a value");
-    return a[++i];
+constexpr long long kMaxSpp = 1LL << 30;
+constexpr long long kMaxSize = 1LL << 20;
+
+/// "[lo, hi]" for messages.
+std::string range_text(double lo, double hi) {
+  auto num = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.10g", v);
+    return std::string(b);
+  };
+  return "[" + num(lo) + ", " + num(hi) + "]";
+}
+
+/// Every value is checked as text before CLI11 converts it, so that a bad value is named with the
+/// flag and the range it must lie in (CLI11 prefixes the option's name).
+CLI::Validator integer_in(long long lo, long long hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& v) -> std::string {
+        char* end = nullptr;
+        errno = 0;
+        const long long x = std::strtoll(v.c_str(), &end, 10);
+        if (end == v.c_str() || *end || errno == ERANGE) return "expected an integer, got '" + v + "'";
+        if (x < lo || x > hi) return v + " is out of range " + range_text(double(lo), double(hi));
+        return "";
+      },
+      "");
+}
+
+CLI::Validator real_in(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& v) -> std::string {
+        char* end = nullptr;
+        const double x = std::strtod(v.c_str(), &end);
+        if (end == v.c_str() || *end || !std::isfinite(x)) return "expected a number, got '" + v + "'";
+        if (x < lo || x > hi) return v + " is out of range " + range_text(lo, hi);
+        return "";
+      },
+      "");
+}
+
+/// A choice among names; a name may carry aliases after '|' ("bh|blackman-harris"). The value is
+/// rewritten to the first name of its entry, so the caller compares against those alone.
+CLI::Validator one_of(std::vector<std::string> names) {
+  return CLI::Validator(
+      [names](std::string& v) -> std::string {
+        std::string listed;
+        for (size_t i = 0; i < names.size(); ++i) {
+          const std::string& entry = names[i];
+          const std::string first = entry.substr(0, entry.find('|'));
+          size_t pos = 0;
+          while (pos <= entry.size()) {
+            const size_t bar = std::min(entry.find('|', pos), entry.size());
+            if (entry.compare(pos, bar - pos, v) == 0 && bar - pos == v.size()) {
+              v = first;
+              return "";
+            }
+            pos = bar + 1;
+          }
+          listed += i == 0 ? first : (i + 1 == names.size() ? " or " : ", ") + first;
+        }
+        return "expected " + listed + ", got '" + v + "'";
+      },
+      "");
+}
+
+/// Help lines as "-s, --spp INT", descriptions wrapped to fit 110 columns.
+class HelpFormatter : public CLI::Formatter {
+ public:
+  static constexpr size_t kNameColumn = 34, kWidth = 110;
+  HelpFormatter() { column_width(kNameColumn); }
+  std::string make_option_name(const CLI::Option* opt, bool positional) const override {
+    if (positional) return opt->get_name(true, false);
+    std::string out;
+    for (const std::string& n : opt->get_snames()) out += (out.empty() ? "-" : ", -") + n;
+    for (const std::string& n : opt->get_lnames()) out += (out.empty() ? "--" : ", --") + n;
+    return out;
   }
-  long long integer(long long lo, long long hi) {
-    const std::string& v = next();
-    char* end = nullptr;
-    errno = 0;
-    long long x = std::strtoll(v.c_str(), &end, 10);
-    if (end == v.c_str() || *end || errno == ERANGE)
-      throw InputError("option " + flag + ": expected an integer, got '" + v + "'");
-    if (x < lo || x > hi)
-      throw InputError("option " + flag + ": " + v + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-    return x;
+  std::string make_option_opts(const CLI::Option* opt) const override {
+    return opt->get_type_size() != 0 && !opt->get_type_name().empty() ? " " + opt->get_type_name() : "";
   }
-  float real(double lo, double hi) {
-    const std::string& v = next();
-    char* end = nullptr;
-    double x = std::strtod(v.c_str(), &end);
-    if (end == v.c_str() || *end || !std::isfinite(x)) throw InputError("option " + flag + ": expected a number, got '" + v + "'");
-    if (x < lo || x > hi) throw InputError("option " + flag + ": " + v + " is out of range");
-    return float(x);
-  }
-  Vec3 vec3() {
-    float x = real(-1e30, 1e30), y = real(-1e30, 1e30), z = real(-1e30, 1e30);
-    return Vec3(x, y, z);
-  }
-  /// The index of the value among names; a name may carry aliases after '|' ("bh|blackman-harris"),
-  /// the error message lists the first of each.
-  int choice(std::initializer_list<const char*> names) {
-    const std::string& v = next();
-    std::string listed;
-    int i = 0;
-    for (const char* n : names) {
-      const std::string entry = n;
-      size_t pos = 0;
-      while (pos <= entry.size()) {
-        const size_t bar = std::min(entry.find('|', pos), entry.size());
-        if (entry.compare(pos, bar - pos, v) == 0 && bar - pos == v.size()) return i;
-        pos = bar + 1;
+  std::string make_option_desc(const CLI::Option* opt) const override {
+    // CLI11 indents what follows a newline to the description column.
+    std::string out, word, line;
+    for (char ch : opt->get_description() + " ") {
+      if (ch != ' ') {
+        word += ch;
+        continue;
       }
-      const std::string first = entry.substr(0, entry.find('|'));
-      listed += i == 0 ? first : (i + 1 == int(names.size()) ? " or " : ", ") + first;
-      ++i;
+      if (!line.empty() && line.size() + 1 + word.size() > kWidth - kNameColumn - 2) {
+        out += line + "\n";
+        line.clear();
+      }
+      line += (line.empty() ? "" : " ") + word;
+      word.clear();
     }
-    throw InputError("option " + flag + ": expected " + listed + ", got '" + v + "'");
+    return out + line;
   }
 };
 
+/// Values as parsed, before they are turned into RenderSettings.
+struct Raw {
+  long long spp = 1, light_samples = 1, threads = 0, max_depth = 1, accumulate = 1, rr_depth = 4, seed = 0;
+  double lens_radius = 0, focal_distance = 4.7, time_budget = 0, target_error = 0, vfov = 0;
+  std::vector<long long> size, cell;
+  std::vector<std::string> adaptive;  // N TOL, checked as a pair
+  std::vector<double> look_from, look_at, up;
+  std::string mode = "path", integrator = "wavefront", rr = "auto", tonemap = "srgb", packets = "on", streams = "rule",
+              mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol";
+  bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
+};
+
+/// Declares every option on app, bound to raw and to the settings' strings.
+void declare(CLI::App& app, Raw& r, RenderSettings& s) {
+  app.set_help_flag();  // -h is handled below, so that it needs no scene file
+  app.formatter(std::make_shared<HelpFormatter>());
+  app.option_defaults()->always_capture_default(false)->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // a repeated flag: the last wins
+
+  const char* course = "Course flags (UC Berkeley CS184 PathTracer)";
+  app.add_option("-s,--spp", r.spp, "camera rays per pixel (default 1; the maximum with -a; the mean with --allocate error)")
+      ->check(integer_in(1, kMaxSpp))->group(course);
+  app.add_option("-l", r.light_samples, "samples per area light (default 1)")->check(integer_in(1, 1 << 16))->group(course);
+  app.add_option("-t", r.threads, "render threads (default: all hardware threads)")->check(integer_in(1, 4096))->group(course);
+  app.add_option("-m", r.max_depth, "maximum ray depth (default 1)")->check(integer_in(0, 1 << 20))->group(course);
+  app.add_option("-o", r.accumulate, "1: accumulate every bounce up to -m (default); 0: only the m-th bounce")
+      ->check(integer_in(0, 1 << 30))->group(course);
+  app.add_option("-e", s.env_map, "environment map (not supported: warns and ignores)")->type_name("PATH")->group(course);
+  app.add_option("-b", r.lens_radius, "lens radius (default 0: pinhole)")->check(real_in(0, 1e30))->group(course);
+  app.add_option("-d", r.focal_distance, "focal distance (default 4.7)")->check(real_in(1e-30, 1e30))->group(course);
+  app.add_option("-f", s.output, "PNG output file; renders without a window")->type_name("FILE")->group(course);
+  app.add_option("-r", r.size, "output size (default 800 600)")->expected(2)->allow_extra_args(false)->type_name("W H")
+      ->check(integer_in(1, kMaxSize))->group(course);
+  app.add_option("-c", s.camera.settings_file, "camera settings file (the course's six-line format)")->type_name("FILE")->group(course);
+  app.add_option("-a", r.adaptive, "adaptive sampling: batches of N samples, stop when 1.96 sigma/sqrt(n) <= TOL mean")
+      ->expected(2)->allow_extra_args(false)->type_name("N TOL")->group(course);
+  app.add_flag("-H", r.hemisphere, "direct light by uniform hemisphere sampling (default: light importance sampling)")->group(course);
+  app.add_option("-p", r.cell, "render only that cell of the image")->expected(4)->allow_extra_args(false)->type_name("X Y DX DY")
+      ->check(integer_in(0, kMaxSize))->group(course);
+  app.add_flag("-h,--help", r.help, "this text")->group(course);
+
+  const char* lng = "Long options";
+  app.add_option("--mode", r.mode, "what to render: path (default), normals or bvh-cost")
+      ->check(one_of({"path", "normals", "bvh-cost"}))->type_name("MODE")->group(lng);
+  app.add_option("--integrator", r.integrator, "wavefront stages (default) or the per-path baseline loop")
+      ->check(one_of({"wavefront", "path"}))->type_name("wavefront|path")->group(lng);
+  app.add_option("--rr", r.rr, "Russian roulette: by the square root of the path throughput (auto, default), off, or a fixed "
+                               "termination probability P in [0, 1) (the course used 0.35)")
+      ->type_name("auto|off|P")->group(lng);
+  app.add_option("--rr-depth", r.rr_depth, "bounces before throughput roulette starts (default 4)")
+      ->check(integer_in(1, 1 << 20))->group(lng);
+  app.add_option("--seed", r.seed, "random seed (default 0)")->check(integer_in(0, std::numeric_limits<long long>::max()))->group(lng);
+  app.add_option("--mis", r.mis, "combine light and BSDF sampling by the power heuristic (default on; with -H there is no MIS)")
+      ->check(one_of({"on", "off"}))->type_name("on|off")->group(lng);
+  app.add_option("--filter", r.filter, "pixel filter: box (the course's, default) or Blackman-Harris 1.5 px")
+      ->check(one_of({"box", "bh|blackman-harris"}))->type_name("box|bh")->group(lng);
+  app.add_option("--sampler", r.sampler, "Owen-scrambled Sobol per pixel (default) or independent numbers")
+      ->check(one_of({"sobol", "random"}))->type_name("sobol|random")->group(lng);
+  app.add_option("--area-sampling", r.area, "points on area lights: by a bilinear density fitted to the light's cosines and "
+                                            "distances at its corners (default), or uniform in area (the course's)")
+      ->check(one_of({"product", "uniform"}))->type_name("product|uniform")->group(lng);
+  app.add_option("--allocate", r.allocate, "where the samples go: -s in every pixel (default), or -s per pixel on average, "
+                                           "placed in rounds of doubling budgets by each pixel's estimated relative error "
+                                           "(writes the _rate.png sample-rate image)")
+      ->check(one_of({"uniform", "error"}))->type_name("uniform|error")->group(lng);
+  app.add_option("--tonemap", r.tonemap, "PNG tone map (default srgb)")->check(one_of({"srgb", "cs184"}))->type_name("srgb|cs184")->group(lng);
+  app.add_option("--hdr", s.hdr_output, "also write the linear radiance as PFM")->type_name("FILE.pfm")->group(lng);
+  app.add_option("--stats-json", s.stats_json, "write the settings, counters and timings as JSON")->type_name("FILE")->group(lng);
+  app.add_flag("--file-camera", r.file_camera, "use the .dae camera as written (default: the course framing)")->group(lng);
+  app.add_option("--look-from", r.look_from, "camera position (with --look-at)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")
+      ->check(real_in(-1e30, 1e30))->group(lng);
+  app.add_option("--look-at", r.look_at, "camera target (with --look-from)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")
+      ->check(real_in(-1e30, 1e30))->group(lng);
+  app.add_option("--up", r.up, "camera up direction (default 0 1 0)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")->check(real_in(-1e30, 1e30))->group(lng);
+  app.add_option("--vfov", r.vfov, "vertical field of view in degrees")->check(real_in(1e-3, 179.9))->type_name("DEG")->group(lng);
+  app.add_flag("--generic-kernels", r.generic, "no kernel specialization (benchmarks what it saves)")->group(lng);
+  app.add_option("--packets", r.packets, "coherent 16-ray packets for camera rays (on = camera, default) and, with "
+                                         "camera+shadow, the light samples of camera hits")
+      ->check(one_of({"on|camera", "camera+shadow", "off"}))->type_name("on|camera+shadow|off")->group(lng);
+  app.add_option("--streams", r.streams, "incoherent rays traced 16 at a time, interleaved (on), one at a time (off), by "
+                                         "the tree-size rule (rule, default), or by timing both during the render (tuned); "
+                                         "the answers are the same")
+      ->check(one_of({"rule|auto", "tuned", "on", "off"}))->type_name("rule|tuned|on|off")->group(lng);
+  app.add_option("--reference", s.reference, "reference image: report error after each pass")->type_name("REF.pfm")->group(lng);
+  app.add_option("--error-log", s.error_log, "rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction")
+      ->type_name("FILE.csv")->group(lng);
+  app.add_option("--time", r.time_budget, "stop after the pass that reaches this wall-clock budget")
+      ->check(real_in(1e-3, 1e9))->type_name("SECONDS")->group(lng);
+  app.add_option("--target-error", r.target_error, "stop when relMSE against --reference reaches E")
+      ->check(real_in(1e-12, 1e9))->type_name("E")->group(lng);
+  app.add_flag("--quiet", r.quiet, "no log lines and no progress")->group(lng);
+  app.add_flag("--no-progress", r.no_progress, "log lines but no progress bar")->group(lng);
+  app.set_config("--config", "", "read options from a TOML file (key = value, long names or the course's letters: "
+                                 "spp = 64, r = [480, 360]); the command line wins")
+      ->type_name("FILE")->group(lng);
+
+  app.add_option("scene", s.scene_file, "the scene: COLLADA (.dae) or OBJ (.obj)")->type_name("SCENE");
+}
+
+std::string join_config(const std::string& toml) {
+  std::string out, line;
+  for (char ch : toml + "\n") {
+    if (ch != '\n') {
+      line += ch;
+      continue;
+    }
+    if (!line.empty() && line[0] != '#') out += (out.empty() ? "" : " ") + line;
+    line.clear();
+  }
+  return out;
+}
+
+Vec3 vec3_of(const std::vector<double>& v) { return Vec3(float(v[0]), float(v[1]), float(v[2])); }
+
 }  // namespace
+
+std::string usage_text() {
+  CLI::App app("pathtracer: a CPU path tracer for the UC Berkeley CS184 scenes (COLLADA) and OBJ/MTL", "pathtracer");
+  Raw r;
+  RenderSettings s;
+  declare(app, r, s);
+  return app.help();
+}
 
 CliResult parse_cli(const std::vector<std::string>& args) {
   CliResult res;
   RenderSettings& s = res.settings;
-  ArgReader r{args, 0, ""};
-  constexpr long long kMaxSpp = 1LL << 30;
-  bool have_look_from = false, have_look_at = false, spp_given = false;
-  for (r.i = 0; r.i < args.size(); ++r.i) {
-    const std::string& a = args[r.i];
-    r.flag = a;
-    if (a == "-h" || a == "--help") res.help = true;
-    else if (a == "-s" || a == "--spp") { s.spp = int(r.integer(1, kMaxSpp)); spp_given = true; }
-    else if (a == "-l") s.light_samples = int(r.integer(1, 1 << 16));
-    else if (a == "-t") s.threads = int(r.integer(1, 4096));
-    else if (a == "-m") s.max_depth = int(r.integer(0, 1 << 20));
-    else if (a == "-o") s.accumulate_bounces = r.integer(0, 1 << 30) > 0;
-    else if (a == "-e") s.env_map = r.next();
-    else if (a == "-b") s.lens_radius = r.real(0, 1e30);
-    else if (a == "-d") s.focal_distance = r.real(1e-30, 1e30);
-    else if (a == "-f") s.output = r.next();
-    else if (a == "-r") {
-      s.width = int(r.integer(1, 1 << 20));
-      s.height = int(r.integer(1, 1 << 20));
-    } else if (a == "-c") s.camera.settings_file = r.next();
-    else if (a == "-a") {
-      s.adaptive = true;
-      s.batch = int(r.integer(1, kMaxSpp));
-      s.tolerance = r.real(0, 1e30);
-    } else if (a == "-H") s.hemisphere = true;
-    else if (a == "-p") {
-      s.has_cell = true;
-      s.cell_x = int(r.integer(0, 1 << 20));
-      s.cell_y = int(r.integer(0, 1 << 20));
-      s.cell_w = int(r.integer(1, 1 << 20));
-      s.cell_h = int(r.integer(1, 1 << 20));
-    } else if (a == "--mode") {
-      const RenderMode modes[] = {RenderMode::Path, RenderMode::Normals, RenderMode::BvhCost};
-      s.mode = modes[r.choice({"path", "normals", "bvh-cost"})];
-    } else if (a == "--integrator") s.wavefront = r.choice({"wavefront", "path"}) == 0;
-    else if (a == "--rr") {
-      std::string m = r.next();
-      if (m == "auto" || m == "throughput") s.rr = RouletteMode::Throughput;
-      else if (m == "off") s.rr = RouletteMode::Off;
-      else {
-        char* end = nullptr;
-        double p = std::strtod(m.c_str(), &end);
-        if (end == m.c_str() || *end || !(p >= 0 && p < 1))
-          throw InputError("option --rr: expected auto, off or a termination probability in [0, 1), got '" + m + "'");
-        s.rr = RouletteMode::Fixed;
-        s.rr_termination = float(p);
-      }
-    } else if (a == "--rr-depth") s.rr_min_depth = int(r.integer(1, 1 << 20));
-    else if (a == "--seed") s.seed = uint64_t(r.integer(0, std::numeric_limits<long long>::max()));
-    else if (a == "--tonemap") res.tonemap = r.choice({"srgb", "cs184"}) == 0 ? Tonemap::Srgb : Tonemap::Cs184;
-    else if (a == "--hdr") s.hdr_output = r.next();
-    else if (a == "--stats-json") s.stats_json = r.next();
-    else if (a == "--file-camera") s.camera.file_camera = true;
-    else if (a == "--look-from") { s.camera.look_from = r.vec3(); have_look_from = true; }
-    else if (a == "--look-at") { s.camera.look_at = r.vec3(); have_look_at = true; }
-    else if (a == "--up") s.camera.up = r.vec3();
-    else if (a == "--vfov") s.camera.vfov = r.real(1e-3, 179.9);
-    else if (a == "--quiet") s.quiet = true;
-    else if (a == "--generic-kernels") s.generic_kernels = true;
-    else if (a == "--packets") {
-      const int k = r.choice({"on|camera", "camera+shadow", "off"});
-      s.packets = k != 2;
-      s.shadow_packets = k == 1;
-    } else if (a == "--streams") {
-      const int k = r.choice({"auto", "on", "off"});
-      s.streams = k == 0 ? -1 : k == 1 ? 1 : 0;
-    } else if (a == "--mis") s.mis = r.choice({"on", "off"}) == 0;
-    else if (a == "--area-sampling") s.area_product = r.choice({"product", "uniform"}) == 0;
-    else if (a == "--allocate") s.allocate_error = r.choice({"uniform", "error"}) == 1;
-    else if (a == "--filter") s.filter = r.choice({"box", "bh|blackman-harris"}) == 0 ? PixelFilter::Box : PixelFilter::BlackmanHarris;
-    else if (a == "--sampler") s.sampler = r.choice({"sobol", "random"}) == 0 ? SamplerKind::Sobol : SamplerKind::Random;
-    else if (a == "--reference") s.reference = r.next();
-    else if (a == "--error-log") s.error_log = r.next();
-    else if (a == "--time") s.time_budget = r.real(1e-3, 1e9);
-    else if (a == "--target-error") s.target_error = r.real(1e-12, 1e9);
-    else if (a == "--no-progress") s.progress = false;
-    else if (!a.empty() && a[0] == '-' && a.size() > 1) throw InputError("unknown option '" + a + "' (see --help)");
-    else if (s.scene_file.empty()) s.scene_file = a;
-    else throw InputError("more than one scene file given: '" + s.scene_file + "' and '" + a + "'");
+  Raw r;
+  CLI::App app("pathtracer", "pathtracer");
+  declare(app, r, s);
+  std::vector<std::string> rev(args.rbegin(), args.rend());  // CLI11 takes its arguments back to front
+  try {
+    app.parse(rev);
+  } catch (const CLI::ParseError& e) {
+    if (r.help) {
+      res.help = true;
+      return res;
+    }
+    std::string what = e.what();
+    if (e.get_name() == "ExtrasError" && !s.scene_file.empty())
+      what = "more than one scene file given, or an unknown option: " + what;
+    throw InputError(what + " (see --help)");
   }
-  if (have_look_from != have_look_at) throw InputError("--look-from and --look-at go together");
-  s.camera.has_look = have_look_from;
-  if (s.camera.has_look && glm::length(s.camera.look_at - s.camera.look_from) == 0.f)
-    throw InputError("--look-from and --look-at must differ");
-  if (!res.help && s.scene_file.empty()) throw InputError("no scene file given (see --help)");
+  res.help = r.help;
+  if (res.help) return res;
+
+  auto given = [&](const char* name) { return app.get_option(name)->count() > 0; };
+  s.spp = int(r.spp);
+  s.light_samples = int(r.light_samples);
+  s.threads = int(r.threads);
+  s.max_depth = int(r.max_depth);
+  s.accumulate_bounces = r.accumulate > 0;
+  s.lens_radius = float(r.lens_radius);
+  s.focal_distance = float(r.focal_distance);
+  if (!r.size.empty()) {
+    s.width = int(r.size[0]);
+    s.height = int(r.size[1]);
+  }
+  if (!r.adaptive.empty()) {
+    std::string n = r.adaptive[0], tol = r.adaptive[1];
+    std::string e = integer_in(1, kMaxSpp)(n);
+    if (e.empty()) e = real_in(0, 1e30)(tol);
+    if (!e.empty()) throw InputError("-a: " + e);
+    s.adaptive = true;
+    s.batch = int(std::strtoll(n.c_str(), nullptr, 10));
+    s.tolerance = float(std::strtod(tol.c_str(), nullptr));
+  }
+  s.hemisphere = r.hemisphere;
+  if (!r.cell.empty()) {
+    if (r.cell[2] < 1 || r.cell[3] < 1) throw InputError("-p: the cell's DX and DY must be at least 1");
+    s.has_cell = true;
+    s.cell_x = int(r.cell[0]);
+    s.cell_y = int(r.cell[1]);
+    s.cell_w = int(r.cell[2]);
+    s.cell_h = int(r.cell[3]);
+  }
+  s.mode = r.mode == "path" ? RenderMode::Path : r.mode == "normals" ? RenderMode::Normals : RenderMode::BvhCost;
+  s.wavefront = r.integrator == "wavefront";
+  if (r.rr == "auto" || r.rr == "throughput") s.rr = RouletteMode::Throughput;
+  else if (r.rr == "off") s.rr = RouletteMode::Off;
+  else {
+    char* end = nullptr;
+    const double p = std::strtod(r.rr.c_str(), &end);
+    if (end == r.rr.c_str() || *end || !(p >= 0 && p < 1))
+      throw InputError("--rr: expected auto, off or a termination probability in [0, 1), got '" + r.rr + "'");
+    s.rr = RouletteMode::Fixed;
+    s.rr_termination = float(p);
+  }
+  s.rr_min_depth = int(r.rr_depth);
+  s.seed = uint64_t(r.seed);
+  s.mis = r.mis == "on";
+  s.filter = r.filter == "box" ? PixelFilter::Box : PixelFilter::BlackmanHarris;
+  s.sampler = r.sampler == "sobol" ? SamplerKind::Sobol : SamplerKind::Random;
+  s.area_product = r.area == "product";
+  s.allocate_error = r.allocate == "error";
+  res.tonemap = r.tonemap == "srgb" ? Tonemap::Srgb : Tonemap::Cs184;
+  s.camera.file_camera = r.file_camera;
+  if (!r.up.empty()) s.camera.up = vec3_of(r.up);
+  s.camera.vfov = float(r.vfov);
+  s.generic_kernels = r.generic;
+  s.packets = r.packets != "off";
+  s.shadow_packets = r.packets == "camera+shadow";
+  s.streams = r.streams == "on" ? StreamChoice::On : r.streams == "off" ? StreamChoice::Off
+            : r.streams == "tuned" ? StreamChoice::Tuned : StreamChoice::Rule;
+  s.time_budget = r.time_budget;
+  s.target_error = r.target_error;
+  s.quiet = r.quiet;
+  s.progress = !r.no_progress;
+
+  if (r.look_from.empty() != r.look_at.empty()) throw InputError("--look-from and --look-at go together");
+  s.camera.has_look = !r.look_from.empty();
+  if (s.camera.has_look) {
+    s.camera.look_from = vec3_of(r.look_from);
+    s.camera.look_at = vec3_of(r.look_at);
+    if (glm::length(s.camera.look_at - s.camera.look_from) == 0.f) throw InputError("--look-from and --look-at must differ");
+  }
+  if (s.scene_file.empty()) throw InputError("no scene file given (see --help)");
   if (s.target_error > 0 && s.reference.empty()) throw InputError("--target-error needs --reference");
   if (!s.error_log.empty() && s.reference.empty()) throw InputError("--error-log needs --reference");
   // A time or error budget without -s: samples are limited by the budget alone.
-  if ((s.time_budget > 0 || s.target_error > 0) && !spp_given) s.spp = 1 << 20;
+  if ((s.time_budget > 0 || s.target_error > 0) && !given("-s")) s.spp = 1 << 20;
   if (s.threads == 0) s.threads = int(std::max(1u, std::thread::hardware_concurrency()));
   if (s.adaptive && s.batch > s.spp) s.batch = s.spp;
   if (s.adaptive && s.allocate_error) throw InputError("-a and --allocate error are two ways of placing samples: choose one");
+  res.effective = join_config(app.config_to_str(false, false));
   return res;
 }
 
@@ -239,6 +355,10 @@ void check_render_limits(const RenderSettings& s) {
   if (pixels * double(s.spp) > 1e15)
     throw InputError("-s " + std::to_string(s.spp) + " at " + std::to_string(s.width) + "x" + std::to_string(s.height) +
                      " is more than 1e15 samples; refusing a render that cannot finish");
+  if (s.has_cell && (s.cell_x >= s.width || s.cell_y >= s.height))
+    throw InputError("-p " + std::to_string(s.cell_x) + " " + std::to_string(s.cell_y) + " " + std::to_string(s.cell_w) + " " +
+                     std::to_string(s.cell_h) + ": the cell starts outside the " + std::to_string(s.width) + "x" +
+                     std::to_string(s.height) + " image");
 }
 
 }  // namespace pt

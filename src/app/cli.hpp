@@ -12,9 +12,11 @@ struct CliResult {
   RenderSettings settings;
   bool help = false;
   Tonemap tonemap = Tonemap::Srgb;  ///< --tonemap: the PNG's transfer curve
+  std::string effective;  ///< the options given (command line and --config), as "key=value" pairs
 };
 
-/// Throws InputError with a message naming the flag on bad usage.
+/// CLI11 over the course's flags and the long options; --config FILE reads the same options from a
+/// TOML file. Throws InputError with a message naming the flag on bad usage.
 CliResult parse_cli(const std::vector<std::string>& args);
 std::string usage_text();
 

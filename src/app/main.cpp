@@ -1,8 +1,8 @@
 // The CLI: parse, load, render, write. Everything else lives in the library.
 #include "app/cli.hpp"
 #include "core/error.hpp"
-#include "io/image.hpp"
 #include "core/log.hpp"
+#include "io/image.hpp"
 #include "io/progress.hpp"
 #include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
@@ -10,8 +10,9 @@
 
 #include <tbb/global_control.h>
 
+#include <nlohmann/json.hpp>
+
 #include <cstdio>
-#include <fstream>
 #include <unistd.h>
 
 using namespace pt;
@@ -30,35 +31,41 @@ std::string rate_path(const std::string& out) {
   return stem + "_rate.png";
 }
 
-void write_stats_json(const std::string& path, const RenderSettings& s, const RenderOutput& o) {
+void write_stats_json(const std::string& path, const CliResult& cli, const RenderOutput& o) {
+  const RenderSettings& s = cli.settings;
   const TraceCounters& c = o.stats.counters;
-  std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw InputError(FileLoc{path, 0, ""}, "cannot write stats JSON");
-    const double rays = double(c.rays());
-    f << "{\n"
-      << "  \"scene\": \"" << s.scene_file << "\",\n"
-      << "  \"width\": " << s.width << ", \"height\": " << s.height << ", \"spp\": " << s.spp << ",\n"
-      << "  \"threads\": " << s.threads << ",\n"
-      << "  \"collect_seconds\": " << o.stats.collect_seconds << ",\n"
-      << "  \"build_seconds\": " << o.stats.build_seconds << ",\n"
-      << "  \"render_seconds\": " << o.stats.render_seconds << ",\n"
-      << "  \"rays\": " << c.rays() << ", \"camera_rays\": " << c.camera_rays << ", \"bounce_rays\": " << c.bounce_rays
-      << ", \"shadow_rays\": " << c.shadow_rays << ",\n"
-      << "  \"mrays_per_second\": " << (o.stats.render_seconds > 0 ? rays / o.stats.render_seconds / 1e6 : 0.0) << ",\n"
-      << "  \"nodes_visited\": " << c.nodes_visited << ", \"primitive_tests\": " << c.prim_tests << ",\n"
-      << "  \"nodes_per_ray\": " << (rays > 0 ? double(c.nodes_visited) / rays : 0.0) << ",\n"
-      << "  \"tests_per_ray\": " << (rays > 0 ? double(c.prim_tests) / rays : 0.0) << ",\n"
-      << "  \"samples\": " << o.stats.samples << ", \"nonfinite_samples\": " << c.nonfinite_samples
-      << ", \"rejected_rays\": " << c.rejected_rays << ",\n"
-      << "  \"bvh\": {\"nodes\": " << o.stats.bvh.nodes << ", \"leaves\": " << o.stats.bvh.leaves << ", \"depth\": " << o.stats.bvh.depth
-      << ", \"sah_cost\": " << o.stats.bvh.sah_cost << ", \"bytes\": " << o.stats.bvh.bytes() << "},\n"
-      << "  \"kernels\": \"" << o.stats.kernels << "\"\n"
-      << "}\n";
-    if (!f) throw InputError(FileLoc{path, 0, ""}, "cannot write stats JSON");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw InputError(FileLoc{path, 0, ""}, "cannot write stats JSON");
+  const double rays = double(c.rays());
+  const BuildStats& b = o.stats.bvh;
+  nlohmann::ordered_json j;
+  j["scene"] = s.scene_file;
+  j["settings"] = cli.effective;
+  j["width"] = s.width;
+  j["height"] = s.height;
+  j["spp"] = s.spp;
+  j["threads"] = s.threads;
+  j["collect_seconds"] = o.stats.collect_seconds;
+  j["build_seconds"] = o.stats.build_seconds;
+  j["render_seconds"] = o.stats.render_seconds;
+  j["rays"] = c.rays();
+  j["camera_rays"] = c.camera_rays;
+  j["bounce_rays"] = c.bounce_rays;
+  j["shadow_rays"] = c.shadow_rays;
+  j["mrays_per_second"] = o.stats.render_seconds > 0 ? rays / o.stats.render_seconds / 1e6 : 0.0;
+  j["nodes_visited"] = c.nodes_visited;
+  j["primitive_tests"] = c.prim_tests;
+  j["nodes_per_ray"] = rays > 0 ? double(c.nodes_visited) / rays : 0.0;
+  j["tests_per_ray"] = rays > 0 ? double(c.prim_tests) / rays : 0.0;
+  j["samples"] = o.stats.samples;
+  j["nonfinite_samples"] = c.nonfinite_samples;
+  j["rejected_rays"] = c.rejected_rays;
+  j["bvh"] = {{"nodes", b.nodes}, {"leaves", b.leaves}, {"depth", b.depth}, {"sah_cost", b.sah_cost}, {"bytes", b.bytes()}};
+  j["kernels"] = o.stats.kernels;
+  j["incoherent_kernel"] = o.stats.incoherent;
+  nlohmann::ordered_json stages;
+  for (int i = 0; i < TraceCounters::kStageCount; ++i)
+    if (c.stage_ns[i]) stages[TraceCounters::stage_name(i)] = double(c.stage_ns[i]) * 1e-9;
+  j["stage_seconds"] = stages;
+  write_file_atomic(path, j.dump(2) + "\n", "stats JSON");
 }
 
 int run(int argc, char** argv) {
@@ -89,6 +96,7 @@ int run(int argc, char** argv) {
 
   log_line("Input scene file: %s", s.scene_file.c_str());
   log_line("Rendering using %d threads", s.threads);
+  log_line("Settings: %s", cli.effective.empty() ? "(defaults)" : cli.effective.c_str());
   Scene scene = load_scene(s.scene_file);
   log_line("Scene: %zu triangles, %zu spheres, %zu lights, %zu materials (%s)", scene.tris.size(), scene.spheres.size(),
            scene.lights.size(), scene.materials.size(), scene.features.describe().c_str());
@@ -134,6 +142,7 @@ int run(int argc, char** argv) {
   log_line("Average speed %.4f million rays per second.", out.stats.render_seconds > 0 ? rays / out.stats.render_seconds / 1e6 : 0.0);
   log_line("Averaged %.6f intersection tests per ray.", rays > 0 ? double(c.prim_tests) / rays : 0.0);
   log_line("Averaged %.6f BVH nodes visited per ray.", rays > 0 ? double(c.nodes_visited) / rays : 0.0);
+  log_line("Incoherent-ray kernel: %s", out.stats.incoherent.c_str());
   {
     uint64_t total = 0;
     for (uint64_t ns : c.stage_ns) total += ns;
@@ -163,15 +172,9 @@ int run(int argc, char** argv) {
     write_pfm(s.hdr_output, out.image);
     log_line("Saving HDR to file: %s... Done!", s.hdr_output.c_str());
   }
-  if (!s.stats_json.empty()) write_stats_json(s.stats_json, s, out);
+  if (!s.stats_json.empty()) write_stats_json(s.stats_json, cli, out);
   if (!s.error_log.empty()) {
-    std::string tmp = s.error_log + ".tmp";
-    {
-      std::ofstream f(tmp);
-      f << csv;
-      if (!f) throw InputError(FileLoc{s.error_log, 0, ""}, "cannot write error log");
-    }
-    if (std::rename(tmp.c_str(), s.error_log.c_str()) != 0) throw InputError(FileLoc{s.error_log, 0, ""}, "cannot write error log");
+    write_file_atomic(s.error_log, csv, "error log");
     log_line("Saving error log to file: %s... Done!", s.error_log.c_str());
   }
   log_line("Job completed.");

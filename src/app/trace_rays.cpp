@@ -1,8 +1,9 @@
-// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams auto|on|off]: trace a ray file in the layout of
+// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]: trace a ray file in the layout of
 // RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
 #include "accel/bvh4.hpp"
 #include "accel/traverse.hpp"
 #include "core/error.hpp"
+#include "io/atomic_file.hpp"
 #include "scene/scene.hpp"
 
 #include <tbb/blocked_range.h>
@@ -21,7 +22,7 @@ int main(int argc, char** argv) {
   try {
     std::vector<std::string> pos;
     bool occluded = false;
-    int streams = -1;  // the renderer's choice: whichever measures faster (Accel::StreamMode::tuned)
+    Accel::StreamMode streams = Accel::StreamMode::rule;  // the renderer's default
     int threads = int(std::max(1u, std::thread::hardware_concurrency()));
     for (int i = 1; i < argc; ++i) {
       std::string a = argv[i];
@@ -29,19 +30,22 @@ int main(int argc, char** argv) {
       else if (a == "-t" && i + 1 < argc) threads = std::max(1, std::atoi(argv[++i]));
       else if (a == "--streams" && i + 1 < argc) {
         const std::string v = argv[++i];
-        if (v != "auto" && v != "on" && v != "off") {
-          std::fprintf(stderr, "trace_rays: --streams expects auto, on or off, got '%s'\n", v.c_str());
+        if (v == "rule" || v == "auto") streams = Accel::StreamMode::rule;
+        else if (v == "tuned") streams = Accel::StreamMode::tuned;
+        else if (v == "on") streams = Accel::StreamMode::on;
+        else if (v == "off") streams = Accel::StreamMode::off;
+        else {
+          std::fprintf(stderr, "trace_rays: --streams expects rule, tuned, on or off, got '%s'\n", v.c_str());
           return 2;
         }
-        streams = v == "auto" ? -1 : v == "on";
       }
       else if (a == "-h" || a == "--help") {
-        std::puts("usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams auto|on|off]");
+        std::puts("usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]");
         return 0;
       } else pos.push_back(a);
     }
     if (pos.size() != 3) {
-      std::fprintf(stderr, "usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams auto|on|off]\n");
+      std::fprintf(stderr, "usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]\n");
       return 2;
     }
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
@@ -53,7 +57,7 @@ int main(int argc, char** argv) {
     const size_t n = bytes.size() / 40;
     Bvh4 bvh = build_bvh4(scene);
     Accel accel(scene, bvh);
-    if (streams >= 0) accel.set_streams(streams == 1);
+    accel.set_stream_mode(streams);
     std::vector<Ray> rays(n);
     for (size_t i = 0; i < n; ++i) {
       float f[8];
@@ -91,13 +95,7 @@ int main(int argc, char** argv) {
       std::memcpy(&bytes[i * 40 + 32], &t, 4);
       std::memcpy(&bytes[i * 40 + 36], &id, 4);
     }
-    std::string tmp = pos[2] + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::binary);
-      out.write(bytes.data(), std::streamsize(bytes.size()));
-      if (!out) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
-    }
-    if (std::rename(tmp.c_str(), pos[2].c_str()) != 0) throw InputError(FileLoc{pos[2], 0, ""}, "cannot write output");
+    write_file_atomic(pos[2], std::string(bytes.data(), bytes.size()), "hit file");
     std::printf("rays: %zu  triangles: %zu  threads: %d  kernel: %s\n", n, scene.tris.size(), threads, accel.incoherent_kernel(occluded));
     const TraceCounters tot = merge(tc);
     std::printf("nodes/ray: %.3f  tests/ray: %.3f\n", double(tot.nodes_visited) / double(std::max<size_t>(1, n)),

@@ -1,6 +1,8 @@
 #pragma once
 // Counter-based randomness: every number is a pure function of (seed, pixel, sample, dimension),
 // so images never depend on thread or queue order (DESIGN.md, Determinism).
+#include "core/inline.hpp"
+
 #include <cstddef>
 #include <cstdint>
 
@@ -104,13 +106,13 @@ struct PixelSampler {
   /// The pair's shuffled sample index: i = owen_scramble(sample, ds) (Burley 2020, sec. 4).
   uint32_t shuffled(uint32_t ds) const { return reverse_bits32(laine_karras(rev_index, ds)); }
   static float to_unit(uint32_t x) { return float(x >> 8) * 0x1p-24f; }
-  __attribute__((always_inline)) float get1(uint32_t bounce, uint32_t slot) const {
+  PT_FORCEINLINE float get1(uint32_t bounce, uint32_t slot) const {
     if (kind == SamplerKind::Random) return rand_at(key, bounce, slot);
     const uint32_t ds = dim_seed(bounce, slot);
     // Sobol dimension 0 is the van der Corput radical inverse: reversed, it is the index itself.
     return to_unit(reverse_bits32(laine_karras(shuffled(ds), ds * 0x2c1b3c6du + 1u)));
   }
-  __attribute__((always_inline)) void get2(uint32_t bounce, uint32_t slot, float& u, float& v) const {
+  PT_FORCEINLINE void get2(uint32_t bounce, uint32_t slot, float& u, float& v) const {
     if (kind == SamplerKind::Random) {
       u = rand_at(key, bounce, slot);
       v = rand_at(key, bounce, slot + 1);
@@ -120,7 +122,7 @@ struct PixelSampler {
   }
   /// get2 of a Sobol sampler, with the second dimension's tables given (loops over many samplers
   /// look them up once).
-  __attribute__((always_inline)) void sobol_pair(const SobolDim1Tables& T, uint32_t bounce, uint32_t slot, float& u,
+  PT_FORCEINLINE void sobol_pair(const SobolDim1Tables& T, uint32_t bounce, uint32_t slot, float& u,
                                                  float& v) const {
     const uint32_t ds = dim_seed(bounce, slot);
     const uint32_t i = shuffled(ds);

@@ -4,9 +4,9 @@
 // encodings on x86-64, NEON on Arm).
 #include <xsimd/xsimd.hpp>
 
-#include <cstdint>
+#include "core/inline.hpp"
 
-#define PT_FORCEINLINE inline __attribute__((always_inline))
+#include <cstdint>
 
 namespace pt {
 

@@ -1,6 +1,7 @@
 #include "io/image.hpp"
 
 #include "core/error.hpp"
+#include "io/atomic_file.hpp"
 
 #include <stb_image_write.h>
 
@@ -8,7 +9,6 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <unistd.h>
 
 namespace pt {
 
@@ -26,54 +26,22 @@ std::vector<uint8_t> to_rgb8(const RgbImage& img, Tonemap tm) {
   return out;
 }
 
-namespace {
-
-std::string temp_name(const std::string& path) { return path + ".tmp" + std::to_string(::getpid()); }
-
-void commit(const std::string& tmp, const std::string& path) {
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    int e = errno;
-    std::remove(tmp.c_str());
-    throw InputError(FileLoc{path, 0, ""}, std::string("cannot write output: ") + std::strerror(e));
-  }
-}
-
-}  // namespace
-
-void check_output_writable(const std::string& path) {
-  if (path.empty()) throw InputError("empty output path");
-  std::string tmp = temp_name(path);
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw InputError(FileLoc{path, 0, ""}, std::string("cannot write output: ") + std::strerror(errno));
-  std::fclose(f);
-  std::remove(tmp.c_str());
-}
-
 void write_png(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8) {
-  std::string tmp = temp_name(path);
-  if (!stbi_write_png(tmp.c_str(), w, h, 3, rgb8.data(), w * 3)) {
-    std::remove(tmp.c_str());
-    throw InputError(FileLoc{path, 0, ""}, "cannot write PNG");
-  }
-  commit(tmp, path);
+  std::string bytes;
+  auto append = [](void* ctx, void* data, int size) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size)); };
+  if (!stbi_write_png_to_func(append, &bytes, w, h, 3, rgb8.data(), w * 3)) throw InputError(FileLoc{path, 0, ""}, "cannot encode PNG");
+  write_file_atomic(path, bytes, "PNG");
 }
 
 void write_pfm(const std::string& path, const RgbImage& img) {
-  std::string tmp = temp_name(path);
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) throw InputError(FileLoc{path, 0, ""}, std::string("cannot write PFM: ") + std::strerror(errno));
-    out << "PF\n" << img.width << " " << img.height << "\n-1.0\n";
-    // PFM rows run bottom to top, little-endian (scale < 0).
-    for (int y = img.height - 1; y >= 0; --y)
-      for (int x = 0; x < img.width; ++x) out.write(reinterpret_cast<const char*>(&img.at(x, y)), 12);
-    if (!out) {
-      out.close();
-      std::remove(tmp.c_str());
-      throw InputError(FileLoc{path, 0, ""}, "cannot write PFM (disk full?)");
-    }
-  }
-  commit(tmp, path);
+  std::string bytes = "PF\n" + std::to_string(img.width) + " " + std::to_string(img.height) + "\n-1.0\n";
+  const size_t header = bytes.size();
+  bytes.resize(header + img.px.size() * 12);
+  // PFM rows run bottom to top, little-endian (scale < 0).
+  char* out = &bytes[header];
+  for (int y = img.height - 1; y >= 0; --y)
+    for (int x = 0; x < img.width; ++x, out += 12) std::memcpy(out, &img.at(x, y), 12);
+  write_file_atomic(path, bytes, "PFM");
 }
 
 RgbImage read_pfm(const std::string& path) {

@@ -1,7 +1,8 @@
 #pragma once
-// Image output: tone mapping, PNG (stb_image_write) and PFM, each written to a temporary file in
-// the target folder and renamed into place, so a failed write leaves no half-written file.
+// Image files: tone mapping, PNG (stb_image_write) and PFM, each written whole or not at all
+// (write_file_atomic).
 #include "core/image.hpp"
+#include "io/atomic_file.hpp"
 
 #include <string>
 #include <vector>
@@ -14,8 +15,6 @@ enum class Tonemap { Srgb, Cs184 };
 float tonemap_channel(float v, Tonemap tm);
 std::vector<uint8_t> to_rgb8(const RgbImage& img, Tonemap tm);
 
-/// Throws InputError naming the path when it cannot be written (checked before rendering).
-void check_output_writable(const std::string& path);
 void write_png(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8);
 void write_pfm(const std::string& path, const RgbImage& img);
 RgbImage read_pfm(const std::string& path);

@@ -15,6 +15,15 @@ namespace pt {
 namespace {
 constexpr int kTileSize = 16;
 constexpr size_t kPathsPerPass = 4096;  // a tile's queues stay in L2
+/// Progressive passes (--reference, --time) last at most about this long: an error row every few
+/// seconds, and a --time budget overshot by at most one short pass.
+constexpr double kMaxPassSeconds = 2.0;
+/// The incoherent-ray kernels closest_many / occluded_many use, for the log.
+std::string incoherent_kernels(const Accel& a) {
+  const std::string closest = a.incoherent_kernel(false), any = a.incoherent_kernel(true);
+  return closest == any ? closest : "closest " + closest + ", any " + any;
+}
+
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -54,7 +63,10 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
            bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0, bvh_.stats.split_refs);
 
   accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels);
-  if (settings_.streams >= 0) accel_->set_streams(settings_.streams == 1);
+  accel_->set_stream_mode(settings_.streams == StreamChoice::On      ? Accel::StreamMode::on
+                          : settings_.streams == StreamChoice::Off   ? Accel::StreamMode::off
+                          : settings_.streams == StreamChoice::Tuned ? Accel::StreamMode::tuned
+                                                                     : Accel::StreamMode::rule);
   if (cam_only) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
   ctx_.scene = &scene_;
   ctx_.accel = accel_.get();
@@ -72,9 +84,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   else {
     k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
     k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
-         (!settings_.wavefront || accel_->stream_mode() == Accel::StreamMode::off ? ""
-          : accel_->stream_mode() == Accel::StreamMode::on                      ? ", ray streams"
-                                                                                 : ", ray streams where they measure faster") +
+         (settings_.wavefront ? ", incoherent rays: " + incoherent_kernels(*accel_) : "") +
          (cam_only ? " + camera-only emitters" : "") + ")";
     k += ", shade (";
     k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";
@@ -339,7 +349,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
     }
     // --allocate error: rounds of doubling mean budgets, kAllocatePilot, twice that, ..., spp;
     // uniform up to the pilot, each later round placed by allocate_samples at its start. A pass
-    // may end inside a round (--time, the 2 s cap of progressive passes): it takes the same share
+    // may end inside a round (--time, kMaxPassSeconds): it takes the same share
     // of every pixel's samples of the round, so a round's image does not depend on how it was split.
     const uint32_t pilot = std::min(spp, kAllocatePilot);
     auto round_end = [&](uint32_t end) {  // the end of the round that a pass starting at `end` is in
@@ -409,9 +419,9 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
         // Passes do not cross rounds, nor the end of the uniform pilot.
         if (allocate) next = std::min(next, end < pilot ? pilot : round_end(end));
         if (last_count > 0) {
-          // Keep passes to about 2 s (a row every few seconds) and inside --time.
+          // Keep passes to about kMaxPassSeconds and inside --time.
           const double per_sample = last_pass / last_count;
-          double cap = 2.0;
+          double cap = kMaxPassSeconds;
           if (settings_.time_budget > 0) cap = std::min(cap, settings_.time_budget - seconds_since(t0));
           const uint32_t most = uint32_t(std::max(1.0, cap / std::max(per_sample, 1e-9)));
           next = std::min(next, end + most);
@@ -452,6 +462,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
   }
   out.stats.render_seconds = seconds_since(t0);
   out.stats.counters = merge(tc);
+  out.stats.incoherent = settings_.wavefront && settings_.mode == RenderMode::Path ? incoherent_kernels(*accel_) : "loop";
   return out;
 }
 

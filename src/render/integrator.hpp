@@ -18,6 +18,7 @@ struct RenderStats {
   BuildStats bvh;
   uint64_t samples = 0;
   std::string kernels;  ///< the stages and kernels chosen, for the log
+  std::string incoherent;  ///< the incoherent-ray kernel that ran (the tuned choice at the end, with --streams tuned)
 };
 
 struct RenderOutput {
@@ -54,7 +55,7 @@ class Renderer {
  public:
   Renderer(const Scene& scene, const RenderSettings& settings);
   /// Renders every sample in one sweep, or, with on_pass, in passes of 1, 2, 4, ... samples per
-  /// pixel (at most ~2 s each; --time caps them too) calling on_pass after each. Both give the
+  /// pixel (each at most about kMaxPassSeconds; --time caps them too) calling on_pass after each. Both give the
   /// same image for the same samples: each pixel adds its samples in sample order either way.
   /// With --allocate error the passes are rounds of a mean budget (uniform up to the pilot,
   /// allocate_samples after it); without on_pass the rounds double from the pilot to -s.

@@ -2,6 +2,7 @@
 // Light sampling for next-event estimation. Area rectangles (CS184 light list), point lights with
 // 1/r^2 falloff, directional lights, the ambient +Y hemisphere, and emissive triangles of OBJ
 // scenes grouped into one mesh light sampled by power.
+#include "core/inline.hpp"
 #include "core/math.hpp"
 #include "render/sampling.hpp"
 #include "scene/scene.hpp"
@@ -92,7 +93,7 @@ inline constexpr float kAreaWeightFloor = 0.01f;
 /// parametrization). Branch-free and forced inline, the corners written out rather than looped over
 /// and the maxima as selects (std::fmax is a libm call without -ffast-math): any of those stopped
 /// the shade stage's batches from vectorizing (1.35x the render time).
-inline __attribute__((always_inline)) void area_light_weights(const Light& L, const Vec3& p, const Vec3& n, float w[4]) {
+PT_FORCEINLINE void area_light_weights(const Light& L, const Vec3& p, const Vec3& n, float w[4]) {
   const Vec3 c00 = L.position - 0.5f * (L.edge_u + L.edge_v) - p;
   auto weight = [&](const Vec3& d) {
     const float inv = 1.f / std::sqrt(glm::dot(d, d));
@@ -113,7 +114,7 @@ inline __attribute__((always_inline)) void area_light_weights(const Light& L, co
 
 /// Sample (u1, u2) of area light L seen from p (shading normal n): uniform in area, or (product)
 /// by the bilinear density of area_light_weights.
-inline __attribute__((always_inline)) LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
+PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
                                                                    float u2, float offset_scale, bool product) {
   auto at = [&](float x, float y, float density) {  // density over the parameter square
     const Vec3 q = L.position + (x - 0.5f) * L.edge_u + (y - 0.5f) * L.edge_v;

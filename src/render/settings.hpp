@@ -13,6 +13,9 @@ enum class RouletteMode { Throughput, Fixed, Off };
 /// Pixel filter, by filter importance sampling of the camera-ray offsets: box (the course's
 /// uniform offsets inside the pixel) or Blackman-Harris 1.5 px (Cycles' default).
 enum class PixelFilter { Box, BlackmanHarris };
+/// --streams: how incoherent rays are traced (Accel::StreamMode): by the tree-size rule, tuned by
+/// timing, always as interleaved streams, or one at a time.
+enum class StreamChoice { Rule, Tuned, On, Off };
 
 struct RenderSettings {
   int width = 800, height = 600;
@@ -48,7 +51,7 @@ struct RenderSettings {
   bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)
   bool packets = true;          ///< --packets: camera rays traced as coherent packets
   bool shadow_packets = false;  ///< --packets camera+shadow: also the light samples of camera-ray hits
-  int streams = -1;             ///< --streams: incoherent rays interleaved (1), one at a time (0), whichever measures faster (-1)
+  StreamChoice streams = StreamChoice::Rule;
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;

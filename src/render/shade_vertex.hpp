@@ -7,6 +7,10 @@
 namespace pt {
 
 /// Survival probability of a path about to take bounce `depth` (>= 1) with throughput beta.
+/// Throughput roulette never keeps a path with less than this probability: a path's weight grows at
+/// most 20x at one roulette step, which bounds the variance a dim path can add.
+inline constexpr float kMinSurvival = 0.05f;
+
 inline float survival_probability(const RenderSettings& s, int depth, const Vec3& beta) {
   switch (s.rr) {
     case RouletteMode::Off: return 1.f;
@@ -17,7 +21,7 @@ inline float survival_probability(const RenderSettings& s, int depth, const Vec3
       // than the throughput says). On CBbunny and CBspheres_lambertian (480x360 -m 6, --allocate
       // error) from bounce 4: relMSE x rays 6.6% / 6.2% lower than max(beta) from bounce 5, the
       // former default; bunny under the sky unchanged.
-      return std::fmin(1.f, std::fmax(0.05f, std::sqrt(max_component(beta))));
+      return std::fmin(1.f, std::fmax(kMinSurvival, std::sqrt(max_component(beta))));
   }
   return 1.f;
 }

@@ -8,7 +8,6 @@ namespace {
 /// Camera rays made together: their pixel offsets drawn by sobol_get2_many, then filtered and
 /// turned into rays by pinhole_camera_ray (camera_ray's own) in one loop g++ vectorizes, so the
 /// same bits. Thin-lens cameras and the random sampler take camera_ray one ray at a time.
-constexpr size_t kGenerateChunk = 256;
 
 template <bool BlackmanHarris>
 void pinhole_rays(const Camera& cam, const float* __restrict fx, const float* __restrict fy, const float* __restrict jx,
@@ -55,11 +54,11 @@ void camera_rays(const StageContext& ctx, const PathQueue& paths, size_t total, 
     return;
   }
   rays.count = total;
-  alignas(64) float jx[kGenerateChunk], jy[kGenerateChunk], fx[kGenerateChunk], fy[kGenerateChunk];
-  alignas(64) uint32_t bounce[kGenerateChunk] = {};
+  alignas(64) float jx[kRayChunk], jy[kRayChunk], fx[kRayChunk], fy[kRayChunk];
+  alignas(64) uint32_t bounce[kRayChunk] = {};
   const uint32_t W = uint32_t(S.width);
-  for (size_t i0 = 0; i0 < total; i0 += kGenerateChunk) {
-    const size_t m = std::min(kGenerateChunk, total - i0);
+  for (size_t i0 = 0; i0 < total; i0 += kRayChunk) {
+    const size_t m = std::min(kRayChunk, total - i0);
     sobol_get2_many(S.seed, paths.pixel.data() + i0, paths.sample.data() + i0, bounce, kSlotPixelX, m, jx, jy);
     for (size_t j = 0; j < m; ++j) {
       const uint32_t p = paths.pixel[i0 + j];

@@ -8,9 +8,8 @@ namespace pt {
 namespace {
 /// Entries shaded as one batch: their random numbers drawn together (sobol_get2_many), the common
 /// vertices (below) computed phase by phase in loops over the batch, the rest one by one.
-constexpr size_t kShadeChunk = 256;
 
-/// SoA rows of one batch, kShadeChunk entries each, declared once (STYLE.md's X-macro lists): the
+/// SoA rows of one batch, kRayChunk entries each, declared once (STYLE.md's X-macro lists): the
 /// row index kF<name> and, inside FastShade's loops, the row pointer f<name> (PT_ROWS).
 #define PT_FAST_ROWS(X) \
   /* gathered */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2) X(BetaR) X(BetaG) X(BetaB) \
@@ -35,12 +34,12 @@ struct ShadeScratch {
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
   std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
   void reserve(size_t light_pairs) {
-    for (auto* v : {&pixel, &sample, &bounce, &corner[0], &corner[1], &corner[2]}) v->resize(kShadeChunk);
-    rows.resize((kRowLight + 2 * light_pairs) * kShadeChunk);
-    fast_rows.resize(kFRows * kShadeChunk);
-    light_rows.resize(kLRows * light_pairs * kShadeChunk);
-    for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kShadeChunk);
-    light_ok.resize(light_pairs * kShadeChunk);
+    for (auto* v : {&pixel, &sample, &bounce, &corner[0], &corner[1], &corner[2]}) v->resize(kRayChunk);
+    rows.resize((kRowLight + 2 * light_pairs) * kRayChunk);
+    fast_rows.resize(kFRows * kRayChunk);
+    light_rows.resize(kLRows * light_pairs * kRayChunk);
+    for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kRayChunk);
+    light_ok.resize(light_pairs * kRayChunk);
   }
 };
 
@@ -67,8 +66,8 @@ struct FastShade {
   ShadeScratch& sc;
   size_t light_pairs;
 
-  float* row(uint32_t r) { return sc.fast_rows.data() + size_t(r) * kShadeChunk; }
-  float* lrow(size_t k, uint32_t r) { return sc.light_rows.data() + (k * kLRows + r) * kShadeChunk; }
+  float* row(uint32_t r) { return sc.fast_rows.data() + size_t(r) * kRayChunk; }
+  float* lrow(size_t k, uint32_t r) { return sc.light_rows.data() + (k * kLRows + r) * kRayChunk; }
 
   /// Gathers the batch's rays, hits, path state, materials and primitives (scalar loads); marks
   /// the entries the batch shades.
@@ -239,8 +238,8 @@ struct FastShade {
   void light_sample(size_t k, int samples, size_t m, const float* numbers, SampleFn sample) {
     const bool mis = S.mis && !S.hemisphere;
     PT_ROWS
-    const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kShadeChunk;
-    const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kShadeChunk;
+    const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kRayChunk;
+    const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kRayChunk;
     const uint8_t* __restrict can_light = sc.can_light.data();
     const uint8_t* __restrict can_continue = sc.can_continue.data();
     float* __restrict ldx = lrow(k, kLDx);
@@ -250,7 +249,7 @@ struct FastShade {
     float* __restrict lcr = lrow(k, kLCr);
     float* __restrict lcg = lrow(k, kLCg);
     float* __restrict lcb = lrow(k, kLCb);
-    uint8_t* __restrict ok = sc.light_ok.data() + k * kShadeChunk;
+    uint8_t* __restrict ok = sc.light_ok.data() + k * kRayChunk;
     // The rows are distinct arrays of one scratch; g++ cannot prove it.
 #pragma GCC ivdep
     for (size_t j = 0; j < m; ++j) {
@@ -269,9 +268,9 @@ struct FastShade {
   /// The cosine-sampled continuation (shade_vertex's diffuse_sample and bsdf_continuation).
   void continuations(size_t m, const float* numbers) {
     const float scale = ctx.scene->offset_scale;
-    const float* __restrict lx = numbers + kRowCosX * kShadeChunk;
-    const float* __restrict ly = numbers + kRowCosY * kShadeChunk;
-    const float* __restrict lz = numbers + kRowCosZ * kShadeChunk;
+    const float* __restrict lx = numbers + kRowCosX * kRayChunk;
+    const float* __restrict ly = numbers + kRowCosY * kRayChunk;
+    const float* __restrict lz = numbers + kRowCosZ * kRayChunk;
     PT_ROWS
     const uint8_t* __restrict cont = sc.can_continue.data();
     uint8_t* __restrict ok = sc.next_ok.data();
@@ -313,8 +312,8 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   thread_local ShadeScratch scratch;
   if (batch) scratch.reserve(light_pairs);
   FastShade fs{ctx, S, lights, scratch, light_pairs};
-  for (size_t i0 = 0; i0 < n; i0 += kShadeChunk) {
-    const size_t m = std::min(kShadeChunk, n - i0);
+  for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
+    const size_t m = std::min(kRayChunk, n - i0);
     float* rows = scratch.rows.data();
     if (batch) {
       for (size_t j = 0; j < m; ++j) {
@@ -324,13 +323,13 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
         scratch.bounce[j] = paths.depth[p];
       }
       sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(), kSlotBsdf0, m, rows,
-                      rows + kShadeChunk);
-      cosine_directions(rows + kRowBsdfU * kShadeChunk, rows + kRowBsdfV * kShadeChunk, m, rows + kRowCosX * kShadeChunk,
-                        rows + kRowCosY * kShadeChunk, rows + kRowCosZ * kShadeChunk);
+                      rows + kRayChunk);
+      cosine_directions(rows + kRowBsdfU * kRayChunk, rows + kRowBsdfV * kRayChunk, m, rows + kRowCosX * kRayChunk,
+                        rows + kRowCosY * kRayChunk, rows + kRowCosZ * kRayChunk);
       for (size_t k = 0; k < light_pairs; ++k)
         sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(),
-                        uint32_t(kSlotLightBase + 3 * k), m, rows + (kRowLight + 2 * k) * kShadeChunk,
-                        rows + (kRowLight + 1 + 2 * k) * kShadeChunk);
+                        uint32_t(kSlotLightBase + 3 * k), m, rows + (kRowLight + 2 * k) * kRayChunk,
+                        rows + (kRowLight + 1 + 2 * k) * kRayChunk);
     }
     if (fast_path) {
       fs.gather(rays, hits, paths, i0, m);
@@ -348,7 +347,7 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
         Ray sr;
         sr.o = Vec3(fs.row(kFSox)[j], fs.row(kFSoy)[j], fs.row(kFSoz)[j]);
         for (size_t k = 0; k < light_pairs; ++k) {
-          if (!scratch.light_ok[k * kShadeChunk + j]) continue;
+          if (!scratch.light_ok[k * kRayChunk + j]) continue;
           sr.d = Vec3(fs.lrow(k, kLDx)[j], fs.lrow(k, kLDy)[j], fs.lrow(k, kLDz)[j]);
           sr.tmax = fs.lrow(k, kLTmax)[j];
           shadows.push(sr, p, Vec3(fs.lrow(k, kLCr)[j], fs.lrow(k, kLCg)[j], fs.lrow(k, kLCb)[j]));
@@ -369,7 +368,7 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
       const Hit h{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]};
       shade_vertex(
           ctx, r, h, p, paths, [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); },
-          [&](const Ray& nr) { next.push(nr, p); }, batch ? rows + j : nullptr, kShadeChunk);
+          [&](const Ray& nr) { next.push(nr, p); }, batch ? rows + j : nullptr, kRayChunk);
     }
   }
 }

@@ -65,8 +65,9 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
   return h;
 }
 
-/// Rays the intersect and shadow stages hand to a kernel at once: packets split a chunk into
-/// Accel::kPacketRays, streams keep Accel::kStreamSlots of it in flight.
+/// Rays per chunk in every stage: the generate and shade stages' SoA batches, and what the intersect
+/// and shadow stages hand to a kernel at once (packets split a chunk into Accel::kPacketRays,
+/// streams keep Accel::kStreamSlots of it in flight).
 inline constexpr size_t kRayChunk = 256;
 
 /// Calls f(first, count, rays) for the queue's rays in consecutive chunks of at most kRayChunk
