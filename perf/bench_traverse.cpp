@@ -5,7 +5,7 @@
 // streams) and for the renderer's choice among them, our/Embree ratios, and a ray-by-ray agreement
 // check against Embree.
 #include "accel/bvh4.hpp"
-#include "accel/traverse.hpp"
+#include "accel/accel.hpp"
 #include "bench_common.hpp"
 #include "core/rng.hpp"
 #include "raysets.hpp"

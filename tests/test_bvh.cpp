@@ -1,7 +1,8 @@
 // BVH4 against the brute-force oracle: same primitive, same t, for 1e5 random rays per scene;
 // tree invariants; any-hit agrees with closest-hit inside [tmin, tmax]; degenerate inputs.
+#include "accel/validate.hpp"
 #include "accel/bvh4.hpp"
-#include "accel/traverse.hpp"
+#include "accel/accel.hpp"
 #include "test_util.hpp"
 
 #include <tbb/blocked_range.h>
@@ -682,4 +683,42 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size, the s
   }
   CHECK(diff == 0);
   CHECK(c1.nodes_visited == c2.nodes_visited);
+}
+
+TEST_CASE("the build keeps every tree within kMaxDepth: exponentially spaced triangles") {
+  // Triangles at exponentially spaced positions, the layout where each SAH split cuts off only the
+  // farthest part of a range.
+  Scene s;
+  s.source = "exponential";
+  const uint32_t m = s.add_material(Material{});
+  float x = 1.f;
+  for (int i = 0; i < 1400; ++i, x *= 1.025f) {  // up to 1e15: edge functions stay finite  // up to 1e15: edge functions stay finite
+    const float w = x * 0.01f;
+    const uint32_t a = s.tris.add_vertex(Vec3(x, 0.f, 0.f)), b = s.tris.add_vertex(Vec3(x + w, 0.f, 0.f)),
+                   c = s.tris.add_vertex(Vec3(x, w, 0.f));
+    s.tris.add_triangle(a, b, c, m);
+  }
+  s.finalize();
+  const Bvh4 bvh = build_bvh4(s);
+  MESSAGE("exponentially spaced triangles: depth " << bvh.stats.depth);
+  CHECK(bvh.stats.depth <= kMaxDepth);
+  CHECK(validate_bvh4(bvh, s) == "");
+  // A ray down onto every 7th triangle's centroid, and one beside it: the brute-force answers.
+  std::vector<Ray> rays;
+  for (uint32_t i = 0; i < s.tris.size(); i += 7) {
+    Vec3 v0, v1, v2;
+    s.tris.corners(i, v0, v1, v2);
+    const Vec3 c = (v0 + v1 + v2) / 3.f;
+    for (float dx : {0.f, 0.5f}) {
+      Ray r;
+      r.o = Vec3(c.x * (1.f + dx), c.y, 1.f);
+      r.d = Vec3(0.f, 0.f, -1.f);
+      rays.push_back(r);
+    }
+  }
+  const Compare cmp = compare_with_oracle(s, bvh, rays);
+  CAPTURE(cmp.first);
+  CHECK(cmp.mismatches == 0);
+  CHECK(cmp.any_mismatch == 0);
+  CHECK(cmp.hits >= rays.size() / 2);
 }

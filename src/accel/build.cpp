@@ -9,6 +9,7 @@
 // does not depend on the thread count.
 #include "accel/bvh4.hpp"
 #include "accel/intersect.hpp"
+#include "accel/validate.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -53,12 +54,6 @@ struct Subtree {
   std::vector<std::pair<uint32_t, uint32_t>> leaf_spans;   ///< [first, end) into leaf_ids
 };
 
-double half_area_d(const Bounds3& b) {
-  if (!b.valid()) return 0.0;
-  double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y, z = double(b.hi.z) - b.lo.z;
-  return x * y + y * z + z * x;
-}
-
 Bounds3 intersect_boxes(const Bounds3& a, const Bounds3& b) {
   Bounds3 r;
   r.lo = glm::max(a.lo, b.lo);
@@ -88,6 +83,13 @@ double volume_d(const Bounds3& b) {
 /// Size keys (log2 of half areas) differ by more than this before the split search bins by size.
 inline constexpr float kSizeSpread = 8.f;
 
+/// Levels split by the SAH; deeper ranges are split at their median count, which bounds the depth
+/// (kMaxDepth): a node's children hold at most half its references once every split halves, so
+/// 2^31 references are down to 4 after 29 median levels, and a range of 4 ends in leaves within
+/// 3 more (every grouping shrinks it), the leaf at most at level kSahDepth + 33 counting the root.
+inline constexpr int kSahDepth = kMaxDepth - 34;
+static_assert(kSahDepth + 33 <= kMaxDepth, "median levels must fit under kMaxDepth");
+
 /// Leaves are tested 4 primitives at a time: SAH counts packs.
 inline double packs(uint32_t n) { return double((n + 3) / 4); }
 
@@ -112,7 +114,7 @@ void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc
     acc.grow(bb[b]);
     n += lc[b];
     if (n == 0 || right_cnt[b + 1] == 0) continue;
-    f(b, half_area_d(acc) * packs(n) + half_area_d(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
+    f(b, half_area(acc) * packs(n) + half_area(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
       right_box[b + 1]);
   }
 }
@@ -165,7 +167,7 @@ PrimRef make_ref(const Bounds3& b, uint32_t id) {
 class Builder {
  public:
   Builder(const Scene& scene, const BuildOptions& opt, const Bounds3& root)
-      : scene_(scene), opt_(opt), root_area_(half_area_d(root)) {
+      : scene_(scene), opt_(opt), root_area_(half_area(root)) {
     const double v = volume_d(root);
     chord_ = root_area_ > 0 && v > 0 ? 2.0 * v / root_area_ : 0.0;  // 4V / S, S = 2 * half area
   }
@@ -174,7 +176,7 @@ class Builder {
   /// BuildOptions::interior_leaf_splits); a flat box (one wall) costs its area, a box around
   /// several walls also its volume.
   double interior_cost(const Bounds3& b) const {
-    return half_area_d(b) + (chord_ > 0 ? 2.0 * volume_d(b) / chord_ : 0.0);
+    return half_area(b) + (chord_ > 0 ? 2.0 * volume_d(b) / chord_ : 0.0);
   }
 
   /// The cheapest grouping of a small range (2..4 references) into 2..max_groups leaves, over every
@@ -231,7 +233,7 @@ class Builder {
     double best_cost = std::numeric_limits<double>::infinity();
     uint32_t best_imbalance = 0xffffffffu;
     Bounds3 best_lbox, best_rbox;
-    const bool sah = depth < 48;  // beyond that, medians keep the depth logarithmic
+    const bool sah = depth < kSahDepth;
     auto& refs = r.refs;
     // Keys: the centroid's x, y, z, and (axis 3) the reference's size, where sizes in the range
     // differ by more than kSizeSpread (2^8 in area): big primitives (a room's walls) around small
@@ -278,7 +280,7 @@ class Builder {
       const int ta = best_axis < 3 ? best_axis : (oe.x >= oe.y && oe.x >= oe.z ? 0 : (oe.y >= oe.z ? 1 : 2));
       const double thick = double(overlap.hi[ta]) - overlap.lo[ta];
       const double node_ext = double(r.box.hi[ta]) - r.box.lo[ta];
-      if (half_area_d(overlap) > opt_.spatial_alpha * root_area_ && thick * opt_.spatial_bins > node_ext &&
+      if (half_area(overlap) > opt_.spatial_alpha * root_area_ && thick * opt_.spatial_bins > node_ext &&
           spatial_split(r, best_cost, left, right))
         return;
     }
@@ -311,6 +313,7 @@ class Builder {
   }
 
   ChildRef build(Range& r, int depth, Subtree& out) {
+    if (depth >= kMaxDepth) throw std::logic_error("BVH4 build: depth " + std::to_string(depth) + " despite median splits");
     Range kids[4];
     int nk = 1;
     if (r.size() <= uint32_t(opt_.max_leaf)) {
@@ -336,7 +339,7 @@ class Builder {
           searched[i] = true;
           if (cut_k[i] == 0) continue;
         }
-        const double a = half_area_d(kids[i].box);
+        const double a = half_area(kids[i].box);
         // Largest box first; equal boxes (identical or zero-area input): the largest range.
         if (a > best || (a == best && pick >= 0 && kids[i].size() > kids[pick].size())) {
           best = a;
@@ -386,7 +389,7 @@ class Builder {
       node.child[i] = used ? refs[i] : kEmptyChild;
       node.pad[i] = 0;
     }
-    return node_index;
+    return ChildRef::make_node(node_index);
   }
 
   /// Append a subtree built on its own, shifting its local references.
@@ -395,7 +398,7 @@ class Builder {
                    ioff = uint32_t(out.leaf_ids.size());
     auto shift = [&](ChildRef c) {
       if (c == kEmptyChild) return c;
-      return (c & kLeafBit) ? (kLeafBit | ((c & ~kLeafBit) + loff)) : c + noff;
+      return c.is_leaf() ? ChildRef::make_leaf(c.record() + loff) : ChildRef::make_node(c.node() + noff);
     };
     for (Node4& n : sub.nodes) {
       for (auto& c : n.child) c = shift(c);
@@ -411,7 +414,7 @@ class Builder {
     const uint32_t first = uint32_t(out.leaf_ids.size());
     for (const PrimRef& p : r.refs) out.leaf_ids.push_back(p.id);
     out.leaf_spans.emplace_back(first, uint32_t(out.leaf_ids.size()));
-    return kLeafBit | uint32_t(out.leaf_spans.size() - 1);
+    return ChildRef::make_leaf(uint32_t(out.leaf_spans.size() - 1));
   }
 
   /// Children inherit the unused spatial-split budget in proportion to their sizes.
@@ -533,11 +536,10 @@ class Builder {
 }  // namespace
 
 bool Bvh4::valid_ref(ChildRef c) const {
-  if (c == kEmptyChild) return false;
-  const size_t r = c & ~kLeafBit;
-  if (!(c & kLeafBit)) return r % kNodeUnits == 0 && r / kNodeUnits < node_count_;
-  if (!leaves_are_packs()) return r < leaves.size();
-  return valid_pack(leaf_pack(c)) && pack(leaf_pack(c)).prim_count() == leaf_prims(c);  // the count it carries is the pack's
+  if (c.is_empty()) return false;
+  if (!c.is_leaf()) return c.node() % kNodeUnits == 0 && c.node() / kNodeUnits < node_count_;
+  if (!leaves_are_packs()) return c.record() < leaves.size();
+  return valid_pack(c.pack()) && pack(c.pack()).prim_count() == c.prims();  // the count it carries is the pack's
 }
 
 bool Bvh4::valid_pack(uint32_t ref) const {
@@ -547,8 +549,8 @@ bool Bvh4::valid_pack(uint32_t ref) const {
 
 Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
   const size_t bytes = nodes * sizeof(Node4) + packs * sizeof(Tri4);
-  // References are 31 bits of kRefUnit-byte units (kLeafBit apart; kEmptyChild is all ones).
-  if (bytes / kRefUnit >= size_t(kLeafBit - 1) || leaves.size() >= size_t(kLeafBit - 1))
+  // References hold 31-bit offsets in kRefUnit-byte units and 31-bit leaf indices.
+  if (bytes / kRefUnit > ChildRef::kMaxIndex || leaves.size() > ChildRef::kMaxIndex)
     throw std::length_error("BVH4 of " + std::to_string(bytes >> 20) + " MiB: references address at most 16 GiB");
   node_count_ = nodes;
   pack_count_ = packs;
@@ -559,14 +561,14 @@ Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
 
 void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
   if (nodes.size() != node_count_) throw std::logic_error("Bvh4::set_nodes: node count differs from allocate()");
-  static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == kPackCountMask + 1,
-                "pack references are multiples of 4 units: the low 2 bits hold the count");
+  static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == 4,
+                "pack offsets are multiples of 4 units: the low 2 bits hold the count");
   auto rewrite = [&](ChildRef c) {
-    if (c == kEmptyChild) return c;
-    if (!(c & kLeafBit)) return node_ref(c);
+    if (c.is_empty()) return c;
+    if (!c.is_leaf()) return node_ref(c.node());
     if (!leaves_are_packs()) return c;
-    const uint32_t j = leaves[c & ~kLeafBit].tri_first;
-    return kLeafBit | pack_ref(j) | (tri_packs()[j].prim_count() - 1);
+    const uint32_t j = leaves[c.record()].tri_first;
+    return ChildRef::make_pack_leaf(pack_ref(j), tri_packs()[j].prim_count());
   };
   Node4* out = reinterpret_cast<Node4*>(const_cast<unsigned char*>(base()));
   for (size_t i = 0; i < nodes.size(); ++i) {
@@ -673,121 +675,10 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   });
   bvh.set_nodes(tree.nodes);
 
-  // Statistics: depth, SAH cost (traversal 1 per node, 1 per leaf pack), leaf sizes.
+  measure_tree(bvh);
   BuildStats& st = bvh.stats;
-  st.nodes = bvh.nodes().size();
-  st.leaves = bvh.leaves.size();
-  st.tri_packs = bvh.tri_packs().size();
-  const double root_area = std::max(1e-300, half_area_d(bvh.bounds));
-  size_t leaf_prims = 0;
-  std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
-    st.depth = std::max(st.depth, d);
-    double rel = half_area_d(b) / root_area;
-    if (c & kLeafBit) {
-      const LeafRecord& L = bvh.leaf(c);
-      st.sah_cost += rel * (L.tri_count + L.sph_count);
-      int n = 0;
-      for (uint32_t k = 0; k < L.tri_count; ++k) n += int(bvh.pack(L.tri_first + k * kPackUnits).prim_count());
-      n += L.sph_count;
-      leaf_prims += size_t(n);
-      st.max_leaf_prims = std::max(st.max_leaf_prims, n);
-      return;
-    }
-    st.sah_cost += rel;
-    const Node4& n = bvh.node(c);
-    for (int i = 0; i < 4; ++i) {
-      if (n.child[i] == kEmptyChild) continue;
-      Bounds3 cb;
-      cb.lo = Vec3(n.bounds[0][i], n.bounds[2][i], n.bounds[4][i]);
-      cb.hi = Vec3(n.bounds[1][i], n.bounds[3][i], n.bounds[5][i]);
-      walk(n.child[i], cb, d + 1);
-    }
-  };
-  walk(bvh.root, bvh.bounds, 1);
-  st.avg_leaf_prims = st.leaves ? double(leaf_prims) / double(st.leaves) : 0.0;
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return bvh;
-}
-
-std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
-  const size_t nt = scene.tris.size(), ns = bvh.has_spheres ? scene.spheres.size() : 0;
-  std::vector<int> seen_t(nt, 0), seen_s(ns, 0);
-  // Spatial splits: a triangle may sit in several leaves, each box holding a part of it; every
-  // vertex must then lie in the box of a leaf that holds the triangle.
-  const bool split = bvh.stats.split_refs > 0;
-  std::vector<uint8_t> covered(split ? nt : 0, 0);
-  std::string err;
-  auto inside = [](const Bounds3& outer, const Vec3& lo, const Vec3& hi) {
-    return outer.lo.x <= lo.x && outer.lo.y <= lo.y && outer.lo.z <= lo.z && outer.hi.x >= hi.x &&
-           outer.hi.y >= hi.y && outer.hi.z >= hi.z;
-  };
-  std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
-    if (!err.empty()) return;
-    if (d > 200) { err = "depth above 200"; return; }
-    if (!bvh.valid_ref(c)) { err = (c & kLeafBit) ? "leaf reference out of range" : "node reference out of range"; return; }
-    if (c & kLeafBit) {
-      const LeafRecord& L = bvh.leaf(c);
-      for (uint32_t k = 0; k < L.tri_count; ++k) {
-        const uint32_t pr = L.tri_first + k * kPackUnits;
-        if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }
-        const Tri4& p = bvh.pack(pr);
-        for (int lane = 0; lane < 4; ++lane) {
-          uint32_t t = p.prim[lane];
-          if (t == kNoHit) continue;
-          if (t >= nt) { err = "triangle id out of range"; return; }
-          ++seen_t[t];
-          Vec3 v0, v1, v2;
-          scene.tris.corners(t, v0, v1, v2);
-          Vec3 lo = glm::min(v0, glm::min(v1, v2)), hi = glm::max(v0, glm::max(v1, v2));
-          if (split) {
-            const bool overlaps = b.lo.x <= hi.x && b.lo.y <= hi.y && b.lo.z <= hi.z && b.hi.x >= lo.x && b.hi.y >= lo.y && b.hi.z >= lo.z;
-            if (!overlaps) { err = "a box holds triangle " + std::to_string(t) + " but misses it"; return; }
-            const Vec3 v[3] = {v0, v1, v2};
-            for (int k = 0; k < 3; ++k)
-              if (inside(b, v[k], v[k])) covered[t] |= uint8_t(1u << k);
-          } else if (!inside(b, lo, hi)) {
-            err = "a box does not enclose triangle " + std::to_string(t);
-            return;
-          }
-        }
-      }
-      for (uint32_t k = 0; k < L.sph_count; ++k) {
-        uint32_t s = bvh.sphere_order[L.sph_first + k];
-        if (s >= ns) { err = "sphere id out of range"; return; }
-        ++seen_s[s];
-        Vec3 c0 = scene.spheres.center(s);
-        float r = scene.spheres.r[s];
-        if (!inside(b, c0 - Vec3(r), c0 + Vec3(r))) {
-          err = "a box does not enclose sphere " + std::to_string(s);
-          return;
-        }
-      }
-      return;
-    }
-    const Node4& n = bvh.node(c);
-    for (int i = 0; i < 4; ++i) {
-      for (int k = 0; k < 6; ++k)
-        if (std::isnan(n.bounds[k][i])) { err = "NaN in a node box"; return; }
-      if (n.child[i] == kEmptyChild) continue;
-      Bounds3 cb;
-      cb.lo = Vec3(n.bounds[0][i], n.bounds[2][i], n.bounds[4][i]);
-      cb.hi = Vec3(n.bounds[1][i], n.bounds[3][i], n.bounds[5][i]);
-      if (!inside(b, cb.lo, cb.hi)) { err = "a child box pokes out of its parent"; return; }
-      walk(n.child[i], cb, d + 1);
-    }
-  };
-  if (bvh.stats.primitives == 0) return bvh.root == kEmptyChild ? "" : "root of an empty tree";
-  walk(bvh.root, bvh.bounds, 1);
-  if (!err.empty()) return err;
-  for (size_t t = 0; t < nt; ++t) {
-    const bool want = !tri_mask || (*tri_mask)[t];
-    if (split ? ((seen_t[t] > 0) != want || (want && covered[t] != 7)) : seen_t[t] != (want ? 1 : 0))
-      return "triangle " + std::to_string(t) + " appears " + std::to_string(seen_t[t]) + " times" +
-             (split && want && covered[t] != 7 ? " and a vertex lies in none of its leaves" : "");
-  }
-  for (size_t s = 0; s < ns; ++s)
-    if (seen_s[s] != 1) return "sphere " + std::to_string(s) + " appears " + std::to_string(seen_s[s]) + " times";
-  return "";
 }
 
 }  // namespace pt

@@ -1,32 +1,66 @@
 #pragma once
 // The 4-wide BVH: node layout, leaf packs and the build entry point.
 #include "accel/intersect.hpp"
+#include "core/macros.hpp"
 #include "core/math.hpp"
 #include "scene/scene.hpp"
 
 #include <memory>
+#include <type_traits>
 #include <string>
 #include <utility>
 #include <vector>
 
 namespace pt {
 
-/// A child reference: where the child lies in the tree's storage (Bvh4::node, Bvh4::pack), in units
-/// of kRefUnit bytes: a node, or (kLeafBit | its Tri4 pack | the pack's primitive count - 1) in
-/// triangle-only trees (packs start at multiples of 32 bytes, so the count fits the 2 low bits); in
-/// trees with spheres (kLeafBit | leaf index); or kEmptyChild. Offsets into one block rather than indices into
-/// two arrays: the walk adds a reference to one base pointer, scaled by the addressing mode, where
-/// indices took a multiply and a second base register per step (building's shadow rays, trace_rays
-/// -t 1 alternating on one core: 1.063x the rate, median of 8).
-using ChildRef = uint32_t;
-inline constexpr ChildRef kLeafBit = 0x80000000u;
-inline constexpr ChildRef kEmptyChild = 0xffffffffu;
+/// Offsets in the tree's storage are counted in units of this many bytes.
 inline constexpr size_t kRefUnit = 8;
-inline constexpr ChildRef kPackCountMask = 3;  ///< a triangle-only tree's leaf reference: primitives - 1
-/// A triangle-only tree's leaf reference: its pack, and the pack's primitive count (1 to 4; the
-/// primitive tests a visit counts, without reading the pack's ids).
-inline uint32_t leaf_pack(ChildRef c) { return c & ~(kLeafBit | kPackCountMask); }
-inline uint32_t leaf_prims(ChildRef c) { return (c & kPackCountMask) + 1; }
+
+/// The deepest a built tree goes, counting its root and leaf levels: build_bvh4 guarantees it and
+/// validate_bvh4 checks it, and the traversal stacks are sized from it.
+inline constexpr int kMaxDepth = 64;
+/// Entries a traversal stack needs: a walk pushes at most 3 children per interior level, and a
+/// tree has at most kMaxDepth - 1 interior levels.
+inline constexpr int kStackEntries = 3 * kMaxDepth;
+
+/// A child reference (madmann91/bvh's packed index): an interior node, a leaf, or nothing. Nodes
+/// are addressed by their offset in the tree's storage in kRefUnit units: the walk adds a reference
+/// to one base pointer, scaled by the addressing mode, where indices took a multiply and a second
+/// base register per step (building's shadow rays, trace_rays -t 1 alternating on one core: 1.063x
+/// the rate, median of 8). Leaves come in one of two encodings, fixed per tree (Bvh4::
+/// leaves_are_packs): in triangle-only trees a leaf is its one Tri4 pack's offset with the pack's
+/// primitive count in the 2 low bits (packs start at multiples of 32 bytes), so a visit counts its
+/// tests without reading the pack; in trees with spheres a leaf is the index of its LeafRecord.
+/// During the build, nodes are numbered by index; Bvh4::set_nodes turns them into offsets.
+class ChildRef {
+ public:
+  ChildRef() = default;  ///< uninitialized, like the built-in it packs (stacks are not cleared per ray)
+  static constexpr ChildRef empty() { return ChildRef(kEmptyBits); }
+  static constexpr ChildRef make_node(uint32_t offset) { return ChildRef(offset); }
+  /// A triangle-only tree's leaf: its pack's offset (a multiple of 4 units) and primitive count (1 to 4).
+  static constexpr ChildRef make_pack_leaf(uint32_t pack, uint32_t prims) { return ChildRef(kLeafBit | pack | (prims - 1)); }
+  /// A leaf by the index of its LeafRecord (trees with spheres, and every tree during the build).
+  static constexpr ChildRef make_leaf(uint32_t record) { return ChildRef(kLeafBit | record); }
+
+  constexpr bool is_empty() const { return bits_ == kEmptyBits; }
+  constexpr bool is_leaf() const { return (bits_ & kLeafBit) != 0; }  ///< a leaf (the empty reference counts as one)
+  constexpr uint32_t node() const { return bits_; }  ///< an interior node's offset (or index, during the build)
+  constexpr uint32_t pack() const { return bits_ & ~(kLeafBit | kCountMask); }  ///< a pack leaf's pack offset
+  constexpr uint32_t prims() const { return (bits_ & kCountMask) + 1; }          ///< a pack leaf's primitive count
+  constexpr uint32_t record() const { return bits_ & ~kLeafBit; }                ///< a record leaf's index
+  /// The largest offset or index a reference holds (31 bits).
+  static constexpr size_t kMaxIndex = size_t(0x7ffffffeu);
+  friend constexpr bool operator==(ChildRef a, ChildRef b) { return a.bits_ == b.bits_; }
+  friend constexpr bool operator!=(ChildRef a, ChildRef b) { return a.bits_ != b.bits_; }
+
+ private:
+  static constexpr uint32_t kLeafBit = 0x80000000u, kEmptyBits = 0xffffffffu, kCountMask = 3u;
+  constexpr explicit ChildRef(uint32_t bits) : bits_(bits) {}
+  uint32_t bits_;
+};
+static_assert(sizeof(ChildRef) == 4 && std::is_trivially_copyable_v<ChildRef> && std::is_trivially_default_constructible_v<ChildRef>,
+              "a child reference is a packed 32-bit word");
+inline constexpr ChildRef kEmptyChild = ChildRef::empty();
 
 /// Four children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (4 lanes each),
 /// so a ray picks its near/far planes by octant with an index (near x = bounds[sign_x]).
@@ -36,6 +70,21 @@ struct alignas(64) Node4 {
   uint32_t pad[4];
 };
 static_assert(sizeof(Node4) == 128, "one node = two cache lines");
+
+/// Half the surface area of a box in double (0 for an empty box): the SAH's measure.
+inline double half_area(const Bounds3& b) {
+  if (!b.valid()) return 0.0;
+  const double x = double(b.hi.x) - b.lo.x, y = double(b.hi.y) - b.lo.y, z = double(b.hi.z) - b.lo.z;
+  return x * y + y * z + z * x;
+}
+
+/// Child i's box.
+inline Bounds3 child_box(const Node4& n, int i) {
+  Bounds3 b;
+  b.lo = Vec3(n.bounds[0][i], n.bounds[2][i], n.bounds[4][i]);
+  b.hi = Vec3(n.bounds[1][i], n.bounds[3][i], n.bounds[5][i]);
+  return b;
+}
 
 /// Four triangles, vertex components SoA: v[vertex][axis][lane]. Unused lanes repeat lane 0 with
 /// prim id kNoHit (they can never win a closest-hit and any-hit checks the id).
@@ -108,34 +157,34 @@ struct BuildOptions {
 struct Bvh4 {
   std::vector<LeafRecord> leaves;
   std::vector<uint32_t> sphere_order;  ///< sphere indices, grouped by leaf
-  ChildRef root = kEmptyChild;
+  ChildRef root = ChildRef::empty();
   Bounds3 bounds;
   BuildStats stats;
   bool has_tris = false, has_spheres = false;
 
-  /// The node or pack a reference addresses (without kLeafBit for packs).
-  const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(c) * kRefUnit); }
+  /// The node a reference addresses, and the pack at an offset (ChildRef::pack, LeafRecord::tri_first).
+  const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(c.node()) * kRefUnit); }
   const Tri4& pack(uint32_t ref) const { return *reinterpret_cast<const Tri4*>(base() + size_t(ref) * kRefUnit); }
   /// Nodes and packs by index (node 0 is the root when the tree has nodes), for checks and statistics.
   Span<const Node4> nodes() const { return {reinterpret_cast<const Node4*>(base()), node_count_}; }
   Span<const Tri4> tri_packs() const { return {reinterpret_cast<const Tri4*>(base() + pack_offset()), pack_count_}; }
   Span<Tri4> tri_packs() { return {reinterpret_cast<Tri4*>(const_cast<unsigned char*>(base()) + pack_offset()), pack_count_}; }
   /// References of node i and pack j.
-  static ChildRef node_ref(size_t i) { return ChildRef(i * kNodeUnits); }
+  static ChildRef node_ref(size_t i) { return ChildRef::make_node(uint32_t(i * kNodeUnits)); }
   uint32_t pack_ref(size_t j) const { return uint32_t((pack_offset() + j * sizeof(Tri4)) / kRefUnit); }
   /// Whether leaf references address their pack (triangle-only trees) rather than a LeafRecord.
   bool leaves_are_packs() const { return has_tris && !has_spheres; }
-  /// The leaf record of a leaf reference (kLeafBit set), in either encoding.
+  /// The leaf record of a leaf reference, in either encoding.
   const LeafRecord& leaf(ChildRef c) const {
-    return leaves[leaves_are_packs() ? (size_t(leaf_pack(c)) * kRefUnit - pack_offset()) / sizeof(Tri4) : c & ~kLeafBit];
+    return leaves[leaves_are_packs() ? (size_t(c.pack()) * kRefUnit - pack_offset()) / sizeof(Tri4) : c.record()];
   }
-  /// Whether c is a reference this tree can follow (a node's or, with kLeafBit, a leaf's).
+  /// Whether c is a reference this tree can follow (a node's or a leaf's).
   bool valid_ref(ChildRef c) const;
   bool valid_pack(uint32_t ref) const;  ///< whether ref addresses a pack
   /// The build's two steps into the storage (one block, nodes first): allocate room for the nodes
   /// and packs (the leaf records already in place) and return the packs to fill; then set_nodes
   /// copies the nodes and rewrites the references of nodes, root and leaf records, given as indices
-  /// (node i; kLeafBit | leaf index; LeafRecord::tri_first a pack index), into references.
+  /// (make_node(i), make_leaf(record); LeafRecord::tri_first a pack index), into offsets.
   /// allocate throws std::length_error beyond what 31-bit references address (16 GiB).
   Span<Tri4> allocate(size_t nodes, size_t packs);
   void set_nodes(const std::vector<Node4>& nodes);
@@ -174,11 +223,5 @@ struct Bvh4 {
 /// non-zero (the renderer keeps camera-only emitters in a tree of their own).
 Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt = {}, const std::vector<uint8_t>* tri_mask = nullptr,
                 bool include_spheres = true);
-
-/// Tree invariants (every primitive in exactly one leaf, child boxes enclose their contents, no
-/// NaN boxes; with spatial splits: every triangle in at least one leaf, each leaf box overlapping its
-/// triangles and every vertex inside a leaf box that holds it); returns an empty string when
-/// valid, else what is wrong.
-std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask = nullptr);
 
 }  // namespace pt

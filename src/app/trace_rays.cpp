@@ -1,7 +1,7 @@
 // trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]: trace a ray file in the layout of
 // RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
 #include "accel/bvh4.hpp"
-#include "accel/traverse.hpp"
+#include "accel/accel.hpp"
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "scene/scene.hpp"

@@ -1,7 +1,7 @@
 #pragma once
 // Counter-based randomness: every number is a pure function of (seed, pixel, sample, dimension),
 // so images never depend on thread or queue order (DESIGN.md, Determinism).
-#include "core/inline.hpp"
+#include "core/macros.hpp"
 
 #include <cstddef>
 #include <cstdint>

@@ -4,7 +4,7 @@
 // encodings on x86-64, NEON on Arm).
 #include <xsimd/xsimd.hpp>
 
-#include "core/inline.hpp"
+#include "core/macros.hpp"
 
 #include <cstdint>
 

@@ -2,7 +2,7 @@
 // The render driver: builds what the scene needs, then runs the wavefront stage loop per tile of
 // pixels (TBB parallel_for), or the per-path baseline, or a debug mode.
 #include "accel/bvh4.hpp"
-#include "accel/traverse.hpp"
+#include "accel/accel.hpp"
 #include "core/image.hpp"
 #include "render/film.hpp"
 #include "render/stages.hpp"

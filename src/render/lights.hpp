@@ -2,7 +2,7 @@
 // Light sampling for next-event estimation. Area rectangles (CS184 light list), point lights with
 // 1/r^2 falloff, directional lights, the ambient +Y hemisphere, and emissive triangles of OBJ
 // scenes grouped into one mesh light sampled by power.
-#include "core/inline.hpp"
+#include "core/macros.hpp"
 #include "core/math.hpp"
 #include "render/sampling.hpp"
 #include "scene/scene.hpp"

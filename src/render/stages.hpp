@@ -1,7 +1,7 @@
 #pragma once
 // The wavefront stages (DESIGN.md, data flow 3). Each is a function of its input queues and a
 // read-only context: no hidden state, so each can be unit-tested alone.
-#include "accel/traverse.hpp"
+#include "accel/accel.hpp"
 #include "core/counters.hpp"
 #include "render/bsdf.hpp"
 #include "render/film.hpp"

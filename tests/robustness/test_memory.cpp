@@ -1,5 +1,6 @@
 // Robustness, memory: a generated 1e7-triangle mesh builds and renders; bytes per triangle stay
 // within the budget perf/README.md states (BVH4 <= 80 bytes per triangle, scene + BVH <= 120).
+#include "accel/validate.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
 

@@ -1,0 +1,134 @@
+#pragma once
+// Accel: the scene's ray queries (closest hit, any hit; one ray, packets, streams) with kernels
+// bound once from what the tree holds. The one face of accel/ that render/ uses.
+#include "accel/kernel_tuner.hpp"
+#include "accel/packet.hpp"
+#include "accel/stream.hpp"
+#include "accel/walk.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <stdexcept>
+
+namespace pt {
+
+/// The scene's ray queries with kernels chosen once from what the BVH holds.
+class Accel {
+ public:
+  /// generic: always the triangle+sphere kernel (to measure what specialization saves).
+  Accel(const Scene& scene, const Bvh4& bvh, bool generic = false) : scene_(&scene), bvh_(&bvh) {
+    if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs().size() != bvh.leaves.size())
+      throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
+    // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
+    if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();
+    else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
+    else bind<true, true>();
+    rule_streams_ = bvh.stats.bytes() > kStreamTreeBytes;
+  }
+  /// Rays per packet: groups of 4 lanes.
+  static constexpr int kPacketGroups = 4;
+  static constexpr int kPacketRays = 4 * kPacketGroups;
+  /// Rays in flight per thread in the stream kernels.
+  static constexpr int kStreamSlots = 16;
+  /// How closest_many / occluded_many trace incoherent rays: one at a time (off), as streams (on),
+  /// by the tree-size rule (rule, the default: streams when the tree exceeds kStreamTreeBytes), or
+  /// tuned: whichever of the two measures faster on the calls at hand (KernelTuner, one per kind of
+  /// query; one ray at a time is its default, streams its kernel 1), which makes the code that runs
+  /// depend on timing noise. Streams hide memory latency and win where each ray's nodes miss the
+  /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
+  /// consecutive rays share their nodes (a render's tile) or walks are short.
+  enum class StreamMode { rule, tuned, off, on };
+  /// The rule's threshold: trees of CBbunny (2.2 MB), building (3.5 MB) and maxplanck (4.0 MB) render
+  /// faster one ray at a time, a 1M-triangle mesh (80 MB) with streams (perf/README.md).
+  static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
+  /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
+  /// kPacketRays; the same answers as closest() / occluded() ray by ray.
+  void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    for (size_t i = 0; i < n; i += kPacketRays)
+      closest_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), out + i, nullptr, c);
+  }
+  void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    for (size_t i = 0; i < n; i += kPacketRays)
+      any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
+  }
+  /// n incoherent rays (bounce, shadow) traced kStreamSlots at a time, interleaved (trace_stream);
+  /// the same answers as closest() / occluded() ray by ray.
+  void closest_stream(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { closest_stream_(*bvh_, *scene_, r, n, out, nullptr, c); }
+  void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
+  /// n incoherent rays with the kernel of the stream mode (streams or one ray at a time).
+  void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    many(closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
+  }
+  void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    many(any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
+  }
+  StreamMode stream_mode() const { return mode_; }
+  void set_stream_mode(StreamMode m) { mode_ = m; }
+  void set_streams(bool on) { mode_ = on ? StreamMode::on : StreamMode::off; }
+  /// Whether the rule picks streams for this tree.
+  bool rule_streams() const { return rule_streams_; }
+  /// Starts the tuners' measurement afresh.
+  void retune() const {
+    closest_tuner_.retune();
+    any_tuner_.retune();
+  }
+  /// The kernel closest_many (any = false) or occluded_many uses now: "streams", "loop", by the rule
+  /// "rule: streams", "rule: loop", or tuned "tuned: streams", "tuned: loop", "tuning".
+  const char* incoherent_kernel(bool any) const {
+    switch (mode_) {
+      case StreamMode::on: return "streams";
+      case StreamMode::off: return "loop";
+      case StreamMode::rule: return rule_streams_ ? "rule: streams" : "rule: loop";
+      case StreamMode::tuned: break;
+    }
+    const int k = (any ? any_tuner_ : closest_tuner_).choice();
+    return k < 0 ? "tuning" : k == 1 ? "tuned: streams" : "tuned: loop";
+  }
+  Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
+  bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
+  const char* kernel_name() const {
+    return closest_ == &closest_hit<true, true, true> ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
+  }
+  const Scene& scene() const { return *scene_; }
+  const Bvh4& bvh() const { return *bvh_; }
+
+ private:
+  const Scene* scene_;
+  const Bvh4* bvh_;
+  StreamMode mode_ = StreamMode::rule;
+  bool rule_streams_ = false;
+  KernelTuner closest_tuner_, any_tuner_;
+  Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
+  bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
+  using PacketFn = void (*)(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
+  PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
+  using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+  StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
+  template <class F>
+  void many(const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ, TraceCounters& c) const {
+    if (mode_ != StreamMode::tuned) {
+      const bool streams = mode_ == StreamMode::on || (mode_ == StreamMode::rule && rule_streams_);
+      (streams ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+      return;
+    }
+    KernelTuner::Phase phase;
+    const int k = tuner.pick(phase);
+    const auto t0 = std::chrono::steady_clock::now();
+    (k == 1 ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+    const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    tuner.report(k, phase, n, uint64_t(std::max<int64_t>(0, ns)));
+  }
+  template <bool Tris, bool Spheres>
+  void bind() {
+    closest_ = &closest_hit<Tris, Spheres, true>;
+    any_ = &any_hit<Tris, Spheres, true>;
+    closest_packet_ = &trace_packet<Tris, Spheres, false, kPacketGroups>;
+    any_packet_ = &trace_packet<Tris, Spheres, true, kPacketGroups>;
+    closest_stream_ = &trace_stream<Tris, Spheres, false, kStreamSlots>;
+    any_stream_ = &trace_stream<Tris, Spheres, true, kStreamSlots>;
+    closest_single_ = &trace_single<Tris, Spheres, false>;
+    any_single_ = &trace_single<Tris, Spheres, true>;
+  }
+};
+
+}  // namespace pt

@@ -1,0 +1,96 @@
+#pragma once
+// The order in which a walk visits a node's hit children: nearest first, the others pushed on
+// the stack (sorted for closest hit, in lane order for any hit), and prefetched.
+#include "accel/bvh4.hpp"
+#include "core/simd.hpp"
+
+#include <cstring>
+#include <algorithm>
+
+namespace pt {
+
+/// Starts loading a child's first cache lines (node, or the leaf's pack in triangle-only trees).
+template <bool TrisOnly>
+PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
+  if (!c.is_leaf()) {
+    const char* p = reinterpret_cast<const char*>(&bvh.node(c));
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+  } else if constexpr (TrisOnly) {
+    const char* p = reinterpret_cast<const char*>(&bvh.pack(c.pack()));
+    __builtin_prefetch(p);
+    __builtin_prefetch(p + 64);
+    __builtin_prefetch(p + 128);
+  }
+}
+
+/// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack, farthest
+/// first, and returns the nearest; ties go to the lower lane. Two or three hit children (the common
+/// cases) are ordered by one or three compare-exchanges of adjacent entries (a bubble sort, so ties
+/// keep lane order); four by a branch-free 5-exchange network on keys (entry distance bits, lane)
+/// (entry distances are >= tmin >= 0, so their bits order like the floats; only the order, never a
+/// hit, depends on that). The pushed children start loading (prefetch_child): they are visited
+/// later. Measured against the network for every count (trace_rays, RAYS.md diffuse sets, 1
+/// thread, median of 5, outputs and counters identical): maxplanck +11%, CBbunny +8%, building +6%.
+template <bool TrisOnly>
+PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
+                                          float* dist_stack, int& sp) {
+  alignas(16) float df[4];
+  tn.store_aligned(df);
+  auto push = [&](int lane) {
+    PT_DEBUG_ASSERT(sp < kStackEntries);
+    ref_stack[sp] = n.child[lane];
+    dist_stack[sp] = df[lane];
+    prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
+  };
+  const int cnt = __builtin_popcount(mask);
+  if (cnt <= 3) {
+    int l0 = __builtin_ctz(mask), l1 = __builtin_ctz(mask & (mask - 1)), l2 = 31 - __builtin_clz(mask);
+    auto ex = [&](int& x, int& y) {  // x < y in lane order on entry
+      const bool sw = df[y] < df[x];
+      const int lo = sw ? y : x, hi = sw ? x : y;
+      x = lo;
+      y = hi;
+    };
+    ex(l0, l1);
+    if (cnt == 3) {
+      ex(l1, l2);
+      ex(l0, l1);
+      push(l2);
+    }
+    push(l1);
+    return n.child[l0];
+  }
+  uint32_t d[4];
+  std::memcpy(d, df, sizeof d);
+  uint64_t k[4];
+  for (int i = 0; i < 4; ++i) k[i] = uint64_t(d[i]) << 32 | uint32_t(i);
+  auto cx = [&](int a, int b) {
+    const uint64_t lo = std::min(k[a], k[b]), hi = std::max(k[a], k[b]);
+    k[a] = lo;
+    k[b] = hi;
+  };
+  cx(0, 1); cx(2, 3); cx(0, 2); cx(1, 3); cx(1, 2);
+  for (int j = 3; j >= 1; --j) push(int(k[j] & 3u));
+  return n.child[k[0] & 3u];
+}
+
+/// Pushes the children whose boxes the ray overlaps (mask, two or more) in lane order and returns
+/// the nearest, which is taken out of that order. Cheaper than push_hit_children's full ordering
+/// and faster for any-hit queries (measured with trace_rays on the RAYS.md shadow sets: building
+/// +14%, maxplanck +8%, CBbunny even): the nearest subtree holds the likely occluder, and the order of
+/// the rest matters less than the work of sorting them.
+template <bool TrisOnly>
+PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
+                                           int& sp) {
+  const int first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
+  for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) {
+    const int i = __builtin_ctz(m);
+    PT_DEBUG_ASSERT(sp < kStackEntries);
+    ref_stack[sp] = n.child[i];
+    prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
+  }
+  return n.child[first];
+}
+
+}  // namespace pt

@@ -1,0 +1,171 @@
+#pragma once
+// Packets: groups of coherent rays walk the tree together, one node fetch for all of them.
+#include "accel/walk.hpp"
+
+namespace pt {
+
+/// Coherent packets (camera rays, shadow rays toward one light): K groups of 4 rays walk the tree
+/// together. At a node, each child box is tested against 4 rays per SIMD instruction (the rays'
+/// lanes, not the boxes', so one node fetch and one ordering serve the whole packet); a child is
+/// visited with the rays whose box test passed, and leaves run the single-ray test for each of
+/// them. Per ray the box test is the single-ray one, so every ray gets the answer closest_hit /
+/// any_hit gives it (up to near-ties at sliver triangles, whose order-dependence tests/test_bvh.cpp
+/// bounds).
+template <int K>
+struct PacketStack {
+  static constexpr int kSize = kStackEntries;
+  ChildRef ref[kSize];
+  uint32_t mask[kSize];
+  alignas(16) float tnear[kSize][4 * K];
+};
+
+template <bool Tris, bool Spheres, bool Any, int K>
+void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
+  constexpr int N = 4 * K;
+  alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
+  WatertightRay wr[N];
+  Hit best[N];
+  uint32_t alive = 0;
+  bool flat = false;  // a ray with a zero direction component: its far planes need BoxRay::org_far
+  for (int l = 0; l < N; ++l) {
+    const Ray& r = rays[l < n ? l : 0];
+    vbool4 fl;
+    alignas(16) float iv[4];
+    BoxRay::safe_inverse(vfloat4::load_unaligned(&r.d.x), fl).store_aligned(iv);
+    flat |= l < n && (lane_mask(fl) & 7u);
+    ox[l] = r.o.x; oy[l] = r.o.y; oz[l] = r.o.z;
+    ix[l] = iv[0]; iy[l] = iv[1]; iz[l] = iv[2];
+    tmin[l] = r.tmin;
+    tmax[l] = r.tmax;
+    wr[l] = WatertightRay(r.d);
+    if (l < n && ray_is_valid(r)) alive |= 1u << l;
+  }
+  // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
+  // rays point into different octants, or that holds a ray with a zero direction component (whose
+  // far planes are measured from BoxRay::org_far), is traced ray by ray.
+  auto ray_by_ray = [&] {
+    for (int l = 0; l < n; ++l) {
+      if constexpr (Any) occluded[l] = any_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+      else hits[l] = closest_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+    }
+  };
+  if (flat) {
+    ray_by_ray();
+    return;
+  }
+  int near_idx[3], far_idx[3];
+  if (alive) {
+    const int leader = __builtin_ctz(alive);
+    const float* inv[3] = {ix, iy, iz};
+    for (int a = 0; a < 3; ++a) {
+      const bool neg = inv[a][leader] < 0.f;
+      near_idx[a] = 2 * a + neg;
+      far_idx[a] = 2 * a + 1 - neg;
+      for (uint32_t m = alive; m; m &= m - 1)
+        if ((inv[a][__builtin_ctz(m)] < 0.f) != neg) {
+          ray_by_ray();
+          return;
+        }
+    }
+  }
+  if (bvh.root != kEmptyChild) c.rejected_rays += uint64_t(n - __builtin_popcount(alive));
+  uint64_t nodes = 0, tests = 0;
+  if (bvh.root != kEmptyChild && alive) {
+    PacketStack<K> st;
+    int sp = 0;
+    ChildRef cur = bvh.root;
+    uint32_t cur_mask = alive;
+    while (true) {
+      if (!cur.is_leaf()) {
+        const Node4& nd = bvh.node(cur);
+        nodes += uint64_t(__builtin_popcount(cur_mask));
+        ChildRef cref[4];
+        uint32_t cmask[4];
+        float cdist[4];
+        alignas(16) float ctn[4][N];
+        int k = 0;
+        for (int i = 0; i < 4; ++i) {
+          if (nd.child[i] == kEmptyChild) continue;
+          const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]),
+              fy(nd.bounds[far_idx[1]][i]), nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
+          uint32_t m = 0;
+          for (int g = 0; g < K; ++g) {
+            const uint32_t gmask = cur_mask >> (4 * g) & 0xfu;
+            if (!gmask) continue;
+            const vfloat4 gox = vfloat4::load_aligned(ox + 4 * g), goy = vfloat4::load_aligned(oy + 4 * g),
+                          goz = vfloat4::load_aligned(oz + 4 * g);
+            const vfloat4 gix = vfloat4::load_aligned(ix + 4 * g), giy = vfloat4::load_aligned(iy + 4 * g),
+                          giz = vfloat4::load_aligned(iz + 4 * g);
+            const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
+                                          xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
+            const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
+                                          xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
+                               vfloat4(kFarScale);
+            m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
+            tn.store_aligned(ctn[k] + 4 * g);
+          }
+          if (!m) continue;
+          // Order by the entry distance of the first ray that hits the child.
+          cref[k] = nd.child[i];
+          cmask[k] = m;
+          cdist[k] = ctn[k][__builtin_ctz(m)];
+          ++k;
+        }
+        if (k) {
+          // Children nearest first: push the far ones, the farthest first.
+          int order[4] = {0, 1, 2, 3};
+          for (int a = 1; a < k; ++a)
+            for (int b = a; b > 0 && cdist[order[b - 1]] > cdist[order[b]]; --b) std::swap(order[b - 1], order[b]);
+          for (int a = k - 1; a >= 1; --a) {
+            const int ci = order[a];
+            PT_DEBUG_ASSERT(sp < kStackEntries);
+            st.ref[sp] = cref[ci];
+            st.mask[sp] = cmask[ci];
+            std::memcpy(st.tnear[sp], ctn[ci], sizeof(float) * N);
+            ++sp;
+          }
+          cur = cref[order[0]];
+          cur_mask = cmask[order[0]];
+          continue;
+        }
+      } else {
+        for (uint32_t m = cur_mask; m; m &= m - 1) {
+          const int l = __builtin_ctz(m);
+          const Ray& r = rays[l];
+          if (leaf_test<Tris, Spheres, Any>(bvh, scene, cur, r, wr[l], tmax[l], best[l], tests)) alive &= ~(1u << l);
+        }
+        if (Any && !alive) break;
+      }
+      // Pop the next entry with a ray still in front of its closest hit (any-hit: still unoccluded).
+      bool found = false;
+      while (sp > 0) {
+        --sp;
+        uint32_t m = st.mask[sp] & alive;
+        if constexpr (!Any) {
+          uint32_t keep = 0;
+          for (int g = 0; g < K; ++g) {
+            if (!(m >> (4 * g) & 0xfu)) continue;
+            const vbool4 in_front = vfloat4::load_aligned(st.tnear[sp] + 4 * g) <= vfloat4::load_aligned(tmax + 4 * g) * vfloat4(kCullScale);
+            keep |= lane_mask(in_front) << (4 * g);
+          }
+          m &= keep;
+        }
+        if (m) {
+          cur = st.ref[sp];
+          cur_mask = m;
+          found = true;
+          break;
+        }
+      }
+      if (!found) break;
+    }
+  }
+  c.nodes_visited += nodes;
+  c.prim_tests += tests;
+  for (int l = 0; l < n; ++l) {
+    if constexpr (Any) occluded[l] = ((alive >> l & 1u) == 0) && ray_is_valid(rays[l]);
+    else hits[l] = best[l];
+  }
+}
+
+}  // namespace pt

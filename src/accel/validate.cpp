@@ -1,0 +1,123 @@
+#include "accel/validate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+
+namespace pt {
+
+void measure_tree(Bvh4& bvh) {
+  BuildStats& st = bvh.stats;
+  st.nodes = bvh.nodes().size();
+  st.leaves = bvh.leaves.size();
+  st.tri_packs = bvh.tri_packs().size();
+  st.depth = 0;
+  st.sah_cost = 0;
+  st.max_leaf_prims = 0;
+  if (bvh.root.is_empty()) return;
+  const double root_area = std::max(1e-300, half_area(bvh.bounds));
+  size_t leaf_prims = 0;
+  // Recursion depth is the tree's, at most kMaxDepth (the build guarantees it).
+  std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
+    st.depth = std::max(st.depth, d);
+    const double rel = half_area(b) / root_area;
+    if (c.is_leaf()) {
+      const LeafRecord& L = bvh.leaf(c);
+      st.sah_cost += rel * (L.tri_count + L.sph_count);
+      int n = 0;
+      for (uint32_t k = 0; k < L.tri_count; ++k) n += int(bvh.pack(L.tri_first + k * kPackUnits).prim_count());
+      n += L.sph_count;
+      leaf_prims += size_t(n);
+      st.max_leaf_prims = std::max(st.max_leaf_prims, n);
+      return;
+    }
+    st.sah_cost += rel;
+    const Node4& n = bvh.node(c);
+    for (int i = 0; i < 4; ++i)
+      if (n.child[i] != kEmptyChild) walk(n.child[i], child_box(n, i), d + 1);
+  };
+  walk(bvh.root, bvh.bounds, 1);
+  st.avg_leaf_prims = st.leaves ? double(leaf_prims) / double(st.leaves) : 0.0;
+}
+
+std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
+  const size_t nt = scene.tris.size(), ns = bvh.has_spheres ? scene.spheres.size() : 0;
+  std::vector<int> seen_t(nt, 0), seen_s(ns, 0);
+  // Spatial splits: a triangle may sit in several leaves, each box holding a part of it; every
+  // vertex must then lie in the box of a leaf that holds the triangle.
+  const bool split = bvh.stats.split_refs > 0;
+  std::vector<uint8_t> covered(split ? nt : 0, 0);
+  std::string err;
+  auto inside = [](const Bounds3& outer, const Vec3& lo, const Vec3& hi) {
+    return outer.lo.x <= lo.x && outer.lo.y <= lo.y && outer.lo.z <= lo.z && outer.hi.x >= hi.x &&
+           outer.hi.y >= hi.y && outer.hi.z >= hi.z;
+  };
+  std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
+    if (!err.empty()) return;
+    if (d > kMaxDepth) { err = "depth above kMaxDepth (" + std::to_string(kMaxDepth) + ")"; return; }
+    if (!bvh.valid_ref(c)) { err = c.is_leaf() ? "leaf reference out of range" : "node reference out of range"; return; }
+    if (c.is_leaf()) {
+      const LeafRecord& L = bvh.leaf(c);
+      for (uint32_t k = 0; k < L.tri_count; ++k) {
+        const uint32_t pr = L.tri_first + k * kPackUnits;
+        if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }
+        const Tri4& p = bvh.pack(pr);
+        for (int lane = 0; lane < 4; ++lane) {
+          uint32_t t = p.prim[lane];
+          if (t == kNoHit) continue;
+          if (t >= nt) { err = "triangle id out of range"; return; }
+          ++seen_t[t];
+          Vec3 v0, v1, v2;
+          scene.tris.corners(t, v0, v1, v2);
+          Vec3 lo = glm::min(v0, glm::min(v1, v2)), hi = glm::max(v0, glm::max(v1, v2));
+          if (split) {
+            const bool overlaps = b.lo.x <= hi.x && b.lo.y <= hi.y && b.lo.z <= hi.z && b.hi.x >= lo.x && b.hi.y >= lo.y && b.hi.z >= lo.z;
+            if (!overlaps) { err = "a box holds triangle " + std::to_string(t) + " but misses it"; return; }
+            const Vec3 v[3] = {v0, v1, v2};
+            for (int k = 0; k < 3; ++k)
+              if (inside(b, v[k], v[k])) covered[t] |= uint8_t(1u << k);
+          } else if (!inside(b, lo, hi)) {
+            err = "a box does not enclose triangle " + std::to_string(t);
+            return;
+          }
+        }
+      }
+      for (uint32_t k = 0; k < L.sph_count; ++k) {
+        uint32_t s = bvh.sphere_order[L.sph_first + k];
+        if (s >= ns) { err = "sphere id out of range"; return; }
+        ++seen_s[s];
+        Vec3 c0 = scene.spheres.center(s);
+        float r = scene.spheres.r[s];
+        if (!inside(b, c0 - Vec3(r), c0 + Vec3(r))) {
+          err = "a box does not enclose sphere " + std::to_string(s);
+          return;
+        }
+      }
+      return;
+    }
+    const Node4& n = bvh.node(c);
+    for (int i = 0; i < 4; ++i) {
+      for (int k = 0; k < 6; ++k)
+        if (std::isnan(n.bounds[k][i])) { err = "NaN in a node box"; return; }
+      if (n.child[i] == kEmptyChild) continue;
+      const Bounds3 cb = child_box(n, i);
+      if (!inside(b, cb.lo, cb.hi)) { err = "a child box pokes out of its parent"; return; }
+      walk(n.child[i], cb, d + 1);
+    }
+  };
+  if (bvh.stats.primitives == 0) return bvh.root == kEmptyChild ? "" : "root of an empty tree";
+  walk(bvh.root, bvh.bounds, 1);
+  if (!err.empty()) return err;
+  for (size_t t = 0; t < nt; ++t) {
+    const bool want = !tri_mask || (*tri_mask)[t];
+    if (split ? ((seen_t[t] > 0) != want || (want && covered[t] != 7)) : seen_t[t] != (want ? 1 : 0))
+      return "triangle " + std::to_string(t) + " appears " + std::to_string(seen_t[t]) + " times" +
+             (split && want && covered[t] != 7 ? " and a vertex lies in none of its leaves" : "");
+  }
+  for (size_t s = 0; s < ns; ++s)
+    if (seen_s[s] != 1) return "sphere " + std::to_string(s) + " appears " + std::to_string(seen_s[s]) + " times";
+  return "";
+}
+
+
+}  // namespace pt
