@@ -14,10 +14,8 @@ TEST_CASE("accumulate sums each pixel's samples in sample order, drops non-finit
   PathQueue paths;
   std::vector<float> vals = {1e8f, 1.f, -1e8f, 1e-3f, NAN, 2.f, INFINITY};
   for (size_t k = 0; k < vals.size(); ++k) {
-    size_t i = paths.grow_one();
-    paths.pixel[i] = uint32_t(k % 2);
-    paths.sample[i] = uint32_t(k / 2);
-    paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = vals[k];
+    const size_t i = paths.start(uint32_t(k % 2), uint32_t(k / 2));
+    paths.add_radiance(i, Vec3(vals[k]));
   }
   TraceCounters c;
   accumulate_stage(paths, film, c);

@@ -13,13 +13,9 @@ void fill(PathQueue& paths, RayQueue& rays, size_t n, float beta, uint16_t depth
   paths.clear();
   rays.clear();
   for (size_t k = 0; k < n; ++k) {
-    size_t i = paths.grow_one();
-    paths.beta_r[i] = paths.beta_g[i] = paths.beta_b[i] = beta;
-    paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
-    paths.pixel[i] = uint32_t(k % 1024);
-    paths.sample[i] = uint32_t(k / 1024);
+    const size_t i = paths.start(uint32_t(k % 1024), uint32_t(k / 1024));
+    paths.set_beta(i, Vec3(beta));
     paths.depth[i] = depth;
-    paths.specular[i] = 0;
     Ray r;
     r.o = Vec3(float(k), 0, 0);
     r.d = Vec3(0, 0, 1);

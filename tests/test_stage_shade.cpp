@@ -234,13 +234,7 @@ TEST_CASE("shade stage: emission at the camera hit, l shadow rays per light, one
   ShadowQueue shadows;
   // Straight down onto the floor, and straight up into the emissive quad.
   for (int k = 0; k < 2; ++k) {
-    size_t i = paths.grow_one();
-    paths.beta_r[i] = paths.beta_g[i] = paths.beta_b[i] = 1.f;
-    paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
-    paths.pixel[i] = uint32_t(k);
-    paths.sample[i] = 0;
-    paths.depth[i] = 0;
-    paths.specular[i] = 0;
+    const size_t i = paths.start(uint32_t(k), 0);
     Ray ray;
     ray.o = Vec3(0.1f, 1.f, 0.1f);
     ray.d = k == 0 ? Vec3(0, -1, 0) : Vec3(0, 1, 0);

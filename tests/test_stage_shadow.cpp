@@ -14,8 +14,7 @@ TEST_CASE("shadow stage adds the contribution only when unoccluded") {
   Renderer r(scene, s);
   PathQueue paths;
   for (int k = 0; k < 2; ++k) {
-    size_t i = paths.grow_one();
-    paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
+    paths.start(uint32_t(k), 0);
   }
   ShadowQueue q;
   Ray free_ray, blocked;
@@ -41,8 +40,7 @@ TEST_CASE("hemisphere probes: the area light's radiance when the probe reaches i
   Renderer r(scene, s);
   PathQueue paths;
   for (int k = 0; k < 2; ++k) {
-    size_t i = paths.grow_one();
-    paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
+    paths.start(uint32_t(k), 0);
   }
   ShadowQueue q;
   Ray up, side;

@@ -213,7 +213,6 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
                                 TraceCounters& c, const std::vector<uint32_t>* target, std::vector<uint32_t>* taken) const {
   PathQueue one;
   one.reserve_slots(1);
-  one.count = 1;
   const uint32_t batch = uint32_t(std::max(1, settings_.batch));
   for (int y = t.y0; y < t.y1; ++y) {
     for (int x = t.x0; x < t.x1; ++x) {
@@ -222,13 +221,8 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
       const uint32_t first = taken ? (*taken)[pixel] : s0, last = target ? (*target)[pixel] : s1;
       if (taken) (*taken)[pixel] = std::max(first, last);
       for (uint32_t s = first; s < last; ++s) {
-        one.beta_r[0] = one.beta_g[0] = one.beta_b[0] = 1.f;
-        one.L_r[0] = one.L_g[0] = one.L_b[0] = 0.f;
-        one.pixel[0] = pixel;
-        one.sample[0] = s;
-        one.depth[0] = 0;
-        one.specular[0] = 0;
-        one.bsdf_pdf[0] = 0.f;
+        one.clear();
+        one.start(pixel, s);
         Ray ray = camera_ray(ctx_, pixel, s);
         bool camera = true;
         while (true) {
@@ -250,11 +244,9 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
           ray = next;
           camera = false;
         }
-        const Vec3 L = one.radiance(0);
-        if (all_finite(L)) film.add(pixel, L);
-        else ++c.nonfinite_samples;
-        if (settings_.adaptive && ((s + 1) % batch == 0 || s + 1 == uint32_t(settings_.spp)) &&
-            (film.converged(pixel, settings_.tolerance) || film.n[pixel] >= uint32_t(settings_.spp))) {
+        accumulate_sample(film, pixel, one.radiance(0), c);
+        // -a: the adaptive stage's test, at the same batch boundaries.
+        if (settings_.adaptive && ((s + 1) % batch == 0 || s + 1 == uint32_t(settings_.spp)) && pixel_finished(film, pixel, settings_)) {
           done[pixel] = 1;
           break;
         }

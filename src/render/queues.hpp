@@ -77,6 +77,29 @@ struct PathQueue {
   void add_radiance(size_t i, const Vec3& c) { L_r[i] += c.x; L_g[i] += c.y; L_b[i] += c.z; }
   Vec3 from_normal(size_t i) const { return Vec3(from_nx[i], from_ny[i], from_nz[i]); }
   void set_from_normal(size_t i, const Vec3& n) { from_nx[i] = n.x; from_ny[i] = n.y; from_nz[i] = n.z; }
+  /// A new path of (pixel, sample) at the camera: throughput 1, no radiance, depth 0. The one way a
+  /// path starts; returns its index.
+  size_t start(uint32_t px, uint32_t s) {
+    const size_t i = grow_one();
+    beta_r[i] = beta_g[i] = beta_b[i] = 1.f;
+    L_r[i] = L_g[i] = L_b[i] = 0.f;
+    pixel[i] = px;
+    sample[i] = s;
+    depth[i] = 0;
+    specular[i] = 0;
+    bsdf_pdf[i] = 0.f;
+    from_nx[i] = from_ny[i] = from_nz[i] = 0.f;
+    return i;
+  }
+  /// Path i takes a BSDF sample: its new throughput, the sample's solid-angle pdf (0 for a delta
+  /// lobe, specular) and the shading normal it leaves from (MIS against area lights it finds).
+  void advance(size_t i, const Vec3& new_beta, float pdf, bool delta, const Vec3& from) {
+    set_beta(i, new_beta);
+    depth[i] = uint16_t(depth[i] + 1);
+    specular[i] = delta ? 1 : 0;
+    bsdf_pdf[i] = pdf;
+    set_from_normal(i, from);
+  }
 };
 
 /// Shadow rays (any-hit: add `contrib` when unoccluded) and, with -H, probe rays (closest hit:

@@ -26,8 +26,36 @@ inline float survival_probability(const RenderSettings& s, int depth, const Vec3
   return 1.f;
 }
 
-/// ShadowSink(Ray, Vec3 contribution); NextSink(Ray) queues the continuation (path state already
-/// updated: throughput, depth, specular flag).
+/// The rules of one path vertex, written once for shade_vertex and the shade stage's batches.
+
+/// MIS: light samples and BSDF samples are combined (power heuristic); not with -H, whose
+/// hemisphere probes are the only estimator of direct light.
+inline bool mis_enabled(const RenderSettings& s) { return s.mis && !s.hemisphere; }
+
+/// Whether a ray of a path at this depth adds the emission it finds: a specular bounce's always,
+/// a diffuse bounce's with MIS (weighted against the light samples that could have found it too).
+inline bool sees_emitters(const RenderSettings& s, int depth, bool specular) { return specular || (mis_enabled(s) && depth > 0); }
+
+/// Whether a vertex at this depth takes light samples (its surface being non-delta): there is
+/// something to sample, and bounce depth + 1's light is recorded.
+inline bool samples_lights(const StageContext& ctx, int depth) {
+  return ctx.direct_enabled && depth + 1 <= ctx.settings->max_depth && bounce_recorded(*ctx.settings, depth + 1);
+}
+
+/// Whether a vertex at this depth traces a BSDF ray: a diffuse bounce while its next vertex can
+/// still sample lights (below -m), a delta bounce up to -m itself (its next vertex sees emitters).
+inline bool continues(const RenderSettings& s, int depth, bool delta) {
+  return depth + 1 < s.max_depth || (delta && depth + 1 <= s.max_depth);
+}
+
+/// Two-sided shading: the geometric normal flipped to the side the ray d arrived from, and the
+/// shading normal flipped into that hemisphere. Branch-free (the batches vectorize it).
+inline void two_sided_normals(const Vec3& ng, const Vec3& ns, const Vec3& d, bool& front, Vec3& g, Vec3& n) {
+  front = glm::dot(ng, d) < 0.f;
+  g = select3(front, ng, -ng);
+  n = select3(glm::dot(ns, g) < 0.f, -ns, ns);
+}
+
 /// Power heuristic (Veach 1997, sec. 9.2.4) for a sample of pdf a against a strategy of pdf b.
 inline float power_heuristic(float a, float b) {
   const float a2 = a * a, b2 = b * b;
@@ -98,13 +126,12 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   const bool spec = paths.specular[p] != 0;
   const Vec3 beta = paths.beta(p);
   const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, paths.pixel[p], paths.sample[p]);
-  // MIS: emitters found by a diffuse BSDF ray count too, weighted against next-event estimation.
-  const bool mis = S.mis && !S.hemisphere;
-  const bool sees_emitters = spec || (mis && depth > 0);
+  const bool mis = mis_enabled(S);
+  const bool sees = sees_emitters(S, depth, spec);
   const float bsdf_pdf = paths.bsdf_pdf[p];
 
   // The light-list rectangles are not in the BVH: test them along the ray.
-  if (sees_emitters && !lights.area_rects.empty()) {
+  if (sees && !lights.area_rects.empty()) {
     float tl, lpdf = 0.f;
     Vec3 Le;
     if (lights.hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le, &lpdf, paths.from_normal(p))) {
@@ -114,7 +141,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     }
   }
   if (!hit.valid()) {
-    if (sees_emitters && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
+    if (sees && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
       const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.ambient_pdf(glm::normalize(ray.d)));
       paths.add_radiance(p, beta * lights.ambient * w);
     }
@@ -122,13 +149,12 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   }
   const SurfacePoint sp = surface_point(*ctx.scene, ray, hit);
   const ShadingMaterial& mat = ctx.materials[sp.material];
-  const bool front = glm::dot(sp.ng, ray.d) < 0.f;
-  const Vec3 ng = front ? sp.ng : -sp.ng;  // two-sided: the side the ray arrived from
-  Vec3 ns = sp.ns;
-  if (glm::dot(ns, ng) < 0.f) ns = -ns;
+  bool front;
+  Vec3 ng, ns;
+  two_sided_normals(sp.ng, sp.ns, ray.d, front, ng, ns);
 
   if (mat.emissive()) {
-    const bool seen = depth == 0 ? (front || mat.emission_camera_only) : (sees_emitters && front && !mat.emission_camera_only);
+    const bool seen = depth == 0 ? (front || mat.emission_camera_only) : (sees && front && !mat.emission_camera_only);
     if (seen && bounce_recorded(S, depth)) {
       float w = 1.f;
       if (depth > 0 && !spec && !(hit.prim & kSphereBit)) {
@@ -145,9 +171,9 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   }
   if (depth + 1 > S.max_depth) return;
   const Vec3 wo = -glm::normalize(ray.d);
-  const bool can_continue = depth + 1 < S.max_depth || (mat.is_delta() && depth + 1 <= S.max_depth);
+  const bool can_continue = continues(S, depth, mat.is_delta());
 
-  if (mat.has_diffuse() && ctx.direct_enabled && bounce_recorded(S, depth + 1)) {
+  if (mat.has_diffuse() && samples_lights(ctx, depth)) {
     const Vec3 f = diffuse_f(mat);
     const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.scene->offset_scale);
     if (!S.hemisphere) {
@@ -203,11 +229,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   }
   const Continuation c = bsdf_continuation(bs, sp.p, ng, ns, beta, ctx.scene->offset_scale);
   if (!c.ok) return;
-  paths.set_beta(p, c.beta);
-  paths.depth[p] = uint16_t(depth + 1);
-  paths.specular[p] = bs.delta ? 1 : 0;
-  paths.bsdf_pdf[p] = c.pdf;
-  paths.set_from_normal(p, ns);
+  paths.advance(p, c.beta, c.pdf, bs.delta, ns);
   next(c.ray);
 }
 

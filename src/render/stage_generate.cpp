@@ -32,16 +32,7 @@ size_t start_paths(const std::vector<uint32_t>& pixels, First first, Count count
   rays.reserve_slots(total);
   for (size_t k = 0; k < pixels.size(); ++k) {
     const uint32_t s0 = first(k), s1 = s0 + count(k);
-    for (uint32_t s = s0; s < s1; ++s) {
-      const size_t i = paths.grow_one();
-      paths.beta_r[i] = paths.beta_g[i] = paths.beta_b[i] = 1.f;
-      paths.L_r[i] = paths.L_g[i] = paths.L_b[i] = 0.f;
-      paths.pixel[i] = pixels[k];
-      paths.sample[i] = s;
-      paths.depth[i] = 0;
-      paths.specular[i] = 0;
-      paths.bsdf_pdf[i] = 0.f;
-    }
+    for (uint32_t s = s0; s < s1; ++s) paths.start(pixels[k], s);
   }
   return total;
 }

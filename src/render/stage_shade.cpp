@@ -75,7 +75,6 @@ struct FastShade {
     const Scene& scene = *ctx.scene;
     const TriangleSoA& T = scene.tris;
     const SphereSoA& Sp = scene.spheres;
-    const bool mis = S.mis && !S.hemisphere;
     const bool smooth = T.has_normals();
     PT_ROWS
     float* R[kFRows];
@@ -89,8 +88,8 @@ struct FastShade {
       fT[j] = hits.t[i]; fB1[j] = hits.b1[i]; fB2[j] = hits.b2[i];
       fBetaR[j] = paths.beta_r[p]; fBetaG[j] = paths.beta_g[p]; fBetaB[j] = paths.beta_b[p];
       const int depth = paths.depth[p];
-      sc.can_light[j] = ctx.direct_enabled && depth + 1 <= S.max_depth && bounce_recorded(S, depth + 1);
-      sc.can_continue[j] = depth + 1 < S.max_depth;
+      sc.can_light[j] = samples_lights(ctx, depth);
+      sc.can_continue[j] = continues(S, depth, false);  // the batch shades diffuse surfaces only
       const uint32_t prim = hits.prim[i];
       const bool sphere = prim != kNoHit && (prim & kSphereBit);
       sc.sphere[j] = sphere;
@@ -111,7 +110,7 @@ struct FastShade {
       fast = fast && M.has_diffuse() && !M.emissive();  // has_diffuse: no delta lobe
       // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's
       // case (tested below for the whole batch).
-      sc.sees[j] = paths.specular[p] != 0 || (mis && depth > 0);
+      sc.sees[j] = sees_emitters(S, depth, paths.specular[p] != 0);
       sc.fast[j] = fast;
     }
     // The corners in a loop of their own: its loads do not wait on one another, so their cache
@@ -182,9 +181,9 @@ struct FastShade {
         ng = select3(s, sn, ng);
         ns = select3(s, sn, ns);
       }
-      const bool front = glm::dot(ng, d) < 0.f;
-      const Vec3 g = select3(front, ng, -ng);
-      const Vec3 n = select3(glm::dot(ns, g) < 0.f, -ns, ns);
+      bool front;
+      Vec3 g, n;
+      two_sided_normals(ng, ns, d, front, g, n);
       fPx[j] = p.x; fPy[j] = p.y; fPz[j] = p.z;
       fNgx[j] = g.x; fNgy[j] = g.y; fNgz[j] = g.z;
       fNsx[j] = n.x; fNsy[j] = n.y; fNsz[j] = n.z;
@@ -236,7 +235,7 @@ struct FastShade {
   /// light_sample_shadow over the rows.
   template <class SampleFn>
   void light_sample(size_t k, int samples, size_t m, const float* numbers, SampleFn sample) {
-    const bool mis = S.mis && !S.hemisphere;
+    const bool mis = mis_enabled(S);
     PT_ROWS
     const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kRayChunk;
     const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kRayChunk;
@@ -356,11 +355,8 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
         Ray nr;
         nr.o = Vec3(fs.row(kFNox)[j], fs.row(kFNoy)[j], fs.row(kFNoz)[j]);
         nr.d = Vec3(fs.row(kFNwx)[j], fs.row(kFNwy)[j], fs.row(kFNwz)[j]);
-        paths.set_beta(p, Vec3(fs.row(kFNbR)[j], fs.row(kFNbG)[j], fs.row(kFNbB)[j]));
-        paths.depth[p] = uint16_t(depth + 1);
-        paths.specular[p] = 0;
-        paths.bsdf_pdf[p] = fs.row(kFNpdf)[j];
-        paths.set_from_normal(p, Vec3(fs.row(kFNsx)[j], fs.row(kFNsy)[j], fs.row(kFNsz)[j]));
+        paths.advance(p, Vec3(fs.row(kFNbR)[j], fs.row(kFNbG)[j], fs.row(kFNbB)[j]), fs.row(kFNpdf)[j], false,
+                      Vec3(fs.row(kFNsx)[j], fs.row(kFNsy)[j], fs.row(kFNsz)[j]));
         next.push(nr, p);
         continue;
       }

@@ -130,11 +130,23 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
 /// and compact the queue in place, keeping survivors in order.
 void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths);
 
+/// One finished path's radiance into its pixel: a non-finite sample is dropped and counted, never
+/// written (accumulate_stage and the per-path loop).
+inline void accumulate_sample(Film& film, uint32_t pixel, const Vec3& L, TraceCounters& c) {
+  if (all_finite(L)) film.add(pixel, L);
+  else ++c.nonfinite_samples;
+}
+
+/// Pixel p takes no more samples: it has -s of them, or (-a) it passed the convergence test
+/// (adaptive_stage and the per-path loop).
+inline bool pixel_finished(const Film& film, uint32_t p, const RenderSettings& s) {
+  return film.n[p] >= uint32_t(s.spp) || (s.adaptive && film.converged(p, s.tolerance));
+}
+
 /// accumulate: add each finished path's radiance to its pixel, paths in queue (= sample) order.
-/// Non-finite radiance is dropped and counted.
 void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c);
 
-/// adaptive: keep the pixels that have not converged and still have samples left.
+/// adaptive: keep the pixels that have not finished (pixel_finished).
 void adaptive_stage(const Film& film, const RenderSettings& s, std::vector<uint32_t>& pixels);
 
 /// --allocate error: no pixel takes more than this many times the round's mean budget.
