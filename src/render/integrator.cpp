@@ -1,6 +1,7 @@
 #include "render/integrator.hpp"
 
 #include "core/log.hpp"
+#include "render/debug_modes.hpp"
 #include "render/shade_vertex.hpp"
 
 #include <tbb/blocked_range.h>
@@ -15,9 +16,6 @@ namespace pt {
 namespace {
 constexpr int kTileSize = 16;
 constexpr size_t kPathsPerPass = 4096;  // a tile's queues stay in L2
-/// Progressive passes (--reference, --time) last at most about this long: an error row every few
-/// seconds, and a --time budget overshot by at most one short pass.
-constexpr double kMaxPassSeconds = 2.0;
 /// The incoherent-ray kernels closest_many / occluded_many use, for the log.
 std::string incoherent_kernels(const Accel& a) {
   const std::string closest = a.incoherent_kernel(false), any = a.incoherent_kernel(true);
@@ -107,7 +105,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(
   stats_.kernels = k;
 }
 
-std::vector<Renderer::Tile> Renderer::tiles() const {
+std::vector<Tile> Renderer::tiles() const {
   int x0 = 0, y0 = 0, x1 = settings_.width, y1 = settings_.height;
   if (settings_.has_cell) {
     x0 = std::clamp(settings_.cell_x, 0, settings_.width);
@@ -115,10 +113,7 @@ std::vector<Renderer::Tile> Renderer::tiles() const {
     x1 = std::clamp(settings_.cell_x + settings_.cell_w, x0, settings_.width);
     y1 = std::clamp(settings_.cell_y + settings_.cell_h, y0, settings_.height);
   }
-  std::vector<Tile> out;
-  for (int y = y0; y < y1; y += kTileSize)
-    for (int x = x0; x < x1; x += kTileSize) out.push_back(Tile{x, y, std::min(x + kTileSize, x1), std::min(y + kTileSize, y1)});
-  return out;
+  return make_tiles(x0, y0, x1, y1, kTileSize);
 }
 
 void Renderer::render_tile_adaptive(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
@@ -255,25 +250,6 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
   }
 }
 
-void Renderer::render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const {
-  for (int y = t.y0; y < t.y1; ++y)
-    for (int x = t.x0; x < t.x1; ++x) {
-      const uint32_t pixel = uint32_t(y) * uint32_t(settings_.width) + uint32_t(x);
-      Vec3 sum(0.f);
-      float csum = 0.f;
-      for (int s = 0; s < settings_.spp; ++s) {
-        Ray r = camera_ray(ctx_, pixel, uint32_t(s));
-        uint64_t before = c.nodes_visited + c.prim_tests;
-        Hit h = accel_->closest(r, c);
-        ++c.camera_rays;
-        csum += float(c.nodes_visited + c.prim_tests - before);
-        if (h.valid()) sum += surface_point(scene_, r, h).ns * 0.5f + Vec3(0.5f);
-      }
-      img.at(x, y) = sum / float(settings_.spp);
-      cost[pixel] = csum / float(settings_.spp);
-    }
-}
-
 RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass) {
   RenderOutput out;
   out.stats = stats_;
@@ -293,31 +269,13 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
       TraceCounters& c = tc.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
         const uint64_t before = c.rays();
-        render_tile_debug(tl[i], out.image, cost, c);
+        debug_tile(ctx_, tl[i], out.image, cost, c);
         tile_rays(c, before);
         size_t d = ++done;
         if (progress) progress(d, tl.size(), rays_so_far.load());
       }
     });
-    if (settings_.mode == RenderMode::BvhCost) {
-      float mx = 0.f;
-      double mean = 0;
-      for (float v : cost) {
-        mx = std::max(mx, v);
-        mean += v;
-      }
-      mean /= double(cost.size());
-      // Heat map: blue (0) -> cyan -> green -> yellow -> red (max).
-      for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-          float v = mx > 0 ? cost[size_t(y) * size_t(W) + size_t(x)] / mx : 0.f;
-          float s4 = v * 4.f;
-          Vec3 col = s4 < 1 ? Vec3(0, s4, 1) : s4 < 2 ? Vec3(0, 1, 2 - s4) : s4 < 3 ? Vec3(s4 - 2, 1, 0) : Vec3(1, 4 - s4, 0);
-          out.image.at(x, y) = col;
-        }
-      log_line("BVH cost map: blue = 0, cyan = %.0f, green = %.0f, yellow = %.0f, red = %.0f node visits + primitive tests per camera ray (mean %.1f)",
-               mx * 0.25f, mx * 0.5f, mx * 0.75f, mx, mean);
-    }
+    if (settings_.mode == RenderMode::BvhCost) bvh_cost_map(cost, out.image);
   } else {
     const bool allocate = settings_.allocate_error;
     Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
@@ -339,29 +297,23 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
           for (int x = t.x0; x < t.x1; ++x) active[size_t(y) * size_t(W) + size_t(x)] = 1;
       for (uint8_t a : active) active_pixels += a;
     }
-    // --allocate error: rounds of doubling mean budgets, kAllocatePilot, twice that, ..., spp;
-    // uniform up to the pilot, each later round placed by allocate_samples at its start. A pass
-    // may end inside a round (--time, kMaxPassSeconds): it takes the same share
-    // of every pixel's samples of the round, so a round's image does not depend on how it was split.
-    const uint32_t pilot = std::min(spp, kAllocatePilot);
-    auto round_end = [&](uint32_t end) {  // the end of the round that a pass starting at `end` is in
-      uint32_t b = pilot;
-      while (b <= end && b < spp) b = std::min<uint32_t>(spp, 2 * b);
-      return b;
-    };
+    // --allocate error: a round's samples are placed at its start (allocate_samples); a pass that
+    // ends inside a round takes the same share of every pixel's samples of it, so a round's image
+    // does not depend on how it was split into passes.
+    SampleSchedule schedule(spp, allocate, bool(on_pass), settings_.time_budget);
     uint32_t round_begin = 0, round_last = 0;  // the round in progress, [round_begin, round_last)
     std::vector<uint32_t> round_from, round_to;
     // Progress without on_pass: tiles done over all rounds.
-    size_t progress_base = 0, progress_total = tl.size();
+    size_t progress_base = 0, progress_total = schedule.sweep_passes() * tl.size();
     // Samples [s0, s1) of every pixel; with --allocate error, a mean budget of s1 samples per pixel.
     auto sweep = [&](uint32_t s0, uint32_t s1) {
-      if (ranges && (!allocate || s1 <= pilot)) {
+      if (ranges && (!allocate || s1 <= schedule.pilot())) {
         for (size_t p = 0; p < active.size(); ++p) target[p] = active[p] ? std::max(taken[p], s1) : 0;
       } else if (allocate) {
         if (s0 >= round_last) {  // a new round
           StageTimer tm(tc.local(), TraceCounters::kAdaptive);
           round_begin = s0;
-          round_last = round_end(s0);
+          round_last = schedule.round_end(s0);
           round_from = taken;
           const uint32_t most = uint32_t(std::min<uint64_t>(uint64_t(round_last) * kAllocateMaxFactor, uint64_t(1) << 31));
           allocate_samples(film, active, taken, uint64_t(round_last) * active_pixels, most, round_to);
@@ -391,51 +343,24 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
       for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x) img.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
     };
-    if (!on_pass && allocate) {
-      std::vector<uint32_t> rounds{pilot};
-      while (rounds.back() < spp) rounds.push_back(round_end(rounds.back()));
-      progress_total = rounds.size() * tl.size();
-      uint32_t prev = 0;
-      for (uint32_t b : rounds) {
-        sweep(prev, b);
-        prev = b;
-      }
-    } else if (!on_pass) {
-      sweep(0, spp);
-    } else {
-      uint32_t end = 0;
-      double last_pass = 0;
-      uint32_t last_count = 0;
-      while (end < spp) {
-        uint32_t next = std::min<uint32_t>(spp, std::max<uint32_t>(1, 2 * end));
-        // Passes do not cross rounds, nor the end of the uniform pilot.
-        if (allocate) next = std::min(next, end < pilot ? pilot : round_end(end));
-        if (last_count > 0) {
-          // Keep passes to about kMaxPassSeconds and inside --time.
-          const double per_sample = last_pass / last_count;
-          double cap = kMaxPassSeconds;
-          if (settings_.time_budget > 0) cap = std::min(cap, settings_.time_budget - seconds_since(t0));
-          const uint32_t most = uint32_t(std::max(1.0, cap / std::max(per_sample, 1e-9)));
-          next = std::min(next, end + most);
-        }
-        auto tp = std::chrono::steady_clock::now();
-        sweep(end, next);
-        last_pass = seconds_since(tp);
-        last_count = next - end;
-        end = next;
-        mean_image(out.image);
-        PassReport rep;
-        rep.seconds = seconds_since(t0);
-        rep.spp = end;
-        rep.rays = merge(tc).rays();
-        size_t nd = 0;
-        for (uint8_t d : done) nd += d;
-        rep.converged = settings_.adaptive ? double(nd) / double(done.size()) : 0.0;
-        if (progress) progress(size_t(end), size_t(spp), rays_so_far.load());
-        if (!on_pass(rep, out.image)) break;
-        if (settings_.time_budget > 0 && rep.seconds >= settings_.time_budget) break;
-        if (settings_.adaptive && nd == done.size()) break;
-      }
+    uint32_t s0 = 0, s1 = 0;
+    double per_sample = 0;
+    while (schedule.next(per_sample, seconds_since(t0), s0, s1)) {
+      const auto tp = std::chrono::steady_clock::now();
+      sweep(s0, s1);
+      per_sample = seconds_since(tp) / double(s1 - s0);
+      if (!on_pass) continue;
+      mean_image(out.image);
+      PassReport rep;
+      rep.seconds = seconds_since(t0);
+      rep.spp = s1;
+      rep.rays = merge(tc).rays();
+      size_t nd = 0;
+      for (uint8_t d : done) nd += d;
+      rep.converged = settings_.adaptive ? double(nd) / double(done.size()) : 0.0;
+      if (progress) progress(size_t(s1), size_t(spp), rays_so_far.load());
+      if (!on_pass(rep, out.image)) break;
+      if (settings_.adaptive && nd == done.size()) break;
     }
     mean_image(out.image);
     for (uint32_t k : film.n) out.stats.samples += k;

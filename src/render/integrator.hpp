@@ -5,6 +5,7 @@
 #include "accel/accel.hpp"
 #include "core/image.hpp"
 #include "render/film.hpp"
+#include "render/schedule.hpp"
 #include "render/stages.hpp"
 
 #include <memory>
@@ -65,7 +66,8 @@ class Renderer {
   const Bvh4& bvh() const { return bvh_; }
   const RenderStats& build_stats() const { return stats_; }
 
-  struct Tile { int x0, y0, x1, y1; };
+  using Tile = pt::Tile;
+  /// The tiles of the image (of -p's cell).
   std::vector<Tile> tiles() const;
   /// -a: samples [s0, s1) of the tile's pixels that are not done, in chunks that end on the
   /// batch boundaries where the convergence test runs; marks pixels done when it stops them.
@@ -81,7 +83,6 @@ class Renderer {
                         const std::vector<uint32_t>* target = nullptr, std::vector<uint32_t>* taken = nullptr) const;
 
  private:
-  void render_tile_debug(const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c) const;
   /// The tile's pixels (row-major image indices) for which keep(p) holds, in row order.
   template <class Keep>
   void tile_pixels(const Tile& t, Keep keep, std::vector<uint32_t>& out) const {
