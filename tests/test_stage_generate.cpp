@@ -1,5 +1,5 @@
 // generate: ray count, pixel coverage, uniform sub-pixel offsets.
-#include "render/integrator.hpp"
+#include "render/stage_resources.hpp"
 #include "render/shade_vertex.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
@@ -20,7 +20,7 @@ Vec2 pixel_of(const Camera& c, const Ray& r, int w, int h) {
 TEST_CASE("generate: one path and ray per (pixel, sample), each inside its pixel") {
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
   RenderSettings s = test::small_settings(40, 30, 8);
-  Renderer r(scene, s);
+  StageResources r(scene, s);
   std::vector<uint32_t> pixels = {0, 1, 41, 1199, 600};
   PathQueue paths;
   RayQueue rays;
@@ -47,7 +47,7 @@ TEST_CASE("generate: one path and ray per (pixel, sample), each inside its pixel
 TEST_CASE("generate: sub-pixel offsets are uniform (chi-square over 4x4 cells)") {
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
   RenderSettings s = test::small_settings(40, 30, 1);
-  Renderer r(scene, s);
+  StageResources r(scene, s);
   const uint32_t pixel = 455, n = 16000;
   PathQueue paths;
   RayQueue rays;

@@ -1,5 +1,5 @@
 // intersect: the stage's answers equal direct BVH queries; rays are counted by kind.
-#include "render/integrator.hpp"
+#include "render/stage_resources.hpp"
 #include "test_util.hpp"
 
 #include <doctest/doctest.h>
@@ -12,7 +12,7 @@ TEST_CASE("intersect stage agrees with BVH queries and counts rays by kind") {
   s.width = 64;
   s.height = 48;
   s.quiet = true;
-  Renderer r(scene, s);
+  StageResources r(scene, s);
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> U(-1.f, 1.f);
   RayQueue rays;

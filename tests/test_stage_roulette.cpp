@@ -1,5 +1,5 @@
 // roulette: the expectation of the throughput is preserved; compaction keeps exactly the survivors.
-#include "render/integrator.hpp"
+#include "render/stage_resources.hpp"
 #include "render/shade_vertex.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
@@ -29,7 +29,7 @@ TEST_CASE("roulette keeps the expected throughput over 1e6 paths (throughput and
   for (RouletteMode mode : {RouletteMode::Throughput, RouletteMode::Fixed}) {
     RenderSettings s = test::small_settings(32, 32, 1);
     s.rr = mode;
-    Renderer r(scene, s);
+    StageResources r(scene, s);
     PathQueue paths;
     RayQueue rays;
     const size_t n = 1000000;
@@ -51,7 +51,7 @@ TEST_CASE("roulette keeps the expected throughput over 1e6 paths (throughput and
 TEST_CASE("roulette compaction keeps exactly the survivors, in order") {
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
   RenderSettings s = test::small_settings(32, 32, 1);
-  Renderer r(scene, s);
+  StageResources r(scene, s);
   PathQueue paths;
   RayQueue rays;
   fill(paths, rays, 5000, 0.2f, 6);
@@ -72,7 +72,7 @@ TEST_CASE("roulette compaction keeps exactly the survivors, in order") {
   CHECK(rays.size() == 1000);
   RenderSettings off = s;
   off.rr = RouletteMode::Off;
-  Renderer r2(scene, off);
+  StageResources r2(scene, off);
   fill(paths, rays, 1000, 0.01f, 50);
   roulette_stage(r2.context(), rays, paths);
   CHECK(rays.size() == 1000);

@@ -1,5 +1,5 @@
 // shadow: occluded and free cases; -H probes find the light.
-#include "render/integrator.hpp"
+#include "render/stage_resources.hpp"
 #include "render/shade_vertex.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
@@ -11,7 +11,7 @@ using namespace pt;
 TEST_CASE("shadow stage adds the contribution only when unoccluded") {
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
   RenderSettings s = test::small_settings(32, 24, 1);
-  Renderer r(scene, s);
+  StageResources r(scene, s);
   PathQueue paths;
   for (int k = 0; k < 2; ++k) {
     paths.start(uint32_t(k), 0);
@@ -37,7 +37,7 @@ TEST_CASE("hemisphere probes: the area light's radiance when the probe reaches i
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
   RenderSettings s = test::small_settings(32, 24, 1);
   s.hemisphere = true;
-  Renderer r(scene, s);
+  StageResources r(scene, s);
   PathQueue paths;
   for (int k = 0; k < 2; ++k) {
     paths.start(uint32_t(k), 0);

@@ -27,54 +27,20 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 }
 }  // namespace
 
-Renderer::Renderer(const Scene& scene, const RenderSettings& settings) : scene_(scene), settings_(settings) {
-  auto t0 = std::chrono::steady_clock::now();
-  camera_ = make_camera(scene, settings_.width, settings_.height, settings_.camera);
-  // Camera-only emitters (CS184 light quads) get a tree of their own that only camera rays see.
-  std::vector<uint8_t> main_mask(scene.tris.size(), 1), cam_mask(scene.tris.size(), 0);
-  size_t cam_only = 0;
-  for (size_t t = 0; t < scene.tris.size(); ++t) {
-    const Material& m = scene.materials[scene.tris.material[t]];
-    if (m.emissive() && m.emission_camera_only) {
-      main_mask[t] = 0;
-      cam_mask[t] = 1;
-      ++cam_only;
-    }
-  }
-  ctx_.materials.reserve(scene.materials.size());
-  for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m));
-  lights_ = LightSet::build(scene, settings_.light_samples);
-  lights_.product_area_sampling = settings_.area_product;
-  stats_.collect_seconds = seconds_since(t0);
-  log_line("Collecting primitives... Done! (%.4f sec)", stats_.collect_seconds);
-
+Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
+    : res_(scene, settings), scene_(scene), settings_(res_.settings()), ctx_(res_.context()), accel_(&res_.accel()) {
+  stats_.collect_seconds = res_.collect_seconds();
+  stats_.build_seconds = res_.build_seconds();
+  const Bvh4& bvh = res_.bvh();
+  stats_.bvh = bvh.stats;
+  const size_t cam_only = res_.camera_only_triangles();
   const size_t nprims = scene.primitive_count() - cam_only;
-  auto t1 = std::chrono::steady_clock::now();
-  bvh_ = build_bvh4(scene, BuildOptions{}, cam_only ? &main_mask : nullptr);
-  if (cam_only) camera_bvh_ = build_bvh4(scene, BuildOptions{}, &cam_mask, false);
-  stats_.build_seconds = seconds_since(t1);
-  stats_.bvh = bvh_.stats;
+  log_line("Collecting primitives... Done! (%.4f sec)", stats_.collect_seconds);
   log_line("Building BVH from %zu primitives... Done! (%.4f sec)", nprims, stats_.build_seconds);
   log_line("BVH4: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive, "
            "%zu spatial-split references",
-           bvh_.stats.nodes, bvh_.stats.leaves, bvh_.stats.depth, bvh_.stats.avg_leaf_prims, bvh_.stats.max_leaf_prims,
-           bvh_.stats.sah_cost, nprims ? double(bvh_.stats.bytes()) / double(nprims) : 0.0, bvh_.stats.split_refs);
-
-  accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels);
-  accel_->set_stream_mode(settings_.streams == StreamChoice::On      ? Accel::StreamMode::on
-                          : settings_.streams == StreamChoice::Off   ? Accel::StreamMode::off
-                          : settings_.streams == StreamChoice::Tuned ? Accel::StreamMode::tuned
-                                                                     : Accel::StreamMode::rule);
-  if (cam_only) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
-  ctx_.scene = &scene_;
-  ctx_.accel = accel_.get();
-  ctx_.camera_only = camera_accel_.get();
-  ctx_.lights = &lights_;
-  ctx_.camera = &camera_;
-  ctx_.settings = &settings_;
-  size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
-  ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
-  ctx_.direct_enabled = scene.features.can_light_sample();
+           bvh.stats.nodes, bvh.stats.leaves, bvh.stats.depth, bvh.stats.avg_leaf_prims, bvh.stats.max_leaf_prims,
+           bvh.stats.sah_cost, nprims ? double(bvh.stats.bytes()) / double(nprims) : 0.0, bvh.stats.split_refs);
 
   std::string k;
   if (settings_.mode == RenderMode::Normals) k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";

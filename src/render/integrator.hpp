@@ -6,6 +6,7 @@
 #include "core/image.hpp"
 #include "render/film.hpp"
 #include "render/schedule.hpp"
+#include "render/stage_resources.hpp"
 #include "render/stages.hpp"
 
 #include <memory>
@@ -62,8 +63,8 @@ class Renderer {
   /// allocate_samples after it); without on_pass the rounds double from the pilot to -s.
   RenderOutput render(const ProgressFn& progress = {}, const PassFn& on_pass = {});
   const StageContext& context() const { return ctx_; }
-  const Camera& camera() const { return camera_; }
-  const Bvh4& bvh() const { return bvh_; }
+  const Camera& camera() const { return res_.camera(); }
+  const Bvh4& bvh() const { return res_.bvh(); }
   const RenderStats& build_stats() const { return stats_; }
 
   using Tile = pt::Tile;
@@ -97,13 +98,11 @@ class Renderer {
   /// is left), then accumulate.
   void trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) const;
 
+  StageResources res_;
   const Scene& scene_;
-  RenderSettings settings_;
-  Camera camera_;
-  Bvh4 bvh_, camera_bvh_;
-  std::unique_ptr<Accel> accel_, camera_accel_;
-  LightSet lights_;
-  StageContext ctx_;
+  const RenderSettings& settings_;
+  const StageContext& ctx_;
+  const Accel* accel_;
   RenderStats stats_;
 };
 

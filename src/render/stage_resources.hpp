@@ -1,0 +1,44 @@
+#pragma once
+// What the stages read, built once per render from the scene and the settings: the camera, the
+// trees and their Accels, the light set and the resolved materials. context() is the read-only
+// StageContext every stage takes; the Renderer holds one of these, and a stage test builds one
+// alone.
+#include "accel/accel.hpp"
+#include "accel/bvh4.hpp"
+#include "render/stages.hpp"
+
+#include <memory>
+
+namespace pt {
+
+class StageResources {
+ public:
+  StageResources(const Scene& scene, const RenderSettings& settings);
+  StageResources(const StageResources&) = delete;
+  StageResources& operator=(const StageResources&) = delete;
+
+  const StageContext& context() const { return ctx_; }
+  const RenderSettings& settings() const { return settings_; }
+  const Scene& scene() const { return scene_; }
+  const Camera& camera() const { return camera_; }
+  const Bvh4& bvh() const { return bvh_; }
+  const Accel& accel() const { return *accel_; }
+  const LightSet& lights() const { return lights_; }
+  /// Triangles of camera-only emitters (CS184 light quads), in a tree of their own.
+  size_t camera_only_triangles() const { return camera_only_; }
+  double collect_seconds() const { return collect_seconds_; }  ///< materials, lights, camera
+  double build_seconds() const { return build_seconds_; }      ///< the trees
+
+ private:
+  const Scene& scene_;
+  RenderSettings settings_;
+  Camera camera_;
+  Bvh4 bvh_, camera_bvh_;
+  std::unique_ptr<Accel> accel_, camera_accel_;
+  LightSet lights_;
+  StageContext ctx_;
+  size_t camera_only_ = 0;
+  double collect_seconds_ = 0, build_seconds_ = 0;
+};
+
+}  // namespace pt
