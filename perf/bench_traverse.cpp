@@ -171,8 +171,9 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n", opt.reps,
               our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
   Accel accel(mesh, bvh);
-  std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays: the loop or streams, whichever measures faster per kind of query\n",
-              double(bvh.stats.bytes()) / double(1 << 20));
+  std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays (the tree-size rule, over %.0f MiB streams): %s\n",
+              double(bvh.stats.bytes()) / double(1 << 20), double(Accel::kStreamTreeBytes) / double(1 << 20),
+              accel.rule_streams() ? "streams" : "loop");
 #ifdef PT_HAVE_EMBREE
   EmbreeScene es;
   es.accel = opt.embree_accel;
@@ -193,10 +194,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   // Our columns: one ray per call (Accel::closest / occluded), many rays per call with single-ray
   // walks (closest_many / occluded_many with streams off), packets and streams. "kernel" is the
   // renderer's call for the set: packets for primary rays, and for the others closest_many /
-  // occluded_many in the tuned mode (the tuner measured afresh in the warm-up: it picks the loop or
-  // streams on these rays, and its label says which).
-  std::printf("%-8s %7s %9s %9s %6s %9s %6s %9s %6s %9s %6s %-8s %6s %9s %9s %6s\n", "rays", "threads", "Embree", "1/call", "/Emb",
-              "loop", "/Emb", "packets", "/Emb", "streams", "/Emb", "kernel", "/Emb", "nodes/ray", "tests/ray", "differ");
+  // occluded_many by the tree-size rule (the loop or streams column). "tuned" is --streams tuned:
+  // the tuner measured afresh, picking the loop or streams on these rays (its label says which).
+  std::printf("%-8s %7s %9s %9s %6s %9s %6s %9s %6s %9s %6s %-8s %6s %-8s %6s %9s %9s %6s\n", "rays", "threads", "Embree", "1/call", "/Emb",
+              "loop", "/Emb", "packets", "/Emb", "streams", "/Emb", "kernel", "/Emb", "tuned", "/Emb", "nodes/ray", "tests/ray", "differ");
   for (auto& set : sets) {
     const size_t n = set.rays.size();
     std::vector<Hit> hits(n);
@@ -296,10 +297,13 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
 #endif
       const double e = emb_rate > 0 ? emb_rate : std::nan("");
       // The tuner's label after the run: "tuned: loop" or "tuned: streams" (the kind it chose).
-      const std::string kernel = primary ? "packets" : tuned_kernel.substr(tuned_kernel.find(' ') + 1);
-      std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads, emb_rate,
-                  call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e, kernel.c_str(),
-                  tuned.rate / e, nodes / traced, tests / traced, loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ));
+      const std::string tuned_name = primary ? "packets" : tuned_kernel.substr(tuned_kernel.find(' ') + 1);
+      const BatchRun& rule = primary ? packet : accel.rule_streams() ? stream : loop;
+      const char* kernel = primary ? "packets" : accel.rule_streams() ? "streams" : "loop";
+      std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads,
+                  emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e,
+                  kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,
+                  loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ));
       tc.clear();
     }
   }

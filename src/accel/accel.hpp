@@ -38,8 +38,8 @@ class Accel {
   /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
   /// consecutive rays share their nodes (a render's tile) or walks are short.
   enum class StreamMode { rule, tuned, off, on };
-  /// The rule's threshold: trees of CBbunny (2.2 MB), building (3.5 MB) and maxplanck (4.0 MB) render
-  /// faster one ray at a time, a 1M-triangle mesh (80 MB) with streams (perf/README.md).
+  /// The rule's threshold: the CS184 meshes' trees (up to 4.0 MB) render faster one ray at a time,
+  /// large meshes with streams (perf/README.md).
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.

@@ -26,8 +26,7 @@ inline constexpr int kStackEntries = 3 * kMaxDepth;
 /// A child reference (madmann91/bvh's packed index): an interior node, a leaf, or nothing. Nodes
 /// are addressed by their offset in the tree's storage in kRefUnit units: the walk adds a reference
 /// to one base pointer, scaled by the addressing mode, where indices took a multiply and a second
-/// base register per step (building's shadow rays, trace_rays -t 1 alternating on one core: 1.063x
-/// the rate, median of 8). Leaves come in one of two encodings, fixed per tree (Bvh4::
+/// base register per step (perf/README.md). Leaves come in one of two encodings, fixed per tree (Bvh4::
 /// leaves_are_packs): in triangle-only trees a leaf is its one Tri4 pack's offset with the pack's
 /// primitive count in the 2 low bits (packs start at multiples of 32 bytes), so a visit counts its
 /// tests without reading the pack; in trees with spheres a leaf is the index of its LeafRecord.

@@ -30,8 +30,7 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
 /// keep lane order); four by a branch-free 5-exchange network on keys (entry distance bits, lane)
 /// (entry distances are >= tmin >= 0, so their bits order like the floats; only the order, never a
 /// hit, depends on that). The pushed children start loading (prefetch_child): they are visited
-/// later. Measured against the network for every count (trace_rays, RAYS.md diffuse sets, 1
-/// thread, median of 5, outputs and counters identical): maxplanck +11%, CBbunny +8%, building +6%.
+/// later. Faster than the network for every count (perf/README.md).
 template <bool TrisOnly>
 PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
@@ -77,9 +76,8 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
 
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) in lane order and returns
 /// the nearest, which is taken out of that order. Cheaper than push_hit_children's full ordering
-/// and faster for any-hit queries (measured with trace_rays on the RAYS.md shadow sets: building
-/// +14%, maxplanck +8%, CBbunny even): the nearest subtree holds the likely occluder, and the order of
-/// the rest matters less than the work of sorting them.
+/// and faster for any-hit queries (perf/README.md): the nearest subtree holds the likely occluder,
+/// and the order of the rest matters less than the work of sorting them.
 template <bool TrisOnly>
 PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
                                            int& sp) {

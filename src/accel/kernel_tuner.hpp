@@ -15,8 +15,7 @@ namespace pt {
 /// of kWarmupCalls calls; then the one with less time per ray serves kServeRays rays, and a new
 /// trial starts (the rays' mix changes during a render). Kernel 0 is the default: kernel 1 is
 /// chosen only when it takes under 1 - kMargin of kernel 0's time per ray, so that near ties, where
-/// timing noise decides, keep the default (a building render, whose two kernels are 2.5% apart, took
-/// 1.015x the loop's time tuned without the margin, 1.009x with it). Only the speed depends on the
+/// timing noise decides, keep the default. Only the speed depends on the
 /// timing: both kernels give the same answers and count the same work, so images and counters do not.
 class KernelTuner {
  public:

@@ -84,8 +84,8 @@ struct RayWalk {
 /// hit, it tests the leaf and pops the next child (closest hit: the next still in front of the
 /// closest hit). Returns true when the walk is over: stack empty, or (Any) a hit found, hit set.
 /// PrefetchNext starts loading the node the walk goes on to: the stream kernel's next step for this
-/// ray comes after the other rays' steps; a single ray loads it at once (the prefetch only cost
-/// instructions there: 1.03x the rate without it, building shadow rays).
+/// ray comes after the other rays' steps; a single ray loads it at once (there the prefetch only
+/// costs instructions).
 template <bool Tris, bool Spheres, bool Any, bool PrefetchNext>
 PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
                               uint64_t& tests, bool& hit) {

@@ -92,7 +92,7 @@ inline constexpr float kAreaWeightFloor = 0.01f;
 /// 2020, "Practical Product Sampling by Fitting and Composing Warps", EGSR; here on the area
 /// parametrization). Branch-free and forced inline, the corners written out rather than looped over
 /// and the maxima as selects (std::fmax is a libm call without -ffast-math): any of those stopped
-/// the shade stage's batches from vectorizing (1.35x the render time).
+/// the shade stage's batches from vectorizing.
 PT_FORCEINLINE void area_light_weights(const Light& L, const Vec3& p, const Vec3& n, float w[4]) {
   const Vec3 c00 = L.position - 0.5f * (L.edge_u + L.edge_v) - p;
   auto weight = [&](const Vec3& d) {

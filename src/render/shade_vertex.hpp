@@ -18,9 +18,7 @@ inline float survival_probability(const RenderSettings& s, int depth, const Vec3
     case RouletteMode::Throughput:
       if (depth < s.rr_min_depth) return 1.f;
       // sqrt of the throughput (Cycles' rule, kernel/integrator/path_state.h: terminate a bit later
-      // than the throughput says). On CBbunny and CBspheres_lambertian (480x360 -m 6, --allocate
-      // error) from bounce 4: relMSE x rays 6.6% / 6.2% lower than max(beta) from bounce 5, the
-      // former default; bunny under the sky unchanged.
+      // than the throughput says); from bounce 4 it lowers relMSE x rays (docs/convergence.md).
       return std::fmin(1.f, std::fmax(kMinSurvival, std::sqrt(max_component(beta))));
   }
   return 1.f;

@@ -28,8 +28,8 @@ void allocate_samples(const Film& film, const std::vector<uint8_t>& active, cons
     });
   };
   // Each pixel's relMSE per sample, averaged over a 3x3 window (separable box sums): from a pilot
-  // of a few samples one pixel's variance is too noisy to place samples by (on CBbunny and
-  // CBspheres_lambertian at 44-46 samples 3x3 gave 1-2% lower relMSE than 5x5, 1-2% lower than none).
+  // of a few samples one pixel's variance is too noisy to place samples by (3x3 beat 5x5 and no
+  // window: docs/convergence.md).
   constexpr size_t R = 1;
   std::vector<float> e(np), cnt(np), he(np), hc(np), w(np, 0.f);
   rows([&](size_t y) {
@@ -78,8 +78,7 @@ void allocate_samples(const Film& film, const std::vector<uint8_t>& active, cons
   }
   const float mean_e = en ? float(esum / double(en)) : 1.f;
   // Weights sqrt(e + kAllocateShrink * mean e): a pixel whose pilot saw no variance (it may only
-  // have missed a rare path) still gets a share. (Pulling every estimate further toward the mean,
-  // 1/4 to 1, cost CBbunny 3-8% and gained the course's cornell_spheres view 0.4-1.4%.)
+  // have missed a rare path) still gets a share.
   const float shrink = kAllocateShrink * mean_e;
   std::vector<double> row_sum(H, 0.0);
   rows([&](size_t y) {

@@ -152,16 +152,13 @@ void adaptive_stage(const Film& film, const RenderSettings& s, std::vector<uint3
 /// --allocate error: no pixel takes more than this many times the round's mean budget.
 inline constexpr uint32_t kAllocateMaxFactor = 16;
 /// --allocate error: the uniform pilot's samples per pixel (at most -s); the rounds after it double
-/// the mean budget (on CBbunny at 44 samples a pilot of 8 gave 2% lower relMSE than 11, 0.6% higher
-/// than 4).
+/// the mean budget.
 inline constexpr uint32_t kAllocatePilot = 8;
 
 /// allocate_samples' floor: weights sqrt(e + kAllocateShrink * mean e).
 inline constexpr float kAllocateShrink = 1.f / 64.f;
 /// allocate_samples' targets are multiples of this: a pixel's Owen-scrambled Sobol points are
-/// best stratified at multiples of a power of two (uniform -s 32 on cornell_spheres: relMSE x
-/// samples 0.0362, against 0.0380 at 31 and 0.0376 at 33). Targets to any count lost 4% against
-/// uniform sampling there; to multiples of 8, 0.4% (and 3% more gain on CBbunny; 16: no better).
+/// best stratified at multiples of a power of two (docs/convergence.md).
 inline constexpr uint32_t kAllocateQuantum = 8;
 
 /// allocate (--allocate error): per-pixel sample targets for `budget` samples in all over the
