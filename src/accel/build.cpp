@@ -389,7 +389,7 @@ class Builder {
       node.child[i] = used ? refs[i] : kEmptyChild;
       node.pad[i] = 0;
     }
-    return ChildRef::make_node(node_index);
+    return ref::make_node(node_index);
   }
 
   /// Append a subtree built on its own, shifting its local references.
@@ -398,7 +398,7 @@ class Builder {
                    ioff = uint32_t(out.leaf_ids.size());
     auto shift = [&](ChildRef c) {
       if (c == kEmptyChild) return c;
-      return c.is_leaf() ? ChildRef::make_leaf(c.record() + loff) : ChildRef::make_node(c.node() + noff);
+      return ref::is_leaf(c) ? ref::make_leaf(ref::record(c) + loff) : ref::make_node(ref::node(c) + noff);
     };
     for (Node4& n : sub.nodes) {
       for (auto& c : n.child) c = shift(c);
@@ -414,7 +414,7 @@ class Builder {
     const uint32_t first = uint32_t(out.leaf_ids.size());
     for (const PrimRef& p : r.refs) out.leaf_ids.push_back(p.id);
     out.leaf_spans.emplace_back(first, uint32_t(out.leaf_ids.size()));
-    return ChildRef::make_leaf(uint32_t(out.leaf_spans.size() - 1));
+    return ref::make_leaf(uint32_t(out.leaf_spans.size() - 1));
   }
 
   /// Children inherit the unused spatial-split budget in proportion to their sizes.
@@ -536,10 +536,10 @@ class Builder {
 }  // namespace
 
 bool Bvh4::valid_ref(ChildRef c) const {
-  if (c.is_empty()) return false;
-  if (!c.is_leaf()) return c.node() % kNodeUnits == 0 && c.node() / kNodeUnits < node_count_;
-  if (!leaves_are_packs()) return c.record() < leaves.size();
-  return valid_pack(c.pack()) && pack(c.pack()).prim_count() == c.prims();  // the count it carries is the pack's
+  if (ref::is_empty(c)) return false;
+  if (!ref::is_leaf(c)) return ref::node(c) % kNodeUnits == 0 && ref::node(c) / kNodeUnits < node_count_;
+  if (!leaves_are_packs()) return ref::record(c) < leaves.size();
+  return valid_pack(ref::pack(c)) && pack(ref::pack(c)).prim_count() == ref::prims(c);  // the count it carries is the pack's
 }
 
 bool Bvh4::valid_pack(uint32_t ref) const {
@@ -550,7 +550,7 @@ bool Bvh4::valid_pack(uint32_t ref) const {
 Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
   const size_t bytes = nodes * sizeof(Node4) + packs * sizeof(Tri4);
   // References hold 31-bit offsets in kRefUnit-byte units and 31-bit leaf indices.
-  if (bytes / kRefUnit > ChildRef::kMaxIndex || leaves.size() > ChildRef::kMaxIndex)
+  if (bytes / kRefUnit > ref::kMaxIndex || leaves.size() > ref::kMaxIndex)
     throw std::length_error("BVH4 of " + std::to_string(bytes >> 20) + " MiB: references address at most 16 GiB");
   node_count_ = nodes;
   pack_count_ = packs;
@@ -564,11 +564,11 @@ void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
   static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == 4,
                 "pack offsets are multiples of 4 units: the low 2 bits hold the count");
   auto rewrite = [&](ChildRef c) {
-    if (c.is_empty()) return c;
-    if (!c.is_leaf()) return node_ref(c.node());
+    if (ref::is_empty(c)) return c;
+    if (!ref::is_leaf(c)) return node_ref(ref::node(c));
     if (!leaves_are_packs()) return c;
-    const uint32_t j = leaves[c.record()].tri_first;
-    return ChildRef::make_pack_leaf(pack_ref(j), tri_packs()[j].prim_count());
+    const uint32_t j = leaves[ref::record(c)].tri_first;
+    return ref::make_pack_leaf(pack_ref(j), tri_packs()[j].prim_count());
   };
   Node4* out = reinterpret_cast<Node4*>(const_cast<unsigned char*>(base()));
   for (size_t i = 0; i < nodes.size(); ++i) {

@@ -6,7 +6,6 @@
 #include "scene/scene.hpp"
 
 #include <memory>
-#include <type_traits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -31,35 +30,29 @@ inline constexpr int kStackEntries = 3 * kMaxDepth;
 /// primitive count in the 2 low bits (packs start at multiples of 32 bytes), so a visit counts its
 /// tests without reading the pack; in trees with spheres a leaf is the index of its LeafRecord.
 /// During the build, nodes are numbered by index; Bvh4::set_nodes turns them into offsets.
-class ChildRef {
- public:
-  ChildRef() = default;  ///< uninitialized, like the built-in it packs (stacks are not cleared per ray)
-  static constexpr ChildRef empty() { return ChildRef(kEmptyBits); }
-  static constexpr ChildRef make_node(uint32_t offset) { return ChildRef(offset); }
-  /// A triangle-only tree's leaf: its pack's offset (a multiple of 4 units) and primitive count (1 to 4).
-  static constexpr ChildRef make_pack_leaf(uint32_t pack, uint32_t prims) { return ChildRef(kLeafBit | pack | (prims - 1)); }
-  /// A leaf by the index of its LeafRecord (trees with spheres, and every tree during the build).
-  static constexpr ChildRef make_leaf(uint32_t record) { return ChildRef(kLeafBit | record); }
+enum class ChildRef : uint32_t {};
+/// The empty reference (no child): all ones.
+inline constexpr ChildRef kEmptyChild = ChildRef(0xffffffffu);
 
-  constexpr bool is_empty() const { return bits_ == kEmptyBits; }
-  constexpr bool is_leaf() const { return (bits_ & kLeafBit) != 0; }  ///< a leaf (the empty reference counts as one)
-  constexpr uint32_t node() const { return bits_; }  ///< an interior node's offset (or index, during the build)
-  constexpr uint32_t pack() const { return bits_ & ~(kLeafBit | kCountMask); }  ///< a pack leaf's pack offset
-  constexpr uint32_t prims() const { return (bits_ & kCountMask) + 1; }          ///< a pack leaf's primitive count
-  constexpr uint32_t record() const { return bits_ & ~kLeafBit; }                ///< a record leaf's index
-  /// The largest offset or index a reference holds (31 bits).
-  static constexpr size_t kMaxIndex = size_t(0x7ffffffeu);
-  friend constexpr bool operator==(ChildRef a, ChildRef b) { return a.bits_ == b.bits_; }
-  friend constexpr bool operator!=(ChildRef a, ChildRef b) { return a.bits_ != b.bits_; }
-
- private:
-  static constexpr uint32_t kLeafBit = 0x80000000u, kEmptyBits = 0xffffffffu, kCountMask = 3u;
-  constexpr explicit ChildRef(uint32_t bits) : bits_(bits) {}
-  uint32_t bits_;
-};
-static_assert(sizeof(ChildRef) == 4 && std::is_trivially_copyable_v<ChildRef> && std::is_trivially_default_constructible_v<ChildRef>,
-              "a child reference is a packed 32-bit word");
-inline constexpr ChildRef kEmptyChild = ChildRef::empty();
+/// Making and reading child references (a scoped enum, so the walk's loads, stores and compares
+/// are those of the integer it packs, and nothing converts to or from a raw integer implicitly).
+namespace ref {
+inline constexpr uint32_t kLeafBit = 0x80000000u, kCountMask = 3u;
+/// The largest offset or index a reference holds (31 bits).
+inline constexpr size_t kMaxIndex = size_t(0x7ffffffeu);
+constexpr uint32_t bits(ChildRef c) { return static_cast<uint32_t>(c); }
+constexpr ChildRef make_node(uint32_t offset) { return ChildRef(offset); }
+/// A triangle-only tree's leaf: its pack's offset (a multiple of 4 units) and primitive count (1 to 4).
+constexpr ChildRef make_pack_leaf(uint32_t pack, uint32_t prims) { return ChildRef(kLeafBit | pack | (prims - 1)); }
+/// A leaf by the index of its LeafRecord (trees with spheres, and every tree during the build).
+constexpr ChildRef make_leaf(uint32_t record) { return ChildRef(kLeafBit | record); }
+constexpr bool is_empty(ChildRef c) { return c == kEmptyChild; }
+constexpr bool is_leaf(ChildRef c) { return (bits(c) & kLeafBit) != 0; }  ///< a leaf (the empty reference counts as one)
+constexpr uint32_t node(ChildRef c) { return bits(c); }  ///< an interior node's offset (or index, during the build)
+constexpr uint32_t pack(ChildRef c) { return bits(c) & ~(kLeafBit | kCountMask); }  ///< a pack leaf's pack offset
+constexpr uint32_t prims(ChildRef c) { return (bits(c) & kCountMask) + 1; }          ///< a pack leaf's primitive count
+constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }                ///< a record leaf's index
+}  // namespace ref
 
 /// Four children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (4 lanes each),
 /// so a ray picks its near/far planes by octant with an index (near x = bounds[sign_x]).
@@ -156,26 +149,26 @@ struct BuildOptions {
 struct Bvh4 {
   std::vector<LeafRecord> leaves;
   std::vector<uint32_t> sphere_order;  ///< sphere indices, grouped by leaf
-  ChildRef root = ChildRef::empty();
+  ChildRef root = kEmptyChild;
   Bounds3 bounds;
   BuildStats stats;
   bool has_tris = false, has_spheres = false;
 
-  /// The node a reference addresses, and the pack at an offset (ChildRef::pack, LeafRecord::tri_first).
-  const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(c.node()) * kRefUnit); }
+  /// The node a reference addresses, and the pack at an offset (ref::pack, LeafRecord::tri_first).
+  const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(ref::node(c)) * kRefUnit); }
   const Tri4& pack(uint32_t ref) const { return *reinterpret_cast<const Tri4*>(base() + size_t(ref) * kRefUnit); }
   /// Nodes and packs by index (node 0 is the root when the tree has nodes), for checks and statistics.
   Span<const Node4> nodes() const { return {reinterpret_cast<const Node4*>(base()), node_count_}; }
   Span<const Tri4> tri_packs() const { return {reinterpret_cast<const Tri4*>(base() + pack_offset()), pack_count_}; }
   Span<Tri4> tri_packs() { return {reinterpret_cast<Tri4*>(const_cast<unsigned char*>(base()) + pack_offset()), pack_count_}; }
   /// References of node i and pack j.
-  static ChildRef node_ref(size_t i) { return ChildRef::make_node(uint32_t(i * kNodeUnits)); }
+  static ChildRef node_ref(size_t i) { return ref::make_node(uint32_t(i * kNodeUnits)); }
   uint32_t pack_ref(size_t j) const { return uint32_t((pack_offset() + j * sizeof(Tri4)) / kRefUnit); }
   /// Whether leaf references address their pack (triangle-only trees) rather than a LeafRecord.
   bool leaves_are_packs() const { return has_tris && !has_spheres; }
   /// The leaf record of a leaf reference, in either encoding.
   const LeafRecord& leaf(ChildRef c) const {
-    return leaves[leaves_are_packs() ? (size_t(c.pack()) * kRefUnit - pack_offset()) / sizeof(Tri4) : c.record()];
+    return leaves[leaves_are_packs() ? (size_t(ref::pack(c)) * kRefUnit - pack_offset()) / sizeof(Tri4) : ref::record(c)];
   }
   /// Whether c is a reference this tree can follow (a node's or a leaf's).
   bool valid_ref(ChildRef c) const;

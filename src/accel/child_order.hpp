@@ -12,12 +12,12 @@ namespace pt {
 /// Starts loading a child's first cache lines (node, or the leaf's pack in triangle-only trees).
 template <bool TrisOnly>
 PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
-  if (!c.is_leaf()) {
+  if (!ref::is_leaf(c)) {
     const char* p = reinterpret_cast<const char*>(&bvh.node(c));
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
   } else if constexpr (TrisOnly) {
-    const char* p = reinterpret_cast<const char*>(&bvh.pack(c.pack()));
+    const char* p = reinterpret_cast<const char*>(&bvh.pack(ref::pack(c)));
     __builtin_prefetch(p);
     __builtin_prefetch(p + 64);
     __builtin_prefetch(p + 128);

@@ -76,7 +76,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
     ChildRef cur = bvh.root;
     uint32_t cur_mask = alive;
     while (true) {
-      if (!cur.is_leaf()) {
+      if (!ref::is_leaf(cur)) {
         const Node4& nd = bvh.node(cur);
         nodes += uint64_t(__builtin_popcount(cur_mask));
         ChildRef cref[4];

@@ -14,14 +14,14 @@ void measure_tree(Bvh4& bvh) {
   st.depth = 0;
   st.sah_cost = 0;
   st.max_leaf_prims = 0;
-  if (bvh.root.is_empty()) return;
+  if (ref::is_empty(bvh.root)) return;
   const double root_area = std::max(1e-300, half_area(bvh.bounds));
   size_t leaf_prims = 0;
   // Recursion depth is the tree's, at most kMaxDepth (the build guarantees it).
   std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
     st.depth = std::max(st.depth, d);
     const double rel = half_area(b) / root_area;
-    if (c.is_leaf()) {
+    if (ref::is_leaf(c)) {
       const LeafRecord& L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
       int n = 0;
@@ -55,8 +55,8 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
   std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
     if (!err.empty()) return;
     if (d > kMaxDepth) { err = "depth above kMaxDepth (" + std::to_string(kMaxDepth) + ")"; return; }
-    if (!bvh.valid_ref(c)) { err = c.is_leaf() ? "leaf reference out of range" : "node reference out of range"; return; }
-    if (c.is_leaf()) {
+    if (!bvh.valid_ref(c)) { err = ref::is_leaf(c) ? "leaf reference out of range" : "node reference out of range"; return; }
+    if (ref::is_leaf(c)) {
       const LeafRecord& L = bvh.leaf(c);
       for (uint32_t k = 0; k < L.tri_count; ++k) {
         const uint32_t pr = L.tri_first + k * kPackUnits;

@@ -28,13 +28,13 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
                               float& tmax, Hit& best, uint64_t& tests) {
   // Triangle-only trees hold one Tri4 pack per leaf, which the leaf's reference addresses.
   const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaf(leaf);
-  const uint32_t first = (Tris && !Spheres) ? leaf.pack() : L.tri_first;
+  const uint32_t first = (Tris && !Spheres) ? ref::pack(leaf) : L.tri_first;
   if constexpr (Tris) {
     for (uint32_t k = 0; k < L.tri_count; ++k) {
       const Tri4& p = bvh.pack(first + k * kPackUnits);
       alignas(16) float t[4], b1[4], b2[4];
       uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
-      tests += (Tris && !Spheres) ? leaf.prims() : p.prim_count();  // triangle-only: the count the reference carries
+      tests += (Tris && !Spheres) ? ref::prims(leaf) : p.prim_count();  // triangle-only: the count the reference carries
       for (; m; m &= m - 1) {
         const int lane = __builtin_ctz(m);
         if (p.prim[lane] == kNoHit) continue;
@@ -90,7 +90,7 @@ template <bool Tris, bool Spheres, bool Any, bool PrefetchNext>
 PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
                               uint64_t& tests, bool& hit) {
   constexpr bool kTrisOnly = Tris && !Spheres;
-  if (!w.cur.is_leaf()) {
+  if (!ref::is_leaf(w.cur)) {
     const Node4& n = bvh.node(w.cur);
     ++nodes;
     vfloat4 tn;

@@ -396,7 +396,7 @@ TEST_CASE("ray/box: the node test never misses a box the exact segment touches (
         n.bounds[2 * a][lane] = lane == 0 ? lo[a] : kInf;
         n.bounds[2 * a + 1][lane] = lane == 0 ? hi[a] : -kInf;
       }
-    for (int lane = 0; lane < 4; ++lane) n.child[lane] = lane == 0 ? ChildRef::make_node(0) : kEmptyChild;
+    for (int lane = 0; lane < 4; ++lane) n.child[lane] = lane == 0 ? ref::make_node(0) : kEmptyChild;
     const BoxRay br(r);
     vfloat4 tnear;
     const uint32_t mask = intersect_node(n, br, r.tmin, r.tmax, tnear);
