@@ -224,3 +224,16 @@ TEST_CASE("bad usage: -p outside the image is refused") {
   Case c2;
   expect_failure(c2, c2.run("-p 0 0 0 4 " + test::source_path("scenes/cornell_spheres.dae")), {"-p"});
 }
+
+TEST_CASE("bad input: a point light whose attenuation is negative or all zero is refused with its place") {
+  Case c;
+  test::DaeParts d;
+  d.light = "<point><color>1 1 1</color><constant_attenuation>0</constant_attenuation><linear_attenuation>0</linear_attenuation>"
+            "<quadratic_attenuation>0</quadratic_attenuation></point>";
+  expect_failure(c, c.run(c.write("atten.dae", test::make_dae(d))), {"atten.dae:", "attenuation"});
+  Case ok;
+  auto r = ok.run("--point-falloff none " + test::source_path("scenes/cornell_spheres.dae"));
+  CHECK(r.exit_code == 0);
+  Case bad;
+  expect_failure(bad, bad.run("--point-falloff sometimes " + test::source_path("scenes/cornell_spheres.dae")), {"--point-falloff"});
+}

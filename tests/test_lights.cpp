@@ -161,3 +161,44 @@ TEST_CASE("product area-light sampling: degenerate corner weights fall back to u
       CHECK(std::isfinite(bilinear_pdf(x, y, ww)));
     }
 }
+
+TEST_CASE("point lights fall off as the file's COLLADA attenuation says, or as --point-falloff overrides") {
+  // CBempty: technique_common/point gives constant 1, linear 0, quadratic 0.0016 (Blender's
+  // inverse-square lamp of distance 25); its CGL extra gives only the colour.
+  const Scene cb = load_dae(test::shared_scene("sky/CBempty.dae"));
+  const Light* point = nullptr;
+  for (const Light& L : cb.lights)
+    if (L.kind == LightKind::Point) point = &L;
+  REQUIRE(point);
+  CHECK(point->attenuation_given);
+  CHECK(point->attenuation.x == doctest::Approx(1.f));
+  CHECK(point->attenuation.y == doctest::Approx(0.f));
+  CHECK(point->attenuation.z == doctest::Approx(0.0016f).epsilon(0.01));
+  Scene s;
+  s.source = "point";
+  Light L;
+  L.kind = LightKind::Point;
+  L.radiance = Vec3(10.f);
+  L.position = Vec3(0.f, 2.f, 0.f);
+  L.attenuation = Vec3(1.f, 0.5f, 0.25f);
+  L.attenuation_given = true;
+  s.lights.push_back(L);
+  const Vec3 p(0.f), n(0.f, 1.f, 0.f);
+  auto value = [&](PointFalloff f) {
+    const LightSet ls = LightSet::build(s, 1, f);
+    const LightSample smp = ls.sample(s, ls.units[0], p, n, 0.5f, 0.5f, 0.5f);
+    REQUIRE(smp.valid);
+    CHECK(smp.delta);
+    CHECK(smp.dist == doctest::Approx(2.f));
+    return smp.value.x;
+  };
+  CHECK(value(PointFalloff::File) == doctest::Approx(10.f / (1.f + 0.5f * 2.f + 0.25f * 4.f)));
+  CHECK(value(PointFalloff::InverseSquare) == doctest::Approx(10.f / 4.f));
+  CHECK(value(PointFalloff::None) == doctest::Approx(10.f));
+  // No attenuation in the file: inverse square.
+  s.lights[0] = Light{};
+  s.lights[0].kind = LightKind::Point;
+  s.lights[0].radiance = Vec3(10.f);
+  s.lights[0].position = Vec3(0.f, 2.f, 0.f);
+  CHECK(value(PointFalloff::File) == doctest::Approx(10.f / 4.f));
+}

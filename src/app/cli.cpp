@@ -121,7 +121,7 @@ struct Raw {
   std::vector<std::string> adaptive;  // N TOL, checked as a pair
   std::vector<double> look_from, look_at, up;
   std::string mode = "path", integrator = "wavefront", rr = "auto", tonemap = "srgb", packets = "on", streams = "rule",
-              mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol";
+              mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file";
   bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
 };
 
@@ -173,6 +173,9 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("--area-sampling", r.area, "points on area lights: by a bilinear density fitted to the light's cosines and "
                                             "distances at its corners (default), or uniform in area (the course's)")
       ->check(one_of({"product", "uniform"}))->type_name("product|uniform")->group(lng);
+  app.add_option("--point-falloff", r.falloff, "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 "
+                                               "where it gives none), over d^2, or no falloff (the course's renderer)")
+      ->check(one_of({"file", "inverse-square", "none"}))->type_name("file|inverse-square|none")->group(lng);
   app.add_option("--allocate", r.allocate, "where the samples go: -s in every pixel (default), or -s per pixel on average, "
                                            "placed in rounds of doubling budgets by each pixel's estimated relative error "
                                            "(writes the _rate.png sample-rate image)")
@@ -306,6 +309,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.filter = r.filter == "box" ? PixelFilter::Box : PixelFilter::BlackmanHarris;
   s.sampler = r.sampler == "sobol" ? SamplerKind::Sobol : SamplerKind::Random;
   s.area_product = r.area == "product";
+  s.point_falloff = r.falloff == "file" ? PointFalloff::File : r.falloff == "none" ? PointFalloff::None : PointFalloff::InverseSquare;
   s.allocate_error = r.allocate == "error";
   res.tonemap = r.tonemap == "srgb" ? Tonemap::Srgb : Tonemap::Cs184;
   s.camera.file_camera = r.file_camera;

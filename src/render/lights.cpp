@@ -6,7 +6,7 @@
 
 namespace pt {
 
-LightSet LightSet::build(const Scene& scene, int light_samples) {
+LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff) {
   LightSet ls;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;
@@ -22,6 +22,8 @@ LightSet LightSet::build(const Scene& scene, int light_samples) {
     }
     int idx = int(ls.lights.size());
     ls.lights.push_back(L);
+    if (L.kind == LightKind::Point && falloff != PointFalloff::File)
+      ls.lights.back().attenuation = falloff == PointFalloff::None ? Vec3(1.f, 0.f, 0.f) : Vec3(0.f, 0.f, 1.f);
     bool is_delta = L.kind == LightKind::Point || L.kind == LightKind::Directional;
     ls.units.push_back(LightUnit{idx, is_delta ? 1 : ns});
     if (L.kind == LightKind::Area) ls.area_rects.push_back(idx);

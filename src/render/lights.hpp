@@ -13,6 +13,11 @@
 
 namespace pt {
 
+/// --point-falloff: a point light's intensity over the file's attenuation (COLLADA's constant +
+/// linear d + quadratic d^2; 1/d^2 where the file gives none), over d^2 whatever the file says, or
+/// not at all (the course's reference renderer).
+enum class PointFalloff { File, InverseSquare, None };
+
 /// One next-event sample: direction, distance to the light point (kInf for directional/ambient),
 /// and `value` such that the estimate is f * |cos_s| * value (value = Li / pdf in solid angle).
 struct LightSample {
@@ -44,7 +49,8 @@ struct LightSet {
   bool has_ambient = false;
   Vec3 ambient{0.f};
 
-  static LightSet build(const Scene& scene, int light_samples);
+  /// falloff: how point lights fall off (PointFalloff: the file's attenuation, 1/d^2, or none).
+  static LightSet build(const Scene& scene, int light_samples, PointFalloff falloff = PointFalloff::File);
   /// Sample light unit u from point p with shading normal n on the lit side (area lights fit
   /// their density to it; the other kinds ignore it).
   LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2, float u3) const;
@@ -128,7 +134,8 @@ PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, cons
   return at(x, y, bilinear_pdf(x, y, w));
 }
 
-/// Point light L (intensity L.radiance, 1/r^2 falloff) seen from p; branch-free.
+/// Point light L (intensity L.radiance over L.attenuation's constant + linear d + quadratic d^2)
+/// seen from p; branch-free.
 inline LightSample point_light_sample(const Light& L, const Vec3& p) {
   LightSample s;
   const Vec3 d = L.position - p;
@@ -136,7 +143,7 @@ inline LightSample point_light_sample(const Light& L, const Vec3& p) {
   s.dist = std::sqrt(d2);
   s.wi = d / s.dist;
   s.target = L.position;
-  s.value = L.radiance / d2;
+  s.value = L.radiance / (L.attenuation.x + L.attenuation.y * s.dist + L.attenuation.z * d2);
   s.valid = d2 > 0.f;
   s.delta = true;
   return s;

@@ -1,6 +1,7 @@
 #pragma once
 // Everything a render is told; the CLI fills it (app/cli.hpp), the stages read it.
 #include "core/rng.hpp"
+#include "render/lights.hpp"
 #include "scene/camera.hpp"
 
 #include <cstdint>
@@ -29,6 +30,7 @@ struct RenderSettings {
   /// --area-sampling product|uniform: area-light points by a bilinear density fitted to the
   /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
   bool area_product = true;
+  PointFalloff point_falloff = PointFalloff::File;  ///< --point-falloff file|inverse-square|none
   float lens_radius = 0.f;     ///< -b
   float focal_distance = 4.7f; ///< -d
   bool adaptive = false;       ///< -a given

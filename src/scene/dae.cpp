@@ -287,6 +287,19 @@ void DaeParser::add_light(const pugi::xml_node& light, const Mat4& m, const pugi
     L.kind = LightKind::Point;
     L.radiance = c;
     L.position = pt(0, 0, 0);
+    // The attenuation, from the chosen block or else the common profile's point block (CS184's
+    // CGL extra gives only the colour).
+    for (pugi::xml_node src : {type, light.child("technique_common").child("point")}) {
+      const pugi::xml_node ca = src.child("constant_attenuation"), la = src.child("linear_attenuation"),
+                           qa = src.child("quadratic_attenuation");
+      if (!ca && !la && !qa) continue;
+      L.attenuation = Vec3(scalar(ca, 1.f), scalar(la, 0.f), scalar(qa, 0.f));
+      if (!(L.attenuation.x >= 0.f && L.attenuation.y >= 0.f && L.attenuation.z >= 0.f) || !all_finite(L.attenuation) ||
+          !(L.attenuation.x + L.attenuation.y + L.attenuation.z > 0.f))
+        fail(src, "point light attenuation must be finite, non-negative and not all zero");
+      L.attenuation_given = true;
+      break;
+    }
   } else if (kind == "directional") {
     L.kind = LightKind::Directional;
     L.radiance = c;

@@ -37,6 +37,10 @@ struct Light {
   Vec3 edge_u{0.f}, edge_v{0.f};  ///< area: full edges; the rectangle spans centre +- edge/2
   float area = 0.f;
   uint32_t triangle = 0;  ///< Triangle: the emissive triangle's index
+  /// Point: intensity / (constant + linear d + quadratic d^2) at distance d (COLLADA 1.4.1's
+  /// light/point attenuation); inverse-square (0, 0, 1) when the file gives none.
+  Vec3 attenuation{0.f, 0.f, 1.f};
+  bool attenuation_given = false;  ///< the file stated the attenuation (--point-falloff file keeps it)
 };
 
 /// The triangle mesh, indexed, SoA.
