@@ -237,3 +237,10 @@ TEST_CASE("bad input: a point light whose attenuation is negative or all zero is
   Case bad;
   expect_failure(bad, bad.run("--point-falloff sometimes " + test::source_path("scenes/cornell_spheres.dae")), {"--point-falloff"});
 }
+
+TEST_CASE("bad usage: --min-depth above -m is refused") {
+  Case c;
+  expect_failure(c, c.run("-m 2 --min-depth 3 " + test::source_path("scenes/cornell_spheres.dae")), {"--min-depth 3", "-m 2"});
+  Case ok;
+  CHECK(ok.run("-m 3 --min-depth 2 " + test::source_path("scenes/cornell_spheres.dae")).exit_code == 0);
+}

@@ -91,3 +91,37 @@ TEST_CASE("hemisphere and light importance sampling converge to the same image o
     CHECK(outliers <= int(np / 200));
   }
 }
+
+TEST_CASE("--min-depth: the bounces below it and those from it add up to the whole image, sample for sample") {
+  // The same samples trace the same paths whatever is recorded (counter-based numbers), so per
+  // pixel, without MIS (whose weights split a bounce's light between two strategies that -m and
+  // --min-depth cut differently): bounces 0..4 = bounces 0..k-1 (-m k-1) + bounces k..4
+  // (--min-depth k), up to float rounding of the sums.
+  Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
+  RenderSettings s = test::small_settings(24, 18, 8);
+  s.max_depth = 4;
+  s.rr = RouletteMode::Off;
+  s.mis = false;
+  const RenderOutput all = Renderer(scene, s).render();
+  for (int k : {1, 2}) {
+    CAPTURE(k);
+    RenderSettings low_s = s;
+    low_s.max_depth = k - 1;
+    const RenderOutput low = Renderer(scene, low_s).render();
+    RenderSettings high_s = s;
+    high_s.min_depth = k;
+    const RenderOutput high = Renderer(scene, high_s).render();
+    double worst = 0, sum_high = 0, sum_all = 0;
+    for (size_t i = 0; i < all.image.px.size(); ++i)
+      for (int c = 0; c < 3; ++c) {
+        const double a = all.image.px[i][c], b = double(low.image.px[i][c]) + double(high.image.px[i][c]);
+        worst = std::max(worst, std::fabs(a - b) / std::max(1e-3, a));
+        sum_high += high.image.px[i][c];
+        sum_all += a;
+      }
+    CHECK(worst < 1e-4);
+    CHECK(sum_high > 0.0);
+    CHECK(sum_high <= sum_all);
+    if (k == 2) CHECK(sum_high < 0.9 * sum_all);  // direct light is most of it
+  }
+}

@@ -115,7 +115,7 @@ class HelpFormatter : public CLI::Formatter {
 
 /// Values as parsed, before they are turned into RenderSettings.
 struct Raw {
-  long long spp = 1, light_samples = 1, threads = 0, max_depth = 1, accumulate = 1, rr_depth = 4, seed = 0;
+  long long spp = 1, light_samples = 1, threads = 0, max_depth = 1, min_depth = 0, accumulate = 1, rr_depth = 4, seed = 0;
   double lens_radius = 0, focal_distance = 4.7, time_budget = 0, target_error = 0, vfov = 0;
   std::vector<long long> size, cell;
   std::vector<std::string> adaptive;  // N TOL, checked as a pair
@@ -158,6 +158,9 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
       ->check(one_of({"path", "normals", "bvh-cost"}))->type_name("MODE")->group(lng);
   app.add_option("--integrator", r.integrator, "wavefront stages (default) or the per-path baseline loop")
       ->check(one_of({"wavefront", "path"}))->type_name("wavefront|path")->group(lng);
+  app.add_option("--min-depth", r.min_depth, "record bounces N to -m only (with -o 1): 1 leaves out the emission seen "
+                                              "directly, 2 gives indirect light only")
+      ->check(integer_in(0, 1 << 20))->type_name("N")->group(lng);
   app.add_option("--rr", r.rr, "Russian roulette: by the square root of the path throughput (auto, default), off, or a fixed "
                                "termination probability P in [0, 1) (the course used 0.35)")
       ->type_name("auto|off|P")->group(lng);
@@ -266,6 +269,9 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.light_samples = int(r.light_samples);
   s.threads = int(r.threads);
   s.max_depth = int(r.max_depth);
+  s.min_depth = int(r.min_depth);
+  if (s.min_depth > s.max_depth)
+    throw InputError("--min-depth " + std::to_string(s.min_depth) + " is above -m " + std::to_string(s.max_depth) + ": nothing would be recorded");
   s.accumulate_bounces = r.accumulate > 0;
   s.lens_radius = float(r.lens_radius);
   s.focal_distance = float(r.focal_distance);

@@ -29,8 +29,8 @@ ImageError image_error(const RgbImage& x, const RgbImage& ref) {
 std::string reference_cache_key(const std::string& scene_bytes, const RenderSettings& s) {
   // FNV-1a 64 over the scene bytes and a canonical settings string.
   char settings[512];
-  std::snprintf(settings, sizeof settings, "v8 pf%d area%d alloc%d mis%d sampler%d filter%d %dx%d s%d l%d m%d o%d H%d rr%d:%g:%d seed%llu fc%d look%d %g %g %g %g %g %g %g %g %g vfov%g b%g d%g",
-                int(s.point_falloff), int(s.area_product), int(s.allocate_error), int(s.mis), int(s.sampler), int(s.filter), s.width, s.height, s.spp, s.light_samples, s.max_depth, int(s.accumulate_bounces), int(s.hemisphere), int(s.rr),
+  std::snprintf(settings, sizeof settings, "v8 min%d pf%d area%d alloc%d mis%d sampler%d filter%d %dx%d s%d l%d m%d o%d H%d rr%d:%g:%d seed%llu fc%d look%d %g %g %g %g %g %g %g %g %g vfov%g b%g d%g",
+                s.min_depth, int(s.point_falloff), int(s.area_product), int(s.allocate_error), int(s.mis), int(s.sampler), int(s.filter), s.width, s.height, s.spp, s.light_samples, s.max_depth, int(s.accumulate_bounces), int(s.hemisphere), int(s.rr),
                 double(s.rr_termination), s.rr_min_depth, (unsigned long long)s.seed, int(s.camera.file_camera), int(s.camera.has_look),
                 double(s.camera.look_from.x), double(s.camera.look_from.y), double(s.camera.look_from.z), double(s.camera.look_at.x),
                 double(s.camera.look_at.y), double(s.camera.look_at.z), double(s.camera.up.x), double(s.camera.up.y), double(s.camera.up.z),

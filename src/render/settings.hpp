@@ -23,6 +23,7 @@ struct RenderSettings {
   int spp = 1;                 ///< -s: camera rays per pixel (the maximum with -a)
   int light_samples = 1;       ///< -l: samples per area light
   int max_depth = 1;           ///< -m
+  int min_depth = 0;           ///< --min-depth: with -o 1, record bounces min_depth to -m (2: indirect light only)
   bool accumulate_bounces = true;  ///< -o 1: every bounce up to -m; -o 0: only the m-th
   int threads = 0;             ///< -t; 0: all hardware threads
   bool hemisphere = false;     ///< -H: direct light by uniform hemisphere sampling

@@ -28,9 +28,10 @@ struct StageContext {
   bool direct_enabled = true;           ///< false when nothing can be light-sampled
 };
 
-/// The rules that decide which bounce's light is recorded (-m, -o).
+/// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
+/// emission a camera ray sees, bounce 1 direct light, and so on.
 inline bool bounce_recorded(const RenderSettings& s, int bounce) {
-  return s.accumulate_bounces ? bounce <= s.max_depth : bounce == s.max_depth;
+  return s.accumulate_bounces ? (bounce >= s.min_depth && bounce <= s.max_depth) : bounce == s.max_depth;
 }
 
 /// Sample-stream slots of one bounce (PixelSampler::get1/get2(bounce, slot); a 2D pair uses slot and slot + 1).
