@@ -217,3 +217,40 @@ TEST_CASE("unknown light and material kinds warn and fall back") {
   CHECK(s3.lights.empty());
   CHECK(warnings_so_far().find("spot lights are not supported") != std::string::npos);
 }
+
+TEST_CASE("deeply nested nodes load without recursion; nesting past the limit and instance_node cycles are refused") {
+  auto nested = [](size_t depth) {
+    std::string s = "<?xml version=\"1.0\"?>\n<COLLADA xmlns=\"http://www.collada.org/2005/11/COLLADASchema\" version=\"1.4.1\">\n"
+                    "<asset><up_axis>Y_UP</up_axis></asset>\n<library_geometries><geometry id=\"g\"><mesh>"
+                    "<source id=\"p\"><float_array id=\"pa\" count=\"9\">0 0 0 1 0 0 0 1 0</float_array><technique_common>"
+                    "<accessor source=\"#pa\" count=\"3\" stride=\"3\"/></technique_common></source>"
+                    "<vertices id=\"v\"><input semantic=\"POSITION\" source=\"#p\"/></vertices>"
+                    "<triangles count=\"1\"><input semantic=\"VERTEX\" source=\"#v\" offset=\"0\"/><p>0 1 2</p></triangles>"
+                    "</mesh></geometry></library_geometries>\n<library_visual_scenes><visual_scene id=\"S\">\n";
+    for (size_t i = 0; i < depth; ++i) s += "<node>";
+    s += "<instance_geometry url=\"#g\"/>";
+    for (size_t i = 0; i < depth; ++i) s += "</node>";
+    s += "\n</visual_scene></library_visual_scenes>\n<scene><instance_visual_scene url=\"#S\"/></scene>\n</COLLADA>\n";
+    return s;
+  };
+  // 20,000 levels crashed the recursive walk (its stack overflowed); now it loads.
+  const Scene deep = load_dae_from_memory(nested(20000), "deep.dae");
+  CHECK(deep.tris.size() == 1);
+  try {
+    load_dae_from_memory(nested(100001), "deeper.dae");
+    FAIL("nesting past the limit loaded");
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    CHECK(m.find("deeper.dae:") != std::string::npos);
+    CHECK(m.find("nests more than 100000 nodes deep") != std::string::npos);
+  }
+  const std::string cycle = test::read_text(test::source_path("tests/fuzz/regressions/dae/instance_node_cycle.dae"));
+  try {
+    load_dae_from_memory(cycle, "cycle.dae");
+    FAIL("an instance_node cycle loaded");
+  } catch (const InputError& e) {
+    const std::string m = e.what();
+    CHECK(m.find("cycle.dae:") != std::string::npos);
+    CHECK(m.find("a cycle") != std::string::npos);
+  }
+}

@@ -148,11 +148,20 @@ class DaeParser {
     return r;
   }
 
-  void index_ids(const pugi::xml_node& n) {
-    for (auto c : n.children()) {
-      if (c.type() != pugi::node_element) continue;
-      if (auto id = c.attribute("id")) ids_.emplace(id.value(), c);
-      index_ids(c);
+  /// Every element's id, in document order; iterative (pugixml's sibling and parent links), so any
+  /// nesting depth is fine.
+  void index_ids(const pugi::xml_node& root) {
+    pugi::xml_node n = root.first_child();
+    while (n && n != root) {
+      if (n.type() == pugi::node_element) {
+        if (auto id = n.attribute("id")) ids_.emplace(id.value(), n);
+        if (n.first_child()) {
+          n = n.first_child();
+          continue;
+        }
+      }
+      while (n != root && !n.next_sibling()) n = n.parent();
+      if (n != root) n = n.next_sibling();
     }
   }
 
@@ -490,21 +499,50 @@ void DaeParser::add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t
   warn_at(where, "geometry without <mesh> or CGL <sphere>; ignored");
 }
 
-void DaeParser::visit(const pugi::xml_node& node, const Mat4& parent) {
-  Mat4 m = parent;
-  for (auto c : node.children()) {
-    std::string n = c.name();
-    if (n == "matrix") m = m * read_matrix(c);
-    else if (n == "translate" || n == "rotate" || n == "scale" || n == "lookat" || n == "skew")
-      fail(c, "<" + n + "> transforms are not supported (only <matrix>)");
-  }
-  for (auto c : node.children()) {
-    std::string n = c.name();
+/// The scene graph's deepest nesting of nodes (and instance_node references) that load_dae takes.
+constexpr size_t kMaxNodeDepth = 100000;
+
+void DaeParser::visit(const pugi::xml_node& root, const Mat4& parent) {
+  // Depth first in document order, with an explicit stack: a frame per node being visited, its
+  // transform, and the next child to look at.
+  struct Frame {
+    pugi::xml_node node, next;
+    Mat4 m;
+  };
+  std::vector<Frame> stack;
+  auto enter = [&](const pugi::xml_node& node, const Mat4& outer, const pugi::xml_node& from) {
+    if (stack.size() >= kMaxNodeDepth)
+      fail(from, "the scene graph nests more than " + std::to_string(kMaxNodeDepth) + " nodes deep");
+    Mat4 m = outer;
+    for (auto c : node.children()) {
+      const std::string n = c.name();
+      if (n == "matrix") m = m * read_matrix(c);
+      else if (n == "translate" || n == "rotate" || n == "scale" || n == "lookat" || n == "skew")
+        fail(c, "<" + n + "> transforms are not supported (only <matrix>)");
+    }
+    stack.push_back(Frame{node, node.first_child(), m});
+  };
+  enter(root, parent, root);
+  while (!stack.empty()) {
+    Frame& f = stack.back();
+    if (!f.next) {
+      stack.pop_back();
+      continue;
+    }
+    const pugi::xml_node c = f.next;
+    f.next = c.next_sibling();
+    const Mat4 m = f.m;  // f may move when a frame is pushed
+    const std::string n = c.name();
     if (n == "instance_geometry") add_geometry(by_url(c, "url"), m, material_for(c), c);
     else if (n == "instance_light") add_light(by_url(c, "url"), m, c);
     else if (n == "instance_camera") add_camera(by_url(c, "url"), m, c);
-    else if (n == "node") visit(c, m);
-    else if (n == "instance_node") visit(by_url(c, "url"), m);
+    else if (n == "node") enter(c, m, c);
+    else if (n == "instance_node") {
+      const pugi::xml_node target = by_url(c, "url");
+      for (const Frame& g : stack)
+        if (g.node == target) fail(c, "instance_node refers to a node that contains it (a cycle)");
+      enter(target, m, c);
+    }
   }
 }
 
