@@ -244,3 +244,21 @@ TEST_CASE("bad usage: --min-depth above -m is refused") {
   Case ok;
   CHECK(ok.run("-m 3 --min-depth 2 " + test::source_path("scenes/cornell_spheres.dae")).exit_code == 0);
 }
+
+TEST_CASE("bad input: values past single precision are refused with their line; a framing that overflows is named") {
+  Case c;
+  test::DaeParts d;
+  d.light = "<point><color>1e39 1 1</color></point>";
+  expect_failure(c, c.run(c.write("hot.dae", test::make_dae(d))), {"hot.dae:", "beyond single precision"});
+  // A sphere of radius 1e38 fits a float, but the scene's diagonal and the camera backed off from
+  // it do not: said so, not rendered black.
+  Case c2;
+  test::DaeParts big;
+  big.effect_extra = "";
+  std::string dae = test::make_dae(big);
+  const std::string sphere =
+      "<geometry id=\"ball\"><extra><technique profile=\"CGL\"><sphere><radius>1e38</radius></sphere></technique></extra></geometry>\n";
+  dae.insert(dae.find("  </library_geometries>"), "    " + sphere);
+  dae.insert(dae.find("    <node id=\"cam\">"), "    <node id=\"b\"><matrix>1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1</matrix><instance_geometry url=\"#ball\"/></node>\n");
+  expect_failure(c2, c2.run(c2.write("huge.dae", dae)), {"huge.dae", "framing", "overflows"});
+}

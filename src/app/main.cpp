@@ -157,7 +157,12 @@ int run(int argc, char** argv) {
       log_line("Stage time: %s", line.c_str());
     }
   }
-  if (c.nonfinite_samples) log_line("Dropped %llu non-finite samples.", (unsigned long long)c.nonfinite_samples);
+  if (c.nonfinite_samples) {
+    // Also on stderr, with --quiet too: a render whose samples overflowed is dark without this.
+    log_line("Dropped %llu non-finite samples.", (unsigned long long)c.nonfinite_samples);
+    warn(std::to_string(c.nonfinite_samples) + " of " + std::to_string(out.stats.samples) +
+         " samples were non-finite (NaN or Inf radiance) and were dropped; the image lacks their light");
+  }
   if (c.rejected_rays) log_line("Rejected %llu rays with a NaN/Inf origin or direction.", (unsigned long long)c.rejected_rays);
 
   if (!s.quiet) std::printf("[PathTracer] Saving to file: %s... ", s.output.c_str());

@@ -38,7 +38,26 @@ void fit_fov_cs184(double hdeg, double vdeg, double aspect, double& tan_h, doubl
   tan_v = std::tan(rad(v) / 2);
 }
 
+namespace {
+Camera frame_scene(const Scene& scene, int w, int h, const CameraOverride& ov);
+}  // namespace
+
 Camera make_camera(const Scene& scene, int w, int h, const CameraOverride& ov) {
+  const Camera cam = frame_scene(scene, w, h, ov);
+  bool finite = all_finite(cam.position) && std::isfinite(cam.tan_half_h) && std::isfinite(cam.tan_half_v);
+  for (int k = 0; k < 3; ++k) finite = finite && all_finite(cam.c2w[k]);
+  if (!finite) {
+    const Bounds3 b = scene.bounds();
+    char what[160];
+    std::snprintf(what, sizeof what, "the scene fits single precision but its framing does not: the bounding box spans %g x %g x %g",
+                  double(b.hi.x) - b.lo.x, double(b.hi.y) - b.lo.y, double(b.hi.z) - b.lo.z);
+    throw InputError(FileLoc{scene.source, 0, ""}, std::string(what) + " and the camera's position or frame overflows; scale the scene down");
+  }
+  return cam;
+}
+
+namespace {
+Camera frame_scene(const Scene& scene, int w, int h, const CameraOverride& ov) {
   if (!ov.settings_file.empty()) return load_camera_settings(ov.settings_file, w, h);
   const double aspect = double(w) / double(h);
   Bounds3 b = scene.bounds();
@@ -75,6 +94,7 @@ Camera make_camera(const Scene& scene, int w, int h, const CameraOverride& ov) {
   Vec3 eye = center + Vec3(0.f, 0.f, 2.5f * diag);
   return Camera::look_at(eye, center, Vec3(0, 1, 0), float(tv * aspect), float(tv));
 }
+}  // namespace
 
 Camera parse_camera_settings(const std::string& text, const std::string& name, int w, int h) {
   // Six lines (course Camera::dump_settings): hFov vFov ar nClip fClip / pos(3) target(3) /

@@ -6,6 +6,7 @@
 #include <pugixml.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <cerrno>
 #include <cstdlib>
 #include <fstream>
@@ -75,6 +76,9 @@ class DaeParser {
       double v = std::strtod(s, &end);
       if (end == s) fail(n, std::string("expected a number, found '") + std::string(s, std::min<size_t>(16, std::strlen(s))) + "'");
       if (require_finite && !std::isfinite(v)) fail(n, "NaN or Inf in a numeric value (value #" + std::to_string(out.size() + 1) + ")");
+      if (require_finite && std::fabs(v) > double(std::numeric_limits<float>::max()))
+        fail(n, "value #" + std::to_string(out.size() + 1) + " (" + std::string(s, size_t(end - s)) +
+                    ") is beyond single precision (at most 3.4e38)");
       out.push_back(v);
       s = end;
     }
