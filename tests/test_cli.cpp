@@ -262,3 +262,14 @@ TEST_CASE("bad input: values past single precision are refused with their line; 
   dae.insert(dae.find("    <node id=\"cam\">"), "    <node id=\"b\"><matrix>1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1</matrix><instance_geometry url=\"#ball\"/></node>\n");
   expect_failure(c2, c2.run(c2.write("huge.dae", dae)), {"huge.dae", "framing", "overflows"});
 }
+
+TEST_CASE("a scene with no light renders black with a warning that says so") {
+  Case c;
+  auto r = c.run(test::shared_scene("sky/bunny_unlit.dae"));
+  CAPTURE(r.output);
+  CHECK(r.exit_code == 0);
+  CHECK(r.output.find("bunny_unlit.dae: the scene has no light") != std::string::npos);
+  Case lit;
+  auto r2 = lit.run(test::source_path("scenes/cornell_spheres.dae"));
+  CHECK(r2.output.find("has no light") == std::string::npos);
+}

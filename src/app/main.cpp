@@ -101,6 +101,10 @@ int run(int argc, char** argv) {
   log_line("Scene: %zu triangles, %zu spheres, %zu lights, %zu materials (%s)", scene.tris.size(), scene.spheres.size(),
            scene.lights.size(), scene.materials.size(), scene.features.describe().c_str());
   if (!s.env_map.empty()) warn("-e: environment maps are not supported; '" + s.env_map + "' ignored");
+  bool lit = scene.features.emissive_geometry;
+  for (const Light& L : scene.lights) lit = lit || max_component(L.radiance) > 0.f;
+  if (s.mode == RenderMode::Path && !lit)
+    warn(s.scene_file + ": the scene has no light (none in the file, no emissive surface) and no environment map: the image is black");
   for (auto& m : scene.materials)
     if (m.kind == MaterialKind::Microfacet) {
       warn("microfacet material '" + m.name + "' is shaded as diffuse with its normal-incidence reflectance");
