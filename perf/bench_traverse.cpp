@@ -171,9 +171,8 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n", opt.reps,
               our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
   Accel accel(mesh, bvh);
-  std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays (the tree-size rule, over %.0f MiB streams): %s\n",
-              double(bvh.stats.bytes()) / double(1 << 20), double(Accel::kStreamTreeBytes) / double(1 << 20),
-              accel.rule_streams() ? "streams" : "loop");
+  std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays: %s\n", double(bvh.stats.bytes()) / double(1 << 20),
+              accel.incoherent_kernel(false));
 #ifdef PT_HAVE_EMBREE
   EmbreeScene es;
   es.accel = opt.embree_accel;
@@ -194,7 +193,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   // Our columns: one ray per call (Accel::closest / occluded), many rays per call with single-ray
   // walks (closest_many / occluded_many with streams off), packets and streams. "kernel" is the
   // renderer's call for the set: packets for primary rays, and for the others closest_many /
-  // occluded_many by the tree-size rule (the loop or streams column). "tuned" is --streams tuned:
+  // occluded_many by the rule (tree size and how far apart the rays start). "tuned" is --streams tuned:
   // the tuner measured afresh, picking the loop or streams on these rays (its label says which).
   std::printf("%-8s %7s %9s %9s %6s %9s %6s %9s %6s %9s %6s %-8s %6s %-8s %6s %9s %9s %6s\n", "rays", "threads", "Embree", "1/call", "/Emb",
               "loop", "/Emb", "packets", "/Emb", "streams", "/Emb", "kernel", "/Emb", "tuned", "/Emb", "nodes/ray", "tests/ray", "differ");
@@ -226,13 +225,14 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         double rate = 0, nodes_per_ray = 0;
         size_t differ = 0;  ///< rays whose answer differs from the one-ray-per-call answer
       };
-      enum class Kind { loop, packet, stream, tuned };
+      enum class Kind { loop, packet, stream, rule, tuned };
       auto batched = [&](Kind kind) {
         std::vector<Hit> bh(n);
         std::vector<uint8_t> bo(n);
         const Accel::StreamMode mode_was = accel.stream_mode();
-        accel.set_stream_mode(kind == Kind::stream ? Accel::StreamMode::on
+        accel.set_stream_mode(kind == Kind::stream  ? Accel::StreamMode::on
                               : kind == Kind::tuned ? Accel::StreamMode::tuned
+                              : kind == Kind::rule  ? Accel::StreamMode::rule
                                                     : Accel::StreamMode::off);
         if (kind == Kind::tuned) accel.retune();  // measured afresh, as in a new process
         auto run = [&] {
@@ -259,6 +259,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       const BatchRun loop = batched(Kind::loop), packet = batched(Kind::packet), stream = batched(Kind::stream);
       const bool primary = std::strcmp(set.name, "primary") == 0;
       const BatchRun tuned = primary ? packet : batched(Kind::tuned);
+      const BatchRun rule = primary ? packet : batched(Kind::rule);
       const std::string tuned_kernel = accel.incoherent_kernel(set.occ);
       for (const BatchRun* b : {&loop, &stream, &tuned})
         if (b->nodes_per_ray != nodes / traced && !(primary && b == &tuned))  // primary: tuned is the packet run
@@ -298,12 +299,12 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       const double e = emb_rate > 0 ? emb_rate : std::nan("");
       // The tuner's label after the run: "tuned: loop" or "tuned: streams" (the kind it chose).
       const std::string tuned_name = primary ? "packets" : tuned_kernel.substr(tuned_kernel.find(' ') + 1);
-      const BatchRun& rule = primary ? packet : accel.rule_streams() ? stream : loop;
-      const char* kernel = primary ? "packets" : accel.rule_streams() ? "streams" : "loop";
+      // The rule's choice for the set's first range of 1024 rays (the RAYS.md sets are uniform).
+      const char* kernel = primary ? "packets" : accel.rule_picks_streams(set.rays.data(), std::min<size_t>(1024, n)) ? "streams" : "loop";
       std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads,
                   emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e,
                   kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,
-                  loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ));
+                  loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ + rule.differ));
       tc.clear();
     }
   }

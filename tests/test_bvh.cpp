@@ -663,8 +663,24 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size, the s
   const Accel a(building, small);
   CHECK(a.stream_mode() == Accel::StreamMode::rule);
   CHECK_FALSE(a.rule_streams());
-  CHECK(std::string(a.incoherent_kernel(false)) == "rule: loop");
-  CHECK(std::string(a.incoherent_kernel(true)) == "rule: loop");
+  CHECK(std::string(a.incoherent_kernel(false)) == "rule: loop, streams for incoherent calls");
+  // building's tree (3.5 MB) is past kStreamIncoherentTreeBytes: rays in random order take
+  // streams, rays that start near one another (a render's queue) one at a time.
+  REQUIRE(small.stats.bytes() > Accel::kStreamIncoherentTreeBytes);
+  const std::vector<Ray> scattered = random_rays(building, 64, 67);
+  CHECK(a.origin_spread(scattered.data(), scattered.size()) >= Accel::kIncoherentSpread);
+  CHECK(a.rule_picks_streams(scattered.data(), scattered.size()));
+  std::vector<Ray> close = scattered;
+  for (size_t i = 0; i < close.size(); ++i) close[i].o = scattered[0].o + Vec3(1e-3f * float(i), 0.f, 0.f);
+  CHECK(a.origin_spread(close.data(), close.size()) < Accel::kIncoherentSpread);
+  CHECK_FALSE(a.rule_picks_streams(close.data(), close.size()));
+  // CBbunny's tree (2.2 MB) takes one ray at a time whatever the rays.
+  Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
+  const Bvh4 bb = build_bvh4(bunny);
+  const Accel ab(bunny, bb);
+  CHECK(std::string(ab.incoherent_kernel(true)) == "rule: loop");
+  const std::vector<Ray> bs = random_rays(bunny, 64, 71);
+  CHECK_FALSE(ab.rule_picks_streams(bs.data(), bs.size()));
   const Scene big = soup(80000, 11);
   const Bvh4 large = build_bvh4(big);
   REQUIRE(large.stats.bytes() > Accel::kStreamTreeBytes);

@@ -24,6 +24,7 @@ class Accel {
     else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
     else bind<true, true>();
     rule_streams_ = bvh.stats.bytes() > kStreamTreeBytes;
+    rule_streams_incoherent_ = bvh.stats.bytes() > kStreamIncoherentTreeBytes;
   }
   /// Rays per packet: groups of 4 lanes.
   static constexpr int kPacketGroups = 4;
@@ -38,9 +39,16 @@ class Accel {
   /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
   /// consecutive rays share their nodes (a render's tile) or walks are short.
   enum class StreamMode { rule, tuned, off, on };
-  /// The rule's threshold: the CS184 meshes' trees (up to 4.0 MB) render faster one ray at a time,
-  /// large meshes with streams (perf/README.md).
+  /// The rule: streams for trees over kStreamTreeBytes, and for calls whose rays start far apart
+  /// (origin_spread at least kIncoherentSpread: rays in random order, whose nodes miss the caches)
+  /// on trees over kStreamIncoherentTreeBytes; one ray at a time otherwise. The CS184 meshes' trees
+  /// (up to 4.0 MB) render faster one ray at a time (a render's queued rays start near one another:
+  /// spread under 0.2 for nearly all of them), while their random-order RAYS.md sets (spread 0.2-0.4)
+  /// trace faster with streams from building's 3.5 MB up (perf/README.md). A function of the tree
+  /// and the rays alone: the same command runs the same code.
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
+  static constexpr size_t kStreamIncoherentTreeBytes = size_t(3) << 20;
+  static constexpr float kIncoherentSpread = 0.2f;
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -65,8 +73,28 @@ class Accel {
   StreamMode stream_mode() const { return mode_; }
   void set_stream_mode(StreamMode m) { mode_ = m; }
   void set_streams(bool on) { mode_ = on ? StreamMode::on : StreamMode::off; }
-  /// Whether the rule picks streams for this tree.
+  /// Whether the rule picks streams for this tree whatever the rays.
   bool rule_streams() const { return rule_streams_; }
+  /// How far apart consecutive rays of a call start, over the tree's size: the mean L1 distance
+  /// between the origins of up to kSpreadPairs consecutive pairs at the call's start, over the L1
+  /// extent of the tree's box. Deterministic in the rays.
+  static constexpr size_t kSpreadPairs = 32;
+  float origin_spread(const Ray* r, size_t n) const {
+    const size_t m = std::min(n, kSpreadPairs + 1);
+    if (m < 2) return 0.f;
+    float sum = 0.f;
+    for (size_t i = 1; i < m; ++i) {
+      const Vec3 d = glm::abs(r[i].o - r[i - 1].o);
+      sum += d.x + d.y + d.z;
+    }
+    const Vec3 e = bvh_->bounds.extent();
+    const float ext = e.x + e.y + e.z;
+    return ext > 0.f ? sum / (float(m - 1) * ext) : 0.f;
+  }
+  /// Whether the rule picks streams for a call of these n rays.
+  bool rule_picks_streams(const Ray* r, size_t n) const {
+    return rule_streams_ || (rule_streams_incoherent_ && origin_spread(r, n) >= kIncoherentSpread);
+  }
   /// Starts the tuners' measurement afresh.
   void retune() const {
     closest_tuner_.retune();
@@ -78,7 +106,8 @@ class Accel {
     switch (mode_) {
       case StreamMode::on: return "streams";
       case StreamMode::off: return "loop";
-      case StreamMode::rule: return rule_streams_ ? "rule: streams" : "rule: loop";
+      case StreamMode::rule:
+        return rule_streams_ ? "rule: streams" : rule_streams_incoherent_ ? "rule: loop, streams for incoherent calls" : "rule: loop";
       case StreamMode::tuned: break;
     }
     const int k = (any ? any_tuner_ : closest_tuner_).choice();
@@ -96,7 +125,7 @@ class Accel {
   const Scene* scene_;
   const Bvh4* bvh_;
   StreamMode mode_ = StreamMode::rule;
-  bool rule_streams_ = false;
+  bool rule_streams_ = false, rule_streams_incoherent_ = false;
   KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
@@ -107,7 +136,7 @@ class Accel {
   template <class F>
   void many(const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ, TraceCounters& c) const {
     if (mode_ != StreamMode::tuned) {
-      const bool streams = mode_ == StreamMode::on || (mode_ == StreamMode::rule && rule_streams_);
+      const bool streams = mode_ == StreamMode::on || (mode_ == StreamMode::rule && rule_picks_streams(r, n));
       (streams ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
       return;
     }
