@@ -226,6 +226,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         size_t differ = 0;  ///< rays whose answer differs from the one-ray-per-call answer
       };
       enum class Kind { loop, packet, stream, rule, tuned };
+      std::string tuned_kernel = "tuned: loop";  // the tuner's label after its run: "tuned: loop" or "tuned: streams"
       auto batched = [&](Kind kind) {
         std::vector<Hit> bh(n);
         std::vector<uint8_t> bo(n);
@@ -250,6 +251,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         };
         BatchRun b;
         b.rate = mrays(n, opt.reps, run);
+        if (kind == Kind::tuned) tuned_kernel = accel.incoherent_kernel(set.occ);  // while the tuner's choice stands
         accel.set_stream_mode(mode_was);
         b.nodes_per_ray = double(merge(tc).nodes_visited) / traced;
         tc.clear();
@@ -260,7 +262,6 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       const bool primary = std::strcmp(set.name, "primary") == 0;
       const BatchRun tuned = primary ? packet : batched(Kind::tuned);
       const BatchRun rule = primary ? packet : batched(Kind::rule);
-      const std::string tuned_kernel = accel.incoherent_kernel(set.occ);
       for (const BatchRun* b : {&loop, &stream, &tuned})
         if (b->nodes_per_ray != nodes / traced && !(primary && b == &tuned))  // primary: tuned is the packet run
           std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n", b == &loop ? "loop" : b == &stream ? "stream" : "tuned",
