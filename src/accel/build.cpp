@@ -10,6 +10,7 @@
 #include "accel/bvh4.hpp"
 #include "accel/intersect.hpp"
 #include "accel/validate.hpp"
+#include "core/counters.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -677,7 +678,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
 
   measure_tree(bvh);
   BuildStats& st = bvh.stats;
-  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  st.seconds = seconds_since(t0);
   return bvh;
 }
 

@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
       // The layout's hit fields hold the closest hit; --occluded only times the any-hit query (below).
       accel.closest_many(&rays[r.begin()], r.size(), &hits[r.begin()], c);
     });
-    double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    double secs = seconds_since(t0);
     if (occluded) {
       // Time the pure any-hit pass on its own for the rate line (and count its work alone).
       tc.clear();
@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
         TraceCounters& c = tc.local();
         accel.occluded_many(&rays[r.begin()], r.size(), &occ[r.begin()], c);
       });
-      secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+      secs = seconds_since(t1);
       for (size_t i = 0; i < n; ++i)
         if (!occ[i]) hits[i] = Hit{};  // written: the closest hit of the occluded rays
     }

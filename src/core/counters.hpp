@@ -37,6 +37,11 @@ struct TraceCounters {
   }
 };
 
+/// Wall-clock seconds since t0 (steady clock).
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
 /// Adds the scope's wall time to one stage's counter.
 class StageTimer {
  public:

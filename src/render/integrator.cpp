@@ -22,9 +22,6 @@ std::string incoherent_kernels(const Accel& a) {
   return closest == any ? closest : "closest " + closest + ", any " + any;
 }
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 }  // namespace
 
 Renderer::Renderer(const Scene& scene, const RenderSettings& settings)

@@ -6,10 +6,6 @@
 namespace pt {
 
 namespace {
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
 Accel::StreamMode stream_mode(StreamChoice c) {
   switch (c) {
     case StreamChoice::On: return Accel::StreamMode::on;
