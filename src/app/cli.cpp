@@ -121,7 +121,8 @@ struct Raw {
   std::vector<std::string> adaptive;  // N TOL, checked as a pair
   std::vector<double> look_from, look_at, up;
   std::string mode = "path", integrator = "wavefront", rr = "auto", tonemap = "srgb", packets = "on", streams = "rule",
-              mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file";
+              mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file",
+              microfacet = "visible";
   bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
 };
 
@@ -179,6 +180,9 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("--point-falloff", r.falloff, "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 "
                                                "where it gives none), over d^2, or no falloff (the course's renderer)")
       ->check(one_of({"file", "inverse-square", "none"}))->type_name("file|inverse-square|none")->group(lng);
+  app.add_option("--microfacet-sampling", r.microfacet, "conductor normals drawn from those visible from the viewer "
+                                                      "(default) or from D(m) cos(theta_m) (the course's)")
+      ->check(one_of({"visible", "normals"}))->type_name("visible|normals")->group(lng);
   app.add_option("--allocate", r.allocate, "where the samples go: -s in every pixel (default), or -s per pixel on average, "
                                            "placed in rounds of doubling budgets by each pixel's estimated relative error "
                                            "(writes the _rate.png sample-rate image)")
@@ -316,6 +320,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.filter = r.filter == "box" ? PixelFilter::Box : PixelFilter::BlackmanHarris;
   s.sampler = r.sampler == "sobol" ? SamplerKind::Sobol : SamplerKind::Random;
   s.area_product = r.area == "product";
+  s.microfacet_sampling = r.microfacet == "normals" ? MicrofacetSampling::Normals : MicrofacetSampling::Visible;
   s.point_falloff = r.falloff == "file" ? PointFalloff::File : r.falloff == "none" ? PointFalloff::None : PointFalloff::InverseSquare;
   s.allocate_error = r.allocate == "error";
   res.tonemap = r.tonemap == "srgb" ? Tonemap::Srgb : Tonemap::Cs184;

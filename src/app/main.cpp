@@ -105,11 +105,6 @@ int run(int argc, char** argv) {
   for (const Light& L : scene.lights) lit = lit || max_component(L.radiance) > 0.f;
   if (s.mode == RenderMode::Path && !lit)
     warn(s.scene_file + ": the scene has no light (none in the file, no emissive surface) and no environment map: the image is black");
-  for (auto& m : scene.materials)
-    if (m.kind == MaterialKind::Microfacet) {
-      warn("microfacet material '" + m.name + "' is shaded as diffuse with its normal-incidence reflectance");
-      break;
-    }
 
   Renderer renderer(scene, s);
   log_line("Stages: %s", renderer.build_stats().kernels.c_str());

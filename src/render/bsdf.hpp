@@ -1,8 +1,9 @@
 #pragma once
-// BSDFs: diffuse (albedo / pi, cosine-sampled), ideal mirror, and smooth dielectric (glass,
-// refraction). Microfacet materials are parsed but shaded as diffuse with their normal-incidence
-// conductor reflectance (documented in the README).
+// BSDFs: diffuse (albedo / pi, cosine-sampled), ideal mirror, smooth dielectric (glass,
+// refraction) and the rough conductor (render/microfacet.hpp). One evaluation and one sampling
+// routine per family; both integrators call them through shade_vertex.
 #include "core/math.hpp"
+#include "render/microfacet.hpp"
 #include "render/sampling.hpp"
 #include "scene/scene.hpp"
 
@@ -11,6 +12,7 @@ namespace pt {
 struct BsdfSample {
   Vec3 wi{0.f};
   Vec3 weight{0.f};  ///< f * |cos| / pdf
+  float pdf = 0.f;   ///< solid-angle pdf of wi (unused for delta lobes)
   bool delta = false;
   bool valid = false;
 };
@@ -22,13 +24,16 @@ struct ShadingMaterial {
   Vec3 emission{0.f};
   Vec3 reflectance{0.f}, transmittance{0.f};
   float ior = 1.f;
+  MicrofacetLobe lobe;  ///< Microfacet: the conductor
   bool emission_camera_only = false;
   bool is_delta() const { return kind == MaterialKind::Mirror || kind == MaterialKind::Glass || kind == MaterialKind::Refraction; }
-  bool has_diffuse() const { return kind == MaterialKind::Diffuse || kind == MaterialKind::Microfacet; }
+  bool is_diffuse() const { return kind == MaterialKind::Diffuse; }
+  /// A lobe that light samples can reach (f is a function, not a delta): diffuse or microfacet.
+  bool samples_lights() const { return kind == MaterialKind::Diffuse || kind == MaterialKind::Microfacet; }
   bool emissive() const { return emission.x > 0.f || emission.y > 0.f || emission.z > 0.f; }
 };
 
-inline ShadingMaterial resolve_material(const Material& m) {
+inline ShadingMaterial resolve_material(const Material& m, MicrofacetSampling sampling = MicrofacetSampling::Visible) {
   ShadingMaterial s;
   s.kind = m.kind;
   s.albedo = m.albedo;
@@ -39,11 +44,41 @@ inline ShadingMaterial resolve_material(const Material& m) {
   s.emission_camera_only = m.emission_camera_only;
   if (m.kind == MaterialKind::Emission) s.albedo = Vec3(0.f);
   if (m.kind == MaterialKind::Microfacet) {
-    // Conductor Fresnel at normal incidence: ((eta-1)^2 + k^2) / ((eta+1)^2 + k^2).
-    Vec3 e = m.eta, k = m.k;
-    s.albedo = ((e - 1.f) * (e - 1.f) + k * k) / ((e + 1.f) * (e + 1.f) + k * k);
+    s.albedo = Vec3(0.f);
+    // alpha below 1e-4 underflows D's exponent in float; such a surface is a mirror to the eye.
+    s.lobe.alpha = std::fmin(std::fmax(m.alpha, 1e-4f), 4.f);
+    s.lobe.eta = m.eta;
+    s.lobe.k = m.k;
+    s.lobe.sampling = sampling;
   }
   return s;
+}
+
+/// Direction w in the local frame of unit n (the frame to_world uses).
+inline Vec3 to_local(const Vec3& w, const Vec3& n) {
+  Vec3 t, b;
+  make_frame(n, t, b);
+  return Vec3(glm::dot(w, t), glm::dot(w, b), glm::dot(w, n));
+}
+
+/// f(wo, wi) and the solid-angle pdf with which sample_bsdf draws wi, for a non-delta lobe
+/// (samples_lights()); wo and wi point away from the surface, n is the shading normal on wo's side.
+struct BsdfEval {
+  Vec3 f{0.f};
+  float pdf = 0.f;
+};
+inline BsdfEval eval_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& wi, const Vec3& n) {
+  BsdfEval e;
+  if (m.kind == MaterialKind::Microfacet) {
+    const Vec3 lo = to_local(wo, n), li = to_local(wi, n);
+    e.f = m.lobe.f(lo, li);
+    e.pdf = m.lobe.pdf(lo, li);
+    return e;
+  }
+  const float c = glm::dot(wi, n);
+  e.f = c > 0.f ? m.albedo * kInvPi : Vec3(0.f);
+  e.pdf = cosine_hemisphere_pdf(c);
+  return e;
 }
 
 /// Diffuse f = albedo / pi (zero for light arriving from below the shading hemisphere).
@@ -65,6 +100,7 @@ inline BsdfSample diffuse_sample(const Vec3& albedo, const Vec3& l, const Vec3& 
   BsdfSample s;
   s.wi = to_world(l, n);
   s.weight = albedo;  // (albedo/pi) cos / (cos/pi)
+  s.pdf = cosine_hemisphere_pdf(glm::dot(s.wi, n));
   s.valid = l.z > 0.f;
   return s;
 }
@@ -75,8 +111,16 @@ inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Ve
   BsdfSample s;
   switch (m.kind) {
     case MaterialKind::Diffuse:
-    case MaterialKind::Microfacet:
       return diffuse_sample(m.albedo, sample_cosine_hemisphere(u1, u2), n);
+    case MaterialKind::Microfacet: {
+      Vec3 wi(0.f), weight(0.f);
+      float pdf = 0.f;
+      s.valid = m.lobe.sample(to_local(wo, n), u1, u2, wi, weight, pdf);
+      s.wi = to_world(wi, n);
+      s.weight = weight;
+      s.pdf = pdf;
+      return s;
+    }
     case MaterialKind::Emission:
       return s;
     case MaterialKind::Mirror: {

@@ -2,6 +2,7 @@
 // Everything a render is told; the CLI fills it (app/cli.hpp), the stages read it.
 #include "core/rng.hpp"
 #include "render/lights.hpp"
+#include "render/microfacet.hpp"
 #include "scene/camera.hpp"
 
 #include <cstdint>
@@ -32,6 +33,8 @@ struct RenderSettings {
   /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
   bool area_product = true;
   PointFalloff point_falloff = PointFalloff::File;  ///< --point-falloff file|inverse-square|none
+  /// --microfacet-sampling visible|normals: the conductor's sampled normals
+  MicrofacetSampling microfacet_sampling = MicrofacetSampling::Visible;
   float lens_radius = 0.f;     ///< -b
   float focal_distance = 4.7f; ///< -d
   bool adaptive = false;       ///< -a given

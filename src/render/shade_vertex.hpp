@@ -69,8 +69,9 @@ struct LightShadow {
   Vec3 contrib{0.f};
   bool ok = false;
 };
+/// f and bsdf_pdf: the BSDF's value and solid-angle pdf at ls.wi.
 inline LightShadow light_sample_shadow(const LightSample& ls, const Vec3& origin, const Vec3& ng, const Vec3& ns, const Vec3& beta,
-                                       const Vec3& f, int samples, bool mis) {
+                                       const Vec3& f, float bsdf_pdf, int samples, bool mis) {
   LightShadow s;
   const float cos_s = glm::dot(ns, ls.wi);
   const Vec3 d = ls.target - origin;
@@ -79,11 +80,16 @@ inline LightShadow light_sample_shadow(const LightSample& ls, const Vec3& origin
   s.ray.o = origin;
   s.ray.d = select3(finite, d / dist, ls.wi);
   s.ray.tmax = finite ? dist : kInf;
-  const float ph = power_heuristic(float(samples) * ls.pdf, cos_s * kInvPi);
+  const float ph = power_heuristic(float(samples) * ls.pdf, bsdf_pdf);
   const float w = (mis & !ls.delta) ? ph : 1.f;
   s.contrib = beta * f * (cos_s * (1.f / float(samples)) * w) * ls.value;
   s.ok = ls.valid & (cos_s > 0.f) & (glm::dot(ng, ls.wi) > 0.f) & (!finite | (dist > 0.f));
   return s;
+}
+/// The diffuse lobe's case (f constant, pdf cos / pi), which the shade stage's batches vectorize.
+inline LightShadow light_sample_shadow(const LightSample& ls, const Vec3& origin, const Vec3& ng, const Vec3& ns, const Vec3& beta,
+                                       const Vec3& f, int samples, bool mis) {
+  return light_sample_shadow(ls, origin, ng, ns, beta, f, glm::dot(ns, ls.wi) * kInvPi, samples, mis);
 }
 
 /// The continuation a BSDF sample makes at surface point p (ng, ns on the arriving side): the ray,
@@ -102,7 +108,7 @@ inline Continuation bsdf_continuation(const BsdfSample& bs, const Vec3& p, const
   c.beta = beta * bs.weight;
   c.ray.o = offset_ray_origin(p, select3(cos_g > 0.f, ng, -ng), offset_scale);
   c.ray.d = bs.wi;
-  c.pdf = bs.delta ? 0.f : cosine_hemisphere_pdf(glm::dot(bs.wi, ns));
+  c.pdf = bs.delta ? 0.f : bs.pdf;
   c.ok = bs.valid & (bs.delta | (cos_g > 0.f)) & (max_component(c.beta) > 0.f);
   return c;
 }
@@ -171,7 +177,8 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   const Vec3 wo = -glm::normalize(ray.d);
   const bool can_continue = continues(S, depth, mat.is_delta());
 
-  if (mat.has_diffuse() && samples_lights(ctx, depth)) {
+  if (mat.samples_lights() && samples_lights(ctx, depth)) {
+    const bool diffuse = mat.is_diffuse();
     const Vec3 f = diffuse_f(mat);
     const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.scene->offset_scale);
     if (!S.hemisphere) {
@@ -188,7 +195,13 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
           // The third number picks a triangle of the mesh light; the other lights do not draw it.
           const float u3 = u.light < 0 ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
           const LightSample ls = lights.sample(*ctx.scene, u, sp.p, ns, u1, u2, u3);
-          const LightShadow sh = light_sample_shadow(ls, origin, ng, ns, beta, f, u.samples, mis && can_continue);
+          LightShadow sh;
+          if (diffuse) {
+            sh = light_sample_shadow(ls, origin, ng, ns, beta, f, u.samples, mis && can_continue);
+          } else {
+            const BsdfEval e = eval_bsdf(mat, wo, ls.wi, ns);
+            sh = light_sample_shadow(ls, origin, ng, ns, beta, e.f, e.pdf, u.samples, mis && can_continue);
+          }
           if (sh.ok) shadow(sh.ray, sh.contrib);
         }
       }
@@ -204,14 +217,15 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
         Ray pr;
         pr.o = origin;
         pr.d = wi;
-        shadow(pr, beta * f * (l.z / kUniformHemispherePdf * inv_n));
+        const Vec3 fw = diffuse ? f : eval_bsdf(mat, wo, wi, ns).f;
+        shadow(pr, beta * fw * (l.z / kUniformHemispherePdf * inv_n));
       }
     }
   }
 
   if (!can_continue) return;
   BsdfSample bs;
-  if (numbers && mat.has_diffuse()) {
+  if (numbers && mat.is_diffuse()) {
     bs = diffuse_sample(mat.albedo, Vec3(numbers[kRowCosX * stride], numbers[kRowCosY * stride], numbers[kRowCosZ * stride]), ns);
   } else {
     float b0, b1;

@@ -31,7 +31,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
     }
   }
   ctx_.materials.reserve(scene.materials.size());
-  for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m));
+  for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m, settings.microfacet_sampling));
   lights_ = LightSet::build(scene, settings_.light_samples, settings_.point_falloff);
   lights_.product_area_sampling = settings_.area_product;
   collect_seconds_ = seconds_since(t0);

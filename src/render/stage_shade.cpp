@@ -107,7 +107,7 @@ struct FastShade {
       }
       const ShadingMaterial& M = ctx.materials[mat];
       fAlbR[j] = M.albedo.x; fAlbG[j] = M.albedo.y; fAlbB[j] = M.albedo.z;
-      fast = fast && M.has_diffuse() && !M.emissive();  // has_diffuse: no delta lobe
+      fast = fast && M.is_diffuse() && !M.emissive();
       // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's
       // case (tested below for the whole batch).
       sc.sees[j] = sees_emitters(S, depth, paths.specular[p] != 0);

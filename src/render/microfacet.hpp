@@ -1,0 +1,203 @@
+#pragma once
+// The rough conductor of the course's `microfacet` material: Beckmann normal distribution,
+// height-correlated Smith masking-shadowing, the exact Fresnel term of a conductor with a complex
+// index per channel, and importance sampling of either the visible normals (default) or the
+// normal distribution itself. All in the local frame of the shading normal (+z).
+#include "core/math.hpp"
+
+#include <cmath>
+#include <complex>
+
+namespace pt {
+
+/// How a microfacet lobe picks its normals: the distribution of normals visible from wo (Heitz and
+/// d'Eon 2014, "Importance Sampling Microfacet-Based BSDFs using the Distribution of Visible
+/// Normals"), or D(m) cos(theta_m) (Walter et al. 2007, the course's).
+enum class MicrofacetSampling { Visible, Normals };
+
+/// Inverse error function, single precision (Giles 2010, "Approximating the erfinv function",
+/// GPU Computing Gems Jade, the single-precision polynomials).
+inline float erfinv(float x) {
+  float w = -std::log((1.f - x) * (1.f + x)), p;
+  if (w < 5.f) {
+    w = w - 2.5f;
+    p = 2.81022636e-08f;
+    p = 3.43273939e-07f + p * w;
+    p = -3.5233877e-06f + p * w;
+    p = -4.39150654e-06f + p * w;
+    p = 0.00021858087f + p * w;
+    p = -0.00125372503f + p * w;
+    p = -0.00417768164f + p * w;
+    p = 0.246640727f + p * w;
+    p = 1.50140941f + p * w;
+  } else {
+    w = std::sqrt(w) - 3.f;
+    p = -0.000200214257f;
+    p = 0.000100950558f + p * w;
+    p = 0.00134934322f + p * w;
+    p = -0.00367342844f + p * w;
+    p = 0.00573950773f + p * w;
+    p = -0.0076224613f + p * w;
+    p = 0.00943887047f + p * w;
+    p = 1.00167406f + p * w;
+    p = 2.83297682f + p * w;
+  }
+  return p * x;
+}
+
+/// Beckmann distribution of normals m (local, unit) with roughness alpha:
+/// D(m) = exp(-tan^2(theta_m) / alpha^2) / (pi alpha^2 cos^4(theta_m)) (Walter et al. 2007, eq. 25).
+inline float beckmann_d(const Vec3& m, float alpha) {
+  const float c2 = m.z * m.z;
+  if (!(m.z > 0.f)) return 0.f;
+  const float tan2 = (1.f - c2) / c2, a2 = alpha * alpha;
+  return std::exp(-tan2 / a2) / (kPi * a2 * c2 * c2);
+}
+
+/// Smith's Lambda for the Beckmann distribution, exact (Heitz 2014, "Understanding the
+/// Masking-Shadowing Function in Microfacet-Based BRDFs", JCGT 3(2), eq. 72).
+inline float beckmann_lambda(const Vec3& w, float alpha) {
+  const float c = std::fabs(w.z), s2 = 1.f - c * c;
+  if (!(s2 > 0.f)) return 0.f;
+  const float a = c / (alpha * std::sqrt(s2));  // 1 / (alpha tan(theta))
+  if (a > 8.f) return 0.f;                        // below float resolution
+  return 0.5f * (std::erf(a) - 1.f) + std::exp(-a * a) / (2.f * a * std::sqrt(kPi));
+}
+
+inline float smith_g1(const Vec3& w, float alpha) { return 1.f / (1.f + beckmann_lambda(w, alpha)); }
+/// Height-correlated masking-shadowing G2 (Heitz 2014, eq. 99).
+inline float smith_g2(const Vec3& wo, const Vec3& wi, float alpha) {
+  return 1.f / (1.f + beckmann_lambda(wo, alpha) + beckmann_lambda(wi, alpha));
+}
+
+/// Unpolarized Fresnel reflectance from air onto a conductor of complex index eta + i k, at
+/// cos_i = cos of the angle to the normal (Born and Wolf; pbrt-v4's FrComplex).
+inline float fresnel_conductor(float cos_i, float eta, float k) {
+  using C = std::complex<float>;
+  cos_i = std::fmin(std::fmax(cos_i, 0.f), 1.f);
+  const C n(eta, k);
+  const float sin2_i = 1.f - cos_i * cos_i;
+  const C sin2_t = sin2_i / (n * n);
+  const C cos_t = std::sqrt(C(1.f) - sin2_t);
+  const C r_par = (n * cos_i - cos_t) / (n * cos_i + cos_t);
+  const C r_perp = (cos_i - n * cos_t) / (cos_i + n * cos_t);
+  return 0.5f * (std::norm(r_par) + std::norm(r_perp));
+}
+inline Vec3 fresnel_conductor(float cos_i, const Vec3& eta, const Vec3& k) {
+  return {fresnel_conductor(cos_i, eta.x, k.x), fresnel_conductor(cos_i, eta.y, k.y), fresnel_conductor(cos_i, eta.z, k.z)};
+}
+
+struct MicrofacetLobe {
+  float alpha = 0.5f;
+  Vec3 eta{1.f}, k{0.f};
+  MicrofacetSampling sampling = MicrofacetSampling::Visible;
+
+  /// f(wo, wi) = F(wo.h) D(h) G2 / (4 cos_o cos_i), reflection only (local directions).
+  Vec3 f(const Vec3& wo, const Vec3& wi) const {
+    if (!(wo.z > 0.f) || !(wi.z > 0.f)) return Vec3(0.f);
+    const Vec3 h = half_vector(wo, wi);
+    if (!(h.z > 0.f)) return Vec3(0.f);
+    const float dg = beckmann_d(h, alpha) * smith_g2(wo, wi, alpha) / (4.f * wo.z * wi.z);
+    return fresnel_conductor(glm::dot(wo, h), eta, k) * dg;
+  }
+
+  /// Solid-angle density with which sample() draws wi from wo.
+  float pdf(const Vec3& wo, const Vec3& wi) const {
+    if (!(wo.z > 0.f) || !(wi.z > 0.f)) return 0.f;
+    const Vec3 h = half_vector(wo, wi);
+    const float woh = glm::dot(wo, h);
+    if (!(h.z > 0.f) || !(woh > 0.f)) return 0.f;
+    return normal_pdf(wo, h) / (4.f * woh);  // the reflection Jacobian d(h)/d(wi) = 1 / (4 wo.h)
+  }
+
+  /// Density of the normal m drawn from wo (before reflection).
+  float normal_pdf(const Vec3& wo, const Vec3& m) const {
+    const float d = beckmann_d(m, alpha);
+    if (sampling == MicrofacetSampling::Normals) return d * m.z;
+    // D_wo(m) = G1(wo) max(0, wo.m) D(m) / cos_o (Heitz and d'Eon 2014, eq. 2).
+    return smith_g1(wo, alpha) * std::fmax(0.f, glm::dot(wo, m)) * d / wo.z;
+  }
+
+  /// A normal from wo (cos_o > 0) for the uniform pair (u1, u2).
+  Vec3 sample_normal(const Vec3& wo, float u1, float u2) const {
+    if (sampling == MicrofacetSampling::Normals) {
+      // tan^2(theta_m) = -alpha^2 log(1 - u1), phi = 2 pi u2 (Walter et al. 2007, eqs. 28, 29).
+      const float tan2 = -alpha * alpha * std::log(1.f - u1);
+      const float c = 1.f / std::sqrt(1.f + tan2), s = std::sqrt(std::fmax(0.f, 1.f - c * c));
+      const float phi = 2.f * kPi * u2;
+      return {s * std::cos(phi), s * std::sin(phi), c};
+    }
+    // Stretch wo to the alpha = 1 configuration, sample the slopes there, rotate and unstretch.
+    const Vec3 ws = glm::normalize(Vec3(alpha * wo.x, alpha * wo.y, wo.z));
+    float sx, sy;
+    visible_slopes(ws.z, u1, u2, sx, sy);
+    const float r = std::sqrt(ws.x * ws.x + ws.y * ws.y);
+    const float cp = r > 0.f ? ws.x / r : 1.f, sp = r > 0.f ? ws.y / r : 0.f;
+    const float tx = cp * sx - sp * sy, ty = sp * sx + cp * sy;
+    return glm::normalize(Vec3(-alpha * tx, -alpha * ty, 1.f));
+  }
+
+  /// Sampled direction wi and its weight f cos_i / pdf; false when the pair gives no direction.
+  bool sample(const Vec3& wo, float u1, float u2, Vec3& wi, Vec3& weight, float& pdf_out) const {
+    if (!(wo.z > 0.f)) return false;
+    const Vec3 m = sample_normal(wo, u1, u2);
+    const float wom = glm::dot(wo, m);
+    if (!(wom > 0.f) || !(m.z > 0.f)) return false;
+    wi = 2.f * wom * m - wo;
+    if (!(wi.z > 0.f)) return false;
+    const Vec3 F = fresnel_conductor(wom, eta, k);
+    pdf_out = normal_pdf(wo, m) / (4.f * wom);
+    if (sampling == MicrofacetSampling::Visible) {
+      // f cos_i / pdf = F G2 / G1(wo): D and the cosines cancel (Heitz and d'Eon 2014, eq. 18).
+      weight = F * (smith_g2(wo, wi, alpha) / smith_g1(wo, alpha));
+    } else {
+      // F D G2 / (4 cos_o cos_i) cos_i / (D cos_m / (4 wo.m)) = F G2 wo.m / (cos_o cos_m).
+      weight = F * (smith_g2(wo, wi, alpha) * wom / (wo.z * m.z));
+    }
+    return pdf_out > 0.f && std::isfinite(pdf_out);
+  }
+
+  static Vec3 half_vector(const Vec3& wo, const Vec3& wi) {
+    const Vec3 h = wo + wi;
+    const float l2 = glm::dot(h, h);
+    return l2 > 0.f ? h / std::sqrt(l2) : Vec3(0.f, 0.f, 1.f);
+  }
+
+  /// Slopes of a visible normal of the alpha = 1 Beckmann surface seen at cos_theta, with the
+  /// view in the xz-plane: x by inverting its marginal CDF, y from its Gaussian. The x CDF in
+  /// b = erf(x) is C(b) = (1 + b + tan(theta) exp(-erfinv(b)^2) / sqrt(pi)) / norm on
+  /// b in [-1, erf(cot(theta))], inverted by Newton steps kept inside a bisection bracket
+  /// (Jakob 2014, "An Improved Visible Normal Sampling Routine for the Beckmann Distribution",
+  /// with its initial guess).
+  static void visible_slopes(float cos_theta, float u1, float u2, float& sx, float& sy) {
+    u1 = std::fmin(std::fmax(u1, 1e-6f), 1.f - 1e-6f);
+    u2 = std::fmin(std::fmax(u2, 1e-6f), 1.f - 1e-6f);
+    sy = erfinv(2.f * u2 - 1.f);
+    if (cos_theta > 0.99999f) {  // normal incidence: the slopes are the plain Gaussian
+      sx = erfinv(2.f * u1 - 1.f);
+      return;
+    }
+    const float sin_theta = std::sqrt(std::fmax(0.f, 1.f - cos_theta * cos_theta));
+    const float tan_theta = sin_theta / cos_theta, cot_theta = cos_theta / sin_theta;
+    const float inv_sqrt_pi = 1.f / std::sqrt(kPi);
+    const float maxval = std::erf(cot_theta);
+    const float norm = 1.f / (1.f + maxval + inv_sqrt_pi * tan_theta * std::exp(-cot_theta * cot_theta));
+    const float theta = std::acos(cos_theta);
+    const float fit = 1.f + theta * (-0.876f + theta * (0.4265f - 0.0594f * theta));
+    float lo = -1.f, hi = maxval;
+    float b = maxval - (1.f + maxval) * std::pow(1.f - u1, fit);
+    for (int it = 0; it < 20; ++it) {
+      if (!(b >= lo && b <= hi)) b = 0.5f * (lo + hi);  // also catches NaN
+      const float x = erfinv(b);
+      const float value = norm * (1.f + b + inv_sqrt_pi * tan_theta * std::exp(-x * x)) - u1;
+      if (std::fabs(value) < 1e-6f) break;
+      if (value > 0.f) hi = b;
+      else lo = b;
+      const float deriv = norm * (1.f - x * tan_theta);
+      b -= value / deriv;
+    }
+    sx = erfinv(std::fmin(std::fmax(b, -1.f + 1e-7f), 1.f - 1e-7f));
+  }
+};
+
+}  // namespace pt
