@@ -54,7 +54,7 @@ target_link_libraries(pt_accel PUBLIC pt_scene)
 pt_layer(render)
 target_link_libraries(pt_render PUBLIC pt_accel)
 pt_layer(io ${CMAKE_SOURCE_DIR}/third_party/stb_impl.cpp)
-target_link_libraries(pt_io PUBLIC pt_core PRIVATE pt_deps_stb)
+target_link_libraries(pt_io PUBLIC pt_core PRIVATE pt_deps_stb OpenEXR::OpenEXR)
 # app: the CLI parser as a library of its own, so that tests can call it; main and trace_rays.
 add_library(pt_app STATIC src/app/cli.cpp)
 target_link_libraries(pt_app PUBLIC pt_render pt_io PRIVATE CLI11::CLI11)

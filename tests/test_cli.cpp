@@ -1,5 +1,7 @@
 // The CLI end to end: help, log lines, and every bad input -> one clear message, non-zero exit,
 // no image written.
+#include "io/exr.hpp"
+#include "io/image.hpp"
 #include "test_util.hpp"
 
 #include <doctest/doctest.h>
@@ -272,4 +274,61 @@ TEST_CASE("a scene with no light renders black with a warning that says so") {
   Case lit;
   auto r2 = lit.run(test::source_path("scenes/cornell_spheres.dae"));
   CHECK(r2.output.find("has no light") == std::string::npos);
+}
+
+TEST_CASE("-e lights an unlit scene; the warning goes; a missing or malformed map is refused") {
+  Case c;
+  auto r = c.run("-s 4 -e " + test::shared_path("envmaps/courtyard.exr") + " " + test::shared_scene("sky/bunny_unlit.dae"));
+  CAPTURE(r.output);
+  CHECK(r.exit_code == 0);
+  CHECK(r.output.find("has no light") == std::string::npos);
+  CHECK(test::file_exists(c.out));
+  Case missing;
+  expect_failure(missing, missing.run("-e " + missing.dir + "/none.exr " + test::shared_scene("sky/bunny_unlit.dae")),
+                 {"none.exr", "cannot read as OpenEXR"});
+  Case garbage;
+  const std::string bad = garbage.write("bad.exr", "this is not an EXR file");
+  expect_failure(garbage, garbage.run("-e " + bad + " " + test::shared_scene("sky/bunny_unlit.dae")), {"bad.exr"});
+  Case hdr_bad;
+  const std::string bad_hdr = hdr_bad.write("bad.hdr", "#?RADIANCE\nnot really\n");
+  expect_failure(hdr_bad, hdr_bad.run("-e " + bad_hdr + " " + test::shared_scene("sky/bunny_unlit.dae")), {"bad.hdr", "Radiance"});
+  Case other;
+  const std::string png = other.write("map.png", "x");
+  expect_failure(other, other.run("-e " + png + " " + test::shared_scene("sky/bunny_unlit.dae")), {"map.png", ".exr", ".hdr"});
+}
+
+TEST_CASE("-e reads a Radiance .hdr map: a constant map of 0.5 is the background") {
+  Case c;
+  // 4 x 2 flat RGBE pixels of (0.5, 0.5, 0.5): mantissa 128, exponent 128 (0.5 * 2^(128-128)).
+  std::string hdr = "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 2 +X 4\n";
+  for (int i = 0; i < 8; ++i) hdr += std::string("\x80\x80\x80\x80", 4);
+  const std::string map = c.write("grey.hdr", hdr);
+  const std::string pfm = c.dir + "/out.pfm";
+  // Looking straight up, away from the bunny: every pixel sees the sky.
+  auto r = c.run("-s 2 -e " + map + " --hdr " + pfm + " --look-from 0 100 0 --look-at 0 200 0 --up 1 0 0 " +
+                 test::shared_scene("sky/bunny_unlit.dae"));
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  const RgbImage img = read_pfm(pfm);
+  for (const Vec3& p : img.px) CHECK(p.x == doctest::Approx(0.5f));
+}
+
+TEST_CASE("-f NAME.exr writes linear radiance with the settings in the header; --hdr NAME.exr too") {
+  Case c;
+  const std::string exr = c.dir + "/out.exr", pfm = c.dir + "/out.pfm", half = c.dir + "/half.exr";
+  auto r = test::run_cli("--quiet -r 16 12 -s 4 -f " + exr + " --hdr " + pfm + " " + test::source_path("scenes/cornell_spheres.dae"));
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  const RgbImage a = read_exr(exr), b = read_pfm(pfm);
+  REQUIRE(a.width == 16);
+  REQUIRE(a.height == 12);
+  CHECK(a.px == b.px);  // float EXR: the same bits as the PFM
+  CHECK(test::read_text(exr).find("pt:settings") != std::string::npos);
+  CHECK(test::read_text(exr).find("spp=4") != std::string::npos);
+  auto r2 = test::run_cli("--quiet -r 16 12 -s 4 -f " + c.out + " --exr-pixel half --hdr " + half + " " +
+                          test::source_path("scenes/cornell_spheres.dae"));
+  REQUIRE(r2.exit_code == 0);
+  const RgbImage h = read_exr(half);
+  for (size_t i = 0; i < h.px.size(); ++i) CHECK(h.px[i].y == doctest::Approx(b.px[i].y).epsilon(1e-3));
+  CHECK(test::file_size(half) < test::file_size(exr));
 }

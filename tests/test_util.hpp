@@ -18,6 +18,12 @@ namespace pt::test {
 
 inline std::string shared_scene(const std::string& rel) { return std::string(PT_SHARED_DIR) + "/scenes/cs184/" + rel; }
 inline std::string source_path(const std::string& rel) { return std::string(PT_SOURCE_DIR) + "/" + rel; }
+inline std::string shared_path(const std::string& rel) { return std::string(PT_SHARED_DIR) + "/" + rel; }
+inline size_t file_size(const std::string& path) {
+  std::error_code ec;
+  const auto n = std::filesystem::file_size(path, ec);
+  return ec ? 0 : size_t(n);
+}
 
 inline bool file_exists(const std::string& p) {
   struct stat st;

@@ -122,7 +122,7 @@ struct Raw {
   std::vector<double> look_from, look_at, up;
   std::string mode = "path", integrator = "wavefront", rr = "auto", tonemap = "srgb", packets = "on", streams = "rule",
               mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file",
-              microfacet = "visible";
+              microfacet = "visible", env_sampling = "importance", exr_pixel = "float";
   bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
 };
 
@@ -140,10 +140,12 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("-m", r.max_depth, "maximum ray depth (default 1)")->check(integer_in(0, 1 << 20))->group(course);
   app.add_option("-o", r.accumulate, "1: accumulate every bounce up to -m (default); 0: only the m-th bounce")
       ->check(integer_in(0, 1 << 30))->group(course);
-  app.add_option("-e", s.env_map, "environment map (not supported: warns and ignores)")->type_name("PATH")->group(course);
+  app.add_option("-e", s.env_map, "environment light: a latitude-longitude map, OpenEXR (.exr) or Radiance (.hdr)")
+      ->type_name("PATH")->group(course);
   app.add_option("-b", r.lens_radius, "lens radius (default 0: pinhole)")->check(real_in(0, 1e30))->group(course);
   app.add_option("-d", r.focal_distance, "focal distance (default 4.7)")->check(real_in(1e-30, 1e30))->group(course);
-  app.add_option("-f", s.output, "PNG output file; renders without a window")->type_name("FILE")->group(course);
+  app.add_option("-f", s.output, "output file, PNG (tone-mapped) or .exr (linear radiance); renders without a window")
+      ->type_name("FILE")->group(course);
   app.add_option("-r", r.size, "output size (default 800 600)")->expected(2)->allow_extra_args(false)->type_name("W H")
       ->check(integer_in(1, kMaxSize))->group(course);
   app.add_option("-c", s.camera.settings_file, "camera settings file (the course's six-line format)")->type_name("FILE")->group(course);
@@ -188,7 +190,13 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
                                            "(writes the _rate.png sample-rate image)")
       ->check(one_of({"uniform", "error"}))->type_name("uniform|error")->group(lng);
   app.add_option("--tonemap", r.tonemap, "PNG tone map (default srgb)")->check(one_of({"srgb", "cs184"}))->type_name("srgb|cs184")->group(lng);
-  app.add_option("--hdr", s.hdr_output, "also write the linear radiance as PFM")->type_name("FILE.pfm")->group(lng);
+  app.add_option("--hdr", s.hdr_output, "also write the linear radiance, as OpenEXR (.exr) or else PFM")
+      ->type_name("FILE.pfm|FILE.exr")->group(lng);
+  app.add_option("--exr-pixel", r.exr_pixel, "what .exr outputs store: 32-bit float (default) or half")
+      ->check(one_of({"float", "half"}))->type_name("float|half")->group(lng);
+  app.add_option("--env-sampling", r.env_sampling, "environment light samples: by the map's luminance times sin(theta) "
+                                                   "(default), or uniform over the sphere (the course's first step)")
+      ->check(one_of({"importance", "uniform"}))->type_name("importance|uniform")->group(lng);
   app.add_option("--stats-json", s.stats_json, "write the settings, counters and timings as JSON")->type_name("FILE")->group(lng);
   app.add_flag("--file-camera", r.file_camera, "use the .dae camera as written (default: the course framing)")->group(lng);
   app.add_option("--look-from", r.look_from, "camera position (with --look-at)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")
@@ -320,10 +328,12 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.filter = r.filter == "box" ? PixelFilter::Box : PixelFilter::BlackmanHarris;
   s.sampler = r.sampler == "sobol" ? SamplerKind::Sobol : SamplerKind::Random;
   s.area_product = r.area == "product";
+  s.env_sampling = r.env_sampling == "uniform" ? EnvSampling::Uniform : EnvSampling::Importance;
   s.microfacet_sampling = r.microfacet == "normals" ? MicrofacetSampling::Normals : MicrofacetSampling::Visible;
   s.point_falloff = r.falloff == "file" ? PointFalloff::File : r.falloff == "none" ? PointFalloff::None : PointFalloff::InverseSquare;
   s.allocate_error = r.allocate == "error";
   res.tonemap = r.tonemap == "srgb" ? Tonemap::Srgb : Tonemap::Cs184;
+  res.exr_pixel = r.exr_pixel == "half" ? ExrPixel::Half : ExrPixel::Float;
   s.camera.file_camera = r.file_camera;
   if (!r.up.empty()) s.camera.up = vec3_of(r.up);
   s.camera.vfov = float(r.vfov);

@@ -1,5 +1,6 @@
 #pragma once
 // The command line: the course program's flags with its meanings, plus long options.
+#include "io/exr.hpp"
 #include "io/image.hpp"
 #include "render/settings.hpp"
 
@@ -12,6 +13,7 @@ struct CliResult {
   RenderSettings settings;
   bool help = false;
   Tonemap tonemap = Tonemap::Srgb;  ///< --tonemap: the PNG's transfer curve
+  ExrPixel exr_pixel = ExrPixel::Float;  ///< --exr-pixel: what -f/--hdr NAME.exr store
   std::string effective;  ///< the options given (command line and --config), as "key=value" pairs
 };
 

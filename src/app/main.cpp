@@ -2,6 +2,7 @@
 #include "app/cli.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
+#include "io/exr.hpp"
 #include "io/image.hpp"
 #include "io/progress.hpp"
 #include "render/error_metrics.hpp"
@@ -12,7 +13,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cctype>
 #include <cstdio>
+#include <cstring>
 #include <unistd.h>
 
 using namespace pt;
@@ -25,10 +28,34 @@ std::string default_output(const std::string& scene) {
   return (dot == std::string::npos ? base : base.substr(0, dot)) + ".png";
 }
 
+bool ends_with(const std::string& s, const char* tail) {
+  const size_t n = std::strlen(tail);
+  if (s.size() < n) return false;
+  for (size_t i = 0; i < n; ++i)
+    if (std::tolower((unsigned char)s[s.size() - n + i]) != tail[i]) return false;
+  return true;
+}
+
 std::string rate_path(const std::string& out) {
   std::string stem = out;
-  if (stem.size() > 4 && stem.substr(stem.size() - 4) == ".png") stem = stem.substr(0, stem.size() - 4);
+  if (ends_with(stem, ".png") || ends_with(stem, ".exr")) stem = stem.substr(0, stem.size() - 4);
   return stem + "_rate.png";
+}
+
+/// The header attributes of an EXR output: what rendered it and how.
+std::vector<std::pair<std::string, std::string>> exr_attributes(const CliResult& cli, const RenderOutput& o) {
+  const RenderSettings& s = cli.settings;
+  char secs[32];
+  std::snprintf(secs, sizeof secs, "%.3f", o.stats.render_seconds);
+  return {{"software", "pathtracer"},
+          {"pt:scene", s.scene_file},
+          {"pt:settings", cli.effective.empty() ? "(defaults)" : cli.effective},
+          {"pt:environment", s.env_map},
+          {"pt:spp", std::to_string(s.spp)},
+          {"pt:max_depth", std::to_string(s.max_depth)},
+          {"pt:seed", std::to_string(s.seed)},
+          {"pt:samples", std::to_string(o.stats.samples)},
+          {"pt:render_seconds", secs}};
 }
 
 void write_stats_json(const std::string& path, const CliResult& cli, const RenderOutput& o) {
@@ -100,8 +127,13 @@ int run(int argc, char** argv) {
   Scene scene = load_scene(s.scene_file);
   log_line("Scene: %zu triangles, %zu spheres, %zu lights, %zu materials (%s)", scene.tris.size(), scene.spheres.size(),
            scene.lights.size(), scene.materials.size(), scene.features.describe().c_str());
-  if (!s.env_map.empty()) warn("-e: environment maps are not supported; '" + s.env_map + "' ignored");
-  bool lit = scene.features.emissive_geometry;
+  if (!s.env_map.empty()) {
+    s.environment = std::make_shared<EnvironmentMap>(read_radiance_image(s.env_map), s.env_sampling);
+    const Vec3 m = s.environment->mean_radiance();
+    log_line("Environment map: %s, %d x %d, mean radiance %.4g %.4g %.4g, %s sampling", s.env_map.c_str(), s.environment->width(),
+             s.environment->height(), m.x, m.y, m.z, s.env_sampling == EnvSampling::Uniform ? "uniform" : "importance");
+  }
+  bool lit = scene.features.emissive_geometry || (s.environment && max_component(s.environment->mean_radiance()) > 0.f);
   for (const Light& L : scene.lights) lit = lit || max_component(L.radiance) > 0.f;
   if (s.mode == RenderMode::Path && !lit)
     warn(s.scene_file + ": the scene has no light (none in the file, no emissive surface) and no environment map: the image is black");
@@ -165,7 +197,8 @@ int run(int argc, char** argv) {
   if (c.rejected_rays) log_line("Rejected %llu rays with a NaN/Inf origin or direction.", (unsigned long long)c.rejected_rays);
 
   if (!s.quiet) std::printf("[PathTracer] Saving to file: %s... ", s.output.c_str());
-  write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
+  if (ends_with(s.output, ".exr")) write_exr(s.output, out.image, cli.exr_pixel, exr_attributes(cli, out));
+  else write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
   if (!s.quiet) std::printf("Done!\n");
   if (out.has_rate) {
     std::string rp = rate_path(s.output);
@@ -173,7 +206,8 @@ int run(int argc, char** argv) {
     log_line("Saving sample rate to file: %s... Done!", rp.c_str());
   }
   if (!s.hdr_output.empty()) {
-    write_pfm(s.hdr_output, out.image);
+    if (ends_with(s.hdr_output, ".exr")) write_exr(s.hdr_output, out.image, cli.exr_pixel, exr_attributes(cli, out));
+    else write_pfm(s.hdr_output, out.image);
     log_line("Saving HDR to file: %s... Done!", s.hdr_output.c_str());
   }
   if (!s.stats_json.empty()) write_stats_json(s.stats_json, cli, out);

@@ -6,7 +6,7 @@
 
 namespace pt {
 
-LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff) {
+LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff, const EnvironmentMap* env) {
   LightSet ls;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;
@@ -39,7 +39,11 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
     ls.mesh_power = acc;
     for (auto& c : ls.mesh_cdf) c /= acc;
     ls.mesh_cdf.back() = 1.f;
-    ls.units.push_back(LightUnit{-1, ns});
+    ls.units.push_back(LightUnit{kMeshLightUnit, ns});
+  }
+  if (env) {
+    ls.env = env;
+    ls.units.push_back(LightUnit{kEnvLightUnit, ns});
   }
   return ls;
 }

@@ -4,6 +4,7 @@
 // scenes grouped into one mesh light sampled by power.
 #include "core/macros.hpp"
 #include "core/math.hpp"
+#include "render/environment.hpp"
 #include "render/sampling.hpp"
 #include "scene/scene.hpp"
 
@@ -30,8 +31,11 @@ struct LightSample {
   bool delta = false;  ///< point/directional: one sample is exact
 };
 
+/// LightUnit::light of the mesh-light group and of the environment map.
+inline constexpr int kMeshLightUnit = -1, kEnvLightUnit = -2;
+
 struct LightUnit {
-  int light = -1;       ///< index into scene.lights, or -1 for the mesh-light group
+  int light = -1;       ///< index into scene.lights, or kMeshLightUnit / kEnvLightUnit
   int samples = 1;
 };
 
@@ -48,9 +52,12 @@ struct LightSet {
   bool product_area_sampling = true;   ///< area lights: bilinear product density (false: uniform in area)
   bool has_ambient = false;
   Vec3 ambient{0.f};
+  const EnvironmentMap* env = nullptr;  ///< -e: sampled as one unit of samples_per_light samples
 
-  /// falloff: how point lights fall off (PointFalloff: the file's attenuation, 1/d^2, or none).
-  static LightSet build(const Scene& scene, int light_samples, PointFalloff falloff = PointFalloff::File);
+  /// falloff: how point lights fall off (PointFalloff: the file's attenuation, 1/d^2, or none);
+  /// env: the environment map, or null.
+  static LightSet build(const Scene& scene, int light_samples, PointFalloff falloff = PointFalloff::File,
+                        const EnvironmentMap* env = nullptr);
   /// Sample light unit u from point p with shading normal n on the lit side (area lights fit
   /// their density to it; the other kinds ignore it).
   LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2, float u3) const;
@@ -190,7 +197,17 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   auto finite_point = [&](const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area) {
     s = finite_light_sample(p, q, nl, radiance, pdf_area, scene.offset_scale);
   };
-  if (u.light < 0) {
+  if (u.light == kEnvLightUnit) {
+    float pdf = 0.f;
+    Vec3 L;
+    if (!env->sample(u1, u2, s.wi, pdf, L)) return s;
+    s.dist = kInf;
+    s.pdf = pdf;
+    s.value = L / pdf;
+    s.valid = true;
+    return s;
+  }
+  if (u.light == kMeshLightUnit) {
     size_t k = size_t(std::upper_bound(mesh_cdf.begin(), mesh_cdf.end(), u3) - mesh_cdf.begin());
     k = std::min(k, mesh_cdf.size() - 1);
     float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);

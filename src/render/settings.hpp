@@ -6,6 +6,7 @@
 #include "scene/camera.hpp"
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 namespace pt {
@@ -33,6 +34,9 @@ struct RenderSettings {
   /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
   bool area_product = true;
   PointFalloff point_falloff = PointFalloff::File;  ///< --point-falloff file|inverse-square|none
+  /// -e: the environment map (built by the caller from the file env_map names), or null
+  std::shared_ptr<const EnvironmentMap> environment;
+  EnvSampling env_sampling = EnvSampling::Importance;  ///< --env-sampling importance|uniform
   /// --microfacet-sampling visible|normals: the conductor's sampled normals
   MicrofacetSampling microfacet_sampling = MicrofacetSampling::Visible;
   float lens_radius = 0.f;     ///< -b

@@ -145,6 +145,12 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     }
   }
   if (!hit.valid()) {
+    // The environment: the background of camera rays, found by BSDF rays (MIS against its samples).
+    if (lights.env && (depth == 0 || sees) && bounce_recorded(S, depth)) {
+      const Vec3 d = glm::normalize(ray.d);
+      const float w = (depth == 0 || spec) ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.env->pdf(d));
+      paths.add_radiance(p, beta * lights.env->eval(d) * w);
+    }
     if (sees && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
       const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.ambient_pdf(glm::normalize(ray.d)));
       paths.add_radiance(p, beta * lights.ambient * w);
@@ -193,7 +199,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
             rng.get2(uint32_t(depth), slot, u1, u2);
           }
           // The third number picks a triangle of the mesh light; the other lights do not draw it.
-          const float u3 = u.light < 0 ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
+          const float u3 = u.light == kMeshLightUnit ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
           const LightSample ls = lights.sample(*ctx.scene, u, sp.p, ns, u1, u2, u3);
           LightShadow sh;
           if (diffuse) {
@@ -250,7 +256,10 @@ inline Vec3 probe_radiance(const StageContext& ctx, const Ray& r, const Hit& h) 
   float tl;
   Vec3 Le;
   if (!ctx.lights->area_rects.empty() && ctx.lights->hit_area_light(r, h.valid() ? h.t : kInf, tl, Le)) return Le;
-  if (!h.valid()) return (ctx.lights->has_ambient && r.d.y > 0.f) ? ctx.lights->ambient : Vec3(0.f);
+  if (!h.valid()) {
+    const Vec3 env = ctx.lights->env ? ctx.lights->env->eval(glm::normalize(r.d)) : Vec3(0.f);
+    return env + ((ctx.lights->has_ambient && r.d.y > 0.f) ? ctx.lights->ambient : Vec3(0.f));
+  }
   uint32_t m = (h.prim & kSphereBit) ? ctx.scene->spheres.material[h.prim & ~kSphereBit] : ctx.scene->tris.material[h.prim];
   const ShadingMaterial& mat = ctx.materials[m];
   if (mat.emission_camera_only || !(max_component(mat.emission) > 0.f)) return Vec3(0.f);

@@ -32,7 +32,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   }
   ctx_.materials.reserve(scene.materials.size());
   for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m, settings.microfacet_sampling));
-  lights_ = LightSet::build(scene, settings_.light_samples, settings_.point_falloff);
+  lights_ = LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get());
   lights_.product_area_sampling = settings_.area_product;
   collect_seconds_ = seconds_since(t0);
 
@@ -52,7 +52,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   ctx_.settings = &settings_;
   const size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
   ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
-  ctx_.direct_enabled = scene.features.can_light_sample();
+  ctx_.direct_enabled = scene.features.can_light_sample() || settings_.environment != nullptr;
 }
 
 }  // namespace pt

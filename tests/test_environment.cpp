@@ -1,0 +1,221 @@
+// The environment light: its direction convention, its sampling against its pdf (chi-square), and
+// whole renders with known answers under constant and varying maps.
+#include "chi2.hpp"
+#include "render/bsdf.hpp"
+#include "render_util.hpp"
+#include "test_util.hpp"
+
+#include <doctest/doctest.h>
+
+#include <memory>
+
+using namespace pt;
+
+namespace {
+
+/// A map of w x h texels: a sky gradient, a bright broad spot, and a black band (nothing to sample).
+RgbImage test_map(int w, int h, bool sun) {
+  RgbImage img(w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const float v = (float(y) + 0.5f) / float(h), u = (float(x) + 0.5f) / float(w);
+      Vec3 L = Vec3(0.3f, 0.5f, 1.f) * (1.2f - v) + Vec3(0.1f) * u;
+      const float du = u - 0.3f, dv = v - 0.35f;
+      if (sun) L += Vec3(40.f, 30.f, 20.f) * std::exp(-(du * du + dv * dv) / 0.004f);
+      if (y >= h * 3 / 4 && x < w / 4) L = Vec3(0.f);
+      img.at(x, y) = L;
+    }
+  return img;
+}
+
+RgbImage constant_map(float L) {
+  RgbImage img(8, 4);
+  for (auto& p : img.px) p = Vec3(L);
+  return img;
+}
+
+/// A sphere of radius 1 at the origin, of material m, seen from +z.
+Scene sphere_scene(const Material& m) {
+  Scene s;
+  s.source = "env-sphere";
+  s.spheres.add(Vec3(0.f), 1.f, s.add_material(m));
+  s.finalize();
+  return s;
+}
+
+RenderSettings sphere_settings(int w, int h, int spp, int depth, float distance, float vfov) {
+  RenderSettings s = test::small_settings(w, h, spp);
+  s.max_depth = depth;
+  s.camera.has_look = true;
+  s.camera.look_from = Vec3(0.f, 0.f, distance);
+  s.camera.look_at = Vec3(0.f);
+  s.camera.vfov = vfov;
+  return s;
+}
+
+/// Where the ray meets the unit sphere at the origin (false: it misses).
+bool unit_sphere_hit(const Ray& r, Vec3& p) {
+  const float b = glm::dot(r.o, r.d), c = glm::dot(r.o, r.o) - 1.f, disc = b * b - c;
+  if (disc <= 0.f) return false;
+  p = r.o + (-b - std::sqrt(disc)) * r.d;
+  return true;
+}
+
+}  // namespace
+
+TEST_CASE("environment: the course's direction convention, and uv round trips") {
+  // Row 0 straight up; phi = atan2(-z, x) + pi.
+  CHECK(env_direction_to_uv(Vec3(0, 1, 0)).y == doctest::Approx(0.f));
+  CHECK(env_direction_to_uv(Vec3(0, -1, 0)).y == doctest::Approx(1.f));
+  CHECK(env_direction_to_uv(Vec3(1, 0, 0)).x == doctest::Approx(0.5f));
+  CHECK(env_direction_to_uv(Vec3(0, 0, -1)).x == doctest::Approx(0.75f));
+  CHECK(env_direction_to_uv(Vec3(0, 0, 1)).x == doctest::Approx(0.25f));
+  for (float u : {0.1f, 0.4f, 0.77f})
+    for (float v : {0.05f, 0.5f, 0.93f}) {
+      const Vec2 uv = env_direction_to_uv(env_uv_to_direction(u, v));
+      CHECK(uv.x == doctest::Approx(u).epsilon(1e-4));
+      CHECK(uv.y == doctest::Approx(v).epsilon(1e-4));
+    }
+  // A map with one bright texel: eval finds it in that direction.
+  RgbImage img(16, 8);
+  img.at(12, 2) = Vec3(5.f);
+  EnvironmentMap env(img, EnvSampling::Importance);
+  CHECK(env.eval(env_uv_to_direction(12.5f / 16.f, 2.5f / 8.f)).x == doctest::Approx(5.f));
+  CHECK(env.eval(env_uv_to_direction(4.5f / 16.f, 6.5f / 8.f)).x == doctest::Approx(0.f));
+}
+
+TEST_CASE("chi-square: environment importance and uniform sampling match their pdfs") {
+  // The test's grid has the map's resolution, its pole on the map's +Y: every cell is one texel,
+  // so the piecewise-constant density is integrated exactly. Its direction (x, y, z) is the map's
+  // (x, -z, y), whose chi-square phi is the map's phi - pi.
+  for (EnvSampling mode : {EnvSampling::Importance, EnvSampling::Uniform}) {
+    const EnvironmentMap env(test_map(test::kPhi, test::kTheta, true), mode);
+    // pdf(d) of a sampled d is the sample's own pdf, but for points on a texel's edge, which the
+    // round trip through the direction may put in the neighbour.
+    int mismatched = 0;
+    const test::Chi2Result r = test::chi2_test(
+        [&](float a, float b, Vec3& w) {
+          Vec3 d, L;
+          float pdf;
+          if (!env.sample(a, b, d, pdf, L)) return false;
+          mismatched += std::fabs(pdf / env.pdf(d) - 1.f) > 1e-3f;
+          w = Vec3(d.x, -d.z, d.y);
+          return true;
+        },
+        [&](const Vec3& w) { return double(env.pdf(Vec3(w.x, w.z, -w.y))); }, 300000, mode == EnvSampling::Uniform ? 21u : 22u);
+    INFO((mode == EnvSampling::Uniform ? "uniform" : "importance") << ": chi2 " << r.chi2 << " dof " << r.dof << " p " << r.p
+                                                                   << " integral " << r.pdf_integral);
+    CHECK(mismatched < 300);
+    CHECK(r.p > test::sidak_alpha(2));
+    CHECK(r.outside == 0);
+    CHECK(r.pdf_integral == doctest::Approx(1.0).epsilon(2e-3));
+  }
+}
+
+TEST_CASE("a diffuse sphere of albedo a under a constant map L: a L on the object, L on the background, at any -m") {
+  const float a = 0.6f, L = 2.f;
+  Material m;
+  m.albedo = Vec3(a);
+  const Scene scene = sphere_scene(m);
+  for (int depth : {1, 3, 6}) {
+    RenderSettings s = sphere_settings(32, 32, 128, depth, 4.f, 40.f);
+    s.environment = std::make_shared<EnvironmentMap>(constant_map(L), EnvSampling::Importance);
+    Renderer r(scene, s);
+    const RenderOutput out = r.render();
+    // The sphere (radius 1 at distance 4) covers tan(14.5 deg) / tan(20 deg) = 0.71 of the frame's
+    // half-width: the central 12 x 12 pixels are object, the corner pixels background.
+    double sum = 0, worst = 0;
+    int n = 0;
+    for (int y = 10; y < 22; ++y)
+      for (int x = 10; x < 22; ++x) {
+        const double v = out.image.at(x, y).x;
+        sum += v;
+        worst = std::max(worst, std::fabs(v / (a * L) - 1));
+        ++n;
+      }
+    const double mean = sum / n;
+    MESSAGE("-m " << depth << ": object mean " << mean << " (a L = " << a * L << "), worst pixel off by " << worst);
+    CHECK(mean == doctest::Approx(a * L).epsilon(0.01));
+    CHECK(worst < 0.08);
+    for (auto [x, y] : {std::pair{0, 0}, {31, 0}, {0, 31}, {31, 31}}) CHECK(out.image.at(x, y).y == doctest::Approx(L).epsilon(1e-5));
+  }
+}
+
+TEST_CASE("environment importance and uniform sampling converge to the same image") {
+  Material m;
+  m.albedo = Vec3(0.7f, 0.5f, 0.3f);
+  const Scene scene = sphere_scene(m);
+  RgbImage imgs[2];
+  for (int k = 0; k < 2; ++k) {
+    RenderSettings s = sphere_settings(16, 16, 1024, 3, 4.f, 40.f);
+    s.environment = std::make_shared<EnvironmentMap>(test_map(64, 32, false), k == 0 ? EnvSampling::Importance : EnvSampling::Uniform);
+    s.seed = uint64_t(k + 1);
+    Renderer r(scene, s);
+    imgs[k] = r.render().image;
+  }
+  const test::ImageMean a = test::image_mean(imgs[0]), b = test::image_mean(imgs[1]);
+  MESSAGE("importance " << a.mean << ", uniform " << b.mean);
+  CHECK(a.mean == doctest::Approx(b.mean).epsilon(0.01));
+  double err = 0;
+  for (size_t i = 0; i < imgs[0].px.size(); ++i) err = std::max(err, double(std::fabs(luminance(imgs[0].px[i]) - luminance(imgs[1].px[i]))));
+  CHECK(err < 0.05 * a.mean);
+}
+
+TEST_CASE("a conductor sphere under a constant map: each pixel is L times the directional albedo at its viewing angle") {
+  const float L = 1.5f;
+  Material m;
+  m.kind = MaterialKind::Microfacet;
+  m.alpha = 0.3f;
+  m.eta = Vec3(0.2f, 0.92f, 1.1f);  // copper's
+  m.k = Vec3(3.91f, 2.45f, 2.14f);
+  const Scene scene = sphere_scene(m);
+  const ShadingMaterial sm = resolve_material(m);
+  // Directional albedo (green channel) at cos_o = i / 64 by quadrature of f cos over (theta, phi).
+  std::vector<double> albedo(65, 0.0);
+  for (int i = 1; i <= 64; ++i) {
+    const float c = float(i) / 64.f;
+    const Vec3 wo(std::sqrt(std::max(0.f, 1.f - c * c)), 0.f, c);
+    const int nt = 400, np = 400;
+    double q = 0;
+    for (int it = 0; it < nt; ++it)
+      for (int ip = 0; ip < np; ++ip) {
+        const double th = (it + 0.5) / nt * 0.5 * kPi, ph = (ip + 0.5) / np * kPi;
+        const Vec3 wi = test::grid_direction(std::cos(th), ph);
+        q += double(eval_bsdf(sm, wo, wi, Vec3(0, 0, 1)).f.y) * std::cos(th) * std::sin(th);
+      }
+    albedo[size_t(i)] = 2 * q * (0.5 * kPi / nt) * (kPi / np);
+  }
+  RenderSettings s = sphere_settings(24, 24, 512, 2, 40.f, 3.6f);
+  s.environment = std::make_shared<EnvironmentMap>(constant_map(L), EnvSampling::Importance);
+  Renderer r(scene, s);
+  const RenderOutput out = r.render();
+  const Camera cam = make_camera(scene, s.width, s.height, s.camera);
+  double sum_rel = 0, worst = 0;
+  int n = 0;
+  for (int y = 0; y < s.height; ++y)
+    for (int x = 0; x < s.width; ++x) {
+      // Only pixels whose whole footprint is on the sphere, seen at cos > 0.25.
+      bool inside = true;
+      for (float cx : {0.f, 1.f})
+        for (float cy : {0.f, 1.f}) {
+          Vec3 p;
+          inside = inside && unit_sphere_hit(cam.generate_ray((float(x) + cx) / float(s.width), 1.f - (float(y) + cy) / float(s.height)), p);
+        }
+      Vec3 p;
+      const Ray c = cam.generate_ray((float(x) + 0.5f) / float(s.width), 1.f - (float(y) + 0.5f) / float(s.height));
+      if (!inside || !unit_sphere_hit(c, p)) continue;
+      const float cos_o = -glm::dot(glm::normalize(p), c.d);
+      if (cos_o < 0.25f) continue;
+      const float t = cos_o * 64.f;
+      const int i = std::min(63, int(t));
+      const double expect = L * (albedo[size_t(i)] + (albedo[size_t(i) + 1] - albedo[size_t(i)]) * (t - float(i)));
+      const double rel = out.image.at(x, y).y / expect - 1;
+      sum_rel += rel;
+      worst = std::max(worst, std::fabs(rel));
+      ++n;
+    }
+  MESSAGE(n << " pixels: mean relative error " << sum_rel / n << ", worst " << worst);
+  CHECK(n > 150);
+  CHECK(std::fabs(sum_rel / n) < 0.01);
+  CHECK(worst < 0.05);
+}
