@@ -332,3 +332,40 @@ TEST_CASE("-f NAME.exr writes linear radiance with the settings in the header; -
   for (size_t i = 0; i < h.px.size(); ++i) CHECK(h.px[i].y == doctest::Approx(b.px[i].y).epsilon(1e-3));
   CHECK(test::file_size(half) < test::file_size(exr));
 }
+
+namespace {
+/// An open-fronted OBJ box [-1, 1]^3 (no +z wall) with a light quad under the ceiling whose
+/// counter-clockwise side faces up, toward the ceiling.
+std::string box_with_upward_light() {
+  return "mtllib box.mtl\n"
+         "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
+         "v -0.3 0.99 -0.3\nv 0.3 0.99 -0.3\nv 0.3 0.99 0.3\nv -0.3 0.99 0.3\n"
+         "usemtl white\n"
+         "f 1 2 3 4\nf 1 5 6 2\nf 4 3 7 8\nf 1 4 8 5\nf 2 6 7 3\n"
+         "usemtl lamp\n"
+         "f 9 12 11 10\n";
+}
+}  // namespace
+
+TEST_CASE("OBJ Ke emits from both sides by default; --one-sided-emitters a front only, with a warning when it faces away") {
+  Case c;
+  c.write("box.mtl", "newmtl white\nKd 0.8 0.8 0.8\nnewmtl lamp\nKd 0 0 0\nKe 10 10 10\n");
+  const std::string obj = c.write("box.obj", box_with_upward_light());
+  const std::string pfm = c.dir + "/two.pfm", pfm1 = c.dir + "/one.pfm";
+  auto r = c.run("-s 16 -m 2 --hdr " + pfm + " " + obj);
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.output.find("faces away") == std::string::npos);
+  const RgbImage two = read_pfm(pfm);
+  double sum2 = 0;
+  for (const Vec3& p : two.px) sum2 += luminance(p);
+  CHECK(sum2 / double(two.px.size()) > 0.05);  // the box is lit
+  auto r1 = c.run("-s 16 -m 2 --one-sided-emitters --hdr " + pfm1 + " " + obj);
+  CAPTURE(r1.output);
+  REQUIRE(r1.exit_code == 0);
+  CHECK(r1.output.find("emitter 'lamp' faces away from everything it could light") != std::string::npos);
+  const RgbImage one = read_pfm(pfm1);
+  double sum1 = 0;
+  for (const Vec3& p : one.px) sum1 += luminance(p);
+  CHECK(sum1 < 0.1 * sum2);  // dark: only light that the ceiling above the lamp passes on
+}

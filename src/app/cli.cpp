@@ -182,6 +182,9 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("--point-falloff", r.falloff, "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 "
                                                "where it gives none), over d^2, or no falloff (the course's renderer)")
       ->check(one_of({"file", "inverse-square", "none"}))->type_name("file|inverse-square|none")->group(lng);
+  app.add_flag("--one-sided-emitters", s.one_sided_emitters, "OBJ Ke surfaces emit from their front (counter-clockwise) "
+                                                            "side only (default: both sides, as Blender and Cycles do)")
+      ->group(lng);
   app.add_option("--microfacet-sampling", r.microfacet, "conductor normals drawn from those visible from the viewer "
                                                       "(default) or from D(m) cos(theta_m) (the course's)")
       ->check(one_of({"visible", "normals"}))->type_name("visible|normals")->group(lng);

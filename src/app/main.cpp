@@ -139,6 +139,10 @@ int run(int argc, char** argv) {
     warn(s.scene_file + ": the scene has no light (none in the file, no emissive surface) and no environment map: the image is black");
 
   Renderer renderer(scene, s);
+  for (uint32_t m : renderer.resources().facing_away_emitters())
+    warn(s.scene_file + ": emitter '" + scene.materials[m].name + "' faces away from everything it could light: the light " +
+         "leaving its front (counter-clockwise) side meets a surface right away or leaves the scene; its back faces the scene. " +
+         "It emits from its front only because of --one-sided-emitters: drop it, or reverse the winding");
   log_line("Stages: %s", renderer.build_stats().kernels.c_str());
   Progress prog(!s.quiet && s.progress, ::isatty(2));
   std::string csv = "seconds,spp,rays,rmse,relmse,mae,converged_fraction\n";

@@ -26,6 +26,7 @@ struct ShadingMaterial {
   float ior = 1.f;
   MicrofacetLobe lobe;  ///< Microfacet: the conductor
   bool emission_camera_only = false;
+  bool emission_two_sided = false;  ///< Material::emission_two_sided, unless --one-sided-emitters
   bool is_delta() const { return kind == MaterialKind::Mirror || kind == MaterialKind::Glass || kind == MaterialKind::Refraction; }
   bool is_diffuse() const { return kind == MaterialKind::Diffuse; }
   /// A lobe that light samples can reach (f is a function, not a delta): diffuse or microfacet.
@@ -42,6 +43,7 @@ inline ShadingMaterial resolve_material(const Material& m, MicrofacetSampling sa
   s.transmittance = m.transmittance;
   s.ior = m.ior > 0.f ? m.ior : 1.f;
   s.emission_camera_only = m.emission_camera_only;
+  s.emission_two_sided = m.emission_two_sided;
   if (m.kind == MaterialKind::Emission) s.albedo = Vec3(0.f);
   if (m.kind == MaterialKind::Microfacet) {
     s.albedo = Vec3(0.f);

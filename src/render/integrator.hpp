@@ -66,6 +66,7 @@ class Renderer {
   const Camera& camera() const { return res_.camera(); }
   const Bvh4& bvh() const { return res_.bvh(); }
   const RenderStats& build_stats() const { return stats_; }
+  const StageResources& resources() const { return res_; }
 
   using Tile = pt::Tile;
   /// The tiles of the image (of -p's cell).

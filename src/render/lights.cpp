@@ -6,14 +6,17 @@
 
 namespace pt {
 
-LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff, const EnvironmentMap* env) {
+LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff, const EnvironmentMap* env,
+                         bool one_sided_emitters) {
   LightSet ls;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;
   for (size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& L = scene.lights[i];
     if (L.kind == LightKind::Triangle) {
-      float power = L.area * std::max(luminance(L.radiance), 1e-12f);
+      const bool two = scene.materials[scene.tris.material[L.triangle]].emission_two_sided && !one_sided_emitters;
+      float power = (two ? 2.f : 1.f) * L.area * std::max(luminance(L.radiance), 1e-12f);
+      ls.mesh_two_sided.push_back(two ? 1 : 0);
       acc += power;
       ls.mesh_tris.push_back(L.triangle);
       ls.mesh_cdf.push_back(acc);
@@ -49,8 +52,10 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
 }
 
 float LightSet::mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) const {
-  if (tri >= tri_light.size() || tri_light[tri] < 0 || !(area > 0.f) || !(cos_l > 0.f)) return 0.f;
+  if (tri >= tri_light.size() || tri_light[tri] < 0 || !(area > 0.f)) return 0.f;
   const size_t k = size_t(tri_light[tri]);
+  if (mesh_two_sided[k]) cos_l = std::fabs(cos_l);
+  if (!(cos_l > 0.f)) return 0.f;
   const float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);
   return prob / area * t * t / cos_l;
 }

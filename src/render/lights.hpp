@@ -44,6 +44,7 @@ struct LightSet {
   std::vector<uint32_t> mesh_tris;     ///< emissive triangles (OBJ Ke)
   std::vector<float> mesh_cdf;         ///< running power, normalized to 1 at the end
   std::vector<Vec3> mesh_radiance;
+  std::vector<uint8_t> mesh_two_sided;  ///< per mesh triangle: emits from both sides
   float mesh_power = 0.f;
   std::vector<LightUnit> units;        ///< what one shading point samples
   std::vector<int> area_rects;         ///< indices of area lights (for probe/specular hits)
@@ -56,8 +57,9 @@ struct LightSet {
 
   /// falloff: how point lights fall off (PointFalloff: the file's attenuation, 1/d^2, or none);
   /// env: the environment map, or null.
+  /// one_sided_emitters: OBJ Ke triangles emit from their front only.
   static LightSet build(const Scene& scene, int light_samples, PointFalloff falloff = PointFalloff::File,
-                        const EnvironmentMap* env = nullptr);
+                        const EnvironmentMap* env = nullptr, bool one_sided_emitters = false);
   /// Sample light unit u from point p with shading normal n on the lit side (area lights fit
   /// their density to it; the other kinds ignore it).
   LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2, float u3) const;
@@ -66,7 +68,8 @@ struct LightSet {
   /// ray's origin with shading normal n.
   bool hit_area_light(const Ray& r, float tmax, float& t, Vec3& L, float* pdf = nullptr, const Vec3& n = Vec3(0.f)) const;
   /// Solid-angle pdf of next-event sampling of emissive triangle `tri` at a point seen at distance
-  /// t with cosine cos_l (0 if the triangle is no light).
+  /// t with cosine cos_l to its geometric normal (0 if the triangle is no light, or one-sided and
+  /// seen from behind).
   float mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) const;
   /// Solid-angle pdf of ambient sampling for direction d.
   float ambient_pdf(const Vec3& d) const { return d.y > 0.f ? d.y * kInvPi : 0.f; }
@@ -220,7 +223,10 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
     float b1, b2;
     sample_triangle(u1, u2, b1, b2);
     Vec3 q = (1.f - b1 - b2) * a + b1 * b + b2 * c;
-    finite_point(q, cr / (2.f * area), mesh_radiance[k], prob / area);
+    Vec3 nl = cr / (2.f * area);
+    // A two-sided emitter shows p the side it is on (an edge-on p sees neither).
+    if (mesh_two_sided[k] && glm::dot(p - q, nl) < 0.f) nl = -nl;
+    finite_point(q, nl, mesh_radiance[k], prob / area);
     return s;
   }
   const Light& L = lights[size_t(u.light)];

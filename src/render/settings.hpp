@@ -34,6 +34,7 @@ struct RenderSettings {
   /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
   bool area_product = true;
   PointFalloff point_falloff = PointFalloff::File;  ///< --point-falloff file|inverse-square|none
+  bool one_sided_emitters = false;  ///< --one-sided-emitters: OBJ Ke surfaces emit from their front only
   /// -e: the environment map (built by the caller from the file env_map names), or null
   std::shared_ptr<const EnvironmentMap> environment;
   EnvSampling env_sampling = EnvSampling::Importance;  ///< --env-sampling importance|uniform

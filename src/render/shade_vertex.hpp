@@ -164,7 +164,8 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
   two_sided_normals(sp.ng, sp.ns, ray.d, front, ng, ns);
 
   if (mat.emissive()) {
-    const bool seen = depth == 0 ? (front || mat.emission_camera_only) : (sees && front && !mat.emission_camera_only);
+    const bool lit_side = front || mat.emission_two_sided;
+    const bool seen = depth == 0 ? (lit_side || mat.emission_camera_only) : (sees && lit_side && !mat.emission_camera_only);
     if (seen && bounce_recorded(S, depth)) {
       float w = 1.f;
       if (depth > 0 && !spec && !(hit.prim & kSphereBit)) {
@@ -264,7 +265,7 @@ inline Vec3 probe_radiance(const StageContext& ctx, const Ray& r, const Hit& h) 
   const ShadingMaterial& mat = ctx.materials[m];
   if (mat.emission_camera_only || !(max_component(mat.emission) > 0.f)) return Vec3(0.f);
   SurfacePoint sp = surface_point(*ctx.scene, r, h);
-  return glm::dot(sp.ng, r.d) < 0.f ? mat.emission : Vec3(0.f);
+  return (mat.emission_two_sided || glm::dot(sp.ng, r.d) < 0.f) ? mat.emission : Vec3(0.f);
 }
 
 }  // namespace pt

@@ -31,8 +31,12 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
     }
   }
   ctx_.materials.reserve(scene.materials.size());
-  for (auto& m : scene.materials) ctx_.materials.push_back(resolve_material(m, settings.microfacet_sampling));
-  lights_ = LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get());
+  for (auto& m : scene.materials) {
+    ctx_.materials.push_back(resolve_material(m, settings.microfacet_sampling));
+    ctx_.materials.back().emission_two_sided = m.emission_two_sided && !settings.one_sided_emitters;
+  }
+  lights_ = LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get(),
+                            settings_.one_sided_emitters);
   lights_.product_area_sampling = settings_.area_product;
   collect_seconds_ = seconds_since(t0);
 
@@ -53,6 +57,47 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   const size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
   ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
   ctx_.direct_enabled = scene.features.can_light_sample() || settings_.environment != nullptr;
+  find_facing_away();
+}
+
+void StageResources::find_facing_away() {
+  const Scene& s = scene_;
+  const Bounds3 bb = s.bounds();
+  if (!bb.valid() || lights_.mesh_tris.empty()) return;
+  const float reach = 0.01f * glm::length(bb.extent());
+  std::vector<std::vector<uint32_t>> by_material(s.materials.size());
+  for (size_t k = 0; k < lights_.mesh_tris.size(); ++k)
+    if (!lights_.mesh_two_sided[k]) by_material[s.tris.material[lights_.mesh_tris[k]]].push_back(lights_.mesh_tris[k]);
+  TraceCounters counters;
+  for (uint32_t m = 0; m < by_material.size(); ++m) {
+    const std::vector<uint32_t>& tris = by_material[m];
+    if (tris.empty()) continue;
+    // 256 cosine-distributed rays from each side, from points spread over the material's triangles.
+    constexpr int kRays = 256;
+    int useful[2] = {0, 0};
+    for (int i = 0; i < kRays; ++i) {
+      const uint32_t h = hash32(uint32_t(i) * 0x9e3779b9u + m);
+      const uint32_t t = tris[size_t(h) % tris.size()];
+      Vec3 a, b, c;
+      s.tris.corners(t, a, b, c);
+      const Vec3 cr = glm::cross(b - a, c - a);
+      const float len = glm::length(cr);
+      if (!(len > 0.f)) continue;
+      auto u = [&](uint32_t salt) { return float(hash32(h ^ salt) >> 8) * (1.f / 16777216.f); };
+      float b1, b2;
+      sample_triangle(u(1), u(2), b1, b2);
+      const Vec3 p = (1.f - b1 - b2) * a + b1 * b + b2 * c;
+      for (int side = 0; side < 2; ++side) {
+        const Vec3 n = (side == 0 ? 1.f : -1.f) * cr / len;
+        Ray r;
+        r.o = offset_ray_origin(p, n, s.offset_scale);
+        r.d = to_world(sample_cosine_hemisphere(u(3), u(4)), n);
+        const Hit hit = accel_->closest(r, counters);
+        useful[side] += hit.valid() && hit.t > reach;
+      }
+    }
+    if (useful[0] < kRays / 10 && useful[1] >= kRays / 2) facing_away_.push_back(m);
+  }
 }
 
 }  // namespace pt

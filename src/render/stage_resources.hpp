@@ -28,6 +28,10 @@ class StageResources {
   size_t camera_only_triangles() const { return camera_only_; }
   double collect_seconds() const { return collect_seconds_; }  ///< materials, lights, camera
   double build_seconds() const { return build_seconds_; }      ///< the trees
+  /// Emissive materials with one-sided triangles whose fronts light almost nothing (facing_away):
+  /// of rays leaving their fronts, under 10% meet a surface farther than 1% of the scene's
+  /// diagonal, while at least half of those leaving their backs do.
+  const std::vector<uint32_t>& facing_away_emitters() const { return facing_away_; }
 
  private:
   const Scene& scene_;
@@ -38,6 +42,8 @@ class StageResources {
   LightSet lights_;
   StageContext ctx_;
   size_t camera_only_ = 0;
+  std::vector<uint32_t> facing_away_;
+  void find_facing_away();
   double collect_seconds_ = 0, build_seconds_ = 0;
 };
 

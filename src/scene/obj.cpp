@@ -97,7 +97,9 @@ Scene load_obj_from_memory(const std::string& text, const std::string& name, con
     mat.name = m.name;
     mat.albedo = Vec3(m.diffuse[0], m.diffuse[1], m.diffuse[2]);
     mat.emission = Vec3(m.emission[0], m.emission[1], m.emission[2]);
-    // Ke is emission on top of the diffuse BSDF (a lamp can reflect), not a separate kind.
+    // Ke is emission on top of the diffuse BSDF (a lamp can reflect), not a separate kind, and
+    // from both sides unless --one-sided-emitters.
+    mat.emission_two_sided = true;
     if (!all_finite(mat.albedo) || !all_finite(mat.emission))
       throw InputError(FileLoc{name, 0, "material '" + m.name + "'"}, "NaN or Inf in Kd/Ke");
     scene.add_material(mat);

@@ -24,6 +24,9 @@ struct Material {
   /// CS184 rule (scene README, "two traps"): an emissive mesh that duplicates the light-list
   /// rectangle is seen by camera rays only; OBJ Ke meshes are real emitters (false).
   bool emission_camera_only = false;
+  /// OBJ Ke: emits from both sides (OBJ/MTL says nothing of sides; Blender and Cycles emit from
+  /// both); COLLADA emitters emit from their front (false). --one-sided-emitters clears it.
+  bool emission_two_sided = false;
   bool emissive() const { return emission.x > 0.f || emission.y > 0.f || emission.z > 0.f; }
 };
 
