@@ -5,6 +5,7 @@
 #include "bench_common.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
+#include "io/exr.hpp"
 #include "io/image.hpp"
 #include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
@@ -65,7 +66,7 @@ double error_at(const Curve& c, double t) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string scene_path, out_dir = "perf/results", cache_dir = "perf/cache", only;
+  std::string scene_path, out_dir = "perf/results", cache_dir = "perf/cache", only, env_path, set = "lights";
   int w = 240, h = 180, depth = 5, ref_spp = 4096, max_spp = 1 << 16;
   PixelFilter filter = PixelFilter::Box;
   bool pairs = false;
@@ -82,11 +83,13 @@ int main(int argc, char** argv) {
     else if (a == "--out") out_dir = next();
     else if (a == "--cache") cache_dir = next();
     else if (a == "--only") only = next();
+    else if (a == "--env") env_path = next();
+    else if (a == "--set") set = next();
     else if (a == "--pairs") pairs = true;
     else if (a == "--pair-levels") pair_levels = std::max(1, std::min(8, std::atoi(next().c_str())));
     else if (a == "--filter") filter = next() == "bh" ? PixelFilter::BlackmanHarris : PixelFilter::Box;
     else if (a == "-h" || a == "--help") {
-      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--filter box|bh] [--pairs] [--pair-levels K (8/4 up to (8<<(K-1))/(4<<(K-1)), default 3)]\n");
+      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--env MAP.exr] [--set lights|env|microfacet] [--filter box|bh] [--pairs] [--pair-levels K (8/4 up to (8<<(K-1))/(4<<(K-1)), default 3)]\n");
       return 0;
     } else scene_path = a;
   }
@@ -101,6 +104,11 @@ int main(int argc, char** argv) {
     Scene scene = load_scene(scene_path);
     RenderSettings base = bench::render_settings(w, h, depth, 1);
     base.filter = filter;
+    std::string env_bytes;
+    if (!env_path.empty()) {
+      base.environment = std::make_shared<EnvironmentMap>(read_radiance_image(env_path), EnvSampling::Importance);
+      env_bytes = slurp(env_path);
+    }
     ::mkdir(out_dir.c_str(), 0755);
     ::mkdir(cache_dir.c_str(), 0755);
     // Reference: light importance sampling, -l 4, ref_spp samples, seed 1000 (independent).
@@ -108,7 +116,7 @@ int main(int argc, char** argv) {
     rs.spp = ref_spp;
     rs.light_samples = 4;
     rs.seed = 1000;
-    const std::string key = reference_cache_key(slurp(scene_path), rs);
+    const std::string key = reference_cache_key(slurp(scene_path) + env_bytes, rs);
     const std::string ref_path = cache_dir + "/" + key + ".pfm";
     RgbImage ref;
     struct stat st;
@@ -121,6 +129,24 @@ int main(int argc, char** argv) {
       ref = r.image;
       std::printf("reference: rendered %d spp in %.1f s -> %s\n", ref_spp, r.stats.render_seconds, ref_path.c_str());
     }
+    // The environment's sampling is fixed when its map is built: a strategy that changes it
+    // builds its own.
+    auto env_with = [&](EnvSampling m) {
+      return [&, m](RenderSettings& s) {
+        if (!env_path.empty()) s.environment = std::make_shared<EnvironmentMap>(read_radiance_image(env_path), m);
+        s.env_sampling = m;
+      };
+    };
+    const std::vector<Strategy> env_strategies = {
+        {"env importance -l 1", env_with(EnvSampling::Importance)},
+        {"env uniform -l 1", env_with(EnvSampling::Uniform)},
+        {"env importance -l 4", [&](RenderSettings& s) { env_with(EnvSampling::Importance)(s); s.light_samples = 4; }},
+        {"env uniform -l 4", [&](RenderSettings& s) { env_with(EnvSampling::Uniform)(s); s.light_samples = 4; }},
+    };
+    const std::vector<Strategy> microfacet_strategies = {
+        {"microfacet visible normals", [](RenderSettings& s) { s.microfacet_sampling = MicrofacetSampling::Visible; }},
+        {"microfacet D cos normals", [](RenderSettings& s) { s.microfacet_sampling = MicrofacetSampling::Normals; }},
+    };
     std::vector<Strategy> strategies = {
         {"hemisphere -l 1", [](RenderSettings& s) { s.hemisphere = true; }},
         {"importance -l 1", [](RenderSettings&) {}},
@@ -137,9 +163,16 @@ int main(int argc, char** argv) {
         {"adaptive 32 0.05", [](RenderSettings& s) { s.adaptive = true; s.batch = 32; s.tolerance = 0.05f; }},
         {"allocate error", [](RenderSettings& s) { s.allocate_error = true; }},
     };
+    if (set == "env") strategies = env_strategies;
+    else if (set == "microfacet") strategies = microfacet_strategies;
+    else if (set != "lights") throw InputError("--set: expected lights, env or microfacet, got '" + set + "'");
     std::vector<Curve> curves;
     std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
     name = name.substr(0, name.find_last_of('.'));
+    if (!env_path.empty()) {
+      std::string e = env_path.substr(env_path.find_last_of('/') + 1);
+      name += "_" + e.substr(0, e.find_last_of('.'));
+    }
     std::ofstream csv(out_dir + "/" + name + "_convergence.csv");
     csv << "strategy,seconds,spp,rays,relmse,converged_fraction\n";
     for (auto& strat : strategies) {

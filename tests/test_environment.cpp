@@ -82,6 +82,10 @@ TEST_CASE("environment: the course's direction convention, and uv round trips") 
   EnvironmentMap env(img, EnvSampling::Importance);
   CHECK(env.eval(env_uv_to_direction(12.5f / 16.f, 2.5f / 8.f)).x == doctest::Approx(5.f));
   CHECK(env.eval(env_uv_to_direction(4.5f / 16.f, 6.5f / 8.f)).x == doctest::Approx(0.f));
+  // The texel's whole cell casts its radiance; the smooth lookup falls off toward its neighbours.
+  CHECK(env.eval(env_uv_to_direction(12.9f / 16.f, 2.1f / 8.f)).x == doctest::Approx(5.f));
+  CHECK(env.eval_smooth(env_uv_to_direction(12.5f / 16.f, 2.5f / 8.f)).x == doctest::Approx(5.f));
+  CHECK(env.eval_smooth(env_uv_to_direction(13.f / 16.f, 2.5f / 8.f)).x == doctest::Approx(2.5f));
 }
 
 TEST_CASE("chi-square: environment importance and uniform sampling match their pdfs") {

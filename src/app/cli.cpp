@@ -144,7 +144,7 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
       ->type_name("PATH")->group(course);
   app.add_option("-b", r.lens_radius, "lens radius (default 0: pinhole)")->check(real_in(0, 1e30))->group(course);
   app.add_option("-d", r.focal_distance, "focal distance (default 4.7)")->check(real_in(1e-30, 1e30))->group(course);
-  app.add_option("-f", s.output, "output file, PNG (tone-mapped) or .exr (linear radiance); renders without a window")
+  app.add_option("-f", s.output, "output file: PNG, or .jpg (tone-mapped), or .exr (linear radiance); renders without a window")
       ->type_name("FILE")->group(course);
   app.add_option("-r", r.size, "output size (default 800 600)")->expected(2)->allow_extra_args(false)->type_name("W H")
       ->check(integer_in(1, kMaxSize))->group(course);

@@ -202,6 +202,8 @@ int run(int argc, char** argv) {
 
   if (!s.quiet) std::printf("[PathTracer] Saving to file: %s... ", s.output.c_str());
   if (ends_with(s.output, ".exr")) write_exr(s.output, out.image, cli.exr_pixel, exr_attributes(cli, out));
+  else if (ends_with(s.output, ".jpg") || ends_with(s.output, ".jpeg"))
+    write_jpg(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
   else write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
   if (!s.quiet) std::printf("Done!\n");
   if (out.has_rate) {

@@ -33,6 +33,13 @@ void write_png(const std::string& path, int w, int h, const std::vector<uint8_t>
   write_file_atomic(path, bytes, "PNG");
 }
 
+void write_jpg(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8, int quality) {
+  std::string bytes;
+  auto append = [](void* ctx, void* data, int size) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size)); };
+  if (!stbi_write_jpg_to_func(append, &bytes, w, h, 3, rgb8.data(), quality)) throw InputError(FileLoc{path, 0, ""}, "cannot encode JPEG");
+  write_file_atomic(path, bytes, "JPEG");
+}
+
 void write_pfm(const std::string& path, const RgbImage& img) {
   std::string bytes = "PF\n" + std::to_string(img.width) + " " + std::to_string(img.height) + "\n-1.0\n";
   const size_t header = bytes.size();

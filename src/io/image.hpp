@@ -16,6 +16,8 @@ float tonemap_channel(float v, Tonemap tm);
 std::vector<uint8_t> to_rgb8(const RgbImage& img, Tonemap tm);
 
 void write_png(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8);
+/// Baseline JPEG (stb_image_write), quality 1-100: small files for galleries.
+void write_jpg(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8, int quality = 90);
 void write_pfm(const std::string& path, const RgbImage& img);
 RgbImage read_pfm(const std::string& path);
 

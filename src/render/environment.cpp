@@ -40,6 +40,12 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
 Vec3 EnvironmentMap::eval(const Vec3& d) const {
   const Vec2 uv = env_direction_to_uv(d);
   const int w = image_.width, h = image_.height;
+  return image_.at(std::clamp(int(uv.x * float(w)), 0, w - 1), std::clamp(int(uv.y * float(h)), 0, h - 1));
+}
+
+Vec3 EnvironmentMap::eval_smooth(const Vec3& d) const {
+  const Vec2 uv = env_direction_to_uv(d);
+  const int w = image_.width, h = image_.height;
   const float fx = uv.x * float(w) - 0.5f, fy = uv.y * float(h) - 0.5f;
   const float x0f = std::floor(fx), y0f = std::floor(fy);
   const float tx = fx - x0f, ty = fy - y0f;
@@ -83,7 +89,7 @@ bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& 
   wi = env_uv_to_direction(u, v);
   // Density over (u, v) is f / (total / (w h)); dw = 2 pi^2 sin(theta) du dv.
   pdf_out = float(double(f) * double(w) * double(h) / total_) / (2.f * kPi * kPi * s);
-  radiance = eval(wi);
+  radiance = image_.at(x, y);
   return std::isfinite(pdf_out) && pdf_out > 0.f;
 }
 

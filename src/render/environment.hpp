@@ -1,7 +1,9 @@
 #pragma once
-// The environment light (-e): a latitude-longitude radiance map at infinity, looked up bilinearly
-// and importance-sampled by a piecewise-constant 2D density over its luminance times sin(theta)
-// (pbrt-v3 14.2.4: a marginal CDF over rows, a conditional CDF over each row's columns).
+// The environment light (-e): a latitude-longitude radiance map at infinity, importance-sampled by
+// a piecewise-constant 2D density over its luminance times sin(theta) (pbrt-v3 14.2.4: a marginal
+// CDF over rows, a conditional CDF over each row's columns). The light it casts is the map's
+// texels as they are (piecewise constant), so that a sample's radiance over its pdf is the same
+// for every direction of a row; camera rays see it interpolated bilinearly.
 #include "core/image.hpp"
 #include "core/math.hpp"
 
@@ -31,8 +33,13 @@ class EnvironmentMap {
  public:
   EnvironmentMap(RgbImage image, EnvSampling sampling);
 
-  /// Radiance arriving from direction d (unit), bilinear between texel centres (wrapping in phi).
+  /// Radiance arriving from direction d (unit): the texel d falls in. What light samples, BSDF
+  /// rays and probes see. (A bilinear lookup here would put up to half a sun's radiance in the
+  /// texels beside it, whose density is the sky's: the fireflies that made relMSE 0.9 at 355 spp
+  /// on bunny_unlit under sunrise.exr.)
   Vec3 eval(const Vec3& d) const;
+  /// The same, bilinear between texel centres (wrapping in phi): the background camera rays see.
+  Vec3 eval_smooth(const Vec3& d) const;
   /// A direction for (u1, u2) with its solid-angle pdf and radiance; false where the map gives
   /// nothing to sample (black) or the point is a pole.
   bool sample(float u1, float u2, Vec3& wi, float& pdf, Vec3& radiance) const;

@@ -18,6 +18,7 @@ ImageError image_error(const RgbImage& x, const RgbImage& ref);
 /// Key of a cached reference render: a hash of the scene file's bytes and of every setting that
 /// changes the image (size, samples, depth, light samples, strategy, roulette, seed, camera).
 /// Changing the scene or any such setting changes the key, so a stale cache is never used.
+/// scene_bytes: the scene file and every file it renders from (the environment map too).
 std::string reference_cache_key(const std::string& scene_bytes, const RenderSettings& s);
 
 }  // namespace pt

@@ -149,7 +149,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     if (lights.env && (depth == 0 || sees) && bounce_recorded(S, depth)) {
       const Vec3 d = glm::normalize(ray.d);
       const float w = (depth == 0 || spec) ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.env->pdf(d));
-      paths.add_radiance(p, beta * lights.env->eval(d) * w);
+      paths.add_radiance(p, beta * (depth == 0 ? lights.env->eval_smooth(d) : lights.env->eval(d)) * w);
     }
     if (sees && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
       const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.ambient_pdf(glm::normalize(ray.d)));
