@@ -66,6 +66,17 @@ add_executable(pathtracer src/app/main.cpp)
 target_link_libraries(pathtracer PRIVATE pt_app nlohmann_json::nlohmann_json)
 set_target_properties(pathtracer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 
+# The same program on MPI ranks (OpenMPI): build/pathtracer-mpi. The plain build/pathtracer needs
+# no MPI at run time. Left out of sanitizer builds (OpenMPI's own allocations read as leaks there).
+find_package(MPI COMPONENTS CXX)
+if(MPI_CXX_FOUND AND NOT PT_SANITIZE AND NOT PT_FUZZ)
+  add_executable(pathtracer-mpi src/app/main.cpp src/app/mpi_cluster.cpp)
+  target_compile_definitions(pathtracer-mpi PRIVATE PT_MPI)
+  target_link_libraries(pathtracer-mpi PRIVATE pt_app nlohmann_json::nlohmann_json MPI::MPI_CXX)
+  set_target_properties(pathtracer-mpi PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  set(PT_HAVE_MPI ON)
+endif()
+
 add_executable(trace_rays src/app/trace_rays.cpp)
 target_link_libraries(trace_rays PRIVATE pt_accel pt_io)
 set_target_properties(trace_rays PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

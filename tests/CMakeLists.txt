@@ -46,3 +46,12 @@ add_test(NAME check_layers_refuses_upward_include
          COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_CURRENT_SOURCE_DIR}/layers_bad -P ${CMAKE_CURRENT_SOURCE_DIR}/check_layers.cmake)
 set_tests_properties(check_layers_refuses_upward_include PROPERTIES
                      PASS_REGULAR_EXPRESSION "1 include\\(s\\) run back up the layers:.*upward.hpp")
+
+# MPI on loopback: pathtracer-mpi under mpirun (--allow-run-as-root: CI runs as root;
+# --oversubscribe: 3 ranks on 2 cores).
+if(PT_HAVE_MPI)
+  pt_add_test(test_mpi ${CMAKE_CURRENT_SOURCE_DIR}/mpi/test_mpi.cpp)
+  target_compile_definitions(test_mpi PRIVATE PT_MPIEXEC="${MPIEXEC_EXECUTABLE}"
+                                              PT_PATHTRACER_MPI_BIN="$<TARGET_FILE:pathtracer-mpi>")
+  add_dependencies(test_mpi pathtracer-mpi)
+endif()

@@ -200,6 +200,13 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("--env-sampling", r.env_sampling, "environment light samples: by the map's luminance times sin(theta) "
                                                    "(default), or uniform over the sphere (the course's first step)")
       ->check(one_of({"importance", "uniform"}))->type_name("importance|uniform")->group(lng);
+  app.add_option("--checkpoint", s.checkpoint, "write the completed work to FILE (atomically) every --checkpoint-every "
+                                              "seconds and on SIGINT/SIGTERM, for --resume")
+      ->type_name("FILE")->group(lng);
+  app.add_option("--checkpoint-every", s.checkpoint_every, "seconds between checkpoints (default 60)")
+      ->check(real_in(0.001, 1e9))->type_name("SECONDS")->group(lng);
+  app.add_option("--resume", s.resume, "continue the render a checkpoint holds (same scene and settings; any -t, any ranks)")
+      ->type_name("FILE")->group(lng);
   app.add_option("--stats-json", s.stats_json, "write the settings, counters and timings as JSON")->type_name("FILE")->group(lng);
   app.add_flag("--file-camera", r.file_camera, "use the .dae camera as written (default: the course framing)")->group(lng);
   app.add_option("--look-from", r.look_from, "camera position (with --look-at)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")

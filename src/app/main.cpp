@@ -5,6 +5,7 @@
 #include "io/exr.hpp"
 #include "io/image.hpp"
 #include "io/progress.hpp"
+#include "render/checkpoint.hpp"
 #include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
 #include "scene/scene.hpp"
@@ -13,14 +14,51 @@
 
 #include <nlohmann/json.hpp>
 
+#include <atomic>
 #include <cctype>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <unistd.h>
+
+#ifdef PT_MPI
+#include "app/mpi_cluster.hpp"
+#endif
 
 using namespace pt;
 
 namespace {
+
+/// SIGINT / SIGTERM: the render takes no new tile, writes its checkpoint and an image of what is
+/// done, and exits with 128 + the signal. A second signal ends the process at once.
+std::atomic<bool> g_stop{false};
+volatile std::sig_atomic_t g_signal = 0;
+extern "C" void on_stop_signal(int sig) {
+  if (g_stop.load()) {
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  g_signal = sig;
+  g_stop = true;
+}
+void install_stop_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
 
 std::string default_output(const std::string& scene) {
   std::string base = scene.substr(scene.find_last_of('/') == std::string::npos ? 0 : scene.find_last_of('/') + 1);
@@ -58,7 +96,7 @@ std::vector<std::pair<std::string, std::string>> exr_attributes(const CliResult&
           {"pt:render_seconds", secs}};
 }
 
-void write_stats_json(const std::string& path, const CliResult& cli, const RenderOutput& o) {
+void write_stats_json(const std::string& path, const CliResult& cli, const RenderOutput& o, const Cluster* cluster) {
   const RenderSettings& s = cli.settings;
   const TraceCounters& c = o.stats.counters;
   const double rays = double(c.rays());
@@ -88,6 +126,9 @@ void write_stats_json(const std::string& path, const CliResult& cli, const Rende
   j["bvh"] = {{"nodes", b.nodes}, {"leaves", b.leaves}, {"depth", b.depth}, {"sah_cost", b.sah_cost}, {"bytes", b.bytes()}};
   j["kernels"] = o.stats.kernels;
   j["incoherent_kernel"] = o.stats.incoherent;
+  j["ranks"] = o.stats.rank_mrays.size();
+  j["rank_mrays_per_second"] = o.stats.rank_mrays;
+  j["rank0_bytes_exchanged"] = cluster ? cluster->bytes_exchanged() : 0;
   nlohmann::ordered_json stages;
   for (int i = 0; i < TraceCounters::kStageCount; ++i)
     if (c.stage_ns[i]) stages[TraceCounters::stage_name(i)] = double(c.stage_ns[i]) * 1e-9;
@@ -95,24 +136,52 @@ void write_stats_json(const std::string& path, const CliResult& cli, const Rende
   write_file_atomic(path, j.dump(2) + "\n", "stats JSON");
 }
 
-int run(int argc, char** argv) {
+int run(int argc, char** argv, Cluster* cluster) {
   std::vector<std::string> args(argv + 1, argv + argc);
+  const bool root = !cluster || cluster->rank() == 0;
+  if (!root) set_warnings_silent(true);
   CliResult cli = parse_cli(args);
   if (cli.help) {
-    std::fputs(usage_text().c_str(), stdout);
+    if (root) std::fputs(usage_text().c_str(), stdout);
     return 0;
   }
   RenderSettings s = cli.settings;
+  if (!root) {
+    // Rank 0 alone prints the log and writes the outputs.
+    s.quiet = true;
+    s.progress = false;
+  }
   set_log_quiet(s.quiet);
+  install_stop_handlers();
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(s.threads));
   check_render_limits(s);
   if (s.output.empty()) s.output = default_output(s.scene_file);
   // Every output path is checked before the render starts.
-  check_output_writable(s.output);
-  if (s.adaptive || s.allocate_error) check_output_writable(rate_path(s.output));
-  if (!s.hdr_output.empty()) check_output_writable(s.hdr_output);
-  if (!s.stats_json.empty()) check_output_writable(s.stats_json);
-  if (!s.error_log.empty()) check_output_writable(s.error_log);
+  if (root) {
+    check_output_writable(s.output);
+    if (s.adaptive || s.allocate_error) check_output_writable(rate_path(s.output));
+    if (!s.hdr_output.empty()) check_output_writable(s.hdr_output);
+    if (!s.stats_json.empty()) check_output_writable(s.stats_json);
+    if (!s.error_log.empty()) check_output_writable(s.error_log);
+    if (!s.checkpoint.empty()) check_output_writable(s.checkpoint);
+  }
+  // The checkpoint key: the scene's bytes, the map's, and every setting that changes the image.
+  // A checkpoint to resume from is checked before anything is rendered or written.
+  uint64_t key = 0;
+  RenderState resumed;
+  if (!s.checkpoint.empty() || !s.resume.empty()) {
+    require_regular_file(s.scene_file);
+    key = checkpoint_key(read_bytes(s.scene_file) + (s.env_map.empty() ? std::string() : read_bytes(s.env_map)), s);
+  }
+  if (!s.resume.empty()) {
+    require_regular_file(s.resume);
+    resumed = RenderState::parse(read_bytes(s.resume), s.resume);
+    if (resumed.key != key)
+      throw InputError(s.resume + ": checkpoint is of another scene or other settings than this command's (" + s.scene_file + ")");
+    if (resumed.film.width != s.width || resumed.film.height != s.height)
+      throw InputError(s.resume + ": checkpoint is of a " + std::to_string(resumed.film.width) + "x" + std::to_string(resumed.film.height) +
+                       " image, the render is " + std::to_string(s.width) + "x" + std::to_string(s.height));
+  }
   RgbImage reference;
   if (!s.reference.empty()) {
     reference = read_pfm(s.reference);
@@ -159,8 +228,35 @@ int run(int argc, char** argv) {
       return !(s.target_error > 0 && e.relmse <= s.target_error);
     };
   }
-  RenderOutput out = renderer.render([&](size_t d, size_t t, uint64_t rays) { prog.update(d, t, rays); }, on_pass);
+  RenderControl control;
+  control.cluster = cluster;
+  control.stop = &g_stop;
+  control.checkpoint_every = s.checkpoint_every;
+  control.key = key;
+  if (!s.resume.empty()) {
+    control.resume = &resumed;
+    log_line("Resuming from %s: %.1f s of rendering done", s.resume.c_str(), resumed.seconds);
+  }
+  if (!s.checkpoint.empty())
+    control.checkpoint = [&](const RenderState& st) {
+      write_file_atomic(s.checkpoint, st.serialize(), "checkpoint");
+      log_line("Checkpoint written: %s (%.1f s of rendering)", s.checkpoint.c_str(), st.seconds);
+    };
+  RenderOutput out = renderer.render([&](size_t d, size_t t, uint64_t rays) { prog.update(d, t, rays); }, on_pass, &control);
   prog.finish();
+  if (control.stopped) {
+    warn(std::string("stopped by ") + (g_signal == SIGINT ? "SIGINT" : g_signal == SIGTERM ? "SIGTERM" : "a stop request") +
+         ": the image holds the work done" + (s.checkpoint.empty() ? "" : "; --resume " + s.checkpoint + " continues it"));
+  }
+  if (out.stats.rank_mrays.size() > 1) {
+    std::string line;
+    for (size_t r = 0; r < out.stats.rank_mrays.size(); ++r) {
+      char b[48];
+      std::snprintf(b, sizeof b, "%s%zu: %.3f", r ? ", " : "", r, out.stats.rank_mrays[r]);
+      line += b;
+    }
+    log_line("Ranks: %zu, million rays per second by rank: %s", out.stats.rank_mrays.size(), line.c_str());
+  }
   if (progressive) {
     uint32_t spp_reached = 0;
     for (uint32_t n : out.film.n) spp_reached = std::max(spp_reached, n);
@@ -199,6 +295,7 @@ int run(int argc, char** argv) {
          " samples were non-finite (NaN or Inf radiance) and were dropped; the image lacks their light");
   }
   if (c.rejected_rays) log_line("Rejected %llu rays with a NaN/Inf origin or direction.", (unsigned long long)c.rejected_rays);
+  if (!root) return 0;
 
   if (!s.quiet) std::printf("[PathTracer] Saving to file: %s... ", s.output.c_str());
   if (ends_with(s.output, ".exr")) write_exr(s.output, out.image, cli.exr_pixel, exr_attributes(cli, out));
@@ -216,11 +313,12 @@ int run(int argc, char** argv) {
     else write_pfm(s.hdr_output, out.image);
     log_line("Saving HDR to file: %s... Done!", s.hdr_output.c_str());
   }
-  if (!s.stats_json.empty()) write_stats_json(s.stats_json, cli, out);
+  if (!s.stats_json.empty()) write_stats_json(s.stats_json, cli, out, cluster);
   if (!s.error_log.empty()) {
     write_file_atomic(s.error_log, csv, "error log");
     log_line("Saving error log to file: %s... Done!", s.error_log.c_str());
   }
+  if (control.stopped) return g_signal ? 128 + int(g_signal) : 1;
   log_line("Job completed.");
   return 0;
 }
@@ -228,17 +326,28 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+#ifdef PT_MPI
+  MpiCluster mpi(argc, argv);
+  Cluster* cluster = &mpi;
+  const std::string who = mpi.rank() == 0 ? "" : " (rank " + std::to_string(mpi.rank()) + ")";
+#else
+  Cluster* cluster = nullptr;
+  const std::string who;
+#endif
+  int rc = 1;
   try {
-    return run(argc, argv);
+    rc = run(argc, argv, cluster);
   } catch (const InputError& e) {
     std::fflush(stdout);
-    std::fprintf(stderr, "pathtracer: error: %s\n", e.what());
-    return 1;
+    std::fprintf(stderr, "pathtracer%s: error: %s\n", who.c_str(), e.what());
   } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "pathtracer: error: out of memory\n");
-    return 1;
+    std::fprintf(stderr, "pathtracer%s: error: out of memory\n", who.c_str());
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "pathtracer: error: %s\n", e.what());
-    return 1;
+    std::fprintf(stderr, "pathtracer%s: error: %s\n", who.c_str(), e.what());
   }
+#ifdef PT_MPI
+  // An error on one rank ends every rank (the others may wait in a collective).
+  if (rc != 0 && rc < 128) mpi.abort(rc);
+#endif
+  return rc;
 }

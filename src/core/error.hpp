@@ -34,6 +34,8 @@ void require_regular_file(const std::string& path);
 
 /// Warnings go to stderr with a common prefix; a sink is kept so tests can read them.
 void warn(const std::string& msg);
+/// Ranks other than 0 of an MPI job keep their warnings to themselves (rank 0 prints them once).
+void set_warnings_silent(bool silent);
 const std::string& warnings_so_far();
 void clear_warnings();
 

@@ -6,10 +6,12 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <type_traits>
 
 namespace pt {
 
@@ -213,14 +215,315 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
   }
 }
 
-RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass) {
+namespace {
+/// TraceCounters as a vector of its fields (for a reduction over ranks) and back.
+std::vector<uint64_t> counter_fields(const TraceCounters& c) {
+  std::vector<uint64_t> v = {c.camera_rays, c.bounce_rays, c.shadow_rays, c.nodes_visited, c.prim_tests, c.nonfinite_samples,
+                             c.rejected_rays};
+  for (uint64_t ns : c.stage_ns) v.push_back(ns);
+  return v;
+}
+TraceCounters counters_from(const std::vector<uint64_t>& v) {
+  TraceCounters c;
+  c.camera_rays = v[0];
+  c.bounce_rays = v[1];
+  c.shadow_rays = v[2];
+  c.nodes_visited = v[3];
+  c.prim_tests = v[4];
+  c.nonfinite_samples = v[5];
+  c.rejected_rays = v[6];
+  for (int i = 0; i < TraceCounters::kStageCount; ++i) c.stage_ns[i] = v[7 + size_t(i)];
+  return c;
+}
+
+/// The merge of one per-pixel array after a pass: the values of the pixels this rank rendered
+/// (owned), zero elsewhere, summed over ranks; pixels rendered by some rank (now) take the sum,
+/// the others keep their value (the same on every rank).
+template <class T>
+void merge_pixels(Cluster& cl, std::vector<T>& a, const std::vector<uint8_t>& owned, const std::vector<uint8_t>& now) {
+  if (a.empty()) return;
+  std::vector<T> buf(a.size(), T(0));
+  for (size_t p = 0; p < a.size(); ++p)
+    if (owned[p]) buf[p] = a[p];
+  if constexpr (std::is_same_v<T, uint8_t>) cl.max(buf);
+  else cl.sum(buf);
+  for (size_t p = 0; p < a.size(); ++p)
+    if (now[p]) a[p] = buf[p];
+}
+}  // namespace
+
+void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, ThreadCounters& tc,
+                           std::chrono::steady_clock::time_point t0, std::atomic<uint64_t>& rays_so_far, const ProgressFn& progress,
+                           const PassFn& on_pass, RenderControl* control) {
+  const int W = settings_.width, H = settings_.height;
+  LocalCluster local;
+  Cluster& cl = control && control->cluster ? *control->cluster : local;
+  const bool checkpointing = control && control->checkpoint;
+  const bool allocate = settings_.allocate_error;
+  Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
+  std::vector<uint8_t> done(film.pixels(), 0);
+  tbb::enumerable_thread_specific<WavefrontQueues> queues;
+  const uint32_t spp = uint32_t(settings_.spp);
+  // Samples taken and wanted per pixel (every mode but -a, whose batches stop pixels instead);
+  // the pixels of the tiles (-p) are the active ones, and with --allocate error share the budget.
+  const bool ranges = !settings_.adaptive;
+  std::vector<uint32_t> taken, target;
+  std::vector<uint8_t> active;
+  uint64_t active_pixels = 0;
+  if (ranges) {
+    taken.assign(film.pixels(), 0);
+    target.assign(film.pixels(), 0);
+    active.assign(film.pixels(), 0);
+    for (const Tile& t : tl)
+      for (int y = t.y0; y < t.y1; ++y)
+        for (int x = t.x0; x < t.x1; ++x) active[size_t(y) * size_t(W) + size_t(x)] = 1;
+    for (uint8_t a : active) active_pixels += a;
+  }
+  // Passes: a checkpointed render without --reference cuts its samples into passes of at most its
+  // checkpoint interval (pass ends are where checkpoints are taken). No cut changes the image:
+  // each pixel adds its samples in sample order, -a tests at the same batch boundaries, and a round
+  // of --allocate error is placed at its start.
+  const bool progressive = bool(on_pass) || checkpointing;
+  const double pass_cap = on_pass ? kMaxPassSeconds : std::max(1.0, control && control->checkpoint_every > 0 ? control->checkpoint_every : 60.0);
+  SampleSchedule schedule(spp, allocate, progressive, settings_.time_budget, pass_cap);
+  // --allocate error: a round's samples are placed at its start (allocate_samples); a pass that
+  // ends inside a round takes the same share of every pixel's samples of it, so a round's image
+  // does not depend on how it was split into passes.
+  uint32_t round_begin = 0, round_last = 0;  // the round in progress, [round_begin, round_last)
+  std::vector<uint32_t> round_from, round_to;
+  std::vector<uint8_t> tile_done(tl.size(), 0);
+  bool resume_pass = false;
+  uint32_t s0 = 0, s1 = 0;
+  double seconds_before = 0;
+  base_counters_ = TraceCounters{};
+  if (control && control->resume) {
+    const RenderState& st = *control->resume;
+    film = st.film;
+    if (ranges) {
+      taken = st.taken;
+      target = st.target;
+    }
+    done = st.done;
+    round_from = st.round_from;
+    round_to = st.round_to;
+    round_begin = st.round_begin;
+    round_last = st.round_last;
+    schedule.resume_at(st.schedule_end);
+    base_counters_ = st.counters;
+    seconds_before = st.seconds;
+    if (st.in_pass && st.tile_done.size() == tl.size()) {
+      resume_pass = true;
+      s0 = st.pass_s0;
+      s1 = st.pass_s1;
+      tile_done = st.tile_done;
+    }
+  }
+  // Progress without on_pass: tiles done over all rounds.
+  size_t progress_base = 0, progress_total = schedule.sweep_passes() * tl.size();
+  std::atomic<size_t> done_tiles{0};
+  // Tiles a rank takes at a time: 4 per thread, fewer when there are not 8 takes per rank in a
+  // pass (many ranks, small images), down to one.
+  const size_t chunk = std::max<size_t>(1, std::min(size_t(std::max(1, tbb::this_task_arena::max_concurrency())) * 4,
+                                                    tl.size() / (8 * size_t(std::max(1, cl.size())))));
+  // Samples [s0, s1) of every pixel; with --allocate error, a mean budget of s1 samples per pixel.
+  // Tiles of tile_done are skipped; false when a stop request ended the pass before every tile.
+  auto sweep = [&](uint32_t a0, uint32_t a1, bool targets_set) {
+    if (ranges && !targets_set && (!allocate || a1 <= schedule.pilot())) {
+      for (size_t p = 0; p < active.size(); ++p) target[p] = active[p] ? std::max(taken[p], a1) : 0;
+    } else if (allocate && !targets_set) {
+      if (a0 >= round_last) {  // a new round
+        StageTimer tm(tc.local(), TraceCounters::kAdaptive);
+        round_begin = a0;
+        round_last = schedule.round_end(a0);
+        round_from = taken;
+        const uint32_t most = uint32_t(std::min<uint64_t>(uint64_t(round_last) * kAllocateMaxFactor, uint64_t(1) << 31));
+        allocate_samples(film, active, taken, uint64_t(round_last) * active_pixels, most, round_to);
+      }
+      const uint64_t den = round_last - round_begin, num = std::min<uint64_t>(a1 - round_begin, den);
+      for (size_t p = 0; p < active.size(); ++p) target[p] = round_from[p] + uint32_t(uint64_t(round_to[p] - round_from[p]) * num / den);
+    }
+    std::vector<uint8_t> mine(tl.size(), 0);
+    done_tiles = 0;
+    cl.begin_pass(tl.size());
+    std::atomic<bool> stop_seen{false};
+    auto stop_requested = [&]() {
+      if (control && control->stop && control->stop->load()) stop_seen = true;
+      return stop_seen.load();
+    };
+    // One process: one loop over every tile (TBB balances it). Ranks: chunks of tiles taken from
+    // the shared counter as the rank gets through them.
+    const bool one = cl.size() == 1;
+    while (true) {
+      if (stop_requested()) break;
+      size_t first = 0;
+      const size_t n = one ? (first = 0, tl.size()) : cl.grab(chunk, first);
+      if (n == 0) break;
+      tbb::parallel_for(tbb::blocked_range<size_t>(first, first + n, 1), [&](const tbb::blocked_range<size_t>& r) {
+        TraceCounters& c = tc.local();
+        WavefrontQueues& q = queues.local();
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+          if (tile_done[i] || stop_requested()) continue;
+          const uint64_t before = c.rays();
+          if (ranges && settings_.wavefront) render_tile_targets(tl[i], target, taken, film, c, q);
+          else if (ranges) render_tile_path(tl[i], a0, a1, film, done, c, &target, &taken);
+          else if (settings_.wavefront) render_tile_adaptive(tl[i], a0, a1, film, done, c, q);
+          else render_tile_path(tl[i], a0, a1, film, done, c);
+          rays_so_far += c.rays() - before;
+          mine[i] = 1;
+          size_t d = ++done_tiles;
+          if (progress && !progressive) progress(progress_base + d, progress_total, rays_so_far.load());
+        }
+      });
+      if (one) break;
+    }
+    progress_base += tl.size();
+    if (cl.size() > 1) {
+      // Pixels this rank rendered, and pixels some rank rendered.
+      std::vector<uint8_t> now = mine;
+      cl.max(now);
+      std::vector<uint8_t> owned(film.pixels(), 0), any(film.pixels(), 0);
+      for (size_t i = 0; i < tl.size(); ++i) {
+        if (!now[i]) continue;
+        for (int y = tl[i].y0; y < tl[i].y1; ++y)
+          for (int x = tl[i].x0; x < tl[i].x1; ++x) {
+            const size_t p = size_t(y) * size_t(W) + size_t(x);
+            any[p] = 1;
+            owned[p] = mine[i];
+          }
+      }
+      for (auto* v : {&film.sum_r, &film.sum_g, &film.sum_b}) merge_pixels(cl, *v, owned, any);
+      if (film.moments) {
+        merge_pixels(cl, film.sum_y, owned, any);
+        merge_pixels(cl, film.sum_y2, owned, any);
+      }
+      for (auto* v : {&film.sum_r2, &film.sum_g2, &film.sum_b2}) merge_pixels(cl, *v, owned, any);
+      merge_pixels(cl, film.n, owned, any);
+      merge_pixels(cl, taken, owned, any);
+      merge_pixels(cl, done, owned, any);
+      mine = now;
+    }
+    for (size_t i = 0; i < tl.size(); ++i) tile_done[i] |= mine[i];
+    std::vector<uint8_t> stop{uint8_t(stop_seen.load())};
+    cl.max(stop);
+    bool all = true;
+    for (uint8_t d : tile_done) all = all && d;
+    return all || !stop[0];
+  };
+  auto mean_image = [&](RgbImage& img) {
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) img.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
+  };
+  auto counters_now = [&]() {
+    std::vector<uint64_t> v = counter_fields(merge(tc));
+    cl.sum(v);
+    TraceCounters c = counters_from(v);
+    c += base_counters_;
+    return c;
+  };
+  auto last_checkpoint = std::chrono::steady_clock::now();
+  // Rank 0 writes the state; in_pass: the pass [a0, a1) stopped with tile_done's tiles done.
+  auto take_checkpoint = [&](bool in_pass, uint32_t a0, uint32_t a1) {
+    const TraceCounters c = counters_now();  // collective
+    if (cl.rank() != 0) return;
+    RenderState st;
+    st.key = control->key;
+    st.schedule_end = schedule.end();
+    st.in_pass = in_pass;
+    st.pass_s0 = a0;
+    st.pass_s1 = a1;
+    if (in_pass) st.tile_done = tile_done;
+    st.round_begin = round_begin;
+    st.round_last = round_last;
+    st.film = film;
+    st.taken = taken;
+    st.target = target;
+    st.round_from = round_from;
+    st.round_to = round_to;
+    st.done = done;
+    st.counters = c;
+    st.seconds = seconds_before + seconds_since(t0);
+    control->checkpoint(st);
+    last_checkpoint = std::chrono::steady_clock::now();
+  };
+  double per_sample = 0;
+  bool stopped = false;
+  while (true) {
+    bool targets_set = false;
+    if (resume_pass) {
+      resume_pass = false;
+      targets_set = true;  // the stopped pass's targets are in the state
+    } else {
+      // Rank 0 decides the pass (its clock alone rules --time and the pass lengths).
+      std::vector<uint64_t> d(3, 0);
+      if (cl.rank() == 0) d[0] = schedule.next(per_sample, seconds_before + seconds_since(t0), s0, s1) ? 1 : 0;
+      d[1] = s0;
+      d[2] = s1;
+      cl.broadcast(d);
+      if (!d[0]) break;
+      s0 = uint32_t(d[1]);
+      s1 = uint32_t(d[2]);
+      if (cl.rank() != 0) schedule.resume_at(s1);
+      std::fill(tile_done.begin(), tile_done.end(), uint8_t(0));
+    }
+    const auto tp = std::chrono::steady_clock::now();
+    const bool complete = sweep(s0, s1, targets_set);
+    per_sample = seconds_since(tp) / double(std::max<uint32_t>(1, s1 - s0));
+    if (!complete) {
+      if (checkpointing) take_checkpoint(true, s0, s1);
+      stopped = true;
+      break;
+    }
+    std::vector<uint64_t> due{0};
+    if (cl.rank() == 0) due[0] = checkpointing && seconds_since(last_checkpoint) >= (control->checkpoint_every > 0 ? control->checkpoint_every : 60.0);
+    cl.broadcast(due);
+    if (due[0]) take_checkpoint(false, s0, s1);
+    if (!on_pass) {
+      if (progress && progressive) progress(size_t(s1), size_t(spp), rays_so_far.load());
+      continue;
+    }
+    mean_image(out.image);
+    PassReport rep;
+    rep.seconds = seconds_since(t0);
+    rep.spp = s1;
+    rep.rays = merge(tc).rays();
+    size_t nd = 0;
+    for (uint8_t d : done) nd += d;
+    rep.converged = settings_.adaptive ? double(nd) / double(done.size()) : 0.0;
+    if (progress) progress(size_t(s1), size_t(spp), rays_so_far.load());
+    std::vector<uint64_t> go{on_pass(rep, out.image) ? 1u : 0u};
+    cl.broadcast(go);
+    if (!go[0]) break;
+    if (settings_.adaptive && nd == done.size()) break;
+  }
+  if (control) control->stopped = stopped;
+  mean_image(out.image);
+  for (uint32_t k : film.n) out.stats.samples += k;
+  if (settings_.adaptive || allocate) {
+    // -a: samples over -s; --allocate error: over the most any pixel took.
+    uint32_t most = 1;
+    if (allocate)
+      for (uint32_t k : film.n) most = std::max(most, k);
+    const float scale = 1.f / float(allocate ? most : uint32_t(settings_.spp));
+    out.has_rate = true;
+    out.rate = RgbImage(W, H);
+    for (int y = 0; y < H; ++y)
+      for (int x = 0; x < W; ++x) out.rate.at(x, y) = rate_colour(float(film.n[size_t(y) * size_t(W) + size_t(x)]) * scale);
+  }
+  out.film = std::move(film);
+  // The counters: of every rank, and of the runs before a resume.
+  const double mine_rays = double(merge(tc).rays()), mine_seconds = seconds_since(t0);
+  out.stats.rank_mrays = cl.gather(mine_seconds > 0 ? mine_rays / mine_seconds / 1e6 : 0.0);
+  base_counters_ = counters_now();
+}
+
+RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass, RenderControl* control) {
   RenderOutput out;
   out.stats = stats_;
   const int W = settings_.width, H = settings_.height;
   out.image = RgbImage(W, H);
   const std::vector<Tile> tl = tiles();
   ThreadCounters tc;
-  std::atomic<size_t> done{0}, done_tiles{0};
+  std::atomic<size_t> done{0};
   // Rays so far for the progress line: each thread adds its tile's count once per tile (no atomics
   // in the hot loop).
   std::atomic<uint64_t> rays_so_far{0};
@@ -239,109 +542,13 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass)
       }
     });
     if (settings_.mode == RenderMode::BvhCost) bvh_cost_map(cost, out.image);
+    out.stats.counters = merge(tc);
+    out.stats.rank_mrays = {0.0};
   } else {
-    const bool allocate = settings_.allocate_error;
-    Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
-    std::vector<uint8_t> done(film.pixels(), 0);
-    tbb::enumerable_thread_specific<WavefrontQueues> queues;
-    const uint32_t spp = uint32_t(settings_.spp);
-    // Samples taken and wanted per pixel (every mode but -a, whose batches stop pixels instead);
-    // the pixels of the tiles (-p) are the active ones, and with --allocate error share the budget.
-    const bool ranges = !settings_.adaptive;
-    std::vector<uint32_t> taken, target;
-    std::vector<uint8_t> active;
-    uint64_t active_pixels = 0;
-    if (ranges) {
-      taken.assign(film.pixels(), 0);
-      target.assign(film.pixels(), 0);
-      active.assign(film.pixels(), 0);
-      for (const Tile& t : tl)
-        for (int y = t.y0; y < t.y1; ++y)
-          for (int x = t.x0; x < t.x1; ++x) active[size_t(y) * size_t(W) + size_t(x)] = 1;
-      for (uint8_t a : active) active_pixels += a;
-    }
-    // --allocate error: a round's samples are placed at its start (allocate_samples); a pass that
-    // ends inside a round takes the same share of every pixel's samples of it, so a round's image
-    // does not depend on how it was split into passes.
-    SampleSchedule schedule(spp, allocate, bool(on_pass), settings_.time_budget);
-    uint32_t round_begin = 0, round_last = 0;  // the round in progress, [round_begin, round_last)
-    std::vector<uint32_t> round_from, round_to;
-    // Progress without on_pass: tiles done over all rounds.
-    size_t progress_base = 0, progress_total = schedule.sweep_passes() * tl.size();
-    // Samples [s0, s1) of every pixel; with --allocate error, a mean budget of s1 samples per pixel.
-    auto sweep = [&](uint32_t s0, uint32_t s1) {
-      if (ranges && (!allocate || s1 <= schedule.pilot())) {
-        for (size_t p = 0; p < active.size(); ++p) target[p] = active[p] ? std::max(taken[p], s1) : 0;
-      } else if (allocate) {
-        if (s0 >= round_last) {  // a new round
-          StageTimer tm(tc.local(), TraceCounters::kAdaptive);
-          round_begin = s0;
-          round_last = schedule.round_end(s0);
-          round_from = taken;
-          const uint32_t most = uint32_t(std::min<uint64_t>(uint64_t(round_last) * kAllocateMaxFactor, uint64_t(1) << 31));
-          allocate_samples(film, active, taken, uint64_t(round_last) * active_pixels, most, round_to);
-        }
-        const uint64_t den = round_last - round_begin, num = std::min<uint64_t>(s1 - round_begin, den);
-        for (size_t p = 0; p < active.size(); ++p)
-          target[p] = round_from[p] + uint32_t(uint64_t(round_to[p] - round_from[p]) * num / den);
-      }
-      done_tiles = 0;
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
-        TraceCounters& c = tc.local();
-        WavefrontQueues& q = queues.local();
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-          const uint64_t before = c.rays();
-          if (ranges && settings_.wavefront) render_tile_targets(tl[i], target, taken, film, c, q);
-          else if (ranges) render_tile_path(tl[i], s0, s1, film, done, c, &target, &taken);
-          else if (settings_.wavefront) render_tile_adaptive(tl[i], s0, s1, film, done, c, q);
-          else render_tile_path(tl[i], s0, s1, film, done, c);
-          tile_rays(c, before);
-          size_t d = ++done_tiles;
-          if (progress && !on_pass) progress(progress_base + d, progress_total, rays_so_far.load());
-        }
-      });
-      progress_base += tl.size();
-    };
-    auto mean_image = [&](RgbImage& img) {
-      for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) img.at(x, y) = film.mean(uint32_t(y) * uint32_t(W) + uint32_t(x));
-    };
-    uint32_t s0 = 0, s1 = 0;
-    double per_sample = 0;
-    while (schedule.next(per_sample, seconds_since(t0), s0, s1)) {
-      const auto tp = std::chrono::steady_clock::now();
-      sweep(s0, s1);
-      per_sample = seconds_since(tp) / double(s1 - s0);
-      if (!on_pass) continue;
-      mean_image(out.image);
-      PassReport rep;
-      rep.seconds = seconds_since(t0);
-      rep.spp = s1;
-      rep.rays = merge(tc).rays();
-      size_t nd = 0;
-      for (uint8_t d : done) nd += d;
-      rep.converged = settings_.adaptive ? double(nd) / double(done.size()) : 0.0;
-      if (progress) progress(size_t(s1), size_t(spp), rays_so_far.load());
-      if (!on_pass(rep, out.image)) break;
-      if (settings_.adaptive && nd == done.size()) break;
-    }
-    mean_image(out.image);
-    for (uint32_t k : film.n) out.stats.samples += k;
-    if (settings_.adaptive || allocate) {
-      // -a: samples over -s; --allocate error: over the most any pixel took.
-      uint32_t most = 1;
-      if (allocate)
-        for (uint32_t k : film.n) most = std::max(most, k);
-      const float scale = 1.f / float(allocate ? most : uint32_t(settings_.spp));
-      out.has_rate = true;
-      out.rate = RgbImage(W, H);
-      for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) out.rate.at(x, y) = rate_colour(float(film.n[size_t(y) * size_t(W) + size_t(x)]) * scale);
-    }
-    out.film = std::move(film);
+    render_path(out, tl, tc, t0, rays_so_far, progress, on_pass, control);
+    out.stats.counters = base_counters_;
   }
   out.stats.render_seconds = seconds_since(t0);
-  out.stats.counters = merge(tc);
   out.stats.incoherent = settings_.wavefront && settings_.mode == RenderMode::Path ? incoherent_kernels(*accel_) : "loop";
   return out;
 }

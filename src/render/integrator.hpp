@@ -4,11 +4,16 @@
 #include "accel/bvh4.hpp"
 #include "accel/accel.hpp"
 #include "core/image.hpp"
+#include "render/checkpoint.hpp"
+#include "render/cluster.hpp"
 #include "render/film.hpp"
 #include "render/schedule.hpp"
 #include "render/stage_resources.hpp"
 #include "render/stages.hpp"
 
+#include <atomic>
+#include <chrono>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -21,6 +26,7 @@ struct RenderStats {
   uint64_t samples = 0;
   std::string kernels;  ///< the stages and kernels chosen, for the log
   std::string incoherent;  ///< the incoherent-ray kernel that ran (the tuned choice at the end, with --streams tuned)
+  std::vector<double> rank_mrays;  ///< million rays per second of each rank (one entry without MPI)
 };
 
 struct RenderOutput {
@@ -44,6 +50,20 @@ struct PassReport {
 /// Called after each progressive pass with the image so far; return false to stop there.
 using PassFn = std::function<bool(const PassReport&, const RgbImage&)>;
 
+/// What a render is told beyond its settings: the ranks it shares the work with, a stop request,
+/// checkpoints to take and a state to resume from.
+struct RenderControl {
+  Cluster* cluster = nullptr;               ///< null: this process alone
+  const std::atomic<bool>* stop = nullptr;  ///< once set (SIGINT, SIGTERM), no tile is started
+  double checkpoint_every = 60;             ///< seconds between checkpoints (at pass ends)
+  /// Called on rank 0 with the state to write: at pass ends every checkpoint_every seconds, and
+  /// when a stop request ended the render. Unset: no checkpoints.
+  std::function<void(const RenderState&)> checkpoint;
+  const RenderState* resume = nullptr;      ///< continue from this state
+  uint64_t key = 0;                         ///< checkpoint_key, stored in every state
+  bool stopped = false;                     ///< out: a stop request ended the render early
+};
+
 /// One thread's queues, reused from tile to tile (no allocation or page faults in the loop).
 struct WavefrontQueues {
   PathQueue paths;
@@ -61,7 +81,8 @@ class Renderer {
   /// same image for the same samples: each pixel adds its samples in sample order either way.
   /// With --allocate error the passes are rounds of a mean budget (uniform up to the pilot,
   /// allocate_samples after it); without on_pass the rounds double from the pilot to -s.
-  RenderOutput render(const ProgressFn& progress = {}, const PassFn& on_pass = {});
+  /// control: ranks, stop requests, checkpoints, resume (RenderControl); null for one process.
+  RenderOutput render(const ProgressFn& progress = {}, const PassFn& on_pass = {}, RenderControl* control = nullptr);
   const StageContext& context() const { return ctx_; }
   const Camera& camera() const { return res_.camera(); }
   const Bvh4& bvh() const { return res_.bvh(); }
@@ -98,6 +119,10 @@ class Renderer {
   /// The stage loop over the generated paths in q (intersect, shade, shadow, roulette until no ray
   /// is left), then accumulate.
   void trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) const;
+  /// render()'s path-tracing modes: the passes of the schedule, each pass's tiles handed out by
+  /// the cluster, the film merged at its end, checkpoints between passes.
+  void render_path(RenderOutput& out, const std::vector<Tile>& tl, ThreadCounters& tc, std::chrono::steady_clock::time_point t0,
+                   std::atomic<uint64_t>& rays_so_far, const ProgressFn& progress, const PassFn& on_pass, RenderControl* control);
 
   StageResources res_;
   const Scene& scene_;
@@ -105,6 +130,7 @@ class Renderer {
   const StageContext& ctx_;
   const Accel* accel_;
   RenderStats stats_;
+  TraceCounters base_counters_;  ///< render_path: the counters of the whole render (all ranks, runs before a resume)
 };
 
 }  // namespace pt

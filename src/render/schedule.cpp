@@ -13,8 +13,9 @@ std::vector<Tile> make_tiles(int x0, int y0, int x1, int y1, int size) {
   return out;
 }
 
-SampleSchedule::SampleSchedule(uint32_t spp, bool allocate, bool progressive, double time_budget)
-    : spp_(spp), pilot_(std::min(spp, kAllocatePilot)), allocate_(allocate), progressive_(progressive), time_budget_(time_budget) {}
+SampleSchedule::SampleSchedule(uint32_t spp, bool allocate, bool progressive, double time_budget, double pass_cap)
+    : spp_(spp), pilot_(std::min(spp, kAllocatePilot)), allocate_(allocate), progressive_(progressive), time_budget_(time_budget),
+      pass_cap_(pass_cap) {}
 
 uint32_t SampleSchedule::round_end(uint32_t s) const {
   uint32_t b = pilot_;
@@ -40,7 +41,7 @@ bool SampleSchedule::next(double seconds_per_sample, double elapsed, uint32_t& s
     // Passes do not cross rounds, nor the end of the uniform pilot.
     if (allocate_) s1 = std::min(s1, round_end(end_));
     if (end_ > 0) {
-      double cap = kMaxPassSeconds;
+      double cap = pass_cap_;
       if (time_budget_ > 0) cap = std::min(cap, time_budget_ - elapsed);
       const uint32_t most = uint32_t(std::max(1.0, cap / std::max(seconds_per_sample, 1e-9)));
       s1 = std::min(s1, end_ + most);

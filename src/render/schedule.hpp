@@ -30,7 +30,12 @@ inline constexpr double kMaxPassSeconds = 2.0;
 ///   no pass starts once --time has run out.
 class SampleSchedule {
  public:
-  SampleSchedule(uint32_t spp, bool allocate, bool progressive, double time_budget);
+  /// pass_cap: the seconds a progressive pass may take (kMaxPassSeconds; a checkpointed render
+  /// without --reference passes its checkpoint interval).
+  SampleSchedule(uint32_t spp, bool allocate, bool progressive, double time_budget, double pass_cap = kMaxPassSeconds);
+  /// Continue after `end` samples (a resumed render).
+  void resume_at(uint32_t end) { end_ = end; }
+  uint32_t end() const { return end_; }
   /// The next pass [s0, s1); false when the render is done. seconds_per_sample: what one sample
   /// per pixel took in the last pass (ignored before the first); elapsed: seconds since the render
   /// started.
@@ -45,7 +50,7 @@ class SampleSchedule {
  private:
   uint32_t spp_, pilot_;
   bool allocate_, progressive_;
-  double time_budget_;
+  double time_budget_, pass_cap_;
   uint32_t end_ = 0;  ///< samples (mean budget) covered by the passes so far
 };
 

@@ -66,6 +66,8 @@ struct RenderSettings {
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;
+  std::string checkpoint, resume;  ///< --checkpoint FILE, --resume FILE
+  double checkpoint_every = 60;    ///< --checkpoint-every SECONDS
   double time_budget = 0;      ///< --time seconds (0: none)
   double target_error = 0;     ///< --target-error relMSE (0: none)
   bool quiet = false;

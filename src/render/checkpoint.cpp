@@ -1,0 +1,151 @@
+#include "render/checkpoint.hpp"
+
+#include "core/error.hpp"
+#include "render/error_metrics.hpp"
+
+#include <cstring>
+
+namespace pt {
+
+namespace {
+
+constexpr uint64_t kAnyLength = ~uint64_t(0);
+constexpr char kMagic[8] = {'P', 'T', 'C', 'K', 'P', 'T', '0', '1'};
+
+uint64_t fnv1a(const char* p, size_t n, uint64_t h = 1469598103934665603ULL) {
+  for (size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(p[i])) * 1099511628211ULL;
+  return h;
+}
+
+class Writer {
+ public:
+  template <class T>
+  void put(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    out.append(reinterpret_cast<const char*>(&v), sizeof v);
+  }
+  template <class T>
+  void put(const std::vector<T>& v) {
+    put(uint64_t(v.size()));
+    out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+  std::string out;
+};
+
+class Reader {
+ public:
+  Reader(const std::string& b, const std::string& name) : b_(b), name_(name) {}
+  template <class T>
+  void get(T& v) {
+    need(sizeof v);
+    std::memcpy(&v, b_.data() + pos_, sizeof v);
+    pos_ += sizeof v;
+  }
+  template <class T>
+  void get(std::vector<T>& v, uint64_t expect) {
+    uint64_t n = 0;
+    get(n);
+    if (n > b_.size()) throw InputError(name_ + ": checkpoint is cut short (an array of " + std::to_string(n) + " values)");
+    if (expect != kAnyLength && n != expect && !(n == 0 && allow_empty_))
+      throw InputError(name_ + ": checkpoint holds an array of " + std::to_string(n) + " values where " + std::to_string(expect) +
+                       " belong: it is not of this image");
+    need(n * sizeof(T));
+    v.resize(n);
+    std::memcpy(v.data(), b_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+  }
+  bool allow_empty_ = true;
+
+ private:
+  void need(size_t n) {
+    if (pos_ + n > b_.size()) throw InputError(name_ + ": checkpoint is cut short (" + std::to_string(b_.size()) + " bytes)");
+  }
+  const std::string& b_;
+  const std::string& name_;
+  size_t pos_ = 0;
+};
+
+}  // namespace
+
+std::string RenderState::serialize() const {
+  Writer w;
+  w.out.append(kMagic, sizeof kMagic);
+  w.put(key);
+  w.put(int32_t(film.width));
+  w.put(int32_t(film.height));
+  w.put(uint8_t(film.moments));
+  w.put(uint8_t(film.rgb_moments));
+  w.put(schedule_end);
+  w.put(uint8_t(in_pass));
+  w.put(pass_s0);
+  w.put(pass_s1);
+  w.put(round_begin);
+  w.put(round_last);
+  w.put(counters);
+  w.put(seconds);
+  w.put(tile_done);
+  for (const auto* v : {&film.sum_r, &film.sum_g, &film.sum_b, &film.sum_y, &film.sum_y2, &film.sum_r2, &film.sum_g2, &film.sum_b2})
+    w.put(*v);
+  w.put(film.n);
+  w.put(taken);
+  w.put(target);
+  w.put(round_from);
+  w.put(round_to);
+  w.put(done);
+  w.put(fnv1a(w.out.data(), w.out.size()));
+  return w.out;
+}
+
+RenderState RenderState::parse(const std::string& bytes, const std::string& name) {
+  if (bytes.size() < sizeof kMagic + 8 || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+    throw InputError(name + ": not a pathtracer checkpoint (no PTCKPT01 header)");
+  uint64_t sum = 0;
+  std::memcpy(&sum, bytes.data() + bytes.size() - 8, 8);
+  if (fnv1a(bytes.data(), bytes.size() - 8) != sum)
+    throw InputError(name + ": checkpoint is corrupted or cut short (its checksum does not match)");
+  const std::string body = bytes.substr(sizeof kMagic, bytes.size() - sizeof kMagic - 8);
+  Reader r(body, name);
+  RenderState s;
+  int32_t w = 0, h = 0;
+  uint8_t moments = 0, rgb = 0, in_pass = 0;
+  r.get(s.key);
+  r.get(w);
+  r.get(h);
+  r.get(moments);
+  r.get(rgb);
+  if (w <= 0 || h <= 0 || int64_t(w) * h > (int64_t(1) << 31)) throw InputError(name + ": checkpoint has an impossible image size");
+  s.film = Film(w, h, moments != 0, rgb != 0);
+  const uint64_t np = uint64_t(w) * uint64_t(h);
+  r.get(s.schedule_end);
+  r.get(in_pass);
+  s.in_pass = in_pass != 0;
+  r.get(s.pass_s0);
+  r.get(s.pass_s1);
+  r.get(s.round_begin);
+  r.get(s.round_last);
+  r.get(s.counters);
+  r.get(s.seconds);
+  r.get(s.tile_done, kAnyLength);
+  for (auto* v : {&s.film.sum_r, &s.film.sum_g, &s.film.sum_b, &s.film.sum_y, &s.film.sum_y2, &s.film.sum_r2, &s.film.sum_g2,
+                  &s.film.sum_b2})
+    r.get(*v, v->empty() ? 0 : np);
+  r.get(s.film.n, np);
+  r.get(s.taken, np);
+  r.get(s.target, np);
+  r.get(s.round_from, np);
+  r.get(s.round_to, np);
+  r.get(s.done, np);
+  return s;
+}
+
+uint64_t checkpoint_key(const std::string& scene_bytes, const RenderSettings& s) {
+  // The reference key covers the scene and the image-changing settings; -a's and the sampling
+  // choices it leaves out join here.
+  char more[256];
+  std::snprintf(more, sizeof more, "a%d:%d:%g alloc%d fr%d ms%d streams-free", int(s.adaptive), s.batch, double(s.tolerance),
+                int(s.allocate_error), int(s.filter), int(s.microfacet_sampling));
+  const std::string k = reference_cache_key(scene_bytes, s) + more;
+  return fnv1a(k.data(), k.size());
+}
+
+}  // namespace pt

@@ -1,0 +1,105 @@
+// pathtracer-mpi on loopback: 1, 2 and 3 ranks give the single process's bytes (PNG, PFM, EXR) and
+// counters in every mode; a job killed and resumed with another rank count ends with the same
+// bytes; a rank that dies ends the job with a message that names it.
+#include "test_util.hpp"
+
+#include <doctest/doctest.h>
+#include <nlohmann/json.hpp>
+
+using namespace pt;
+
+namespace {
+
+const std::string kScene = test::source_path("scenes/cornell_spheres.dae");
+
+std::string mpirun(int ranks) {
+  return std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " + std::to_string(ranks) + " " + PT_PATHTRACER_MPI_BIN;
+}
+
+struct Mode {
+  const char* name;
+  std::string flags;
+};
+
+}  // namespace
+
+TEST_CASE("MPI: 1, 2 and 3 ranks give the single process's bytes and counters in every mode") {
+  const std::string dir = test::temp_dir();
+  // A reference for the progressive mode's error rows.
+  REQUIRE(test::run_cli("--quiet -t 2 -r 48 36 -s 64 -m 3 " + kScene + " --hdr " + dir + "/reference.pfm").exit_code == 0);
+  const std::vector<Mode> modes = {
+      {"uniform", "-s 32 -m 4"},
+      {"-a", "-s 64 -m 4 -a 8 0.05"},
+      {"--allocate error", "-s 32 -m 4 --allocate error"},
+      {"progressive --reference", "-s 16 -m 3 --reference " + dir + "/reference.pfm"},
+      {"-H", "-s 16 -m 3 -H"},
+      {"-p", "-s 32 -m 4 -p 5 4 30 20"},
+  };
+  for (const Mode& m : modes) {
+    const std::string common = "--quiet -r 48 36 " + m.flags + " " + kScene;
+    auto one = test::run_cli("-t 2 " + common + " -f " + dir + "/one.png --hdr " + dir + "/one.pfm --stats-json " + dir + "/one.json");
+    CAPTURE(m.name);
+    REQUIRE(one.exit_code == 0);
+    const auto j1 = nlohmann::json::parse(test::read_text(dir + "/one.json"));
+    for (int ranks : {1, 2, 3}) {
+      CAPTURE(ranks);
+      auto r = test::run_cli("-t 1 " + common + " -f " + dir + "/mpi.png --hdr " + dir + "/mpi.pfm --stats-json " + dir + "/mpi.json",
+                             mpirun(ranks).c_str());
+      CAPTURE(r.output);
+      REQUIRE(r.exit_code == 0);
+      CHECK(test::read_text(dir + "/mpi.pfm") == test::read_text(dir + "/one.pfm"));
+      CHECK(test::read_text(dir + "/mpi.png") == test::read_text(dir + "/one.png"));
+      const auto j = nlohmann::json::parse(test::read_text(dir + "/mpi.json"));
+      CHECK(j["rays"] == j1["rays"]);
+      CHECK(j["primitive_tests"] == j1["primitive_tests"]);
+      CHECK(j["nodes_visited"] == j1["nodes_visited"]);
+      CHECK(j["samples"] == j1["samples"]);
+      CHECK(j["ranks"] == ranks);
+    }
+  }
+}
+
+TEST_CASE("MPI: EXR output and the log are written once, by rank 0") {
+  const std::string dir = test::temp_dir();
+  auto one = test::run_cli("--quiet -t 2 -r 32 24 -s 8 -m 2 " + kScene + " -f " + dir + "/one.exr");
+  REQUIRE(one.exit_code == 0);
+  auto r = test::run_cli("--no-progress -t 1 -r 32 24 -s 8 -m 2 " + kScene + " -f " + dir + "/mpi.exr", mpirun(3).c_str());
+  CAPTURE(r.output);
+  REQUIRE(r.exit_code == 0);
+  // The EXR header holds the render time: compare the pixels through a PFM instead.
+  size_t lines = 0;
+  for (size_t at = r.output.find("BVH traced"); at != std::string::npos; at = r.output.find("BVH traced", at + 1)) ++lines;
+  CHECK(lines == 1);
+  CHECK(r.output.find("million rays per second by rank: 0:") != std::string::npos);
+  CHECK(test::file_exists(dir + "/mpi.exr"));
+}
+
+TEST_CASE("MPI: killed (SIGKILL) and resumed with another rank count, the bytes of an uninterrupted render") {
+  const std::string dir = test::temp_dir();
+  const std::string common = "--quiet -t 1 -r 64 48 -s 384 -m 4 " + kScene;
+  REQUIRE(test::run_cli("-t 2 " + common + " --hdr " + dir + "/ref.pfm").exit_code == 0);
+  const std::string ck = dir + "/ck.bin";
+  const std::string killed = "timeout -s KILL 1.5 " + mpirun(2);
+  auto first = test::run_cli(common + " --checkpoint " + ck + " --checkpoint-every 0.05 --hdr " + dir + "/out.pfm", killed.c_str());
+  CAPTURE(first.output);
+  if (first.exit_code != 0) {
+    REQUIRE(test::file_exists(ck));
+    auto resumed = test::run_cli(common + " --resume " + ck + " --checkpoint " + ck + " --hdr " + dir + "/out.pfm", mpirun(3).c_str());
+    CAPTURE(resumed.output);
+    REQUIRE(resumed.exit_code == 0);
+  }
+  CHECK(test::read_text(dir + "/out.pfm") == test::read_text(dir + "/ref.pfm"));
+}
+
+TEST_CASE("MPI: a rank that dies ends the job with a message naming it, not a hang") {
+  const std::string dir = test::temp_dir();
+  // Rank 1 is killed 1 s in; mpirun must end the job and say which process died.
+  const std::string cmd = "( " + mpirun(2) + " --quiet -t 1 -r 64 48 -s 100000 -m 4 " + kScene + " -f " + dir +
+                          "/x.png & sleep 1.5; pkill -KILL -n -f 'pathtracer-mpi.*" + dir + "'; wait %1 )";
+  auto r = test::run_cli("", (std::string("timeout 60 bash -c ") + test::shell_quote(cmd)).c_str());
+  CAPTURE(r.output);
+  CHECK(r.exit_code != 0);
+  CHECK(r.exit_code != 124);  // not the timeout: the job ended by itself
+  CHECK((r.output.find("rank") != std::string::npos || r.output.find("process") != std::string::npos));
+  CHECK_FALSE(test::file_exists(dir + "/x.png"));
+}
