@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include <atomic>
+#include <chrono>
 #include <cctype>
 #include <csignal>
 #include <cstdio>
@@ -239,8 +240,11 @@ int run(int argc, char** argv, Cluster* cluster) {
   }
   if (!s.checkpoint.empty())
     control.checkpoint = [&](const RenderState& st) {
-      write_file_atomic(s.checkpoint, st.serialize(), "checkpoint");
-      log_line("Checkpoint written: %s (%.1f s of rendering)", s.checkpoint.c_str(), st.seconds);
+      const auto tw = std::chrono::steady_clock::now();
+      const std::string bytes = st.serialize();
+      write_file_atomic(s.checkpoint, bytes, "checkpoint");
+      log_line("Checkpoint written: %s (%.1f s of rendering; %zu bytes in %.1f ms)", s.checkpoint.c_str(), st.seconds, bytes.size(),
+               1e3 * seconds_since(tw));
     };
   RenderOutput out = renderer.render([&](size_t d, size_t t, uint64_t rays) { prog.update(d, t, rays); }, on_pass, &control);
   prog.finish();

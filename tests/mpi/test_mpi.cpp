@@ -13,7 +13,7 @@ namespace {
 const std::string kScene = test::source_path("scenes/cornell_spheres.dae");
 
 std::string mpirun(int ranks) {
-  return std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " + std::to_string(ranks) + " " + PT_PATHTRACER_MPI_BIN;
+  return std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe --mca btl_vader_single_copy_mechanism none -np " + std::to_string(ranks) + " " + PT_PATHTRACER_MPI_BIN;
 }
 
 struct Mode {
