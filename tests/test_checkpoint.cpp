@@ -65,7 +65,7 @@ TEST_CASE("checkpoint: a render killed at random moments and resumed gives the u
 
 TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is done, exits 143; --resume with -t 1 finishes it") {
   const std::string dir = test::temp_dir();
-  const std::string common = "-t 2 -r 64 48 -s 2048 -m 4 " + kScene;
+  const std::string common = "-t 2 -r 64 48 -s 1024 -m 4 " + kScene;
   auto ref = test::run_cli("--quiet " + common + " --hdr " + dir + "/ref.pfm -f " + dir + "/ref.png");
   REQUIRE(ref.exit_code == 0);
   const std::string bin = std::string("timeout --preserve-status -s TERM 0.5 ") + PT_PATHTRACER_BIN;
@@ -77,7 +77,7 @@ TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is don
   CHECK(test::file_exists(dir + "/ck.bin"));
   CHECK(test::file_exists(dir + "/part.png"));
   CHECK(test::read_text(dir + "/part.pfm") != test::read_text(dir + "/ref.pfm"));
-  auto done = test::run_cli("--quiet -t 1 -r 64 48 -s 2048 -m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
+  auto done = test::run_cli("--quiet -t 1 -r 64 48 -s 1024 -m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
                             dir + "/out.png");
   CAPTURE(done.output);
   REQUIRE(done.exit_code == 0);
@@ -110,6 +110,9 @@ TEST_CASE("checkpoint: corrupted, cut, foreign and mismatched checkpoints are re
   test::write_text(dir + "/foreign.bin", "not a checkpoint at all, just text");
   refused(dir + "/foreign.bin", common, "not a pathtracer checkpoint");
   refused(ck, "--quiet -t 2 -r 32 24 -s 32 -m 2 " + kScene, "another scene or other settings");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -p 0 0 8 8 " + kScene, "another scene or other settings");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -a 8 0.05 " + kScene, "another scene or other settings");
+  refused(ck, "--quiet -t 2 -r 40 24 -s 16 -m 2 " + kScene, "another scene or other settings");
   refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 " + test::shared_scene("sky/CBspheres_lambertian.dae"), "another scene or other settings");
   CHECK(test::read_text(ck) == good);
   refused(dir + "/none.bin", common, "none.bin");

@@ -151,3 +151,29 @@ TEST_CASE("ray streams (bounce rays, light samples, hemisphere probes) leave the
     }
   }
 }
+
+TEST_CASE("--accel sah, median, mean and none give the same film; none tests every primitive and visits no node") {
+  for (const char* f : {"meshedit/cow.dae", "sky/CBspheres_lambertian.dae"}) {
+    CAPTURE(f);
+    Scene scene = load_dae(test::shared_scene(f));
+    RenderSettings s = kernel_test_settings();
+    s.width = 16;
+    s.height = 12;
+    const RenderOutput sah = Renderer(scene, s).render();
+    for (AccelChoice a : {AccelChoice::Median, AccelChoice::Mean, AccelChoice::None}) {
+      CAPTURE(int(a));
+      s.accel = a;
+      const RenderOutput o = Renderer(scene, s).render();
+      CHECK(film_differences(o, sah) == 0);
+      CHECK(o.stats.counters.rays() == sah.stats.counters.rays());
+      if (a == AccelChoice::None) {
+        CHECK(o.stats.counters.nodes_visited == 0);
+        // Every ray tests every triangle (padded to packs of 4) and every sphere, shadow rays up to
+        // their first hit.
+        CHECK(o.stats.counters.prim_tests > 4 * sah.stats.counters.prim_tests);
+      } else {
+        CHECK(o.stats.counters.nodes_visited > 0);
+      }
+    }
+  }
+}

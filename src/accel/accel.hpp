@@ -1,6 +1,7 @@
 #pragma once
 // Accel: the scene's ray queries (closest hit, any hit; one ray, packets, streams) with kernels
 // bound once from what the tree holds. The one face of accel/ that render/ uses.
+#include "accel/brute.hpp"
 #include "accel/kernel_tuner.hpp"
 #include "accel/packet.hpp"
 #include "accel/stream.hpp"
@@ -15,8 +16,9 @@ namespace pt {
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
 class Accel {
  public:
-  /// generic: always the triangle+sphere kernel (to measure what specialization saves).
-  Accel(const Scene& scene, const Bvh4& bvh, bool generic = false) : scene_(&scene), bvh_(&bvh) {
+  /// generic: always the triangle+sphere kernel (to measure what specialization saves). brute: no
+  /// tree walk, every ray against every primitive (--accel none; brute.hpp).
+  Accel(const Scene& scene, const Bvh4& bvh, bool generic = false, bool brute = false) : scene_(&scene), bvh_(&bvh), brute_(brute) {
     if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs().size() != bvh.leaves.size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
@@ -116,6 +118,7 @@ class Accel {
   Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
   bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
   const char* kernel_name() const {
+    if (brute_) return "none: every primitive";
     return closest_ == &closest_hit<true, true, true> ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
   }
   const Scene& scene() const { return *scene_; }
@@ -124,6 +127,7 @@ class Accel {
  private:
   const Scene* scene_;
   const Bvh4* bvh_;
+  bool brute_ = false;
   StreamMode mode_ = StreamMode::rule;
   bool rule_streams_ = false, rule_streams_incoherent_ = false;
   KernelTuner closest_tuner_, any_tuner_;
@@ -149,6 +153,15 @@ class Accel {
   }
   template <bool Tris, bool Spheres>
   void bind() {
+    if (brute_) {
+      closest_ = &brute_closest<Tris, Spheres>;
+      any_ = &brute_any<Tris, Spheres>;
+      closest_packet_ = &brute_packet<Tris, Spheres, false>;
+      any_packet_ = &brute_packet<Tris, Spheres, true>;
+      closest_stream_ = closest_single_ = &brute_many<Tris, Spheres, false>;
+      any_stream_ = any_single_ = &brute_many<Tris, Spheres, true>;
+      return;
+    }
     closest_ = &closest_hit<Tris, Spheres, true>;
     any_ = &any_hit<Tris, Spheres, true>;
     closest_packet_ = &trace_packet<Tris, Spheres, false, kPacketGroups>;

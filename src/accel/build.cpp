@@ -229,6 +229,7 @@ class Builder {
 
   /// Split r in two; always succeeds for r.size() >= 2 (falls back to the object median).
   void split(Range& r, int depth, Range& left, Range& right) {
+    if (opt_.method != SplitMethod::Sah) return simple_split(r, left, right);
     const int nb = opt_.bins;
     int best_axis = -1, best_bin = -1;
     double best_cost = std::numeric_limits<double>::infinity();
@@ -297,8 +298,14 @@ class Builder {
     } else {
       mid = r.size() / 2;
     }
+    split_at(r, mid, left, right);
+  }
+
+  /// r's references [0, mid) to left, the rest to right; when mid leaves a side empty (identical
+  /// centroids, a failed partition, or --accel median), the object median along the widest axis.
+  void split_at(Range& r, uint32_t mid, Range& left, Range& right) {
+    auto& refs = r.refs;
     if (mid == 0 || mid == r.size()) {
-      // Identical centroids (or a failed partition): object median along the widest axis.
       Vec3 e = r.cbox.extent();
       int axis = (e.x >= e.y && e.x >= e.z) ? 0 : (e.y >= e.z ? 1 : 2);
       mid = r.size() / 2;
@@ -311,6 +318,35 @@ class Builder {
     finish_range(left);
     finish_range(right);
     share_budget(r, left, right);
+  }
+
+  /// --accel median / mean: the object median along the widest centroid axis, or a plane at the
+  /// centroids' mean along the axis where they vary most (the object median when that leaves a
+  /// side empty).
+  void simple_split(Range& r, Range& left, Range& right) {
+    auto& refs = r.refs;
+    uint32_t mid = 0;
+    if (opt_.method == SplitMethod::Mean) {
+      int axis = 0;
+      double mean[3] = {0, 0, 0}, sq[3] = {0, 0, 0};
+      for (const PrimRef& p : refs)
+        for (int a = 0; a < 3; ++a) {
+          mean[a] += p.c[a];
+          sq[a] += double(p.c[a]) * p.c[a];
+        }
+      const double n = double(refs.size());
+      double best = -1;
+      for (int a = 0; a < 3; ++a) {
+        const double var = sq[a] / n - (mean[a] / n) * (mean[a] / n);
+        if (var > best) {
+          best = var;
+          axis = a;
+        }
+      }
+      const float plane = float(mean[axis] / n);
+      mid = uint32_t(std::partition(refs.begin(), refs.end(), [&](const PrimRef& p) { return p.c[axis] < plane; }) - refs.begin());
+    }
+    split_at(r, mid, left, right);
   }
 
   ChildRef build(Range& r, int depth, Subtree& out) {
@@ -590,6 +626,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   BuildOptions opt = opt_in;
   opt.bins = std::max(2, std::min(64, opt.bins));
   opt.max_leaf = std::max(1, std::min(4, opt.max_leaf));
+  if (opt.method != SplitMethod::Sah) opt.spatial_splits = opt.interior_leaf_splits = opt.size_splits = false;
   Bvh4 bvh;
   const size_t ns = include_spheres ? scene.spheres.size() : 0;
   std::vector<uint32_t> tri_ids;

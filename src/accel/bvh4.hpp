@@ -124,7 +124,13 @@ struct BuildStats {
   size_t bytes() const;
 };
 
+/// --accel: how nodes split their primitives: the binned SAH (with spatial and size splits and
+/// interior leaf splits), the object median along the widest centroid axis, or the centroids' mean
+/// along the axis of their greatest variance (the seed's experiments).
+enum class SplitMethod { Sah, Median, Mean };
+
 struct BuildOptions {
+  SplitMethod method = SplitMethod::Sah;  ///< Median and Mean turn the SAH's refinements off
   int bins = 32;
   int max_leaf = 4;                ///< a leaf holds at most this many primitives (one Tri4 pack)
   size_t parallel_threshold = 8192; ///< subtrees larger than this are built as parallel tasks

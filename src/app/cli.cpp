@@ -122,7 +122,7 @@ struct Raw {
   std::vector<double> look_from, look_at, up;
   std::string mode = "path", integrator = "wavefront", rr = "auto", tonemap = "srgb", packets = "on", streams = "rule",
               mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file",
-              microfacet = "visible", env_sampling = "importance", exr_pixel = "float";
+              microfacet = "visible", env_sampling = "importance", exr_pixel = "float", accel = "sah";
   bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
 };
 
@@ -185,6 +185,10 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_flag("--one-sided-emitters", s.one_sided_emitters, "OBJ Ke surfaces emit from their front (counter-clockwise) "
                                                             "side only (default: both sides, as Blender and Cycles do)")
       ->group(lng);
+  app.add_option("--accel", r.accel, "the ray queries' structure: a BVH4 split by SAH (default), at the object median, "
+                                     "at the centroids' mean along their axis of greatest variance, or none (every ray "
+                                     "against every primitive)")
+      ->check(one_of({"sah", "median", "mean", "none"}))->type_name("sah|median|mean|none")->group(lng);
   app.add_option("--microfacet-sampling", r.microfacet, "conductor normals drawn from those visible from the viewer "
                                                       "(default) or from D(m) cos(theta_m) (the course's)")
       ->check(one_of({"visible", "normals"}))->type_name("visible|normals")->group(lng);
@@ -338,6 +342,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.filter = r.filter == "box" ? PixelFilter::Box : PixelFilter::BlackmanHarris;
   s.sampler = r.sampler == "sobol" ? SamplerKind::Sobol : SamplerKind::Random;
   s.area_product = r.area == "product";
+  s.accel = r.accel == "none" ? AccelChoice::None : r.accel == "median" ? AccelChoice::Median : r.accel == "mean" ? AccelChoice::Mean : AccelChoice::Sah;
   s.env_sampling = r.env_sampling == "uniform" ? EnvSampling::Uniform : EnvSampling::Importance;
   s.microfacet_sampling = r.microfacet == "normals" ? MicrofacetSampling::Normals : MicrofacetSampling::Visible;
   s.point_falloff = r.falloff == "file" ? PointFalloff::File : r.falloff == "none" ? PointFalloff::None : PointFalloff::InverseSquare;

@@ -20,6 +20,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <fstream>
 #include <sstream>
 #include <unistd.h>
@@ -33,15 +34,25 @@ using namespace pt;
 namespace {
 
 /// SIGINT / SIGTERM: the render takes no new tile, writes its checkpoint and an image of what is
-/// done, and exits with 128 + the signal. A second signal ends the process at once.
+/// done, and exits with 128 + the signal. A second signal a second or more after the first ends
+/// the process at once; one sooner is the same request again (timeout(1) signals the child and
+/// then its process group, mpirun forwards a signal the group also got).
 std::atomic<bool> g_stop{false};
 volatile std::sig_atomic_t g_signal = 0;
+std::atomic<int64_t> g_first_signal_ns{0};
+int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);  // async-signal-safe
+  return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
 extern "C" void on_stop_signal(int sig) {
   if (g_stop.load()) {
+    if (monotonic_ns() - g_first_signal_ns.load() < 1000000000) return;
     std::signal(sig, SIG_DFL);
     std::raise(sig);
     return;
   }
+  g_first_signal_ns = monotonic_ns();
   g_signal = sig;
   g_stop = true;
 }

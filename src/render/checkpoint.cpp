@@ -27,7 +27,7 @@ class Writer {
   template <class T>
   void put(const std::vector<T>& v) {
     put(uint64_t(v.size()));
-    out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+    if (!v.empty()) out.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
   std::string out;
 };
@@ -51,7 +51,7 @@ class Reader {
                        " belong: it is not of this image");
     need(n * sizeof(T));
     v.resize(n);
-    std::memcpy(v.data(), b_.data() + pos_, n * sizeof(T));
+    if (n) std::memcpy(v.data(), b_.data() + pos_, n * sizeof(T));
     pos_ += n * sizeof(T);
   }
   bool allow_empty_ = true;
@@ -142,9 +142,10 @@ uint64_t checkpoint_key(const std::string& scene_bytes, const RenderSettings& s)
   // The reference key covers the scene and the image-changing settings; -a's and the sampling
   // choices it leaves out join here.
   char more[256];
-  std::snprintf(more, sizeof more, "a%d:%d:%g alloc%d fr%d ms%d streams-free", int(s.adaptive), s.batch, double(s.tolerance),
-                int(s.allocate_error), int(s.filter), int(s.microfacet_sampling));
-  const std::string k = reference_cache_key(scene_bytes, s) + more;
+  std::snprintf(more, sizeof more, "a%d:%d:%g alloc%d fr%d ms%d cell%d:%d:%d:%d:%d", int(s.adaptive), s.batch, double(s.tolerance),
+                int(s.allocate_error), int(s.filter), int(s.microfacet_sampling), int(s.has_cell), s.cell_x, s.cell_y, s.cell_w,
+                s.cell_h);
+  const std::string k = reference_cache_key(scene_bytes, s) + more + " cam:" + s.camera.settings_file;
   return fnv1a(k.data(), k.size());
 }
 

@@ -19,6 +19,8 @@ enum class PixelFilter { Box, BlackmanHarris };
 /// --streams: how incoherent rays are traced (Accel::StreamMode): by the tree-size rule, tuned by
 /// timing, always as interleaved streams, or one at a time.
 enum class StreamChoice { Rule, Tuned, On, Off };
+/// --accel: the BVH's split rule, or none (every ray against every primitive).
+enum class AccelChoice { Sah, Median, Mean, None };
 
 struct RenderSettings {
   int width = 800, height = 600;
@@ -63,6 +65,7 @@ struct RenderSettings {
   bool packets = true;          ///< --packets: camera rays traced as coherent packets
   bool shadow_packets = false;  ///< --packets camera+shadow: also the light samples of camera-ray hits
   StreamChoice streams = StreamChoice::Rule;
+  AccelChoice accel = AccelChoice::Sah;  ///< --accel sah|median|mean|none
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;
   std::string reference, error_log;

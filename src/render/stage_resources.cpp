@@ -41,13 +41,19 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   collect_seconds_ = seconds_since(t0);
 
   const auto t1 = std::chrono::steady_clock::now();
-  bvh_ = build_bvh4(scene, BuildOptions{}, camera_only_ ? &main_mask : nullptr);
-  if (camera_only_) camera_bvh_ = build_bvh4(scene, BuildOptions{}, &cam_mask, false);
+  BuildOptions opt;
+  // --accel none still builds a tree (median splits, no spatial splits: each triangle in one
+  // pack) for its Tri4 packs, which the brute-force kernel sweeps.
+  opt.method = settings_.accel == AccelChoice::Mean ? SplitMethod::Mean
+             : settings_.accel == AccelChoice::Sah  ? SplitMethod::Sah
+                                                    : SplitMethod::Median;
+  bvh_ = build_bvh4(scene, opt, camera_only_ ? &main_mask : nullptr);
+  if (camera_only_) camera_bvh_ = build_bvh4(scene, opt, &cam_mask, false);
   build_seconds_ = seconds_since(t1);
 
-  accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels);
+  accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels, settings_.accel == AccelChoice::None);
   accel_->set_stream_mode(stream_mode(settings_.streams));
-  if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_);
+  if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_, false, settings_.accel == AccelChoice::None);
   ctx_.scene = &scene_;
   ctx_.accel = accel_.get();
   ctx_.camera_only = camera_accel_.get();
