@@ -13,16 +13,25 @@ namespace {
 
 const std::string kScene = test::source_path("scenes/cornell_spheres.dae");
 
+/// Sample counts over this in sanitizer builds, where a render runs about 4x slower: the renders
+/// last about as long, so the kills land in them alike.
+#ifdef __SANITIZE_ADDRESS__
+constexpr int kSlow = 4;
+#else
+constexpr int kSlow = 1;
+#endif
+std::string spp(int n) { return "-s " + std::to_string(n / kSlow) + " "; }
+
 struct Mode {
   const char* name;
   std::string flags;
 };
 const std::vector<Mode> kModes = {
-    {"uniform", "-s 192 -m 4"},
-    {"-a", "-s 256 -m 4 -a 16 0.05"},
-    {"--allocate error", "-s 64 -m 4 --allocate error"},
-    {"-H", "-s 128 -m 3 -H"},
-    {"-p", "-s 256 -m 4 -p 10 8 30 20"},
+    {"uniform", spp(192) + "-m 4"},
+    {"-a", spp(256) + "-m 4 -a 16 0.05"},
+    {"--allocate error", spp(64) + "-m 4 --allocate error"},
+    {"-H", spp(128) + "-m 3 -H"},
+    {"-p", spp(256) + "-m 4 -p 10 8 30 20"},
 };
 
 /// Runs `flags` to completion, killing it with SIGKILL after `delays` seconds each time and
@@ -65,7 +74,7 @@ TEST_CASE("checkpoint: a render killed at random moments and resumed gives the u
 
 TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is done, exits 143; --resume with -t 1 finishes it") {
   const std::string dir = test::temp_dir();
-  const std::string common = "-t 2 -r 64 48 -s 1024 -m 4 " + kScene;
+  const std::string common = "-t 2 -r 64 48 " + spp(1024) + "-m 4 " + kScene;
   auto ref = test::run_cli("--quiet " + common + " --hdr " + dir + "/ref.pfm -f " + dir + "/ref.png");
   REQUIRE(ref.exit_code == 0);
   const std::string bin = std::string("timeout --preserve-status -s TERM 0.5 ") + PT_PATHTRACER_BIN;
@@ -77,7 +86,7 @@ TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is don
   CHECK(test::file_exists(dir + "/ck.bin"));
   CHECK(test::file_exists(dir + "/part.png"));
   CHECK(test::read_text(dir + "/part.pfm") != test::read_text(dir + "/ref.pfm"));
-  auto done = test::run_cli("--quiet -t 1 -r 64 48 -s 1024 -m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
+  auto done = test::run_cli("--quiet -t 1 -r 64 48 " + spp(1024) + "-m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
                             dir + "/out.png");
   CAPTURE(done.output);
   REQUIRE(done.exit_code == 0);

@@ -92,11 +92,10 @@ std::string rate_path(const std::string& out) {
   return stem + "_rate.png";
 }
 
-/// The header attributes of an EXR output: what rendered it and how.
+/// The header attributes of an EXR output: what rendered it and how (nothing that depends on the
+/// clock or the ranks, so that the same command writes the same bytes).
 std::vector<std::pair<std::string, std::string>> exr_attributes(const CliResult& cli, const RenderOutput& o) {
   const RenderSettings& s = cli.settings;
-  char secs[32];
-  std::snprintf(secs, sizeof secs, "%.3f", o.stats.render_seconds);
   return {{"software", "pathtracer"},
           {"pt:scene", s.scene_file},
           {"pt:settings", cli.effective.empty() ? "(defaults)" : cli.effective},
@@ -104,8 +103,7 @@ std::vector<std::pair<std::string, std::string>> exr_attributes(const CliResult&
           {"pt:spp", std::to_string(s.spp)},
           {"pt:max_depth", std::to_string(s.max_depth)},
           {"pt:seed", std::to_string(s.seed)},
-          {"pt:samples", std::to_string(o.stats.samples)},
-          {"pt:render_seconds", secs}};
+          {"pt:samples", std::to_string(o.stats.samples)}};
 }
 
 void write_stats_json(const std::string& path, const CliResult& cli, const RenderOutput& o, const Cluster* cluster) {

@@ -59,19 +59,22 @@ TEST_CASE("MPI: 1, 2 and 3 ranks give the single process's bytes and counters in
   }
 }
 
-TEST_CASE("MPI: EXR output and the log are written once, by rank 0") {
-  const std::string dir = test::temp_dir();
-  auto one = test::run_cli("--quiet -t 2 -r 32 24 -s 8 -m 2 " + kScene + " -f " + dir + "/one.exr");
+TEST_CASE("MPI: the EXR bytes of one process, and the log written once, by rank 0") {
+  // The EXR header records the options given (-t and the output path among them): the same
+  // command in two folders, one process and three ranks.
+  const std::string a = test::temp_dir(), b = test::temp_dir();
+  const std::string flags = " -t 1 -r 32 24 -s 8 -m 2 " + kScene + " -f out.exr";
+  auto one = test::run_cli("--no-progress" + flags, ("cd " + a + " && " + PT_PATHTRACER_BIN).c_str());
   REQUIRE(one.exit_code == 0);
-  auto r = test::run_cli("--no-progress -t 1 -r 32 24 -s 8 -m 2 " + kScene + " -f " + dir + "/mpi.exr", mpirun(3).c_str());
+  auto r = test::run_cli("--no-progress" + flags, ("cd " + b + " && " + mpirun(3)).c_str());
   CAPTURE(r.output);
   REQUIRE(r.exit_code == 0);
-  // The EXR header holds the render time: compare the pixels through a PFM instead.
+  CHECK(test::read_text(b + "/out.exr") == test::read_text(a + "/out.exr"));
+  CHECK(test::read_text(a + "/out.exr").size() > 100);
   size_t lines = 0;
   for (size_t at = r.output.find("BVH traced"); at != std::string::npos; at = r.output.find("BVH traced", at + 1)) ++lines;
   CHECK(lines == 1);
   CHECK(r.output.find("million rays per second by rank: 0:") != std::string::npos);
-  CHECK(test::file_exists(dir + "/mpi.exr"));
 }
 
 TEST_CASE("MPI: killed (SIGKILL) and resumed with another rank count, the bytes of an uninterrupted render") {
