@@ -46,7 +46,8 @@ class Reader {
     uint64_t n = 0;
     get(n);
     if (n > b_.size()) throw InputError(name_ + ": checkpoint is cut short (an array of " + std::to_string(n) + " values)");
-    if (expect != kAnyLength && n != expect && !(n == 0 && allow_empty_))
+    // An empty array is a mode's unused one (-a keeps no sample ranges).
+    if (expect != kAnyLength && n != expect && n != 0)
       throw InputError(name_ + ": checkpoint holds an array of " + std::to_string(n) + " values where " + std::to_string(expect) +
                        " belong: it is not of this image");
     need(n * sizeof(T));
@@ -54,8 +55,6 @@ class Reader {
     if (n) std::memcpy(v.data(), b_.data() + pos_, n * sizeof(T));
     pos_ += n * sizeof(T);
   }
-  bool allow_empty_ = true;
-
  private:
   void need(size_t n) {
     if (pos_ + n > b_.size()) throw InputError(name_ + ": checkpoint is cut short (" + std::to_string(b_.size()) + " bytes)");
