@@ -10,11 +10,24 @@ set(PT_TEST_DEFS
     PT_PATHTRACER_BIN="$<TARGET_FILE:pathtracer>"
     PT_TRACE_RAYS_BIN="$<TARGET_FILE:trace_rays>")
 
+# One precompiled header for the suites: doctest, the test helpers and the renderer's interface,
+# which nearly every suite includes (3.5-4 s of parsing per suite). test_main.cpp does not use it:
+# it includes doctest with its implementation switched on.
+add_library(pt_test_pch OBJECT pch_anchor.cpp)
+target_link_libraries(pt_test_pch PUBLIC pt_all doctest::doctest nlohmann_json::nlohmann_json)
+target_compile_definitions(pt_test_pch PRIVATE ${PT_TEST_DEFS})
+target_include_directories(pt_test_pch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_precompile_headers(pt_test_pch PRIVATE ${PT_PCH_HEADERS} <doctest/doctest.h> <random> <fstream> <sstream>
+                          "${CMAKE_CURRENT_SOURCE_DIR}/test_util.hpp" "${CMAKE_CURRENT_SOURCE_DIR}/render_util.hpp"
+                          "${CMAKE_SOURCE_DIR}/src/render/stage_resources.hpp" "${CMAKE_SOURCE_DIR}/src/accel/accel.hpp")
+add_dependencies(pt_test_pch pathtracer trace_rays)
+
 function(pt_add_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE pt_test_main pt_all doctest::doctest nlohmann_json::nlohmann_json)
   target_compile_definitions(${name} PRIVATE ${PT_TEST_DEFS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_precompile_headers(${name} REUSE_FROM pt_test_pch)
   add_dependencies(${name} pathtracer trace_rays)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()

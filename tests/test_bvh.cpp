@@ -1,4 +1,4 @@
-// BVH4 against the brute-force oracle: same primitive, same t, for 1e5 random rays per scene;
+// BVH4 against the brute-force oracle: same primitive, same t, for 2e4 to 1e5 random rays per scene;
 // tree invariants; any-hit agrees with closest-hit inside [tmin, tmax]; degenerate inputs.
 #include "accel/validate.hpp"
 #include "accel/bvh4.hpp"
@@ -183,7 +183,7 @@ Scene soup(size_t n, uint64_t seed, float spread = 10.f, float size = 0.5f) {
 
 }  // namespace
 
-TEST_CASE("BVH4 equals brute force on every CS184 scene (1e5 rays each)") {
+TEST_CASE("BVH4 equals brute force on every CS184 scene (1e5 rays each, 2e4 or more on the large ones)") {
   const char* files[] = {"simple/cube.dae", "simple/plane.dae", "sky/CBempty.dae", "sky/CBspheres_lambertian.dae", "sky/CBspheres.dae",
                          "sky/CBspheres_tex.dae", "sky/CBspheres_refract.dae", "sky/CBspheres_microfacet_al_ag.dae", "sky/CBgems.dae",
                          "sky/CBcoil.dae", "sky/CBbunny.dae", "sky/CBbunny_microfacet_cu.dae", "sky/bunny.dae", "sky/bunny_unlit.dae",
@@ -199,7 +199,10 @@ TEST_CASE("BVH4 equals brute force on every CS184 scene (1e5 rays each)") {
     Bvh4 bvh = build_bvh4(s);
     CHECK(validate_bvh4(bvh, s) == "");
     if (!done.insert(geometry_hash(s)).second) continue;
-    check_scene(s, 100000, 7);
+    // The oracle's cost is rays x primitives: at most 1.5e9 ray-primitive pairs per scene, and no
+    // fewer than 2e4 rays.
+    const size_t prims = s.tris.size() + s.spheres.size();
+    check_scene(s, std::clamp<size_t>(size_t(1.5e9 / double(std::max<size_t>(prims, 1))), 20000, 100000), 7);
   }
 }
 
@@ -347,11 +350,11 @@ TEST_CASE("spatial splits: within budget, valid, equal to brute force; off gives
     CHECK(b.stats.split_refs == 0);
     CHECK(validate_bvh4(a, s) == "");
     CHECK(validate_bvh4(b, s) == "");
-    check_scene(s, 30000, 17, off);
+    check_scene(s, 30000 / test::kSanitizerSlowdown, 17, off);
   }
   BuildOptions tight;
   tight.spatial_alpha = 0;  // split wherever it lowers the cost
-  check_scene(soup(5000, 2, 1.f, 2.f), 30000, 18, tight);  // heavy overlap, long triangles
+  check_scene(soup(5000, 2, 1.f, 2.f), 30000 / test::kSanitizerSlowdown, 18, tight);  // heavy overlap, long triangles
   // A broken split tree is caught: a triangle dropped from every leaf.
   Scene s = soup(5000, 2, 1.f, 2.f);
   Bvh4 bvh = build_bvh4(s, tight);

@@ -13,14 +13,9 @@ namespace {
 
 const std::string kScene = test::source_path("scenes/cornell_spheres.dae");
 
-/// Sample counts over this in sanitizer builds, where a render runs about 4x slower: the renders
-/// last about as long, so the kills land in them alike.
-#ifdef __SANITIZE_ADDRESS__
-constexpr int kSlow = 4;
-#else
-constexpr int kSlow = 1;
-#endif
-std::string spp(int n) { return "-s " + std::to_string(n / kSlow) + " "; }
+/// Sample counts over test::kSanitizerSlowdown: the renders last about as long in the sanitizer
+/// build, so the kills land in them alike.
+std::string spp(int n) { return "-s " + std::to_string(n / test::kSanitizerSlowdown) + " "; }
 
 struct Mode {
   const char* name;

@@ -27,13 +27,16 @@ TEST_CASE("metrics on hand-made images") {
 
 TEST_CASE("relMSE falls as 1/samples: log-log slope -1 +- 0.15") {
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
-  RenderSettings s = test::small_settings(32, 24, 4096);
+  // The sanitizer build: a quarter of the reference's samples and the three lowest counts (the
+  // reference's error stays a sixteenth of the highest count's).
+  RenderSettings s = test::small_settings(32, 24, 4096 / test::kSanitizerSlowdown);
   s.camera.file_camera = true;
   s.max_depth = 3;
   s.seed = 12345;  // the reference is independent of the measured renders
   RgbImage ref = Renderer(scene, s).render().image;
   std::vector<double> xs, ys;
   for (int spp : {4, 16, 64, 256}) {
+    if (spp * 16 > int(s.spp)) break;
     RenderSettings m = s;
     m.spp = spp;
     m.seed = 1;

@@ -16,6 +16,15 @@
 
 namespace pt::test {
 
+/// How much slower the sanitizer build runs (about 4x a Release render): the heaviest statistical
+/// tests divide their sample and ray counts by it there, so the sanitizer run checks the same code
+/// paths in its time budget while the Release run keeps the full counts.
+#ifdef __SANITIZE_ADDRESS__
+inline constexpr int kSanitizerSlowdown = 4;
+#else
+inline constexpr int kSanitizerSlowdown = 1;
+#endif
+
 inline std::string shared_scene(const std::string& rel) { return std::string(PT_SHARED_DIR) + "/scenes/cs184/" + rel; }
 inline std::string source_path(const std::string& rel) { return std::string(PT_SOURCE_DIR) + "/" + rel; }
 inline std::string shared_path(const std::string& rel) { return std::string(PT_SHARED_DIR) + "/" + rel; }

@@ -69,7 +69,7 @@ TEST_CASE("scale: the default Cornell box at 1e-4, 1e-2, 1e2 and 1e5 renders the
 TEST_CASE("stiff transport: emitting furnace at albedo 0.99 and 0.999, -m 10000, stays unbiased and finishes") {
   for (float albedo : {0.99f, 0.999f}) {
     Scene s = test::emitting_furnace(albedo, 8, 16, "stiff furnace");
-    RenderSettings set = test::inside_camera(8, 6, 64, 10000, Vec3(0, 0, -1));
+    RenderSettings set = test::inside_camera(8, 6, 64 / test::kSanitizerSlowdown, 10000, Vec3(0, 0, -1));
     RenderOutput out = Renderer(s, set).render();
     const double expected = 1.0 / (1.0 - albedo);
     const test::PixelStats st = test::stats_against(out, expected);
