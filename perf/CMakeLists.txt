@@ -19,7 +19,7 @@ add_executable(make_rays make_rays.cpp)
 target_link_libraries(make_rays PRIVATE pt_raysets pt_all)
 
 add_executable(bench_render bench_render.cpp)
-target_link_libraries(bench_render PRIVATE pt_all)
+target_link_libraries(bench_render PRIVATE pt_raysets pt_all)
 
 string(TOUPPER "${CMAKE_BUILD_TYPE}" PT_BT)
 set(PT_FLAGS_STR "${CMAKE_CXX_FLAGS} ${CMAKE_CXX_FLAGS_${PT_BT}} -ffp-contract=off -fno-math-errno")

@@ -18,7 +18,9 @@
 #include <embree3/rtcore.h>
 #endif
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 
 using namespace pt;
 
@@ -36,40 +38,19 @@ struct Options {
   std::string embree_accel;  ///< Embree device config tri_accel (e.g. bvh4.triangle4); empty: its default
 };
 
-Scene generated_mesh(size_t target_tris) {
-  // A displaced lat-long sphere: nt x np quads, 2 triangles each.
-  size_t np = size_t(std::sqrt(double(target_tris)));
-  size_t nt = (target_tris + 2 * np - 1) / (2 * np);
-  Scene s;
-  s.source = "generated";
-  uint32_t m = s.add_material(Material{});
-  for (size_t i = 0; i <= nt; ++i)
-    for (size_t j = 0; j < np; ++j) {
-      double th = kPi * double(i) / double(nt), ph = 2 * kPi * double(j) / double(np);
-      double r = 1.0 + 0.08 * std::sin(7 * th) * std::sin(9 * ph) + 0.03 * std::sin(31 * th + 3 * ph);
-      s.tris.add_vertex(Vec3(float(r * std::sin(th) * std::cos(ph)), float(r * std::cos(th)), float(r * std::sin(th) * std::sin(ph))));
-    }
-  for (size_t i = 0; i < nt; ++i)
-    for (size_t j = 0; j < np; ++j) {
-      uint32_t a = uint32_t(i * np + j), b = uint32_t(i * np + (j + 1) % np), c = uint32_t((i + 1) * np + j),
-               d = uint32_t((i + 1) * np + (j + 1) % np);
-      s.tris.add_triangle(a, c, b, m);
-      s.tris.add_triangle(b, c, d, m);
-    }
-  s.finalize();
-  return s;
-}
-
-std::vector<Ray> to_rays(const std::vector<RayRecord>& rec) {
-  std::vector<Ray> r(rec.size());
-  for (size_t i = 0; i < rec.size(); ++i) {
-    r[i].o = Vec3(rec[i].org[0], rec[i].org[1], rec[i].org[2]);
-    r[i].d = Vec3(rec[i].dir[0], rec[i].dir[1], rec[i].dir[2]);
-    r[i].tmin = rec[i].tnear;
-    r[i].tmax = rec[i].tfar;
-  }
-  return r;
-}
+/// One cell of the closing table: the renderer's kernel over Embree on one set at one thread count.
+struct Cell {
+  std::string mesh, set;
+  int threads = 0;
+  double ours = 0, embree = 0;  ///< Mrays/s
+};
+/// Build times and bytes per triangle, one row per mesh.
+struct BuildRow {
+  std::string mesh;
+  double ours = 0, embree = 0, bytes_per_tri = 0;
+};
+std::vector<Cell> g_cells;
+std::vector<BuildRow> g_builds;
 
 #ifdef PT_HAVE_EMBREE
 struct EmbreeScene {
@@ -181,6 +162,9 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   for (int i = 0; i < opt.reps; ++i) eb.push_back(bench::time_seconds([&] { es.build(mesh, 2); }));
   double emb_build = bench::median(eb);
   std::printf("build (2 threads, median of %d): Embree %.3f s -> ours/Embree build time %.2fx\n", opt.reps, emb_build, our_build / emb_build);
+  g_builds.push_back({name, our_build, emb_build, bpt});
+#else
+  g_builds.push_back({name, our_build, std::nan(""), bpt});
 #endif
   auto primary = make_primary(mesh, cam, opt.w, opt.h);
   auto diffuse = make_diffuse(mesh, opt.n);
@@ -306,9 +290,39 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
                   emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e,
                   kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,
                   loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ + rule.differ));
+      g_cells.push_back({name, set.name, threads, rule.rate, e});
       tc.clear();
     }
   }
+}
+
+/// The closing table: per mesh and set, the renderer's kernel against Embree at 1 / 2 threads, and
+/// the geometric mean of the ratios over the CS184 meshes (the generated mesh apart).
+void print_summary() {
+  if (g_cells.empty()) return;
+  std::printf("\n== summary: the renderer's kernel, Mrays/s ours / Embree = ratio (1 thread | 2 threads)\n");
+  std::printf("%-10s %-8s %24s %24s\n", "mesh", "rays", "1 thread", "2 threads");
+  double log_sum = 0, worst = std::numeric_limits<double>::infinity();
+  int counted = 0;
+  for (size_t i = 0; i + 1 < g_cells.size(); i += 2) {
+    const Cell& a = g_cells[i];
+    const Cell& b = g_cells[i + 1];
+    std::printf("%-10s %-8s %7.2f / %6.2f = %5.2f %7.2f / %6.2f = %5.2f\n", a.mesh.c_str(), a.set.c_str(), a.ours, a.embree, a.ours / a.embree, b.ours,
+                b.embree, b.ours / b.embree);
+    if (a.mesh == "generated") continue;
+    for (const Cell* c : {&a, &b}) {
+      if (!(c->embree > 0)) continue;
+      log_sum += std::log(c->ours / c->embree);
+      worst = std::min(worst, c->ours / c->embree);
+      ++counted;
+    }
+  }
+  if (counted > 0)
+    std::printf("CS184 meshes: geometric mean %.3f, lowest %.3f over %d cells (issue target: every cell >= 1.0, mean >= 1.2)\n",
+                std::exp(log_sum / counted), worst, counted);
+  std::printf("\n%-10s %10s %10s %12s %12s\n", "mesh", "build ours", "Embree", "ours/Embree", "bytes/tri");
+  for (const BuildRow& r : g_builds)
+    std::printf("%-10s %9.3fs %9.3fs %12.2f %12.1f\n", r.mesh.c_str(), r.ours, r.embree, r.ours / r.embree, r.bytes_per_tri);
 }
 
 }  // namespace
@@ -347,7 +361,7 @@ int main(int argc, char** argv) {
   std::printf("rays: primary %dx%d, diffuse %zu, shadow %zu; median of %d after a warm-up\n", opt.w, opt.h, opt.n, opt.n, opt.reps);
   auto want = [&](const std::string& n) { return opt.only.empty() || std::find(opt.only.begin(), opt.only.end(), n) != opt.only.end(); };
   const std::string dir = std::string(PT_SHARED_DIR) + "/scenes/cs184-obj/";
-  for (const char* m : {"CBbunny", "building", "maxplanck"}) {
+  for (const char* m : {"CBbunny", "building", "maxplanck", "cow", "bunny"}) {
     if (!want(m)) continue;
     Scene mesh = load_obj(dir + m + ".obj");
     PrimaryCamera cam = default_primary_camera(mesh);
@@ -358,5 +372,6 @@ int main(int argc, char** argv) {
     Scene g = generated_mesh(opt.gen_tris);
     run_mesh("generated", g, default_primary_camera(g), opt);
   }
+  print_summary();
   return 0;
 }

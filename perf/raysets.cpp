@@ -5,6 +5,7 @@
 #include "core/error.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <cstdio>
 #include <fstream>
@@ -213,6 +214,41 @@ std::vector<RayRecord> read_rays(const std::string& path) {
   if (bytes.size() % sizeof(RayRecord)) throw InputError(FileLoc{path, 0, ""}, "size is not a multiple of 40");
   std::vector<RayRecord> r(bytes.size() / sizeof(RayRecord));
   std::memcpy(r.data(), bytes.data(), bytes.size());
+  return r;
+}
+
+Scene generated_mesh(size_t target_tris) {
+  // A displaced lat-long sphere: nt x np quads, 2 triangles each.
+  size_t np = size_t(std::sqrt(double(target_tris)));
+  size_t nt = (target_tris + 2 * np - 1) / (2 * np);
+  Scene s;
+  s.source = "generated";
+  uint32_t m = s.add_material(Material{});
+  for (size_t i = 0; i <= nt; ++i)
+    for (size_t j = 0; j < np; ++j) {
+      double th = kPi * double(i) / double(nt), ph = 2 * kPi * double(j) / double(np);
+      double r = 1.0 + 0.08 * std::sin(7 * th) * std::sin(9 * ph) + 0.03 * std::sin(31 * th + 3 * ph);
+      s.tris.add_vertex(Vec3(float(r * std::sin(th) * std::cos(ph)), float(r * std::cos(th)), float(r * std::sin(th) * std::sin(ph))));
+    }
+  for (size_t i = 0; i < nt; ++i)
+    for (size_t j = 0; j < np; ++j) {
+      uint32_t a = uint32_t(i * np + j), b = uint32_t(i * np + (j + 1) % np), c = uint32_t((i + 1) * np + j),
+               d = uint32_t((i + 1) * np + (j + 1) % np);
+      s.tris.add_triangle(a, c, b, m);
+      s.tris.add_triangle(b, c, d, m);
+    }
+  s.finalize();
+  return s;
+}
+
+std::vector<Ray> to_rays(const std::vector<RayRecord>& rec) {
+  std::vector<Ray> r(rec.size());
+  for (size_t i = 0; i < rec.size(); ++i) {
+    r[i].o = Vec3(rec[i].org[0], rec[i].org[1], rec[i].org[2]);
+    r[i].d = Vec3(rec[i].dir[0], rec[i].dir[1], rec[i].dir[2]);
+    r[i].tmin = rec[i].tnear;
+    r[i].tmax = rec[i].tfar;
+  }
   return r;
 }
 

@@ -34,6 +34,13 @@ std::vector<RayRecord> make_diffuse(const Scene& mesh, size_t n, uint64_t seed =
 /// Uses the diffuse rays' float origins (and their normals for the dist == 0 case).
 std::vector<RayRecord> make_shadow(const Scene& mesh, const std::vector<RayRecord>& diffuse, uint64_t seed = 42);
 
+/// The benchmarks' large mesh: a displaced lat-long sphere of about target_tris triangles (radius
+/// about 1 around the origin), one default material, finalized.
+Scene generated_mesh(size_t target_tris);
+
+/// The records as rays (origin, direction, tnear, tfar).
+std::vector<Ray> to_rays(const std::vector<RayRecord>& rec);
+
 bool write_rays(const std::string& path, const std::vector<RayRecord>& rays);
 std::vector<RayRecord> read_rays(const std::string& path);
 
