@@ -3,25 +3,33 @@
 file, meshes with more than two faces are shaded smooth.)
 
     blender -b --factory-startup --python perf/cycles_cbspheres.py -- SCENE.dae OUT.pfm SPP SEED
-        [--course] [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS]
+        [--course | --look-from X Y Z --look-at X Y Z --vfov DEG] [--filter bh|box] [--bounces N]
+        [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS]
 
 Blender 3.4's COLLADA import alone does not give the scene the course renders (checked on
 CBspheres_lambertian.dae): the CS184 sphere extension is not imported ("undefined instance_mesh"),
 the area light becomes a 1 W point light (the `CGL` `area` extra is ignored), the light quad and
 every surface get a Principled BSDF (specular 0.5), the file's normals point into the box and shade
 the walls black, and no camera is active; rendered like that, the image is black. This script
-imports the file without its normals, makes every material a Lambertian (Diffuse BSDF, roughness
-0) of the imported base colour, adds the two r = 0.3 spheres of the file as UV spheres (0.8
-Lambertian), removes the point light and the light quad and adds the file's area light as the
-only emitter: a 0.6 x 0.8 rectangle at z = 1.49 facing down, one-sided, radiance 10 (an Emission
-shader of strength 10, 0 on its back). Cycles: CPU, 2 threads, 480x360, 6 bounces (diffuse 6),
-no adaptive sampling, no denoising, Blender's defaults otherwise (Blackman-Harris 1.5 px filter,
-progressive multi-jitter, indirect clamp 10). --course puts the camera where this project's
-renderer puts it by default (src/scene/camera.cpp: 1.5 box diagonals from the box centre, the
-800x600 focal length); without it the file's camera is used as written.
+imports the file without its normals, makes every material a Lambertian (Diffuse BSDF, roughness 0)
+of the imported base colour, adds the two r = 0.3 spheres of the file as UV spheres (0.8
+Lambertian), removes the point light, adds the file's area light as the only emitter: a 0.6 x 0.8
+rectangle at z = 1.49 facing down, one-sided, radiance 10 (an Emission shader of strength 10, 0 on
+its back, added to a Transparent BSDF and casting no shadow: it occludes nothing), unseen by camera
+rays, which see the file's light mesh instead (0.8 x 0.6, radiance 10, seen by nothing else), as
+this project renders the files. Cycles: CPU, 2 threads, 480x360, 6 bounces (diffuse 6), no adaptive
+sampling, no denoising, Blender's defaults otherwise (Blackman-Harris 1.5 px filter, progressive
+multi-jitter, indirect clamp 10). --course puts the camera where this project's renderer puts it by
+default (src/scene/camera.cpp: 1.5 box diagonals from the box centre, the 800x600 focal length);
+--look-from/--look-at/--vfov put it where this project's flags of the same names do (world up,
+vertical field of view); without either the file's camera is used as written. --filter box is a 1
+px box (this project's default, the course's); --bounces sets Cycles' total and diffuse bounces
+(default 6).
 
-Writes OUT.pfm (linear RGB) and prints the path-tracing time, and with --reference the relMSE
-(mean of (x - r)^2 / (r^2 + 0.01), as src/render/error_metrics.cpp) against REF.pfm.
+Writes OUT.pfm (linear RGB) and prints the time of the render call (Blender's progress lines,
+"Time:... | Sample k/N", give its path-tracing phase: perf/cycles_compare.py reads them), and with
+--reference the relMSE (mean of (x - r)^2 / (r^2 + 0.01), as src/render/error_metrics.cpp) against
+REF.pfm.
 """
 import math
 import os
@@ -33,6 +41,9 @@ import xml.etree.ElementTree as ET
 import bpy
 import mathutils
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from pfm import read_pfm, relmse, write_pfm  # noqa: E402
 
 NS = {"c": "http://www.collada.org/2005/11/COLLADASchema"}
 
@@ -68,23 +79,6 @@ def cs184_extras(dae):
     return spheres, lights, float(xfov.text) if xfov is not None else 49.13434
 
 
-def read_pfm(path):
-    with open(path, "rb") as f:
-        if f.readline().strip() != b"PF":
-            sys.exit(f"{path}: not an RGB PFM")
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
-        a = np.frombuffer(f.read(w * h * 12), dtype="<f4" if scale < 0 else ">f4").reshape(h, w, 3)
-    return a.astype(np.float64)
-
-
-def write_pfm(path, a):
-    h, w, _ = a.shape
-    with open(path, "wb") as f:
-        f.write(b"PF\n%d %d\n-1.0\n" % (w, h))
-        f.write(np.ascontiguousarray(a, dtype="<f4").tobytes())
-
-
 def lambertian(name, rgb):
     m = bpy.data.materials.new(name)
     m.use_nodes = True
@@ -108,13 +102,30 @@ def main():
     clamp = float(opts[opts.index("--clamp-indirect") + 1]) if "--clamp-indirect" in opts else 10.0
     ref = opts[opts.index("--reference") + 1] if "--reference" in opts else None
     segments = int(opts[opts.index("--sphere") + 1]) if "--sphere" in opts else 256
+    def vec_opt(name):
+        if name not in opts:
+            return None
+        i = opts.index(name)
+        return mathutils.Vector([float(v) for v in opts[i + 1:i + 4]])
+    up = ET.parse(dae).getroot().findtext("./c:asset/c:up_axis", "Y_UP", NS).strip()
+    # This project's world from the file's (src/scene/dae.cpp): Z_UP (x, y, z) -> (-x, z, y), Y_UP
+    # as written; Blender keeps a Z_UP file as written and turns a Y_UP one to (x, -z, y).
+    to_blender = {"Z_UP": lambda v: mathutils.Vector((-v.x, v.z, v.y)), "Y_UP": lambda v: mathutils.Vector((v.x, -v.z, v.y))}
+    if up not in to_blender and ("--look-from" in opts or "--look-at" in opts):
+        sys.exit(f"{dae}: --look-from/--look-at with up axis {up} are not supported")
+    look_from, look_at = vec_opt("--look-from"), vec_opt("--look-at")
+    if look_from is not None and look_at is not None:
+        look_from, look_at = to_blender[up](look_from), to_blender[up](look_at)
+    vfov = float(opts[opts.index("--vfov") + 1]) if "--vfov" in opts else None
+    pixel_filter = opts[opts.index("--filter") + 1] if "--filter" in opts else "bh"
+    bounces = int(opts[opts.index("--bounces") + 1]) if "--bounces" in opts else 6
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.wm.collada_import(filepath=dae, custom_normals=False)
     sc = bpy.context.scene
     sc.camera = bpy.data.objects["Camera"]
     for ob in list(sc.objects):
-        if ob.type == "LIGHT" or ob.name == "light":
+        if ob.type == "LIGHT":
             bpy.data.objects.remove(ob)
     for ob in sc.objects:
         if ob.type == "MESH":
@@ -131,11 +142,7 @@ def main():
         base = src.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value if src else (0.8, 0.8, 0.8)
         bpy.context.object.data.materials.append(lambertian("sphere_" + str(mat_name), base))
         bpy.ops.object.shade_smooth()
-    for mat, rgb in lights:
-        # The unit square of the light's node, one-sided, emitting along the node's -Z.
-        bpy.ops.mesh.primitive_plane_add(size=1.0)
-        light = bpy.context.object
-        light.matrix_world = mat @ mathutils.Matrix.Rotation(math.pi, 4, "X")  # plane's +Z normal -> node's -Z
+    def emitter(rgb, transparent=False):
         em = bpy.data.materials.new("emitter")
         em.use_nodes = True
         nt = em.node_tree
@@ -151,8 +158,35 @@ def main():
         strength.inputs[2].default_value = k
         nt.links.new(geo.outputs["Backfacing"], strength.inputs[0])
         nt.links.new(strength.outputs[0], e.inputs["Strength"])
-        nt.links.new(e.outputs["Emission"], out.inputs["Surface"])
-        light.data.materials.append(em)
+        if transparent:
+            # Emission added to a clear surface: the light's rectangle lights the scene and lets
+            # every ray through (this project's light-list rectangle occludes nothing).
+            add = nt.nodes.new("ShaderNodeAddShader")
+            clear = nt.nodes.new("ShaderNodeBsdfTransparent")
+            nt.links.new(e.outputs["Emission"], add.inputs[0])
+            nt.links.new(clear.outputs["BSDF"], add.inputs[1])
+            nt.links.new(add.outputs["Shader"], out.inputs["Surface"])
+        else:
+            nt.links.new(e.outputs["Emission"], out.inputs["Surface"])
+        return em
+
+    for mat, rgb in lights:
+        # The unit square of the light's node, one-sided, emitting along the node's -Z: the only
+        # emitter of light transport, unseen by camera rays (the scene README's "two traps").
+        bpy.ops.mesh.primitive_plane_add(size=1.0)
+        light = bpy.context.object
+        light.matrix_world = mat @ mathutils.Matrix.Rotation(math.pi, 4, "X")  # plane's +Z normal -> node's -Z
+        light.data.materials.append(emitter(rgb, transparent=True))
+        light.visible_camera = False
+        light.visible_shadow = False
+    quad = sc.objects.get("light")
+    if quad is not None and quad.type == "MESH":
+        # The file's emissive light mesh (0.8 x 0.6, turned 90 degrees from the area light): what
+        # camera rays see there, and nothing else does.
+        quad.data.materials.clear()
+        quad.data.materials.append(emitter(lights[0][1] if lights else (0.0, 0.0, 0.0)))
+        for attr in ("visible_diffuse", "visible_glossy", "visible_transmission", "visible_volume_scatter", "visible_shadow"):
+            setattr(quad, attr, False)
     if course:
         # src/scene/camera.cpp: 1.5 scene diagonals back from the scene's centre along the file's
         # view direction, world up, the 800x600 frame's focal length.
@@ -166,14 +200,24 @@ def main():
         cam.rotation_euler = (target - cam.location).to_track_quat("-Z", "Y").to_euler()
         cam.data.sensor_fit = "HORIZONTAL"
         cam.data.angle = 2.0 * math.atan(240.0 / (400.0 / math.tan(math.radians(xfov) / 2.0)))
+    if look_from is not None and look_at is not None:
+        cam = sc.camera
+        cam.location = look_from
+        cam.rotation_euler = (look_at - look_from).to_track_quat("-Z", "Y").to_euler()
+        if vfov is not None:
+            cam.data.sensor_fit = "VERTICAL"
+            cam.data.angle = math.radians(vfov)
     sc.render.engine = "CYCLES"
     sc.cycles.device = "CPU"
     sc.render.threads_mode = "FIXED"
     sc.render.threads = 2
     sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = 480, 360, 100
     sc.cycles.samples = spp
-    sc.cycles.max_bounces = 6
-    sc.cycles.diffuse_bounces = 6
+    sc.cycles.max_bounces = bounces
+    sc.cycles.diffuse_bounces = bounces
+    if pixel_filter == "box":
+        sc.cycles.pixel_filter_type = "BOX"
+        sc.cycles.filter_width = 1.0
     sc.cycles.use_adaptive_sampling = False
     sc.cycles.use_denoising = False
     sc.cycles.seed = seed
@@ -196,7 +240,7 @@ def main():
     line = f"cycles: {spp} spp in {seconds:.3f} s (render call, scene sync included), mean {a.mean():.5f}"
     if ref:
         r = read_pfm(ref)
-        line += f", relMSE {np.mean((a - r) ** 2 / (r * r + 0.01)):.4e} against {ref}"
+        line += f", relMSE {relmse(a, r):.4e} against {ref}"
     print(line)
 
 
