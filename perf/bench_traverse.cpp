@@ -49,8 +49,11 @@ struct BuildRow {
   std::string mesh;
   double ours = 0, embree = 0, bytes_per_tri = 0;
 };
-std::vector<Cell> g_cells;
-std::vector<BuildRow> g_builds;
+/// What the closing table shows, filled mesh by mesh.
+struct Summary {
+  std::vector<Cell> cells;  ///< per mesh and set: 1 thread, then 2
+  std::vector<BuildRow> builds;
+};
 
 #ifdef PT_HAVE_EMBREE
 struct EmbreeScene {
@@ -136,7 +139,7 @@ double mrays(size_t n, int reps, F&& trace_all) {
   return bench::median(rates);
 }
 
-void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& cam, const Options& opt) {
+void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& cam, const Options& opt, Summary& sum) {
   std::printf("\n== %s: %zu triangles\n", name.c_str(), mesh.tris.size());
   std::vector<double> builds;
   Bvh4 bvh;
@@ -162,9 +165,9 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   for (int i = 0; i < opt.reps; ++i) eb.push_back(bench::time_seconds([&] { es.build(mesh, 2); }));
   double emb_build = bench::median(eb);
   std::printf("build (2 threads, median of %d): Embree %.3f s -> ours/Embree build time %.2fx\n", opt.reps, emb_build, our_build / emb_build);
-  g_builds.push_back({name, our_build, emb_build, bpt});
+  sum.builds.push_back({name, our_build, emb_build, bpt});
 #else
-  g_builds.push_back({name, our_build, std::nan(""), bpt});
+  sum.builds.push_back({name, our_build, std::nan(""), bpt});
 #endif
   auto primary = make_primary(mesh, cam, opt.w, opt.h);
   auto diffuse = make_diffuse(mesh, opt.n);
@@ -290,7 +293,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
                   emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e,
                   kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,
                   loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ + rule.differ));
-      g_cells.push_back({name, set.name, threads, rule.rate, e});
+      sum.cells.push_back({name, set.name, threads, rule.rate, e});
       tc.clear();
     }
   }
@@ -298,15 +301,16 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
 
 /// The closing table: per mesh and set, the renderer's kernel against Embree at 1 / 2 threads, and
 /// the geometric mean of the ratios over the CS184 meshes (the generated mesh apart).
-void print_summary() {
-  if (g_cells.empty()) return;
+void print_summary(const Summary& sum) {
+  const std::vector<Cell>& cells = sum.cells;
+  if (cells.empty()) return;
   std::printf("\n== summary: the renderer's kernel, Mrays/s ours / Embree = ratio (1 thread | 2 threads)\n");
   std::printf("%-10s %-8s %24s %24s\n", "mesh", "rays", "1 thread", "2 threads");
   double log_sum = 0, worst = std::numeric_limits<double>::infinity();
   int counted = 0;
-  for (size_t i = 0; i + 1 < g_cells.size(); i += 2) {
-    const Cell& a = g_cells[i];
-    const Cell& b = g_cells[i + 1];
+  for (size_t i = 0; i + 1 < cells.size(); i += 2) {
+    const Cell& a = cells[i];
+    const Cell& b = cells[i + 1];
     std::printf("%-10s %-8s %7.2f / %6.2f = %5.2f %7.2f / %6.2f = %5.2f\n", a.mesh.c_str(), a.set.c_str(), a.ours, a.embree, a.ours / a.embree, b.ours,
                 b.embree, b.ours / b.embree);
     if (a.mesh == "generated") continue;
@@ -321,7 +325,7 @@ void print_summary() {
     std::printf("CS184 meshes: geometric mean %.3f, lowest %.3f over %d cells (issue target: every cell >= 1.0, mean >= 1.2)\n",
                 std::exp(log_sum / counted), worst, counted);
   std::printf("\n%-10s %10s %10s %12s %12s\n", "mesh", "build ours", "Embree", "ours/Embree", "bytes/tri");
-  for (const BuildRow& r : g_builds)
+  for (const BuildRow& r : sum.builds)
     std::printf("%-10s %9.3fs %9.3fs %12.2f %12.1f\n", r.mesh.c_str(), r.ours, r.embree, r.ours / r.embree, r.bytes_per_tri);
 }
 
@@ -361,17 +365,18 @@ int main(int argc, char** argv) {
   std::printf("rays: primary %dx%d, diffuse %zu, shadow %zu; median of %d after a warm-up\n", opt.w, opt.h, opt.n, opt.n, opt.reps);
   auto want = [&](const std::string& n) { return opt.only.empty() || std::find(opt.only.begin(), opt.only.end(), n) != opt.only.end(); };
   const std::string dir = std::string(PT_SHARED_DIR) + "/scenes/cs184-obj/";
+  Summary sum;
   for (const char* m : {"CBbunny", "building", "maxplanck", "cow", "bunny"}) {
     if (!want(m)) continue;
     Scene mesh = load_obj(dir + m + ".obj");
     PrimaryCamera cam = default_primary_camera(mesh);
     read_cam_file(dir + m + ".cam", cam);
-    run_mesh(m, mesh, cam, opt);
+    run_mesh(m, mesh, cam, opt, sum);
   }
   if (want("generated")) {
     Scene g = generated_mesh(opt.gen_tris);
-    run_mesh("generated", g, default_primary_camera(g), opt);
+    run_mesh("generated", g, default_primary_camera(g), opt, sum);
   }
-  print_summary();
+  print_summary(sum);
   return 0;
 }

@@ -35,13 +35,17 @@ ROOT = os.path.dirname(HERE)
 # The full view of each box, from its open side (CBbunny's opens toward -z, CBspheres_lambertian's
 # toward +z in this renderer's world); --look-from picks another.
 LOOK_FROM = {"CBbunny": "0 0.75 -4.802344", "CBspheres_lambertian": "0 0.75 4.802344"}
-VIEW = []  # set per scene: --look-from X Y Z --look-at 0 0.75 0 --vfov 37.8493
+
+
+def view_flags(look_from):
+    """The camera flags both renderers get: --look-from X Y Z --look-at 0 0.75 0 --vfov 37.8493."""
+    return ["--look-from"] + look_from.split() + ["--look-at", "0", "0.75", "0", "--vfov", "37.8493"]
 WIDTH, HEIGHT = 480, 360
 
 
-def cycles(args, scene, out, spp, seed):
+def cycles(args, scene, view, out, spp, seed):
     cmd = [args.blender, "-b", "--factory-startup", "--python", os.path.join(HERE, "cycles_cbspheres.py"), "--",
-           scene, out, str(spp), str(seed), "--filter", "box", "--bounces", "6"] + VIEW
+           scene, out, str(spp), str(seed), "--filter", "box", "--bounces", "6"] + view
     p = subprocess.run(cmd, capture_output=True, text=True)
     m = re.search(r"cycles: \d+ spp in ([0-9.]+) s", p.stdout)
     # Progress lines "Fra:1 ... | Time:MM:SS.cc | ... | Sample k/N": the path-tracing phase runs
@@ -54,10 +58,10 @@ def cycles(args, scene, out, spp, seed):
     return float(m.group(1)), ticks[spp] - ticks[0]
 
 
-def ours(args, scene, out, spp, seed):
+def ours(args, scene, view, out, spp, seed):
     stats = out + ".json"
     cmd = [args.bin, "-t", "2", "-r", str(WIDTH), str(HEIGHT), "-s", str(spp), "-m", "7", "--filter", "box", "--seed", str(seed),
-           "--hdr", out, "--stats-json", stats, "-f", out + ".png"] + VIEW + shlex.split(args.ours_args) + [scene]
+           "--hdr", out, "--stats-json", stats, "-f", out + ".png"] + view + shlex.split(args.ours_args) + [scene]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
         sys.exit(f"{args.bin} failed on {scene} (exit {p.returncode}):\n{p.stderr[-3000:]}")
@@ -65,15 +69,15 @@ def ours(args, scene, out, spp, seed):
         return json.load(f)["render_seconds"]
 
 
-def reference(args, scene):
+def reference(args, scene, view):
     key = hashlib.sha256(open(scene, "rb").read() + open(os.path.join(HERE, "cycles_cbspheres.py"), "rb").read() +
-                         repr((VIEW, args.ref_spp, "box", 6, WIDTH, HEIGHT)).encode()).hexdigest()[:16]
+                         repr((view, args.ref_spp, "box", 6, WIDTH, HEIGHT)).encode()).hexdigest()[:16]
     path = os.path.join(HERE, "cache", f"cycles_ref_{key}.pfm")
     if not os.path.exists(path):
         os.makedirs(os.path.dirname(path), exist_ok=True)
         print(f"  rendering the Cycles reference ({args.ref_spp} spp) into {path} ...", flush=True)
         tmp = path + ".tmp.pfm"
-        total, trace = cycles(args, scene, tmp, args.ref_spp, 1)
+        total, trace = cycles(args, scene, view, tmp, args.ref_spp, 1)
         os.replace(tmp, path)
         print(f"  reference: {total:.1f} s", flush=True)
     return read_pfm(path)
@@ -101,11 +105,11 @@ def main():
         look_from = args.look_from or LOOK_FROM.get(name)
         if not look_from:
             sys.exit(f"{scene}: no default view; give --look-from X Y Z")
-        VIEW[:] = ["--look-from"] + look_from.split() + ["--look-at", "0", "0.75", "0", "--vfov", "37.8493"]
+        view = view_flags(look_from)
         print(f"\n== {name} (--look-from {look_from})", flush=True)
-        ref = reference(args, scene)
+        ref = reference(args, scene, view)
         cyc = os.path.join(tmp, "cycles.pfm")
-        total, trace = cycles(args, scene, cyc, args.cycles_spp, args.seed)
+        total, trace = cycles(args, scene, view, cyc, args.cycles_spp, args.seed)
         target = relmse(read_pfm(cyc), ref)
         print(f"Cycles {args.cycles_spp} spp: relMSE {target:.3e}, path tracing {trace:.3f} s (render call {total:.3f} s)", flush=True)
         out = os.path.join(tmp, "ours.pfm")
@@ -113,7 +117,7 @@ def main():
 
         def err(spp):
             if spp not in tried:
-                secs = ours(args, scene, out, spp, args.seed)
+                secs = ours(args, scene, view, out, spp, args.seed)
                 tried[spp] = (relmse(read_pfm(out), ref), secs)
                 print(f"  ours {spp:4d} spp: relMSE {tried[spp][0]:.3e}, render {secs:.3f} s", flush=True)
             return tried[spp][0]
@@ -132,9 +136,9 @@ def main():
         e, secs = tried[hi]
         print(f"ours at equal error: {hi} spp, relMSE {e:.3e}, render {secs:.3f} s -> {secs / trace:.3f}x Cycles' path-tracing time")
         for k in range(1, args.pairs):
-            total, trace = cycles(args, scene, cyc, args.cycles_spp, args.seed + k)
+            total, trace = cycles(args, scene, view, cyc, args.cycles_spp, args.seed + k)
             ce = relmse(read_pfm(cyc), ref)
-            secs = ours(args, scene, out, hi, args.seed + k)
+            secs = ours(args, scene, view, out, hi, args.seed + k)
             oe = relmse(read_pfm(out), ref)
             print(f"pair {k + 1}: Cycles {trace:.3f} s relMSE {ce:.3e}; ours {secs:.3f} s relMSE {oe:.3e}; ratio {secs / trace:.3f}", flush=True)
 

@@ -20,7 +20,6 @@ target_include_directories(pt_test_pch PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_precompile_headers(pt_test_pch PRIVATE ${PT_PCH_HEADERS} <doctest/doctest.h> <random> <fstream> <sstream>
                           "${CMAKE_CURRENT_SOURCE_DIR}/test_util.hpp" "${CMAKE_CURRENT_SOURCE_DIR}/render_util.hpp"
                           "${CMAKE_SOURCE_DIR}/src/render/stage_resources.hpp" "${CMAKE_SOURCE_DIR}/src/accel/accel.hpp")
-add_dependencies(pt_test_pch pathtracer trace_rays)
 
 function(pt_add_test name)
   add_executable(${name} ${ARGN})

@@ -113,11 +113,8 @@ TEST_CASE("microfacet: the sample's weight is f cos / pdf, and f is reciprocal")
 TEST_CASE("microfacet: a white conductor keeps at most the energy it receives; albedo by sampling equals the integral") {
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> U(0.f, 1.f);
-#ifdef __SANITIZE_ADDRESS__
-  const std::vector<float> angles = {0.f, 85.f};  // each quadrature is 2M evaluations: the ends only
-#else
-  const std::vector<float> angles = {0.f, 45.f, 70.f, 85.f};
-#endif
+  // Each quadrature is 2M evaluations: the sanitizer build checks the ends only.
+  const std::vector<float> angles = test::kSanitizerSlowdown > 1 ? std::vector<float>{0.f, 85.f} : std::vector<float>{0.f, 45.f, 70.f, 85.f};
   for (float alpha : {0.05f, 0.25f, 0.5f})
     for (float deg : angles) {
       // k = 1e3: the Fresnel term is 1 to within 1e-5 at every angle.

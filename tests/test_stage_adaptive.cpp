@@ -155,8 +155,8 @@ TEST_CASE("--allocate error: the same mean, lower relMSE than uniform sampling a
                   {load_dae(test::source_path("scenes/cornell_spheres.dae")), false, 1.03}};
   for (Case& k : cases) {
     CAPTURE(k.scene.source);
-    // Half the width and height in the sanitizer build.
-    RenderSettings s = test::small_settings(test::kSanitizerSlowdown > 1 ? 32 : 64, test::kSanitizerSlowdown > 1 ? 24 : 48, 384);
+    const int shrink = test::kSanitizerSlowdown > 1 ? 2 : 1;  // half the width and height in the sanitizer build
+    RenderSettings s = test::small_settings(64 / shrink, 48 / shrink, 384);
     s.camera.file_camera = k.file_camera;
     s.max_depth = 4;
     const RgbImage ref = Renderer(k.scene, s).render().image;
