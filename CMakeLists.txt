@@ -18,7 +18,12 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 # exact a*b - c*d evaluation, and results must not depend on what the compiler chose to fuse.
 # No errno from math calls (nothing reads it): sqrt is then one instruction, and loops that take
 # square roots (the shade stage's batches) vectorize.
-add_compile_options(-ffp-contract=off -fno-math-errno -Wall -Wextra -Wno-unused-parameter)
+# No floating-point traps (nothing enables them): g++ may then compute both arms of a select that
+# divides, so the shade stage's loops with a guarded division (the MIS weight, the surface points,
+# the ray offsets) vectorize too. Every operation still rounds as IEEE 754 says: films are
+# bit-identical with and without it, and CBspheres_lambertian renders in 0.71x the time.
+set(PT_FP_FLAGS -ffp-contract=off -fno-math-errno -fno-trapping-math)
+add_compile_options(${PT_FP_FLAGS} -Wall -Wextra -Wno-unused-parameter)
 if(PT_NATIVE)
   add_compile_options(-march=native)
 endif()
