@@ -44,9 +44,10 @@ class Accel {
   /// The rule: streams for trees over kStreamTreeBytes, and for calls whose rays start far apart
   /// (origin_spread at least kIncoherentSpread: rays in random order, whose nodes miss the caches)
   /// on trees over kStreamIncoherentTreeBytes; one ray at a time otherwise. The CS184 meshes' trees
-  /// (up to 4.0 MB) render faster one ray at a time (a render's queued rays start near one another:
-  /// spread under 0.2 for nearly all of them), while their random-order RAYS.md sets (spread 0.2-0.4)
-  /// trace faster with streams from building's 3.5 MB up (perf/README.md). A function of the tree
+  /// (up to 4.0 MB) render faster one ray at a time (in open scenes a render's queued rays start
+  /// near one another, spread under 0.2; in a Cornell box most are spread further but still share
+  /// their nodes), while their random-order RAYS.md sets (spread 0.2-0.4) trace faster with streams
+  /// from building's 3.5 MB up (perf/README.md). A function of the tree
   /// and the rays alone: the same command runs the same code.
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
   static constexpr size_t kStreamIncoherentTreeBytes = size_t(3) << 20;
