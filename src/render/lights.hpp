@@ -130,18 +130,28 @@ PT_FORCEINLINE void area_light_weights(const Light& L, const Vec3& p, const Vec3
 
 /// Sample (u1, u2) of area light L seen from p (shading normal n): uniform in area, or (product)
 /// by the bilinear density of area_light_weights.
-PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
-                                                                   float u2, float offset_scale, bool product) {
-  auto at = [&](float x, float y, float density) {  // density over the parameter square
-    const Vec3 q = L.position + (x - 0.5f) * L.edge_u + (y - 0.5f) * L.edge_v;
-    return finite_light_sample(p, q, L.direction, L.radiance, density / L.area, offset_scale);
-  };
-  if (!product) return at(u1, u2, 1.f);  // a constant in the shade stage's batches: no branch there
-  float w[4];
-  area_light_weights(L, p, n, w);
+/// The point of area light L at (x, y) on its parameter square, drawn with density `density` over
+/// the square, seen from p.
+PT_FORCEINLINE LightSample area_light_point(const Light& L, const Vec3& p, float x, float y, float density, float offset_scale) {
+  const Vec3 q = L.position + (x - 0.5f) * L.edge_u + (y - 0.5f) * L.edge_v;
+  return finite_light_sample(p, q, L.direction, L.radiance, density / L.area, offset_scale);
+}
+
+/// Product sampling's step after the weights (area_light_weights(L, p, n, w)), which all of a
+/// point's samples of one light share: the shade stage's batches compute them once per point.
+PT_FORCEINLINE LightSample area_light_sample_weighted(const Light& L, const Vec3& p, const float w[4], float u1, float u2,
+                                                      float offset_scale) {
   float x, y;
   sample_bilinear(u1, u2, w, x, y);
-  return at(x, y, bilinear_pdf(x, y, w));
+  return area_light_point(L, p, x, y, bilinear_pdf(x, y, w), offset_scale);
+}
+
+PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
+                                                                   float u2, float offset_scale, bool product) {
+  if (!product) return area_light_point(L, p, u1, u2, 1.f, offset_scale);  // a constant in the shade stage's batches: no branch there
+  float w[4];
+  area_light_weights(L, p, n, w);
+  return area_light_sample_weighted(L, p, w, u1, u2, offset_scale);
 }
 
 /// Point light L (intensity L.radiance over L.attenuation's constant + linear d + quadratic d^2)

@@ -109,7 +109,7 @@ inline Continuation bsdf_continuation(const BsdfSample& bs, const Vec3& p, const
   c.ray.o = offset_ray_origin(p, select3(cos_g > 0.f, ng, -ng), offset_scale);
   c.ray.d = bs.wi;
   c.pdf = bs.delta ? 0.f : bs.pdf;
-  c.ok = bs.valid & (bs.delta | (cos_g > 0.f)) & (max_component(c.beta) > 0.f);
+  c.ok = bs.valid & (bs.delta | (cos_g > 0.f)) & any_positive(c.beta);
   return c;
 }
 

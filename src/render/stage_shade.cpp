@@ -30,7 +30,7 @@ enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 struct ShadeScratch {
   std::vector<uint32_t> pixel, sample, bounce;
   std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
-  std::vector<float> rows, fast_rows, light_rows;
+  std::vector<float> rows, fast_rows, light_rows, weight_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
   std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
   void reserve(size_t light_pairs) {
@@ -38,6 +38,7 @@ struct ShadeScratch {
     rows.resize((kRowLight + 2 * light_pairs) * kRayChunk);
     fast_rows.resize(kFRows * kRayChunk);
     light_rows.resize(kLRows * light_pairs * kRayChunk);
+    weight_rows.resize(4 * kRayChunk);
     for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kRayChunk);
     light_ok.resize(light_pairs * kRayChunk);
   }
@@ -201,28 +202,36 @@ struct FastShade {
     size_t k = 0;
     for (const LightUnit& u : lights.units) {
       const Light L = lights.lights[size_t(u.light)];
+      // Product sampling's corner weights depend on the point and the light only: once per point
+      // for all of the light's samples.
+      const bool weighted = L.kind == LightKind::Area && lights.product_area_sampling;
+      if (weighted) area_weights(L, m);
+      const float* __restrict w0 = sc.weight_rows.data();
+      const float* __restrict w1 = w0 + kRayChunk;
+      const float* __restrict w2 = w1 + kRayChunk;
+      const float* __restrict w3 = w2 + kRayChunk;
       for (int s = 0; s < u.samples; ++s, ++k) {
         // The light's kind is the same for the whole loop: dispatch outside it.
         switch (L.kind) {
-          case LightKind::Area: {
-            // The sampling as a compile-time constant, so that each loop holds only its own.
-            auto area = [&](auto product) {
-              light_sample(k, u.samples, m, numbers, [L, scale](const Vec3& p, const Vec3& n, float a, float b) {
-                return area_light_sample(L, p, n, a, b, scale, decltype(product)::value);
+          case LightKind::Area:
+            if (weighted)
+              light_sample(k, u.samples, m, numbers, [=](size_t j, const Vec3& p, const Vec3&, float a, float b) {
+                const float w[4] = {w0[j], w1[j], w2[j], w3[j]};
+                return area_light_sample_weighted(L, p, w, a, b, scale);
               });
-            };
-            if (lights.product_area_sampling) area(std::true_type{});
-            else area(std::false_type{});
+            else
+              light_sample(k, u.samples, m, numbers, [L, scale](size_t, const Vec3& p, const Vec3&, float a, float b) {
+                return area_light_point(L, p, a, b, 1.f, scale);
+              });
             break;
-          }
           case LightKind::Point:
-            light_sample(k, u.samples, m, numbers, [L](const Vec3& p, const Vec3&, float, float) { return point_light_sample(L, p); });
+            light_sample(k, u.samples, m, numbers, [L](size_t, const Vec3& p, const Vec3&, float, float) { return point_light_sample(L, p); });
             break;
           case LightKind::Directional:
-            light_sample(k, u.samples, m, numbers, [L](const Vec3&, const Vec3&, float, float) { return directional_light_sample(L); });
+            light_sample(k, u.samples, m, numbers, [L](size_t, const Vec3&, const Vec3&, float, float) { return directional_light_sample(L); });
             break;
           case LightKind::Ambient:
-            light_sample(k, u.samples, m, numbers, [L](const Vec3&, const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); });
+            light_sample(k, u.samples, m, numbers, [L](size_t, const Vec3&, const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); });
             break;
           case LightKind::Triangle:
             break;  // never a light-list unit (fast_path excludes mesh lights)
@@ -231,8 +240,23 @@ struct FastShade {
     }
   }
 
-  /// Light sample k (one of `samples` of its light; sample(p, u1, u2) draws it) for the batch:
-  /// light_sample_shadow over the rows.
+  /// area_light_weights of light L at the batch's points, into sc.weight_rows (4 rows).
+  void area_weights(const Light& L, size_t m) {
+    PT_ROWS
+    float* __restrict w0 = sc.weight_rows.data();
+    float* __restrict w1 = w0 + kRayChunk;
+    float* __restrict w2 = w1 + kRayChunk;
+    float* __restrict w3 = w2 + kRayChunk;
+#pragma GCC ivdep
+    for (size_t j = 0; j < m; ++j) {
+      float w[4];
+      area_light_weights(L, Vec3(fPx[j], fPy[j], fPz[j]), Vec3(fNsx[j], fNsy[j], fNsz[j]), w);
+      w0[j] = w[0]; w1[j] = w[1]; w2[j] = w[2]; w3[j] = w[3];
+    }
+  }
+
+  /// Light sample k (one of `samples` of its light; sample(j, p, n, u1, u2) draws it for entry j)
+  /// for the batch: light_sample_shadow over the rows.
   template <class SampleFn>
   void light_sample(size_t k, int samples, size_t m, const float* numbers, SampleFn sample) {
     const bool mis = mis_enabled(S);
@@ -253,7 +277,7 @@ struct FastShade {
 #pragma GCC ivdep
     for (size_t j = 0; j < m; ++j) {
       const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
-      const LightShadow sh = light_sample_shadow(sample(p, ns, u1[j], u2[j]), Vec3(fSox[j], fSoy[j], fSoz[j]), ng, ns,
+      const LightShadow sh = light_sample_shadow(sample(j, p, ns, u1[j], u2[j]), Vec3(fSox[j], fSoy[j], fSoz[j]), ng, ns,
                                                  Vec3(fBetaR[j], fBetaG[j], fBetaB[j]),
                                                  Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi,  // diffuse_f
                                                  samples, mis & (can_continue[j] != 0));
