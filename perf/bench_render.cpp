@@ -19,25 +19,11 @@ using namespace pt;
 
 namespace {
 
+/// One configuration's renders: the median time and rays/s, and its last run's counters.
 struct Run {
   double seconds = 0, mrays = 0;
   TraceCounters counters;
 };
-
-Run run(const Scene& scene, const RenderSettings& s, int reps) {
-  Renderer r(scene, s);
-  r.render();  // warm-up
-  std::vector<double> times;
-  Run out;
-  for (int i = 0; i < reps; ++i) {
-    RenderOutput o = r.render();
-    times.push_back(o.stats.render_seconds);
-    out.counters = o.stats.counters;
-  }
-  out.seconds = bench::median(times);
-  out.mrays = double(out.counters.rays()) / out.seconds / 1e6;
-  return out;
-}
 
 /// The generated mesh seen from inside: a point light and the camera at the centre (the case where
 /// every bounce ray walks a 1M-triangle tree).
@@ -58,37 +44,48 @@ Scene generated_room(size_t tris) {
 }
 
 /// Raw traversal on the scene's own tree with the renderer's kernel for incoherent rays: the
-/// RAYS.md diffuse and shadow sets (1M rays each, from the scene's triangles), 2 threads, Mrays/s
-/// (median of 3 after a warm-up).
+/// RAYS.md diffuse and shadow sets (1M rays each, from the scene's triangles), 2 threads, Mrays/s.
+/// measure() traces each set once (after a warm-up at construction), so that main can measure it
+/// between the renders of each repetition.
 struct Raw {
   double diffuse = 0, shadow = 0;
 };
-Raw raw_traversal(const Scene& scene) {
-  Raw out;
-  if (scene.tris.size() == 0) return out;
-  const Bvh4 bvh = build_bvh4(scene);
-  const Accel accel(scene, bvh);
-  const std::vector<RayRecord> d = make_diffuse(scene, 1000000);
-  const std::vector<Ray> diffuse = to_rays(d), shadow = to_rays(make_shadow(scene, d));
-  std::vector<Hit> hits(diffuse.size());
-  std::vector<uint8_t> occ(shadow.size());
-  tbb::enumerable_thread_specific<TraceCounters> tc;
-  auto rate = [&](const std::vector<Ray>& rays, bool any) {
-    auto once = [&] {
+class RawTraversal {
+ public:
+  explicit RawTraversal(const Scene& scene) : bvh_(build_bvh4(scene)), accel_(scene, bvh_) {
+    if (scene.tris.size() == 0) return;
+    const std::vector<RayRecord> d = make_diffuse(scene, 1000000);
+    diffuse_ = to_rays(d);
+    shadow_ = to_rays(make_shadow(scene, d));
+    hits_.resize(diffuse_.size());
+    occ_.resize(shadow_.size());
+    measure();  // warm-up
+  }
+  Raw measure() {
+    Raw out;
+    if (diffuse_.empty()) return out;
+    out.diffuse = rate(diffuse_, false);
+    out.shadow = rate(shadow_, true);
+    return out;
+  }
+
+ private:
+  double rate(const std::vector<Ray>& rays, bool any) {
+    const double t = bench::time_seconds([&] {
       tbb::parallel_for(tbb::blocked_range<size_t>(0, rays.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
-        if (any) accel.occluded_many(rays.data() + r.begin(), r.size(), occ.data() + r.begin(), tc.local());
-        else accel.closest_many(rays.data() + r.begin(), r.size(), hits.data() + r.begin(), tc.local());
+        if (any) accel_.occluded_many(rays.data() + r.begin(), r.size(), occ_.data() + r.begin(), tc_.local());
+        else accel_.closest_many(rays.data() + r.begin(), r.size(), hits_.data() + r.begin(), tc_.local());
       });
-    };
-    once();
-    std::vector<double> v;
-    for (int i = 0; i < 3; ++i) v.push_back(double(rays.size()) / bench::time_seconds(once) / 1e6);
-    return bench::median(v);
-  };
-  out.diffuse = rate(diffuse, false);
-  out.shadow = rate(shadow, true);
-  return out;
-}
+    });
+    return double(rays.size()) / t / 1e6;
+  }
+  Bvh4 bvh_;
+  Accel accel_;
+  std::vector<Ray> diffuse_, shadow_;
+  std::vector<Hit> hits_;
+  std::vector<uint8_t> occ_;
+  tbb::enumerable_thread_specific<TraceCounters> tc_;
+};
 
 void print_stages(const char* label, const TraceCounters& c) {
   uint64_t total = 0;
@@ -121,7 +118,10 @@ int main(int argc, char** argv) {
   set_log_quiet(true);
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   bench::print_banner("bench_render: wavefront vs per-path loop, 2 threads");
-  std::printf("settings: %dx%d -s %d -l 4 -m 5, median of %d after a warm-up\n", w, h, spp, reps);
+  std::printf("settings: %dx%d -s %d -l 4 -m 5, median of %d repetitions after a warm-up; each repetition renders\n"
+              "          wavefront, per-path loop and generic kernels, then traces the raw sets; ratios are medians of\n"
+              "          the repetitions' ratios\n",
+              w, h, spp, reps);
   auto want = [&](const std::string& n) { return only.empty() || std::find(only.begin(), only.end(), n) != only.end(); };
   struct Entry {
     const char* name;
@@ -134,31 +134,64 @@ int main(int argc, char** argv) {
     RenderSettings s = bench::render_settings(w, h, 5, 4);
     s.spp = spp;
     s.camera.file_camera = e.file == nullptr;  // the generated scene's camera, inside the mesh
-    Run wf = run(scene, s, reps);
     RenderSettings ps = s;
     ps.wavefront = false;
-    Run pp = run(scene, ps, reps);
     RenderSettings gs = s;
     gs.generic_kernels = true;
-    Run gk = run(scene, gs, reps);
+    // Each repetition renders the three configurations and traces the raw sets one after the
+    // other, so that every ratio compares figures of the same minute (this machine drifts by
+    // 10-20% within minutes); ratios are the medians of the repetitions' ratios.
+    Renderer rw(scene, s), rp(scene, ps), rg(scene, gs);
+    rw.render();  // warm-ups
+    rp.render();
+    rg.render();
+    RawTraversal raw_sets(scene);
+    std::vector<double> tw, tp, tg, rd, rs, speedup, save, vs_raw, vs_diffuse;
+    Run wf, pp, gk;
+    double closest_share = 0, mix_median = 0;
+    for (int i = 0; i < reps; ++i) {
+      RenderOutput ow = rw.render(), op = rp.render(), og = rg.render();
+      const Raw raw = raw_sets.measure();
+      wf.counters = ow.stats.counters;
+      pp.counters = op.stats.counters;
+      gk.counters = og.stats.counters;
+      tw.push_back(ow.stats.render_seconds);
+      tp.push_back(op.stats.render_seconds);
+      tg.push_back(og.stats.render_seconds);
+      rd.push_back(raw.diffuse);
+      rs.push_back(raw.shadow);
+      speedup.push_back(tp.back() / tw.back());
+      save.push_back((tg.back() - tw.back()) / tg.back());
+      const TraceCounters& c = wf.counters;
+      closest_share = double(c.camera_rays + c.bounce_rays) / double(c.rays());
+      // The raw rate of the render's mix: closest-hit rays at the diffuse rate, any-hit at the shadow rate.
+      const double mix = 1.0 / (closest_share / raw.diffuse + (1.0 - closest_share) / raw.shadow);
+      const double mrays = double(c.rays()) / tw.back() / 1e6;
+      vs_raw.push_back(mrays / mix);
+      vs_diffuse.push_back(mrays / raw.diffuse);
+    }
+    auto finish = [](Run& r, const std::vector<double>& t) {
+      r.seconds = bench::median(t);
+      r.mrays = double(r.counters.rays()) / r.seconds / 1e6;
+    };
+    finish(wf, tw);
+    finish(pp, tp);
+    finish(gk, tg);
+    const double raw_d = bench::median(rd), raw_s = bench::median(rs);
+    mix_median = 1.0 / (closest_share / raw_d + (1.0 - closest_share) / raw_s);
     std::printf("\n== %s (%zu triangles, %zu spheres)\n", e.file ? e.file : "generated mesh from inside, point light", scene.tris.size(),
                 scene.spheres.size());
     std::printf("wavefront      : %7.3f s  %7.2f Mrays/s  (%llu rays: %llu camera, %llu bounce, %llu shadow)\n", wf.seconds, wf.mrays,
                 (unsigned long long)wf.counters.rays(), (unsigned long long)wf.counters.camera_rays,
                 (unsigned long long)wf.counters.bounce_rays, (unsigned long long)wf.counters.shadow_rays);
     std::printf("per-path loop  : %7.3f s  %7.2f Mrays/s  (%llu rays)\n", pp.seconds, pp.mrays, (unsigned long long)pp.counters.rays());
-    std::printf("ratio          : wavefront is %.2fx the per-path loop's speed\n", pp.seconds / wf.seconds);
-    std::printf("generic kernels: %7.3f s  (specialized kernels save %.1f%%)\n", gk.seconds, 100.0 * (gk.seconds - wf.seconds) / gk.seconds);
+    std::printf("ratio          : wavefront is %.2fx the per-path loop's speed\n", bench::median(speedup));
+    std::printf("generic kernels: %7.3f s  (specialized kernels save %.1f%%)\n", gk.seconds, 100.0 * bench::median(save));
     print_stages("wavefront", wf.counters);
     print_stages("per-path loop", pp.counters);
-    const Raw raw = raw_traversal(scene);
-    const TraceCounters& c = wf.counters;
-    const double closest_share = double(c.camera_rays + c.bounce_rays) / double(c.rays());
-    // The raw rate of the render's mix: closest-hit rays at the diffuse rate, any-hit at the shadow rate.
-    const double mix = 1.0 / (closest_share / raw.diffuse + (1.0 - closest_share) / raw.shadow);
     std::printf("raw traversal  : diffuse %.2f, shadow %.2f Mrays/s; the render's mix (%.0f%% closest hit) %.2f Mrays/s -> "
                 "the render runs at %.2fx raw traversal (%.2fx the diffuse rate)\n",
-                raw.diffuse, raw.shadow, 100.0 * closest_share, mix, wf.mrays / mix, wf.mrays / raw.diffuse);
+                raw_d, raw_s, 100.0 * closest_share, mix_median, bench::median(vs_raw), bench::median(vs_diffuse));
   }
   return 0;
 }
