@@ -19,7 +19,7 @@ using namespace pt;
 
 namespace {
 
-/// One configuration's renders: the median time and rays/s, and its last run's counters.
+/// One configuration's renders: the median time and rays/s, and its counters (the same in each render).
 struct Run {
   double seconds = 0, mrays = 0;
   TraceCounters counters;
@@ -141,44 +141,34 @@ int main(int argc, char** argv) {
     // Each repetition renders the three configurations and traces the raw sets one after the
     // other, so that every ratio compares figures of the same minute (this machine drifts by
     // 10-20% within minutes); ratios are the medians of the repetitions' ratios.
+    // The counters are the same in every render of one configuration (the same command, the same
+    // rays): the warm-ups give them.
     Renderer rw(scene, s), rp(scene, ps), rg(scene, gs);
-    rw.render();  // warm-ups
-    rp.render();
-    rg.render();
+    Run wf{0, 0, rw.render().stats.counters}, pp{0, 0, rp.render().stats.counters}, gk{0, 0, rg.render().stats.counters};
+    const TraceCounters& c = wf.counters;
+    const double closest_share = double(c.camera_rays + c.bounce_rays) / double(c.rays());
+    // The raw rate of the render's mix: closest-hit rays at the diffuse rate, any-hit at the shadow rate.
+    auto mix_rate = [&](double diffuse, double shadow) { return 1.0 / (closest_share / diffuse + (1.0 - closest_share) / shadow); };
     RawTraversal raw_sets(scene);
     std::vector<double> tw, tp, tg, rd, rs, speedup, save, vs_raw, vs_diffuse;
-    Run wf, pp, gk;
-    double closest_share = 0, mix_median = 0;
     for (int i = 0; i < reps; ++i) {
-      RenderOutput ow = rw.render(), op = rp.render(), og = rg.render();
+      tw.push_back(rw.render().stats.render_seconds);
+      tp.push_back(rp.render().stats.render_seconds);
+      tg.push_back(rg.render().stats.render_seconds);
       const Raw raw = raw_sets.measure();
-      wf.counters = ow.stats.counters;
-      pp.counters = op.stats.counters;
-      gk.counters = og.stats.counters;
-      tw.push_back(ow.stats.render_seconds);
-      tp.push_back(op.stats.render_seconds);
-      tg.push_back(og.stats.render_seconds);
       rd.push_back(raw.diffuse);
       rs.push_back(raw.shadow);
       speedup.push_back(tp.back() / tw.back());
       save.push_back((tg.back() - tw.back()) / tg.back());
-      const TraceCounters& c = wf.counters;
-      closest_share = double(c.camera_rays + c.bounce_rays) / double(c.rays());
-      // The raw rate of the render's mix: closest-hit rays at the diffuse rate, any-hit at the shadow rate.
-      const double mix = 1.0 / (closest_share / raw.diffuse + (1.0 - closest_share) / raw.shadow);
       const double mrays = double(c.rays()) / tw.back() / 1e6;
-      vs_raw.push_back(mrays / mix);
+      vs_raw.push_back(mrays / mix_rate(raw.diffuse, raw.shadow));
       vs_diffuse.push_back(mrays / raw.diffuse);
     }
-    auto finish = [](Run& r, const std::vector<double>& t) {
-      r.seconds = bench::median(t);
-      r.mrays = double(r.counters.rays()) / r.seconds / 1e6;
-    };
-    finish(wf, tw);
-    finish(pp, tp);
-    finish(gk, tg);
+    for (auto [r, t] : {std::pair<Run*, const std::vector<double>*>{&wf, &tw}, {&pp, &tp}, {&gk, &tg}}) {
+      r->seconds = bench::median(*t);
+      r->mrays = double(r->counters.rays()) / r->seconds / 1e6;
+    }
     const double raw_d = bench::median(rd), raw_s = bench::median(rs);
-    mix_median = 1.0 / (closest_share / raw_d + (1.0 - closest_share) / raw_s);
     std::printf("\n== %s (%zu triangles, %zu spheres)\n", e.file ? e.file : "generated mesh from inside, point light", scene.tris.size(),
                 scene.spheres.size());
     std::printf("wavefront      : %7.3f s  %7.2f Mrays/s  (%llu rays: %llu camera, %llu bounce, %llu shadow)\n", wf.seconds, wf.mrays,
@@ -191,7 +181,7 @@ int main(int argc, char** argv) {
     print_stages("per-path loop", pp.counters);
     std::printf("raw traversal  : diffuse %.2f, shadow %.2f Mrays/s; the render's mix (%.0f%% closest hit) %.2f Mrays/s -> "
                 "the render runs at %.2fx raw traversal (%.2fx the diffuse rate)\n",
-                raw_d, raw_s, 100.0 * closest_share, mix_median, bench::median(vs_raw), bench::median(vs_diffuse));
+                raw_d, raw_s, 100.0 * closest_share, mix_rate(raw_d, raw_s), bench::median(vs_raw), bench::median(vs_diffuse));
   }
   return 0;
 }

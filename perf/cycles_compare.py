@@ -40,6 +40,8 @@ LOOK_FROM = {"CBbunny": "0 0.75 -4.802344", "CBspheres_lambertian": "0 0.75 4.80
 def view_flags(look_from):
     """The camera flags both renderers get: --look-from X Y Z --look-at 0 0.75 0 --vfov 37.8493."""
     return ["--look-from"] + look_from.split() + ["--look-at", "0", "0.75", "0", "--vfov", "37.8493"]
+
+
 WIDTH, HEIGHT = 480, 360
 
 
@@ -97,8 +99,9 @@ def main():
     ap.add_argument("--ours-args", default="", help="extra flags for our renderer (e.g. --allocate error)")
     args = ap.parse_args()
     scenes = args.scenes or [os.path.join(ROOT, "..", "shared", "scenes", "cs184", "sky", f) for f in ("CBbunny.dae", "CBspheres_lambertian.dae")]
-    tmp = tempfile.mkdtemp(prefix="cycles_compare_")
-    print(f"480x360, box filter, Cycles 6 bounces / ours -m 7, 2 threads; Cycles {args.cycles_spp} spp, reference Cycles {args.ref_spp} spp")
+    tmp_dir = tempfile.TemporaryDirectory(prefix="cycles_compare_")  # removed at exit
+    tmp = tmp_dir.name
+    print(f"{WIDTH}x{HEIGHT}, box filter, Cycles 6 bounces / ours -m 7, 2 threads; Cycles {args.cycles_spp} spp, reference Cycles {args.ref_spp} spp")
     print(f"ours: {args.bin} {args.ours_args}".rstrip())
     for scene in scenes:
         name = os.path.splitext(os.path.basename(scene))[0]

@@ -212,8 +212,8 @@ int run(int argc, char** argv, Cluster* cluster) {
     log_line("Environment map: %s, %d x %d, mean radiance %.4g %.4g %.4g, %s sampling", s.env_map.c_str(), s.environment->width(),
              s.environment->height(), m.x, m.y, m.z, s.env_sampling == EnvSampling::Uniform ? "uniform" : "importance");
   }
-  bool lit = scene.features.emissive_geometry || (s.environment && max_component(s.environment->mean_radiance()) > 0.f);
-  for (const Light& L : scene.lights) lit = lit || max_component(L.radiance) > 0.f;
+  bool lit = scene.features.emissive_geometry || (s.environment && any_positive(s.environment->mean_radiance()));
+  for (const Light& L : scene.lights) lit = lit || any_positive(L.radiance);
   if (s.mode == RenderMode::Path && !lit)
     warn(s.scene_file + ": the scene has no light (none in the file, no emissive surface) and no environment map: the image is black");
 

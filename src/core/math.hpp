@@ -59,9 +59,9 @@ inline float max_ignoring_nan(float a, float b) { return (a > b || b != b) ? a :
 /// c ? a : b per component (a select of each, so loops of it vectorize).
 inline Vec3 select3(bool c, const Vec3& a, const Vec3& b) { return Vec3(c ? a.x : b.x, c ? a.y : b.y, c ? a.z : b.z); }
 inline float max_component(const Vec3& v) { return max_ignoring_nan(v.x, max_ignoring_nan(v.y, v.z)); }
-/// max_component(v) > 0, written as the comparisons it amounts to (NaN components count as not
-/// positive either way): the select chain of max_component kept the shade stage's continuation
-/// loop from vectorizing.
+/// Whether some component is positive: max_component(v) > 0 (NaN components count as not
+/// positive either way), written as the comparisons it amounts to, which vectorize where the
+/// select chain of max_component did not (the shade stage's continuation loop).
 inline bool any_positive(const Vec3& v) { return (v.x > 0.f) | (v.y > 0.f) | (v.z > 0.f); }
 inline float luminance(const Vec3& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
 

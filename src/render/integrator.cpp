@@ -194,7 +194,7 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
               [&](const Ray& sr, const Vec3& contrib) {
                 ++c.shadow_rays;
                 const Vec3 add = trace_shadow_entry(ctx_, sr, contrib, c);
-                if (max_component(add) > 0.f) one.add_radiance(0, add);
+                if (any_positive(add)) one.add_radiance(0, add);
               },
               [&](const Ray& nr) {
                 has_next = true;

@@ -128,8 +128,6 @@ PT_FORCEINLINE void area_light_weights(const Light& L, const Vec3& p, const Vec3
   w[3] = usable ? (g3 > floor ? g3 : floor) : 1.f;
 }
 
-/// Sample (u1, u2) of area light L seen from p (shading normal n): uniform in area, or (product)
-/// by the bilinear density of area_light_weights.
 /// The point of area light L at (x, y) on its parameter square, drawn with density `density` over
 /// the square, seen from p.
 PT_FORCEINLINE LightSample area_light_point(const Light& L, const Vec3& p, float x, float y, float density, float offset_scale) {
@@ -146,9 +144,11 @@ PT_FORCEINLINE LightSample area_light_sample_weighted(const Light& L, const Vec3
   return area_light_point(L, p, x, y, bilinear_pdf(x, y, w), offset_scale);
 }
 
-PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1,
-                                                                   float u2, float offset_scale, bool product) {
-  if (!product) return area_light_point(L, p, u1, u2, 1.f, offset_scale);  // a constant in the shade stage's batches: no branch there
+/// Sample (u1, u2) of area light L seen from p (shading normal n): uniform in area, or (product)
+/// by the bilinear density of area_light_weights.
+PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, const Vec3& n, float u1, float u2, float offset_scale,
+                                             bool product) {
+  if (!product) return area_light_point(L, p, u1, u2, 1.f, offset_scale);
   float w[4];
   area_light_weights(L, p, n, w);
   return area_light_sample_weighted(L, p, w, u1, u2, offset_scale);

@@ -263,7 +263,7 @@ inline Vec3 probe_radiance(const StageContext& ctx, const Ray& r, const Hit& h) 
   }
   uint32_t m = (h.prim & kSphereBit) ? ctx.scene->spheres.material[h.prim & ~kSphereBit] : ctx.scene->tris.material[h.prim];
   const ShadingMaterial& mat = ctx.materials[m];
-  if (mat.emission_camera_only || !(max_component(mat.emission) > 0.f)) return Vec3(0.f);
+  if (mat.emission_camera_only || !any_positive(mat.emission)) return Vec3(0.f);
   SurfacePoint sp = surface_point(*ctx.scene, r, h);
   return (mat.emission_two_sided || glm::dot(sp.ng, r.d) < 0.f) ? mat.emission : Vec3(0.f);
 }
@@ -275,7 +275,7 @@ namespace pt {
 /// What a -H hemisphere probe with closest hit h adds: its contribution times the emitted radiance found.
 inline Vec3 probe_contribution(const StageContext& ctx, const Ray& r, const Hit& h, const Vec3& contrib) {
   const Vec3 Le = probe_radiance(ctx, r, h);
-  return max_component(Le) > 0.f ? contrib * Le : Vec3(0.f);
+  return any_positive(Le) ? contrib * Le : Vec3(0.f);
 }
 
 /// What one shadow-queue entry adds: the contribution when the light sample is unoccluded, or,

@@ -18,6 +18,7 @@ namespace {
   /* sphere radius, albedo */ X(Rad) X(AlbR) X(AlbG) X(AlbB) \
   /* surface point, two-sided normals */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz) \
   /* shadow-ray origin */ X(Sox) X(Soy) X(Soz) \
+  /* the light's product-sampling corner weights (area_light_weights) */ X(W0) X(W1) X(W2) X(W3) \
   /* continuation */ X(Nox) X(Noy) X(Noz) X(Nwx) X(Nwy) X(Nwz) X(NbR) X(NbG) X(NbB) X(Npdf)
 #define PT_ROW_ENUM(name) kF##name,
 enum FastRow : uint32_t { PT_FAST_ROWS(PT_ROW_ENUM) kFRows };
@@ -30,7 +31,7 @@ enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 struct ShadeScratch {
   std::vector<uint32_t> pixel, sample, bounce;
   std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
-  std::vector<float> rows, fast_rows, light_rows, weight_rows;
+  std::vector<float> rows, fast_rows, light_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
   std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
   void reserve(size_t light_pairs) {
@@ -38,7 +39,6 @@ struct ShadeScratch {
     rows.resize((kRowLight + 2 * light_pairs) * kRayChunk);
     fast_rows.resize(kFRows * kRayChunk);
     light_rows.resize(kLRows * light_pairs * kRayChunk);
-    weight_rows.resize(4 * kRayChunk);
     for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kRayChunk);
     light_ok.resize(light_pairs * kRayChunk);
   }
@@ -206,17 +206,13 @@ struct FastShade {
       // for all of the light's samples.
       const bool weighted = L.kind == LightKind::Area && lights.product_area_sampling;
       if (weighted) area_weights(L, m);
-      const float* __restrict w0 = sc.weight_rows.data();
-      const float* __restrict w1 = w0 + kRayChunk;
-      const float* __restrict w2 = w1 + kRayChunk;
-      const float* __restrict w3 = w2 + kRayChunk;
       for (int s = 0; s < u.samples; ++s, ++k) {
         // The light's kind is the same for the whole loop: dispatch outside it.
         switch (L.kind) {
           case LightKind::Area:
             if (weighted)
               light_sample(k, u.samples, m, numbers, [=](size_t j, const Vec3& p, const Vec3&, float a, float b) {
-                const float w[4] = {w0[j], w1[j], w2[j], w3[j]};
+                const float w[4] = {fW0[j], fW1[j], fW2[j], fW3[j]};
                 return area_light_sample_weighted(L, p, w, a, b, scale);
               });
             else
@@ -240,18 +236,14 @@ struct FastShade {
     }
   }
 
-  /// area_light_weights of light L at the batch's points, into sc.weight_rows (4 rows).
+  /// area_light_weights of light L at the batch's points, into rows W0..W3.
   void area_weights(const Light& L, size_t m) {
     PT_ROWS
-    float* __restrict w0 = sc.weight_rows.data();
-    float* __restrict w1 = w0 + kRayChunk;
-    float* __restrict w2 = w1 + kRayChunk;
-    float* __restrict w3 = w2 + kRayChunk;
 #pragma GCC ivdep
     for (size_t j = 0; j < m; ++j) {
       float w[4];
       area_light_weights(L, Vec3(fPx[j], fPy[j], fPz[j]), Vec3(fNsx[j], fNsy[j], fNsz[j]), w);
-      w0[j] = w[0]; w1[j] = w[1]; w2[j] = w[2]; w3[j] = w[3];
+      fW0[j] = w[0]; fW1[j] = w[1]; fW2[j] = w[2]; fW3[j] = w[3];
     }
   }
 

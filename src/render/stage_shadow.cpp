@@ -8,7 +8,7 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
   // kernel (streams or one ray at a time).
   const bool packets = coherent && ctx.settings->shadow_packets;
   auto add = [&](size_t k, const Vec3& v) {
-    if (max_component(v) > 0.f) paths.add_radiance(shadows.path[k], v);
+    if (any_positive(v)) paths.add_radiance(shadows.path[k], v);
   };
   for_each_ray_chunk(shadows, [&](size_t i, size_t m, const Ray* r) {
     if (ctx.settings->hemisphere) {
