@@ -4,7 +4,7 @@ file, meshes with more than two faces are shaded smooth.)
 
     blender -b --factory-startup --python perf/cycles_cbspheres.py -- SCENE.dae OUT.pfm SPP SEED
         [--course | --look-from X Y Z --look-at X Y Z --vfov DEG] [--filter bh|box] [--bounces N]
-        [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS]
+        [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS] [--adaptive]
 
 Blender 3.4's COLLADA import alone does not give the scene the course renders (checked on
 CBspheres_lambertian.dae): the CS184 sphere extension is not imported ("undefined instance_mesh"),
@@ -18,7 +18,7 @@ rectangle at z = 1.49 facing down, one-sided, radiance 10 (an Emission shader of
 its back, added to a Transparent BSDF and casting no shadow: it occludes nothing), unseen by camera
 rays, which see the file's light mesh instead (0.8 x 0.6, radiance 10, seen by nothing else), as
 this project renders the files. Cycles: CPU, 2 threads, 480x360, 6 bounces (diffuse 6), no adaptive
-sampling, no denoising, Blender's defaults otherwise (Blackman-Harris 1.5 px filter, progressive
+sampling (--adaptive turns it on with Blender's default threshold and minimum), no denoising, Blender's defaults otherwise (Blackman-Harris 1.5 px filter, progressive
 multi-jitter, indirect clamp 10). --course puts the camera where this project's renderer puts it by
 default (src/scene/camera.cpp: 1.5 box diagonals from the box centre, the 800x600 focal length);
 --look-from/--look-at/--vfov put it where this project's flags of the same names do (world up,
@@ -218,7 +218,7 @@ def main():
     if pixel_filter == "box":
         sc.cycles.pixel_filter_type = "BOX"
         sc.cycles.filter_width = 1.0
-    sc.cycles.use_adaptive_sampling = False
+    sc.cycles.use_adaptive_sampling = "--adaptive" in opts
     sc.cycles.use_denoising = False
     sc.cycles.seed = seed
     sc.cycles.sample_clamp_indirect = clamp
@@ -238,6 +238,8 @@ def main():
     write_pfm(out_path, a)
     os.remove(tmp)
     line = f"cycles: {spp} spp in {seconds:.3f} s (render call, scene sync included), mean {a.mean():.5f}"
+    if sc.cycles.use_adaptive_sampling:
+        line += f", adaptive sampling (threshold {sc.cycles.adaptive_threshold:.3g}, minimum {sc.cycles.adaptive_min_samples or 'auto'})"
     if ref:
         r = read_pfm(ref)
         line += f", relMSE {relmse(a, r):.4e} against {ref}"

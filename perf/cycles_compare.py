@@ -3,7 +3,7 @@
 
     python3 perf/cycles_compare.py [SCENE.dae ...] [--cycles-spp 64] [--ref-spp 16384] [--seed 11]
         [--pairs 1] [--max-spp 1024] [--look-from "X Y Z"] [--bin build/pathtracer]
-        [--blender blender] [--ours-args "..."]
+        [--blender blender] [--ours-args "..."] [--cycles-adaptive]
 
 For each scene (default: CBbunny and CBspheres_lambertian), both renderers see the same scene
 (perf/cycles_cbspheres.py builds it in Cycles as the file means it), the same camera (the full
@@ -15,6 +15,8 @@ then ours is rendered at the fewest samples per pixel whose relMSE is at most Cy
 then bisection). The times compared are render phase against render phase: Cycles' path-tracing
 phase (from its "Sample 0/N" progress line to its "Sample N/N" line: no Blender start-up, scene
 sync, BVH build or kernel loading) and our render_seconds (--stats-json: no parse or BVH build).
+--cycles-adaptive renders Cycles' runs (not its reference) with its adaptive sampling (Blender's
+default threshold 0.01 and automatic minimum), the fair opponent of our --allocate error.
 With --pairs K the Cycles run and our run at the found count are repeated K times, one right
 after the other, and the ratio of each pair is printed (the machine's speed drifts).
 """
@@ -45,9 +47,9 @@ def view_flags(look_from):
 WIDTH, HEIGHT = 480, 360
 
 
-def cycles(args, scene, view, out, spp, seed):
+def cycles(args, scene, view, out, spp, seed, adaptive=False):
     cmd = [args.blender, "-b", "--factory-startup", "--python", os.path.join(HERE, "cycles_cbspheres.py"), "--",
-           scene, out, str(spp), str(seed), "--filter", "box", "--bounces", "6"] + view
+           scene, out, str(spp), str(seed), "--filter", "box", "--bounces", "6"] + view + (["--adaptive"] if adaptive else [])
     p = subprocess.run(cmd, capture_output=True, text=True)
     m = re.search(r"cycles: \d+ spp in ([0-9.]+) s", p.stdout)
     # Progress lines "Fra:1 ... | Time:MM:SS.cc | ... | Sample k/N": the path-tracing phase runs
@@ -97,12 +99,15 @@ def main():
     ap.add_argument("--blender", default="blender")
     ap.add_argument("--look-from", default="", help="camera position 'X Y Z' (default: the scene's full view)")
     ap.add_argument("--ours-args", default="", help="extra flags for our renderer (e.g. --allocate error)")
+    ap.add_argument("--cycles-adaptive", action="store_true", help="Cycles' runs with its adaptive sampling (not the reference)")
     args = ap.parse_args()
     scenes = args.scenes or [os.path.join(ROOT, "..", "shared", "scenes", "cs184", "sky", f) for f in ("CBbunny.dae", "CBspheres_lambertian.dae")]
     tmp_dir = tempfile.TemporaryDirectory(prefix="cycles_compare_")  # removed at exit
     tmp = tmp_dir.name
     print(f"{WIDTH}x{HEIGHT}, box filter, Cycles 6 bounces / ours -m 7, 2 threads; Cycles {args.cycles_spp} spp, reference Cycles {args.ref_spp} spp")
     print(f"ours: {args.bin} {args.ours_args}".rstrip())
+    if args.cycles_adaptive:
+        print("Cycles: adaptive sampling on")
     for scene in scenes:
         name = os.path.splitext(os.path.basename(scene))[0]
         look_from = args.look_from or LOOK_FROM.get(name)
@@ -112,7 +117,7 @@ def main():
         print(f"\n== {name} (--look-from {look_from})", flush=True)
         ref = reference(args, scene, view)
         cyc = os.path.join(tmp, "cycles.pfm")
-        total, trace = cycles(args, scene, view, cyc, args.cycles_spp, args.seed)
+        total, trace = cycles(args, scene, view, cyc, args.cycles_spp, args.seed, args.cycles_adaptive)
         target = relmse(read_pfm(cyc), ref)
         print(f"Cycles {args.cycles_spp} spp: relMSE {target:.3e}, path tracing {trace:.3f} s (render call {total:.3f} s)", flush=True)
         out = os.path.join(tmp, "ours.pfm")
@@ -139,7 +144,7 @@ def main():
         e, secs = tried[hi]
         print(f"ours at equal error: {hi} spp, relMSE {e:.3e}, render {secs:.3f} s -> {secs / trace:.3f}x Cycles' path-tracing time")
         for k in range(1, args.pairs):
-            total, trace = cycles(args, scene, view, cyc, args.cycles_spp, args.seed + k)
+            total, trace = cycles(args, scene, view, cyc, args.cycles_spp, args.seed + k, args.cycles_adaptive)
             ce = relmse(read_pfm(cyc), ref)
             secs = ours(args, scene, view, out, hi, args.seed + k)
             oe = relmse(read_pfm(out), ref)
