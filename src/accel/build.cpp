@@ -5,8 +5,9 @@
 // up to 4 references are split further where that is cheaper for rays that start inside the scene
 // (Builder::interior_cost: the SAH with a box's volume term, BuildOptions::interior_leaf_splits),
 // and the split search bins by primitive size too (BuildOptions::size_splits). Subtrees
-// above a size threshold are TBB tasks; their output is appended in a fixed order, so the tree
-// does not depend on the thread count.
+// above a size threshold are TBB tasks, and ranges of 16384 references or more bin in parallel
+// chunks (bin_chunks); the tasks' output is appended in a fixed order and merged bins equal the
+// serial ones, so the tree does not depend on the thread count.
 #include "accel/bvh4.hpp"
 #include "accel/intersect.hpp"
 #include "accel/validate.hpp"
@@ -14,6 +15,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
 #include <tbb/task_group.h>
 
 #include <algorithm>
@@ -91,6 +93,56 @@ inline constexpr float kSizeSpread = 8.f;
 inline constexpr int kSahDepth = kMaxDepth - 34;
 static_assert(kSahDepth + 33 <= kMaxDepth, "median levels must fit under kMaxDepth");
 
+/// The object-split search's bins: per key axis (x, y, z, size), each bin's box and count.
+struct ObjectBins {
+  Bounds3 box[4][64];
+  uint32_t count[4][64] = {};
+  void merge(const ObjectBins& o) {
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 64; ++b) {
+        box[a][b].grow(o.box[a][b]);
+        count[a][b] += o.count[a][b];
+      }
+  }
+};
+/// The spatial-split search's bins along one axis: each bin's box (of the reference pieces in it)
+/// and how many references enter and leave there.
+struct SpatialBins {
+  Bounds3 box[64];
+  uint32_t enter[64] = {}, exit[64] = {};
+  void merge(const SpatialBins& o) {
+    for (int b = 0; b < 64; ++b) {
+      box[b].grow(o.box[b]);
+      enter[b] += o.enter[b];
+      exit[b] += o.exit[b];
+    }
+  }
+};
+/// Ranges of at least this many references bin in parallel (ObjectBins, SpatialBins).
+inline constexpr size_t kParallelBinning = 16384;
+
+/// Bins (ObjectBins, SpatialBins) of references [0, n): bin(bins, begin, end) adds a chunk. Large
+/// ranges (the top levels, before subtrees run as tasks) bin in parallel chunks: boxes grow by
+/// min / max and counts add, so the merged bins are the serial ones exactly.
+template <class Bins, class BinFn>
+Bins bin_chunks(size_t n, const BinFn& bin) {
+  if (n < kParallelBinning) {
+    Bins bins;
+    bin(bins, 0, n);
+    return bins;
+  }
+  return tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, n, kParallelBinning / 4), Bins(),
+      [&](const tbb::blocked_range<size_t>& rg, Bins acc) {
+        bin(acc, rg.begin(), rg.end());
+        return acc;
+      },
+      [](Bins a, const Bins& b) {
+        a.merge(b);
+        return a;
+      });
+}
+
 /// Leaves are tested 4 primitives at a time: SAH counts packs.
 inline double packs(uint32_t n) { return double((n + 3) / 4); }
 
@@ -112,6 +164,9 @@ void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc
   acc = Bounds3();
   n = 0;
   for (int b = 0; b < nb - 1; ++b) {
+    // An empty object bin leaves the plane after it the same partition as the one before it (the
+    // same counts and boxes): evaluated once, at the first plane (spatial bins differ by their exits).
+    if (lc == rc && lc[b] == 0 && b > 0) continue;
     acc.grow(bb[b]);
     n += lc[b];
     if (n == 0 || right_cnt[b + 1] == 0) continue;
@@ -153,6 +208,43 @@ void split_triangle_ref(const Vec3 v[3], const PrimRef& ref, int axis, float pla
   rh.lo[axis] = std::max(rh.lo[axis], plane);
   left = l.valid() ? intersect_boxes(l, lh) : Bounds3();
   right = r.valid() ? intersect_boxes(r, rh) : Bounds3();
+}
+
+/// The spatial-split search's estimate of split_triangle_ref over every plane a reference spans:
+/// the boxes of the triangle's pieces in bins b0..b1 (its vertices and its edges' crossings of the
+/// planes between, clamped to the reference's box and each bin's slab), grown into bb. One pass over
+/// the edges in float, where cutting plane by plane took b1 - b0 calls in double; the chosen split
+/// itself is made by split_triangle_ref (conservative rounding). frag: scratch of empty boxes, left
+/// empty.
+template <class BinOf>
+void bin_fragments(const Vec3 v[3], const PrimRef& ref, int axis, const float* planes, int b0, int b1, BinOf&& bin_of,
+                   Bounds3* bb, Bounds3* frag) {
+  for (int i = 0; i < 3; ++i) frag[std::max(b0, std::min(b1, bin_of(v[i][axis])))].grow(v[i]);
+  for (int i = 0; i < 3; ++i) {
+    Vec3 a = v[i], b = v[(i + 1) % 3];
+    if (a[axis] > b[axis]) std::swap(a, b);
+    const float pa = a[axis], pb = b[axis];
+    if (!(pb > pa)) continue;
+    const int k0 = std::max(b0, std::min(b1, bin_of(pa))), k1 = std::max(b0, std::min(b1, bin_of(pb)));
+    for (int k = k0; k < k1; ++k) {  // plane k separates bins k and k + 1
+      const float pl = planes[k];
+      if (!(pl > pa && pl < pb)) continue;
+      Vec3 x = a + ((pl - pa) / (pb - pa)) * (b - a);
+      x[axis] = pl;
+      frag[k].grow(x);
+      frag[k + 1].grow(x);
+    }
+  }
+  for (int k = b0; k <= b1; ++k) {
+    if (!frag[k].valid()) continue;
+    Bounds3 f;
+    f.lo = glm::max(frag[k].lo, ref.lo);
+    f.hi = glm::min(frag[k].hi, ref.hi);
+    if (k > b0) f.lo[axis] = std::max(f.lo[axis], planes[k - 1]);
+    if (k < b1) f.hi[axis] = std::min(f.hi[axis], planes[k]);
+    if (f.valid()) bb[k].grow(f);
+    frag[k] = Bounds3();
+  }
 }
 
 PrimRef make_ref(const Bounds3& b, uint32_t id) {
@@ -245,19 +337,31 @@ class Builder {
     auto key_ext = [&](int axis) { return axis < 3 ? double(r.cbox.hi[axis]) - r.cbox.lo[axis] : double(r.size_hi) - r.size_lo; };
     auto key = [](const PrimRef& p, int axis) { return axis < 3 ? p.c[axis] : p.size; };
     if (sah) {
-      for (int axis = 0; axis < (by_size ? 4 : 3); ++axis) {
-        double lo = key_lo(axis), ext = key_ext(axis);
-        if (!(ext > 0)) continue;
-        double scale = nb / ext;
-        Bounds3 bb[64];
-        uint32_t cnt[64] = {};
-        for (const PrimRef& p : refs) {
-          int b = std::min(nb - 1, int((key(p, axis) - lo) * scale));
-          bb[b].grow(p.lo);
-          bb[b].grow(p.hi);
-          ++cnt[b];
+      // All axes binned in one pass over the references.
+      const int axes = by_size ? 4 : 3;
+      double lo[4], scale[4];
+      bool live[4];
+      for (int axis = 0; axis < axes; ++axis) {
+        lo[axis] = key_lo(axis);
+        const double ext = key_ext(axis);
+        live[axis] = ext > 0;
+        scale[axis] = live[axis] ? nb / ext : 0.0;
+      }
+      auto bin = [&](ObjectBins& out, size_t begin, size_t end) {
+        for (size_t i = begin; i < end; ++i) {
+          const PrimRef& p = refs[i];
+          for (int axis = 0; axis < axes; ++axis) {
+            const int b = std::min(nb - 1, int((key(p, axis) - lo[axis]) * scale[axis]));
+            out.box[axis][b].grow(p.lo);
+            out.box[axis][b].grow(p.hi);
+            ++out.count[axis][b];
+          }
         }
-        sah_sweep(nb, bb, cnt, cnt, [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
+      };
+      const ObjectBins bins = bin_chunks<ObjectBins>(refs.size(), bin);
+      for (int axis = 0; axis < axes; ++axis) {
+        if (!live[axis]) continue;
+        sah_sweep(nb, bins.box[axis], bins.count[axis], bins.count[axis], [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
           // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
           // degenerate input still gets a shallow tree.
           const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
@@ -301,8 +405,9 @@ class Builder {
     split_at(r, mid, left, right);
   }
 
-  /// r's references [0, mid) to left, the rest to right; when mid leaves a side empty (identical
-  /// centroids, a failed partition, or --accel median), the object median along the widest axis.
+  /// r's references [0, mid) to left (r's vector moves there: r is left empty), the rest to right;
+  /// when mid leaves a side empty (identical centroids, a failed partition, or --accel median), the
+  /// object median along the widest axis.
   void split_at(Range& r, uint32_t mid, Range& left, Range& right) {
     auto& refs = r.refs;
     if (mid == 0 || mid == r.size()) {
@@ -313,11 +418,14 @@ class Builder {
         return a.c[axis] < b.c[axis] || (a.c[axis] == b.c[axis] && a.id < b.id);
       });
     }
-    left.refs.assign(refs.begin(), refs.begin() + mid);
+    // One copy, of the right part: r's vector becomes left's.
+    const size_t parent_size = refs.size();
     right.refs.assign(refs.begin() + mid, refs.end());
+    refs.resize(mid);
+    left.refs = std::move(refs);
     finish_range(left);
     finish_range(right);
-    share_budget(r, left, right);
+    share_budget(parent_size, r.budget, left, right);
   }
 
   /// --accel median / mean: the object median along the widest centroid axis, or a plane at the
@@ -455,9 +563,9 @@ class Builder {
   }
 
   /// Children inherit the unused spatial-split budget in proportion to their sizes.
-  static void share_budget(const Range& parent, Range& left, Range& right) {
-    const size_t used = left.refs.size() + right.refs.size() - parent.refs.size();
-    const size_t rest = parent.budget > used ? parent.budget - used : 0;
+  static void share_budget(size_t parent_size, size_t parent_budget, Range& left, Range& right) {
+    const size_t used = left.refs.size() + right.refs.size() - parent_size;
+    const size_t rest = parent_budget > used ? parent_budget - used : 0;
     const size_t total = left.refs.size() + right.refs.size();
     left.budget = total ? size_t(double(rest) * double(left.refs.size()) / double(total)) : 0;
     right.budget = rest - left.budget;
@@ -477,47 +585,40 @@ class Builder {
       if (!(ext > 0)) continue;
       float planes[64];
       for (int b = 0; b < nb - 1; ++b) planes[b] = float(lo + ext * double(b + 1) / nb);
+      const float scale = float(nb / ext);
       auto bin_of = [&](float x) {
-        int b = int((double(x) - lo) * nb / ext);
-        b = std::max(0, std::min(nb - 1, b));
+        // A first guess in float (clamped before the conversion); the loops below make it exact.
+        int b = int(std::min(std::max((x - lo) * scale, 0.f), float(nb - 1)));
         // Make the bin agree with the float planes: x in bin b means planes[b-1] <= x < planes[b].
         while (b > 0 && x < planes[b - 1]) --b;
         while (b < nb - 1 && x >= planes[b]) ++b;
         return b;
       };
-      Bounds3 bb[64];
-      uint32_t enter[64] = {}, exit_[64] = {};
-      for (const PrimRef& p : refs) {
-        const int b0 = bin_of(p.lo[axis]);
-        int b1 = bin_of(p.hi[axis]);
-        if (b1 > b0 && p.hi[axis] == planes[b1 - 1]) --b1;  // touches the plane only
-        ++enter[b0];
-        ++exit_[b1];
-        if (b0 == b1 || (p.id & kSphereBit)) {
-          bb[b0].grow(p.lo);
-          bb[b1].grow(p.hi);
-          if (b0 != b1) {
+      auto bin = [&](SpatialBins& out, size_t begin, size_t end) {
+        Bounds3 frag[64];
+        for (size_t i = begin; i < end; ++i) {
+          const PrimRef& p = refs[i];
+          const int b0 = bin_of(p.lo[axis]);
+          int b1 = bin_of(p.hi[axis]);
+          if (b1 > b0 && p.hi[axis] == planes[b1 - 1]) --b1;  // touches the plane only
+          ++out.enter[b0];
+          ++out.exit[b1];
+          if (b0 == b1 || (p.id & kSphereBit)) {
             // Spheres are not split: their whole box counts in the bins they span.
             for (int b = b0; b <= b1; ++b) {
-              bb[b].grow(p.lo);
-              bb[b].grow(p.hi);
+              out.box[b].grow(p.lo);
+              out.box[b].grow(p.hi);
             }
+            continue;
           }
-          continue;
+          Vec3 v[3];
+          scene_.tris.corners(p.id, v[0], v[1], v[2]);
+          bin_fragments(v, p, axis, planes, b0, b1, bin_of, out.box, frag);
         }
-        Vec3 v[3];
-        scene_.tris.corners(p.id, v[0], v[1], v[2]);
-        PrimRef cur = p;
-        for (int b = b0; b < b1; ++b) {
-          Bounds3 lb, rb;
-          split_triangle_ref(v, cur, axis, planes[b], lb, rb);
-          if (lb.valid()) bb[b].grow(lb);
-          if (!rb.valid()) break;
-          cur.lo = rb.lo;
-          cur.hi = rb.hi;
-          if (b + 1 == b1) bb[b1].grow(rb);
-        }
-      }
+      };
+      const SpatialBins bins = bin_chunks<SpatialBins>(refs.size(), bin);
+      const Bounds3* bb = bins.box;
+      const uint32_t *enter = bins.enter, *exit_ = bins.exit;
       sah_sweep(nb, bb, enter, exit_, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
         if (cost < best_cost) {
           best_cost = cost;
@@ -560,7 +661,7 @@ class Builder {
     }
     finish_range(left);
     finish_range(right);
-    share_budget(r, left, right);
+    share_budget(r.refs.size(), r.budget, left, right);
     return true;
   }
 

@@ -133,10 +133,10 @@ struct BuildOptions {
   SplitMethod method = SplitMethod::Sah;  ///< Median and Mean turn the SAH's refinements off
   int bins = 32;
   int max_leaf = 4;                ///< a leaf holds at most this many primitives (one Tri4 pack)
-  size_t parallel_threshold = 8192; ///< subtrees larger than this are built as parallel tasks
+  size_t parallel_threshold = 1024; ///< subtrees larger than this are built as parallel tasks
   bool spatial_splits = true;       ///< SBVH (Stich et al. 2009): split references at planes where that lowers the SAH
   double split_budget = 0.5;        ///< extra references spatial splits may add, as a fraction of the triangles
-  double spatial_alpha = 1e-3;      ///< try a spatial split when the object split's children overlap by this much of the root area
+  double spatial_alpha = 1e-2;      ///< try a spatial split when the object split's children overlap by this much of the root area
   int spatial_bins = 16;            ///< bins per axis of the spatial-split search
   /// Ranges of up to max_leaf references are split further when that lowers their cost for rays
   /// that start inside the scene (bounce and shadow rays): a box's cost is its half area plus
