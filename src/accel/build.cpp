@@ -70,8 +70,7 @@ void finish_range(Range& r) {
   r.size_lo = std::numeric_limits<float>::infinity();
   r.size_hi = -std::numeric_limits<float>::infinity();
   for (const PrimRef& p : r.refs) {
-    r.box.grow(p.lo);
-    r.box.grow(p.hi);
+    r.box.grow(Bounds3{p.lo, p.hi});
     r.cbox.grow(p.c);
     r.size_lo = std::fmin(r.size_lo, p.size);
     r.size_hi = std::fmax(r.size_hi, p.size);
@@ -352,8 +351,7 @@ class Builder {
           const PrimRef& p = refs[i];
           for (int axis = 0; axis < axes; ++axis) {
             const int b = std::min(nb - 1, int((key(p, axis) - lo[axis]) * scale[axis]));
-            out.box[axis][b].grow(p.lo);
-            out.box[axis][b].grow(p.hi);
+            out.box[axis][b].grow(Bounds3{p.lo, p.hi});  // lo <= hi: the same as growing by both corners
             ++out.count[axis][b];
           }
         }
@@ -605,10 +603,7 @@ class Builder {
           ++out.exit[b1];
           if (b0 == b1 || (p.id & kSphereBit)) {
             // Spheres are not split: their whole box counts in the bins they span.
-            for (int b = b0; b <= b1; ++b) {
-              out.box[b].grow(p.lo);
-              out.box[b].grow(p.hi);
-            }
+            for (int b = b0; b <= b1; ++b) out.box[b].grow(Bounds3{p.lo, p.hi});
             continue;
           }
           Vec3 v[3];
