@@ -24,6 +24,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
   constexpr int N = 4 * K;
   alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
   WatertightRay wr[N];
+  bool wr_ready = false;
   Hit best[N];
   uint32_t alive = 0;
   bool flat = false;  // a ray with a zero direction component: its far planes need BoxRay::org_far
@@ -37,7 +38,6 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
     ix[l] = iv[0]; iy[l] = iv[1]; iz[l] = iv[2];
     tmin[l] = r.tmin;
     tmax[l] = r.tmax;
-    wr[l] = WatertightRay(r.d);
     if (l < n && ray_is_valid(r)) alive |= 1u << l;
   }
   // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
@@ -129,6 +129,12 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
           continue;
         }
       } else {
+        // The triangle tests' set-up at the packet's first leaf: packets that reach none (camera
+        // rays past the scene's edge) skip it.
+        if (!wr_ready) {
+          for (int l = 0; l < N; ++l) wr[l] = WatertightRay(rays[l < n ? l : 0].d);
+          wr_ready = true;
+        }
         for (uint32_t m = cur_mask; m; m &= m - 1) {
           const int l = __builtin_ctz(m);
           const Ray& r = rays[l];

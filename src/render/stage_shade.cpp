@@ -330,6 +330,19 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
     const size_t m = std::min(kRayChunk, n - i0);
     float* rows = scratch.rows.data();
+    // A chunk of misses only (camera rays past the scene's edge) needs none of the batch's numbers
+    // or rows: shade_vertex's rules for a miss draw no random number.
+    bool any_hit = false;
+    for (size_t j = 0; j < m; ++j) any_hit |= hits.prim[i0 + j] != kNoHit;
+    if (!any_hit) {
+      for (size_t i = i0; i < i0 + m; ++i) {
+        const uint32_t p = rays.path[i];
+        shade_vertex(
+            ctx, rays.ray(i), Hit{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]}, p, paths,
+            [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); }, [&](const Ray& nr) { next.push(nr, p); });
+      }
+      continue;
+    }
     if (batch) {
       for (size_t j = 0; j < m; ++j) {
         const uint32_t p = rays.path[i0 + j];
