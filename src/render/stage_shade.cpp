@@ -29,7 +29,7 @@ enum FastRow : uint32_t { PT_FAST_ROWS(PT_ROW_ENUM) kFRows };
 enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 
 struct ShadeScratch {
-  std::vector<uint32_t> pixel, sample, bounce;
+  std::vector<uint32_t> pixel, sample, bounce, at;
   std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
   std::vector<float> rows, fast_rows, light_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
@@ -70,9 +70,9 @@ struct FastShade {
   float* row(uint32_t r) { return sc.fast_rows.data() + size_t(r) * kRayChunk; }
   float* lrow(size_t k, uint32_t r) { return sc.light_rows.data() + (k * kLRows + r) * kRayChunk; }
 
-  /// Gathers the batch's rays, hits, path state, materials and primitives (scalar loads); marks
-  /// the entries the batch shades.
-  void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m) {
+  /// Gathers the batch's rays, hits, path state, materials and primitives (scalar loads): entry j
+  /// is the queues' i0 + at[j]; marks the entries the batch shades.
+  void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, const uint32_t* at, size_t m) {
     const Scene& scene = *ctx.scene;
     const TriangleSoA& T = scene.tris;
     const SphereSoA& Sp = scene.spheres;
@@ -82,7 +82,7 @@ struct FastShade {
     for (uint32_t r = 0; r < kFRows; ++r) R[r] = row(r);
     uint32_t* __restrict vi[3] = {sc.corner[0].data(), sc.corner[1].data(), sc.corner[2].data()};
     for (size_t j = 0; j < m; ++j) {
-      const size_t i = i0 + j;
+      const size_t i = i0 + at[j];
       const uint32_t p = rays.path[i];
       fOx[j] = rays.ox[i]; fOy[j] = rays.oy[i]; fOz[j] = rays.oz[i];
       fDx[j] = rays.dx[i]; fDy[j] = rays.dy[i]; fDz[j] = rays.dz[i];
@@ -326,47 +326,52 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   const bool fast_path = batch && list_lights && ctx.direct_enabled && S.mode == RenderMode::Path;
   thread_local ShadeScratch scratch;
   if (batch) scratch.reserve(light_pairs);
+  scratch.at.resize(kRayChunk);
   FastShade fs{ctx, S, lights, scratch, light_pairs};
   for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
     const size_t m = std::min(kRayChunk, n - i0);
     float* rows = scratch.rows.data();
-    // A chunk of misses only (camera rays past the scene's edge) needs none of the batch's numbers
-    // or rows: shade_vertex's rules for a miss draw no random number.
-    bool any_hit = false;
-    for (size_t j = 0; j < m; ++j) any_hit |= hits.prim[i0 + j] != kNoHit;
-    if (!any_hit) {
-      for (size_t i = i0; i < i0 + m; ++i) {
-        const uint32_t p = rays.path[i];
-        shade_vertex(
-            ctx, rays.ray(i), Hit{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]}, p, paths,
-            [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); }, [&](const Ray& nr) { next.push(nr, p); });
+    // Misses (camera rays past the scene's edge, bounce rays that leave it) need none of the
+    // batch's numbers or rows: shade_vertex's rules for a miss draw no random number and queue no
+    // ray, so they are shaded first and the batch takes the chunk's hits, in order (at[j]).
+    uint32_t* __restrict at = scratch.at.data();
+    size_t mh = 0;
+    for (size_t j = 0; j < m; ++j) {
+      const size_t i = i0 + j;
+      if (hits.prim[i] != kNoHit) {
+        at[mh++] = uint32_t(j);
+        continue;
       }
-      continue;
+      const uint32_t p = rays.path[i];
+      shade_vertex(
+          ctx, rays.ray(i), Hit{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]}, p, paths,
+          [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); }, [&](const Ray& nr) { next.push(nr, p); });
     }
+    if (mh == 0) continue;
     if (batch) {
-      for (size_t j = 0; j < m; ++j) {
-        const uint32_t p = rays.path[i0 + j];
+      for (size_t j = 0; j < mh; ++j) {
+        const uint32_t p = rays.path[i0 + at[j]];
         scratch.pixel[j] = paths.pixel[p];
         scratch.sample[j] = paths.sample[p];
         scratch.bounce[j] = paths.depth[p];
       }
-      sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(), kSlotBsdf0, m, rows,
+      sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(), kSlotBsdf0, mh, rows,
                       rows + kRayChunk);
-      cosine_directions(rows + kRowBsdfU * kRayChunk, rows + kRowBsdfV * kRayChunk, m, rows + kRowCosX * kRayChunk,
+      cosine_directions(rows + kRowBsdfU * kRayChunk, rows + kRowBsdfV * kRayChunk, mh, rows + kRowCosX * kRayChunk,
                         rows + kRowCosY * kRayChunk, rows + kRowCosZ * kRayChunk);
       for (size_t k = 0; k < light_pairs; ++k)
         sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(),
-                        uint32_t(kSlotLightBase + 3 * k), m, rows + (kRowLight + 2 * k) * kRayChunk,
+                        uint32_t(kSlotLightBase + 3 * k), mh, rows + (kRowLight + 2 * k) * kRayChunk,
                         rows + (kRowLight + 1 + 2 * k) * kRayChunk);
     }
     if (fast_path) {
-      fs.gather(rays, hits, paths, i0, m);
-      fs.surfaces(m);
-      fs.light_samples(m, rows);
-      fs.continuations(m, rows);
+      fs.gather(rays, hits, paths, i0, at, mh);
+      fs.surfaces(mh);
+      fs.light_samples(mh, rows);
+      fs.continuations(mh, rows);
     }
-    for (size_t j = 0; j < m; ++j) {
-      const size_t i = i0 + j;
+    for (size_t j = 0; j < mh; ++j) {
+      const size_t i = i0 + at[j];
       const uint32_t p = rays.path[i];
       if (fast_path && scratch.fast[j]) {
         // In shade_vertex's order: the light samples, then the continuation.
