@@ -7,10 +7,12 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/task_arena.h>
 
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cstring>
 #include <set>
 
 using namespace pt;
@@ -222,6 +224,26 @@ TEST_CASE("BVH4 equals brute force on generated meshes") {
   for (int i = 0; i < 500; ++i) mixed.spheres.add(Vec3(U(rng), U(rng), U(rng)) * 10.f, 0.3f, 0);
   mixed.finalize();
   check_scene(mixed, 50000, 8);
+}
+
+TEST_CASE("the tree does not depend on the thread count: parallel bins and subtree tasks") {
+  // building: 39506 triangles with spatial splits, so the top ranges bin in parallel chunks
+  // (16384 references or more) and subtrees of 1024 or more are tasks; a soup of 40000 too.
+  std::vector<Scene> scenes;
+  scenes.push_back(load_dae(test::shared_scene("keenan/building.dae")));
+  scenes.push_back(soup(40000, 12));
+  for (const Scene& s : scenes) {
+    CAPTURE(s.source);
+    Bvh4 one, two;
+    tbb::task_arena(1).execute([&] { one = build_bvh4(s); });
+    tbb::task_arena(2).execute([&] { two = build_bvh4(s); });
+    REQUIRE(one.nodes().size() == two.nodes().size());
+    REQUIRE(one.tri_packs().size() == two.tri_packs().size());
+    CHECK(one.root == two.root);
+    CHECK(std::memcmp(one.nodes().begin(), two.nodes().begin(), one.nodes().size() * sizeof(Node4)) == 0);
+    CHECK(std::memcmp(one.tri_packs().begin(), two.tri_packs().begin(), one.tri_packs().size() * sizeof(Tri4)) == 0);
+    CHECK(one.stats.split_refs == two.stats.split_refs);
+  }
 }
 
 TEST_CASE("degenerate input builds valid trees with correct answers") {
