@@ -18,8 +18,9 @@ rectangle at z = 1.49 facing down, one-sided, radiance 10 (an Emission shader of
 its back, added to a Transparent BSDF and casting no shadow: it occludes nothing), unseen by camera
 rays, which see the file's light mesh instead (0.8 x 0.6, radiance 10, seen by nothing else), as
 this project renders the files. Cycles: CPU, 2 threads, 480x360, 6 bounces (diffuse 6), no adaptive
-sampling (--adaptive turns it on with Blender's default threshold and minimum), no denoising, Blender's defaults otherwise (Blackman-Harris 1.5 px filter, progressive
-multi-jitter, indirect clamp 10). --course puts the camera where this project's renderer puts it by
+sampling (--adaptive turns it on with Blender's default threshold and minimum), no denoising,
+Blender's defaults otherwise (Blackman-Harris 1.5 px filter, progressive multi-jitter, indirect
+clamp 10). --course puts the camera where this project's renderer puts it by
 default (src/scene/camera.cpp: 1.5 box diagonals from the box centre, the 800x600 focal length);
 --look-from/--look-at/--vfov put it where this project's flags of the same names do (world up,
 vertical field of view); without either the file's camera is used as written. --filter box is a 1

@@ -163,9 +163,10 @@ void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc
   acc = Bounds3();
   n = 0;
   for (int b = 0; b < nb - 1; ++b) {
-    // An empty object bin leaves the plane after it the same partition as the one before it (the
-    // same counts and boxes): evaluated once, at the first plane (spatial bins differ by their exits).
-    if (lc == rc && lc[b] == 0 && b > 0) continue;
+    // A bin that adds nothing (no reference enters or leaves, no box) leaves the plane after it
+    // the same counts and boxes as the plane before it: that cost is evaluated once, and an equal
+    // cost never replaces the first one found.
+    if (b > 0 && lc[b] == 0 && rc[b] == 0 && !bb[b].valid()) continue;
     acc.grow(bb[b]);
     n += lc[b];
     if (n == 0 || right_cnt[b + 1] == 0) continue;
@@ -218,13 +219,14 @@ void split_triangle_ref(const Vec3 v[3], const PrimRef& ref, int axis, float pla
 template <class BinOf>
 void bin_fragments(const Vec3 v[3], const PrimRef& ref, int axis, const float* planes, int b0, int b1, BinOf&& bin_of,
                    Bounds3* bb, Bounds3* frag) {
-  for (int i = 0; i < 3; ++i) frag[std::max(b0, std::min(b1, bin_of(v[i][axis])))].grow(v[i]);
+  auto bin_in = [&](float x) { return std::clamp(bin_of(x), b0, b1); };  // vertices outside a clipped reference
+  for (int i = 0; i < 3; ++i) frag[bin_in(v[i][axis])].grow(v[i]);
   for (int i = 0; i < 3; ++i) {
     Vec3 a = v[i], b = v[(i + 1) % 3];
     if (a[axis] > b[axis]) std::swap(a, b);
     const float pa = a[axis], pb = b[axis];
     if (!(pb > pa)) continue;
-    const int k0 = std::max(b0, std::min(b1, bin_of(pa))), k1 = std::max(b0, std::min(b1, bin_of(pb)));
+    const int k0 = bin_in(pa), k1 = bin_in(pb);
     for (int k = k0; k < k1; ++k) {  // plane k separates bins k and k + 1
       const float pl = planes[k];
       if (!(pl > pa && pl < pb)) continue;

@@ -29,17 +29,21 @@ enum FastRow : uint32_t { PT_FAST_ROWS(PT_ROW_ENUM) kFRows };
 enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 
 struct ShadeScratch {
-  std::vector<uint32_t> pixel, sample, bounce, at;
+  std::vector<uint32_t> pixel, sample, bounce;
+  std::vector<uint32_t> at;         ///< the chunk's hits: batch entry j is chunk entry at[j]
   std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
   std::vector<float> rows, fast_rows, light_rows;
   /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
   std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
-  void reserve(size_t light_pairs) {
-    for (auto* v : {&pixel, &sample, &bounce, &corner[0], &corner[1], &corner[2]}) v->resize(kRayChunk);
-    rows.resize((kRowLight + 2 * light_pairs) * kRayChunk);
-    fast_rows.resize(kFRows * kRayChunk);
-    light_rows.resize(kLRows * light_pairs * kRayChunk);
+  /// The rows of one entry per chunk slot, sized once; reserve sizes those that grow with -l.
+  ShadeScratch() {
+    for (auto* v : {&pixel, &sample, &bounce, &at, &corner[0], &corner[1], &corner[2]}) v->resize(kRayChunk);
     for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kRayChunk);
+    fast_rows.resize(kFRows * kRayChunk);
+  }
+  void reserve(size_t light_pairs) {
+    rows.resize((kRowLight + 2 * light_pairs) * kRayChunk);
+    light_rows.resize(kLRows * light_pairs * kRayChunk);
     light_ok.resize(light_pairs * kRayChunk);
   }
 };
@@ -326,8 +330,15 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   const bool fast_path = batch && list_lights && ctx.direct_enabled && S.mode == RenderMode::Path;
   thread_local ShadeScratch scratch;
   if (batch) scratch.reserve(light_pairs);
-  scratch.at.resize(kRayChunk);
   FastShade fs{ctx, S, lights, scratch, light_pairs};
+  // Entry i by shade_vertex's rules (numbers: its batch row of Sobol numbers, or none).
+  auto shade_one = [&](size_t i, const float* numbers) {
+    const uint32_t p = rays.path[i];
+    shade_vertex(
+        ctx, rays.ray(i), Hit{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]}, p, paths,
+        [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); }, [&](const Ray& nr) { next.push(nr, p); }, numbers,
+        kRayChunk);
+  };
   for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
     const size_t m = std::min(kRayChunk, n - i0);
     float* rows = scratch.rows.data();
@@ -338,14 +349,8 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
     size_t mh = 0;
     for (size_t j = 0; j < m; ++j) {
       const size_t i = i0 + j;
-      if (hits.prim[i] != kNoHit) {
-        at[mh++] = uint32_t(j);
-        continue;
-      }
-      const uint32_t p = rays.path[i];
-      shade_vertex(
-          ctx, rays.ray(i), Hit{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]}, p, paths,
-          [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); }, [&](const Ray& nr) { next.push(nr, p); });
+      if (hits.prim[i] != kNoHit) at[mh++] = uint32_t(j);
+      else shade_one(i, nullptr);
     }
     if (mh == 0) continue;
     if (batch) {
@@ -394,11 +399,7 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
         next.push(nr, p);
         continue;
       }
-      const Ray r = rays.ray(i);
-      const Hit h{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]};
-      shade_vertex(
-          ctx, r, h, p, paths, [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); },
-          [&](const Ray& nr) { next.push(nr, p); }, batch ? rows + j : nullptr, kRayChunk);
+      shade_one(i, batch ? rows + j : nullptr);
     }
   }
 }
