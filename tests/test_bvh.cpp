@@ -325,6 +325,34 @@ TEST_CASE("counters are exact: one node visit per node box test, tests count rea
   CHECK(b.prim_tests == 2 * a.prim_tests);
 }
 
+TEST_CASE("a tree of one leaf still has a root node, whose box turns away the rays that miss it") {
+  // A CS184 light quad (y = 1, |x|, |z| <= 0.25): the camera-only tree every camera ray is traced
+  // against.
+  Scene s;
+  const uint32_t m = s.add_material(Material{});
+  const uint32_t a0 = s.tris.add_vertex(Vec3(-0.25f, 1, -0.25f)), a1 = s.tris.add_vertex(Vec3(0.25f, 1, -0.25f)),
+                 a2 = s.tris.add_vertex(Vec3(0.25f, 1, 0.25f)), a3 = s.tris.add_vertex(Vec3(-0.25f, 1, 0.25f));
+  s.tris.add_triangle(a0, a1, a2, m);
+  s.tris.add_triangle(a0, a2, a3, m);
+  s.finalize();
+  Bvh4 bvh = build_bvh4(s);
+  CHECK_FALSE(ref::is_leaf(bvh.root));
+  CHECK(bvh.stats.leaves == 1);
+  CHECK(validate_bvh4(bvh, s).empty());
+  Accel acc(s, bvh);
+  TraceCounters miss, hit;
+  Ray r;
+  r.o = Vec3(-20, 0.5f, 0);
+  r.d = Vec3(1, 0, 0);
+  CHECK_FALSE(acc.closest(r, miss).valid());
+  CHECK(miss.nodes_visited == 1);
+  CHECK(miss.prim_tests == 0);
+  r.o = Vec3(0.1f, 0, 0.05f);
+  r.d = Vec3(0, 1, 0);
+  CHECK(acc.closest(r, hit).valid());
+  CHECK(hit.prim_tests == 2);
+}
+
 TEST_CASE("rays with zero direction components and NaN rays") {
   Scene s = soup(2000, 31);
   Bvh4 bvh = build_bvh4(s);

@@ -466,8 +466,11 @@ class Builder {
       int group[4];
       const double leaf = interior_cost(r.box);
       nk = best_grouping(r, 4, leaf - opt_.node_cost * leaf, group);
-      if (nk == 0) return make_leaf(r, out);
-      take_groups(r, group, nk, kids);
+      if (nk > 0) take_groups(r, group, nk, kids);
+      else if (depth > 0) return make_leaf(r, out);
+      // The root is a node even over one leaf: its box test is what turns away the rays that miss
+      // the whole tree (camera rays past a camera-only light quad), which a leaf root would test.
+      else kids[nk++] = std::move(r);
     } else {
       kids[0] = std::move(r);
     }
