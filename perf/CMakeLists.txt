@@ -20,6 +20,10 @@ target_link_libraries(make_rays PRIVATE pt_raysets pt_all)
 
 add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE pt_raysets pt_all)
+if(embree_FOUND)
+  target_compile_definitions(bench_render PRIVATE PT_HAVE_EMBREE=1)
+  target_link_libraries(bench_render PRIVATE embree)
+endif()
 
 string(TOUPPER "${CMAKE_BUILD_TYPE}" PT_BT)
 list(JOIN PT_FP_FLAGS " " PT_FP_FLAGS_STR)

@@ -5,8 +5,10 @@
 // triangle+sphere kernel and adaptive moments forced on).
 #include "bench_common.hpp"
 #include "core/log.hpp"
+#include "embree_scene.hpp"
 #include "raysets.hpp"
 #include "render/integrator.hpp"
+#include "render/stages.hpp"
 
 #include "accel/accel.hpp"
 #include "accel/bvh4.hpp"
@@ -87,6 +89,121 @@ class RawTraversal {
   tbb::enumerable_thread_specific<TraceCounters> tc_;
 };
 
+/// The render's own ray queries (RayLog, recorded from one wavefront render), replayed call by call
+/// on 2 threads: on the render's main tree with the kernel each call went to and, with Embree,
+/// rtcIntersect1 / rtcOccluded1 per ray on the same primitives (camera-only light quads, which
+/// camera rays also meet in a tree of their own, left out of both). Mrays/s per query kind and
+/// over all of them (rays over the kinds' summed times).
+struct Replay {
+  static constexpr int kKinds = 4;
+  double ours[kKinds] = {}, embree[kKinds] = {};
+  double ours_all = 0, embree_all = 0;
+};
+const char* query_name(int k) {
+  static const char* names[Replay::kKinds] = {"camera packets", "closest hit", "shadow packets", "shadow"};
+  return names[k];
+}
+class RenderRays {
+ public:
+  RenderRays(const Scene& scene, const RenderSettings& s) : renderer_(scene, s) {
+    renderer_.record_rays(&log_);
+    renderer_.render();
+    renderer_.record_rays(nullptr);
+    for (size_t i = 0; i < log_.calls.size(); ++i) by_kind_[int(log_.calls[i].query)].push_back(i);
+    hits_.resize(log_.rays.size());
+    occ_.resize(log_.rays.size());
+#ifdef PT_HAVE_EMBREE
+    std::vector<uint8_t> main_tree(scene.tris.size());
+    for (size_t t = 0; t < scene.tris.size(); ++t) {
+      const Material& m = scene.materials[scene.tris.material[t]];
+      main_tree[t] = !(m.emissive() && m.emission_camera_only);
+    }
+    embree_.build(scene, 2, &main_tree);
+#endif
+    measure();  // warm-up; leaves Embree's answers in hits_ and occ_
+#ifdef PT_HAVE_EMBREE
+    const std::vector<Hit> theirs = hits_;
+    const std::vector<uint8_t> theirs_occ = occ_;
+    measure(false);
+    for (const RayLog::Call& call : log_.calls) {
+      const bool any = call.query == RayLog::Query::OccludedPacket || call.query == RayLog::Query::OccludedMany;
+      for (size_t j = call.first; j < call.first + call.count; ++j)
+        differ_ += any ? occ_[j] != theirs_occ[j] : hits_[j].valid() != theirs[j].valid();
+    }
+#endif
+  }
+  size_t rays(int kind) const {
+    size_t n = 0;
+    for (size_t i : by_kind_[kind]) n += log_.calls[i].count;
+    return n;
+  }
+  /// Rays whose Embree answer differs from ours in hit against miss (closest hit) or occlusion.
+  size_t embree_differences() const { return differ_; }
+  /// with_embree = false: our kernels only.
+  Replay measure(bool with_embree = true) {
+    Replay out;
+    const StageContext& ctx = renderer_.context();
+    double t_ours = 0, t_embree = 0;
+    size_t total = 0;
+    for (int k = 0; k < Replay::kKinds; ++k) {
+      const size_t n = rays(k);
+      if (n == 0) continue;
+      const auto q = RayLog::Query(k);
+      const double to = over_calls(k, [&](const RayLog::Call& call, TraceCounters& c) {
+        const Ray* r = log_.rays.data() + call.first;
+        Hit* h = hits_.data() + call.first;
+        uint8_t* o = occ_.data() + call.first;
+        switch (q) {
+          case RayLog::Query::ClosestPacket: ctx.accel->closest_packet(r, call.count, h, c); break;
+          case RayLog::Query::ClosestMany: ctx.accel->closest_many(r, call.count, h, c); break;
+          case RayLog::Query::OccludedPacket: ctx.accel->occluded_packet(r, call.count, o, c); break;
+          case RayLog::Query::OccludedMany: ctx.accel->occluded_many(r, call.count, o, c); break;
+        }
+      });
+      out.ours[k] = double(n) / to / 1e6;
+      t_ours += to;
+      total += n;
+#ifdef PT_HAVE_EMBREE
+      if (!with_embree) continue;
+      const bool any = q == RayLog::Query::OccludedPacket || q == RayLog::Query::OccludedMany;
+      const double te = over_calls(k, [&](const RayLog::Call& call, TraceCounters&) {
+        for (size_t j = call.first; j < call.first + call.count; ++j) {
+          if (any) occ_[j] = embree_.occluded(log_.rays[j]);
+          else hits_[j] = embree_.closest(log_.rays[j]);
+        }
+      });
+      out.embree[k] = double(n) / te / 1e6;
+      t_embree += te;
+#endif
+    }
+    out.ours_all = double(total) / t_ours / 1e6;
+    out.embree_all = t_embree > 0 ? double(total) / t_embree / 1e6 : 0;
+    return out;
+  }
+
+ private:
+  template <class F>
+  double over_calls(int kind, F&& f) {
+    const std::vector<size_t>& calls = by_kind_[kind];
+    return bench::time_seconds([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, calls.size(), 4), [&](const tbb::blocked_range<size_t>& r) {
+        TraceCounters& c = tc_.local();
+        for (size_t i = r.begin(); i != r.end(); ++i) f(log_.calls[calls[i]], c);
+      });
+    });
+  }
+  Renderer renderer_;
+  RayLog log_;
+  std::vector<size_t> by_kind_[Replay::kKinds];
+  std::vector<Hit> hits_;
+  std::vector<uint8_t> occ_;
+  tbb::enumerable_thread_specific<TraceCounters> tc_;
+  size_t differ_ = 0;
+#ifdef PT_HAVE_EMBREE
+  bench::EmbreeScene embree_;
+#endif
+};
+
 void print_stages(const char* label, const TraceCounters& c) {
   uint64_t total = 0;
   for (uint64_t ns : c.stage_ns) total += ns;
@@ -150,7 +267,9 @@ int main(int argc, char** argv) {
     // The raw rate of the render's mix: closest-hit rays at the diffuse rate, any-hit at the shadow rate.
     auto mix_rate = [&](double diffuse, double shadow) { return 1.0 / (closest_share / diffuse + (1.0 - closest_share) / shadow); };
     RawTraversal raw_sets(scene);
-    std::vector<double> tw, tp, tg, rd, rs, speedup, save, vs_raw, vs_diffuse;
+    RenderRays own(scene, s);
+    std::vector<double> tw, tp, tg, rd, rs, speedup, save, vs_raw, vs_diffuse, vs_own, vs_own_embree, own_ours, own_embree;
+    std::vector<double> kind_ours[Replay::kKinds], kind_embree[Replay::kKinds];
     for (int i = 0; i < reps; ++i) {
       tw.push_back(rw.render().stats.render_seconds);
       tp.push_back(rp.render().stats.render_seconds);
@@ -163,6 +282,15 @@ int main(int argc, char** argv) {
       const double mrays = double(c.rays()) / tw.back() / 1e6;
       vs_raw.push_back(mrays / mix_rate(raw.diffuse, raw.shadow));
       vs_diffuse.push_back(mrays / raw.diffuse);
+      const Replay rp = own.measure();
+      own_ours.push_back(rp.ours_all);
+      own_embree.push_back(rp.embree_all);
+      vs_own.push_back(mrays / rp.ours_all);
+      vs_own_embree.push_back(rp.embree_all > 0 ? mrays / rp.embree_all : 0);
+      for (int k = 0; k < Replay::kKinds; ++k) {
+        kind_ours[k].push_back(rp.ours[k]);
+        kind_embree[k].push_back(rp.embree[k]);
+      }
     }
     for (auto [r, t] : {std::pair<Run*, const std::vector<double>*>{&wf, &tw}, {&pp, &tp}, {&gk, &tg}}) {
       r->seconds = bench::median(*t);
@@ -182,6 +310,13 @@ int main(int argc, char** argv) {
     std::printf("raw traversal  : diffuse %.2f, shadow %.2f Mrays/s; the render's mix (%.0f%% closest hit) %.2f Mrays/s -> "
                 "the render runs at %.2fx raw traversal (%.2fx the diffuse rate)\n",
                 raw_d, raw_s, 100.0 * closest_share, mix_rate(raw_d, raw_s), bench::median(vs_raw), bench::median(vs_diffuse));
+    std::printf("the render's own rays, replayed (Mrays/s, ours / Embree):");
+    for (int k = 0; k < Replay::kKinds; ++k)
+      if (own.rays(k)) std::printf(" %s %.2f / %.2f (%zu rays);", query_name(k), bench::median(kind_ours[k]), bench::median(kind_embree[k]), own.rays(k));
+    std::printf(" all %.2f / %.2f; %zu rays' answers differ (hit/miss, occlusion)\n", bench::median(own_ours), bench::median(own_embree),
+                own.embree_differences());
+    std::printf("                 -> the render runs at %.2fx its own rays' traversal on our kernels, %.2fx on Embree's\n",
+                bench::median(vs_own), bench::median(vs_own_embree));
   }
   return 0;
 }

@@ -14,9 +14,7 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
-#ifdef PT_HAVE_EMBREE
-#include <embree3/rtcore.h>
-#endif
+#include "embree_scene.hpp"
 
 #include <cmath>
 #include <cstring>
@@ -55,81 +53,6 @@ struct Summary {
   std::vector<BuildRow> builds;
 };
 
-#ifdef PT_HAVE_EMBREE
-struct EmbreeScene {
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
-  RTCBuildQuality quality = RTC_BUILD_QUALITY_HIGH;
-  std::string accel;
-  void build(const Scene& s, int threads) {
-    release();
-    std::string cfg = "threads=" + std::to_string(threads);
-    if (!accel.empty()) cfg += ",tri_accel=" + accel;
-    device = rtcNewDevice(cfg.c_str());
-    scene = rtcNewScene(device);
-    rtcSetSceneBuildQuality(scene, quality);
-    RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    rtcSetGeometryBuildQuality(g, quality);
-    float* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 12, s.tris.vertex_count()));
-    for (size_t i = 0; i < s.tris.vertex_count(); ++i) {
-      v[3 * i] = s.tris.px[i];
-      v[3 * i + 1] = s.tris.py[i];
-      v[3 * i + 2] = s.tris.pz[i];
-    }
-    uint32_t* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 12, s.tris.size()));
-    for (size_t t = 0; t < s.tris.size(); ++t) {
-      idx[3 * t] = s.tris.i0[t];
-      idx[3 * t + 1] = s.tris.i1[t];
-      idx[3 * t + 2] = s.tris.i2[t];
-    }
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(scene, g);
-    rtcReleaseGeometry(g);
-    rtcCommitScene(scene);
-  }
-  void release() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-    scene = nullptr;
-    device = nullptr;
-  }
-  ~EmbreeScene() { release(); }
-  Hit closest(const Ray& r) const {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    RTCRayHit rh;
-    rh.ray.org_x = r.o.x; rh.ray.org_y = r.o.y; rh.ray.org_z = r.o.z;
-    rh.ray.dir_x = r.d.x; rh.ray.dir_y = r.d.y; rh.ray.dir_z = r.d.z;
-    rh.ray.tnear = r.tmin;
-    rh.ray.tfar = r.tmax;
-    rh.ray.mask = 0xffffffffu;
-    rh.ray.flags = 0;
-    rh.ray.time = 0;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(scene, &ctx, &rh);
-    Hit h;
-    if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
-      h.t = rh.ray.tfar;
-      h.prim = rh.hit.primID;
-    }
-    return h;
-  }
-  bool occluded(const Ray& r) const {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    RTCRay ray;
-    ray.org_x = r.o.x; ray.org_y = r.o.y; ray.org_z = r.o.z;
-    ray.dir_x = r.d.x; ray.dir_y = r.d.y; ray.dir_z = r.d.z;
-    ray.tnear = r.tmin;
-    ray.tfar = r.tmax;
-    ray.mask = 0xffffffffu;
-    ray.flags = 0;
-    ray.time = 0;
-    rtcOccluded1(scene, &ctx, &ray);
-    return ray.tfar < 0.f;
-  }
-};
-#endif
 
 template <class F>
 double mrays(size_t n, int reps, F&& trace_all) {
@@ -158,7 +81,7 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays: %s\n", double(bvh.stats.bytes()) / double(1 << 20),
               accel.incoherent_kernel(false));
 #ifdef PT_HAVE_EMBREE
-  EmbreeScene es;
+  bench::EmbreeScene es;
   es.accel = opt.embree_accel;
   es.quality = opt.embree_quality == "medium" ? RTC_BUILD_QUALITY_MEDIUM : opt.embree_quality == "low" ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH;
   std::vector<double> eb;

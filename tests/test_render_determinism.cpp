@@ -177,3 +177,38 @@ TEST_CASE("--accel sah, median, mean and none give the same film; none tests eve
     }
   }
 }
+
+TEST_CASE("a ray log (bench_render's replay) records every query of a render by kernel, and leaves the film unchanged") {
+  Scene scene = load_dae(test::shared_scene("sky/CBbunny.dae"));
+  for (int mode = 0; mode < 3; ++mode) {  // camera packets; no packets; camera and shadow packets
+    CAPTURE(mode);
+    RenderSettings s = kernel_test_settings();
+    s.packets = mode != 1;
+    s.shadow_packets = mode == 2;
+    const RenderOutput plain = Renderer(scene, s).render();
+    Renderer r(scene, s);
+    RayLog log;
+    r.record_rays(&log);
+    const RenderOutput logged = r.render();
+    CHECK(film_differences(plain, logged) == 0);
+    const TraceCounters& c = logged.stats.counters;
+    size_t by[4] = {};
+    size_t next = 0;  // calls hold consecutive runs of the log's rays
+    for (const RayLog::Call& call : log.calls) {
+      CHECK(call.first == next);
+      by[int(call.query)] += call.count;
+      next += call.count;
+    }
+    CHECK(next == log.rays.size());
+    CHECK(log.rays.size() == c.rays());
+    CHECK(by[int(RayLog::Query::ClosestPacket)] == (s.packets ? c.camera_rays : 0));
+    CHECK(by[int(RayLog::Query::ClosestMany)] == c.bounce_rays + (s.packets ? 0 : c.camera_rays));
+    CHECK(by[int(RayLog::Query::OccludedPacket)] + by[int(RayLog::Query::OccludedMany)] == c.shadow_rays);
+    CHECK((by[int(RayLog::Query::OccludedPacket)] > 0) == s.shadow_packets);
+    // Stopped: the next render records nothing.
+    r.record_rays(nullptr);
+    const size_t n = log.rays.size();
+    r.render();
+    CHECK(log.rays.size() == n);
+  }
+}

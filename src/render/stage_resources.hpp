@@ -18,6 +18,8 @@ class StageResources {
   StageResources& operator=(const StageResources&) = delete;
 
   const StageContext& context() const { return ctx_; }
+  /// Records the wavefront's ray queries into log (null: stops recording); see RayLog.
+  void record_rays(RayLog* log) { ctx_.ray_log = log; }
   const RenderSettings& settings() const { return settings_; }
   const Scene& scene() const { return scene_; }
   const Camera& camera() const { return camera_; }

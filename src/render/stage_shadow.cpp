@@ -11,6 +11,11 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
     if (any_positive(v)) paths.add_radiance(shadows.path[k], v);
   };
   for_each_ray_chunk(shadows, [&](size_t i, size_t m, const Ray* r) {
+    if (ctx.ray_log)
+      ctx.ray_log->add(ctx.settings->hemisphere ? RayLog::Query::ClosestMany
+                       : packets                ? RayLog::Query::OccludedPacket
+                                                : RayLog::Query::OccludedMany,
+                       r, m);
     if (ctx.settings->hemisphere) {
       Hit h[kRayChunk];
       ctx.accel->closest_many(r, m, h, c);
