@@ -709,7 +709,7 @@ TEST_CASE("tuned incoherent-ray calls give every ray the single-ray answer, with
   CHECK(std::string(acc.incoherent_kernel(true)) == "streams");
 }
 
-TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size, the same on every run") {
+TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and the rays, the same on every run") {
   Scene building = load_dae(test::shared_scene("keenan/building.dae"));
   const Bvh4 small = build_bvh4(building);
   REQUIRE(small.stats.bytes() <= Accel::kStreamTreeBytes);
@@ -727,13 +727,52 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size, the s
   for (size_t i = 0; i < close.size(); ++i) close[i].o = scattered[0].o + Vec3(1e-3f * float(i), 0.f, 0.f);
   CHECK(a.origin_spread(close.data(), close.size()) < Accel::kIncoherentSpread);
   CHECK_FALSE(a.rule_picks_streams(close.data(), close.size()));
-  // CBbunny's tree (2.2 MB) takes one ray at a time whatever the rays.
+  // CBbunny's tree (2.2 MB) is past kProbeTreeBytes: a call spread at least kIncoherentSpread is
+  // probed by its first kProbeRays. random_rays starts or aims two thirds of its rays at random
+  // triangles, nearly all of them the bunny's: deep walks, streams. Rays from all over the room
+  // straight up to the ceiling: short walks, one at a time.
   Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
   const Bvh4 bb = build_bvh4(bunny);
+  REQUIRE(bb.stats.bytes() > Accel::kProbeTreeBytes);
+  REQUIRE(bb.stats.bytes() <= Accel::kStreamIncoherentTreeBytes);
   const Accel ab(bunny, bb);
-  CHECK(std::string(ab.incoherent_kernel(true)) == "rule: loop");
-  const std::vector<Ray> bs = random_rays(bunny, 64, 71);
-  CHECK_FALSE(ab.rule_picks_streams(bs.data(), bs.size()));
+  CHECK(std::string(ab.incoherent_kernel(true)) == "rule: loop, streams for incoherent calls of deep walks");
+  auto probe_nodes = [&](const std::vector<Ray>& rs) {
+    TraceCounters c;
+    for (size_t i = 0; i < Accel::kProbeRays; ++i) ab.closest(rs[i], c);
+    return c.nodes_visited;
+  };
+  const std::vector<Ray> bs = random_rays(bunny, 256, 71);
+  CHECK(ab.origin_spread(bs.data(), bs.size()) >= Accel::kIncoherentSpread);
+  CHECK(probe_nodes(bs) >= Accel::kDeepWalk * Accel::kProbeRays);
+  CHECK(ab.rule_picks_streams(bs.data(), bs.size()));
+  std::vector<Ray> up = bs;
+  const Bounds3 room = bunny.bounds();
+  for (size_t i = 0; i < up.size(); ++i) {
+    up[i].o = room.lo + (room.hi - room.lo) * Vec3(i % 2 ? 0.1f : 0.9f, 0.7f, 0.1f + 0.8f * float(i * 7 % 16) / 16.f);
+    up[i].d = Vec3(0.f, 1.f, 0.f);
+  }
+  CHECK(ab.origin_spread(up.data(), up.size()) >= Accel::kIncoherentSpread);
+  CHECK(probe_nodes(up) < Accel::kDeepWalk * Accel::kProbeRays);
+  CHECK_FALSE(ab.rule_picks_streams(up.data(), up.size()));
+  // The probed call (its first rays one at a time, the rest as streams) gives the single-ray
+  // answers and counts the same work.
+  for (const std::vector<Ray>* rs : {&bs, static_cast<const std::vector<Ray>*>(&up)}) {
+    TraceCounters many, one;
+    std::vector<Hit> h(rs->size());
+    std::vector<uint8_t> o(rs->size());
+    ab.closest_many(rs->data(), rs->size(), h.data(), many);
+    ab.occluded_many(rs->data(), rs->size(), o.data(), many);
+    size_t differ = 0;
+    for (size_t i = 0; i < rs->size(); ++i) {
+      const Hit single = ab.closest((*rs)[i], one);
+      differ += single.prim != h[i].prim || single.t != h[i].t;
+    }
+    for (size_t i = 0; i < rs->size(); ++i) differ += ab.occluded((*rs)[i], one) != (o[i] != 0);
+    CHECK(differ == 0);
+    CHECK(many.nodes_visited == one.nodes_visited);
+    CHECK(many.prim_tests == one.prim_tests);
+  }
   const Scene big = soup(80000, 11);
   const Bvh4 large = build_bvh4(big);
   REQUIRE(large.stats.bytes() > Accel::kStreamTreeBytes);

@@ -27,6 +27,7 @@ class Accel {
     else bind<true, true>();
     rule_streams_ = bvh.stats.bytes() > kStreamTreeBytes;
     rule_streams_incoherent_ = bvh.stats.bytes() > kStreamIncoherentTreeBytes;
+    rule_probe_ = bvh.stats.bytes() > kProbeTreeBytes;
   }
   /// Rays per packet: groups of 4 lanes.
   static constexpr int kPacketGroups = 4;
@@ -52,6 +53,16 @@ class Accel {
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
   static constexpr size_t kStreamIncoherentTreeBytes = size_t(3) << 20;
   static constexpr float kIncoherentSpread = 0.2f;
+  /// Between kProbeTreeBytes (twice this machine's L2) and kStreamIncoherentTreeBytes, a call spread
+  /// at least kIncoherentSpread traces its first kProbeRays one at a time and counts their node
+  /// visits: walks of kDeepWalk nodes or more on average (rays in random order going deep into a
+  /// tree past the L2: bunny's RAYS.md sets, 8.7 nodes per ray) take streams for the rest of the
+  /// call; shorter walks (a Cornell box's render rays, spread as far but 3.4 nodes per ray on
+  /// CBbunny, most of them ending at a wall) stay one at a time. Node counts, not timings: the same
+  /// rays take the same kernel on every run.
+  static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
+  static constexpr size_t kProbeRays = 16;
+  static constexpr uint64_t kDeepWalk = 6;
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -94,9 +105,23 @@ class Accel {
     const float ext = e.x + e.y + e.z;
     return ext > 0.f ? sum / (float(m - 1) * ext) : 0.f;
   }
-  /// Whether the rule picks streams for a call of these n rays.
-  bool rule_picks_streams(const Ray* r, size_t n) const {
-    return rule_streams_ || (rule_streams_incoherent_ && origin_spread(r, n) >= kIncoherentSpread);
+  /// Whether the rule picks streams for a call of these n closest-hit (any = false) or any-hit rays
+  /// (after its probe, for the calls that make one: the rays past the first kProbeRays).
+  bool rule_picks_streams(const Ray* r, size_t n, bool any = false) const {
+    switch (rule_for(r, n)) {
+      case Rule::streams: return true;
+      case Rule::single: return false;
+      case Rule::probe: break;
+    }
+    TraceCounters c;
+    if (any) {
+      uint8_t o[kProbeRays];
+      any_single_(*bvh_, *scene_, r, kProbeRays, nullptr, o, c);
+    } else {
+      Hit h[kProbeRays];
+      closest_single_(*bvh_, *scene_, r, kProbeRays, h, nullptr, c);
+    }
+    return deep_walks(c.nodes_visited);
   }
   /// Starts the tuners' measurement afresh.
   void retune() const {
@@ -110,7 +135,10 @@ class Accel {
       case StreamMode::on: return "streams";
       case StreamMode::off: return "loop";
       case StreamMode::rule:
-        return rule_streams_ ? "rule: streams" : rule_streams_incoherent_ ? "rule: loop, streams for incoherent calls" : "rule: loop";
+        return rule_streams_             ? "rule: streams"
+               : rule_streams_incoherent_ ? "rule: loop, streams for incoherent calls"
+               : rule_probe_              ? "rule: loop, streams for incoherent calls of deep walks"
+                                          : "rule: loop";
       case StreamMode::tuned: break;
     }
     const int k = (any ? any_tuner_ : closest_tuner_).choice();
@@ -130,7 +158,17 @@ class Accel {
   const Bvh4* bvh_;
   bool brute_ = false;
   StreamMode mode_ = StreamMode::rule;
-  bool rule_streams_ = false, rule_streams_incoherent_ = false;
+  bool rule_streams_ = false, rule_streams_incoherent_ = false, rule_probe_ = false;
+  /// The rule's choice for a call before any ray is traced: streams, one at a time, or the probe.
+  enum class Rule { streams, single, probe };
+  Rule rule_for(const Ray* r, size_t n) const {
+    if (rule_streams_) return Rule::streams;
+    if (!rule_probe_ || origin_spread(r, n) < kIncoherentSpread) return Rule::single;
+    if (rule_streams_incoherent_) return Rule::streams;
+    return n > kProbeRays ? Rule::probe : Rule::single;
+  }
+  /// Whether kProbeRays walks that visited `nodes` nodes in all go deep enough for streams.
+  static bool deep_walks(uint64_t nodes) { return nodes >= kDeepWalk * kProbeRays; }
   KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
@@ -140,9 +178,20 @@ class Accel {
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
   template <class F>
   void many(const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ, TraceCounters& c) const {
+    if (mode_ == StreamMode::rule) {
+      const Rule rule = rule_for(r, n);
+      if (rule != Rule::probe) {
+        (rule == Rule::streams ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+        return;
+      }
+      const uint64_t before = c.nodes_visited;
+      single(*bvh_, *scene_, r, kProbeRays, hits, occ, c);
+      const F rest = deep_walks(c.nodes_visited - before) ? stream : single;
+      rest(*bvh_, *scene_, r + kProbeRays, n - kProbeRays, hits ? hits + kProbeRays : nullptr, occ ? occ + kProbeRays : nullptr, c);
+      return;
+    }
     if (mode_ != StreamMode::tuned) {
-      const bool streams = mode_ == StreamMode::on || (mode_ == StreamMode::rule && rule_picks_streams(r, n));
-      (streams ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+      (mode_ == StreamMode::on ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
       return;
     }
     KernelTuner::Phase phase;

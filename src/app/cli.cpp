@@ -224,7 +224,8 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
                                          "camera+shadow, the light samples of camera hits")
       ->check(one_of({"on|camera", "camera+shadow", "off"}))->type_name("on|camera+shadow|off")->group(lng);
   app.add_option("--streams", r.streams, "incoherent rays traced 16 at a time, interleaved (on), one at a time (off), by "
-                                         "rule (rule, default: by the tree's size and how far apart the rays start), or by timing both "
+                                         "rule (rule, default: by the tree's size, how far apart the rays start and how deep the "
+                                         "first walks go), or by timing both "
                                          "during the render (tuned); "
                                          "the answers are the same")
       ->check(one_of({"rule|auto", "tuned", "on", "off"}))->type_name("rule|tuned|on|off")->group(lng);
