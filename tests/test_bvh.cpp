@@ -338,6 +338,9 @@ TEST_CASE("a tree of one leaf still has a root node, whose box turns away the ra
   Bvh4 bvh = build_bvh4(s);
   CHECK_FALSE(ref::is_leaf(bvh.root));
   CHECK(bvh.stats.leaves == 1);
+  // A triangle-only tree stores no leaf records: the root node and the pack are all its bytes.
+  CHECK(bvh.leaves.empty());
+  CHECK(bvh.stats.bytes() == sizeof(Node4) + sizeof(Tri4));
   CHECK(validate_bvh4(bvh, s).empty());
   Accel acc(s, bvh);
   TraceCounters miss, hit;

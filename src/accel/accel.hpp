@@ -19,7 +19,7 @@ class Accel {
   /// generic: always the triangle+sphere kernel (to measure what specialization saves). brute: no
   /// tree walk, every ray against every primitive (--accel none; brute.hpp).
   Accel(const Scene& scene, const Bvh4& bvh, bool generic = false, bool brute = false) : scene_(&scene), bvh_(&bvh), brute_(brute) {
-    if (bvh.has_tris && !bvh.has_spheres && bvh.tri_packs().size() != bvh.leaves.size())
+    if (bvh.leaves_are_packs() && bvh.stats.leaves != bvh.tri_packs().size())
       throw std::logic_error("triangle-only BVH4 must hold one pack per leaf");
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
     if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();

@@ -714,11 +714,15 @@ void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
     for (ChildRef& c : out[i].child) c = rewrite(c);
   }
   root = rewrite(root);
+  if (leaves_are_packs()) {
+    leaves.clear();  // the references now address the packs
+    leaves.shrink_to_fit();
+  }
   for (LeafRecord& L : leaves) L.tri_first = pack_ref(L.tri_first);
 }
 
 size_t BuildStats::bytes() const {
-  return nodes * sizeof(Node4) + leaves * sizeof(LeafRecord) + tri_packs * sizeof(Tri4);
+  return nodes * sizeof(Node4) + leaf_records * sizeof(LeafRecord) + tri_packs * sizeof(Tri4);
 }
 
 Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vector<uint8_t>* tri_mask,

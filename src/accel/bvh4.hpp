@@ -116,6 +116,7 @@ struct LeafRecord {
 struct BuildStats {
   double seconds = 0;
   size_t primitives = 0, nodes = 0, leaves = 0, tri_packs = 0;
+  size_t leaf_records = 0;  ///< LeafRecords stored (none in triangle-only trees, whose leaves are their packs)
   size_t split_refs = 0;  ///< triangles in more than one leaf (spatial splits): leaf references beyond one each
   int depth = 0;
   double sah_cost = 0;
@@ -153,6 +154,8 @@ struct BuildOptions {
 };
 
 struct Bvh4 {
+  /// Leaf records, by ChildRef::record: trees with spheres only (a triangle-only tree's leaf
+  /// reference addresses its one pack, and leaf() makes its record from it).
   std::vector<LeafRecord> leaves;
   std::vector<uint32_t> sphere_order;  ///< sphere indices, grouped by leaf
   ChildRef root = kEmptyChild;
@@ -172,10 +175,8 @@ struct Bvh4 {
   uint32_t pack_ref(size_t j) const { return uint32_t((pack_offset() + j * sizeof(Tri4)) / kRefUnit); }
   /// Whether leaf references address their pack (triangle-only trees) rather than a LeafRecord.
   bool leaves_are_packs() const { return has_tris && !has_spheres; }
-  /// The leaf record of a leaf reference, in either encoding.
-  const LeafRecord& leaf(ChildRef c) const {
-    return leaves[leaves_are_packs() ? (size_t(ref::pack(c)) * kRefUnit - pack_offset()) / sizeof(Tri4) : ref::record(c)];
-  }
+  /// The leaf record of a leaf reference, in either encoding (a triangle-only tree's: its one pack).
+  LeafRecord leaf(ChildRef c) const { return leaves_are_packs() ? LeafRecord{ref::pack(c), 1, 0, 0} : leaves[ref::record(c)]; }
   /// Whether c is a reference this tree can follow (a node's or a leaf's).
   bool valid_ref(ChildRef c) const;
   bool valid_pack(uint32_t ref) const;  ///< whether ref addresses a pack

@@ -9,7 +9,8 @@ namespace pt {
 void measure_tree(Bvh4& bvh) {
   BuildStats& st = bvh.stats;
   st.nodes = bvh.nodes().size();
-  st.leaves = bvh.leaves.size();
+  st.leaves = 0;
+  st.leaf_records = bvh.leaves.size();
   st.tri_packs = bvh.tri_packs().size();
   st.depth = 0;
   st.sah_cost = 0;
@@ -22,7 +23,8 @@ void measure_tree(Bvh4& bvh) {
     st.depth = std::max(st.depth, d);
     const double rel = half_area(b) / root_area;
     if (ref::is_leaf(c)) {
-      const LeafRecord& L = bvh.leaf(c);
+      ++st.leaves;
+      const LeafRecord L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
       int n = 0;
       for (uint32_t k = 0; k < L.tri_count; ++k) n += int(bvh.pack(L.tri_first + k * kPackUnits).prim_count());
@@ -57,7 +59,7 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
     if (d > kMaxDepth) { err = "depth above kMaxDepth (" + std::to_string(kMaxDepth) + ")"; return; }
     if (!bvh.valid_ref(c)) { err = ref::is_leaf(c) ? "leaf reference out of range" : "node reference out of range"; return; }
     if (ref::is_leaf(c)) {
-      const LeafRecord& L = bvh.leaf(c);
+      const LeafRecord L = bvh.leaf(c);
       for (uint32_t k = 0; k < L.tri_count; ++k) {
         const uint32_t pr = L.tri_first + k * kPackUnits;
         if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }

@@ -27,7 +27,7 @@ template <bool Tris, bool Spheres, bool Any>
 PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
                               float& tmax, Hit& best, uint64_t& tests) {
   // Triangle-only trees hold one Tri4 pack per leaf, which the leaf's reference addresses.
-  const LeafRecord& L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaf(leaf);
+  const LeafRecord L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaf(leaf);
   const uint32_t first = (Tris && !Spheres) ? ref::pack(leaf) : L.tri_first;
   if constexpr (Tris) {
     for (uint32_t k = 0; k < L.tri_count; ++k) {
