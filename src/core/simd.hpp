@@ -35,6 +35,19 @@ struct SwapHalves {  // lanes 2 3 0 1
 };
 }  // namespace detail
 
+/// Transposes the 4x4 matrix whose rows are a, b, c, d (row i becomes column i): two rounds of
+/// lane interleaves, the second on 64-bit pairs.
+inline void transpose4(vfloat4& a, vfloat4& b, vfloat4& c, vfloat4& d) {
+  using vdouble2 = xsimd::batch<double, vfloat4::arch_type>;
+  static_assert(vdouble2::size == 2, "two 64-bit lanes per 4-float batch");
+  const vdouble2 ab_lo = xsimd::bitwise_cast<vdouble2>(xsimd::zip_lo(a, b)), ab_hi = xsimd::bitwise_cast<vdouble2>(xsimd::zip_hi(a, b));
+  const vdouble2 cd_lo = xsimd::bitwise_cast<vdouble2>(xsimd::zip_lo(c, d)), cd_hi = xsimd::bitwise_cast<vdouble2>(xsimd::zip_hi(c, d));
+  a = xsimd::bitwise_cast<vfloat4>(xsimd::zip_lo(ab_lo, cd_lo));  // a0 b0 c0 d0
+  b = xsimd::bitwise_cast<vfloat4>(xsimd::zip_hi(ab_lo, cd_lo));  // a1 b1 c1 d1
+  c = xsimd::bitwise_cast<vfloat4>(xsimd::zip_lo(ab_hi, cd_hi));  // a2 b2 c2 d2
+  d = xsimd::bitwise_cast<vfloat4>(xsimd::zip_hi(ab_hi, cd_hi));  // a3 b3 c3 d3
+}
+
 /// Bit i set when lane i holds the smallest value of v (two shuffles and two minimums).
 inline uint32_t min_lanes(const vfloat4& v) {
   const vfloat4 m = xsimd::min(v, xsimd::swizzle(v, xsimd::make_batch_constant<vuint4, detail::SwapPairs>()));

@@ -75,6 +75,7 @@ struct PathQueue {
   Vec3 radiance(size_t i) const { return Vec3(L_r[i], L_g[i], L_b[i]); }
   void set_beta(size_t i, const Vec3& b) { beta_r[i] = b.x; beta_g[i] = b.y; beta_b[i] = b.z; }
   void add_radiance(size_t i, const Vec3& c) { L_r[i] += c.x; L_g[i] += c.y; L_b[i] += c.z; }
+  void set_radiance(size_t i, const Vec3& L) { L_r[i] = L.x; L_g[i] = L.y; L_b[i] = L.z; }
   Vec3 from_normal(size_t i) const { return Vec3(from_nx[i], from_ny[i], from_nz[i]); }
   void set_from_normal(size_t i, const Vec3& n) { from_nx[i] = n.x; from_ny[i] = n.y; from_nz[i] = n.z; }
   /// A new path of (pixel, sample) at the camera: throughput 1, no radiance, depth 0. The one way a

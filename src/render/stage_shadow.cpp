@@ -25,8 +25,20 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
     uint8_t occ[kRayChunk];
     if (packets) ctx.accel->occluded_packet(r, m, occ, c);
     else ctx.accel->occluded_many(r, m, occ, c);
-    for (size_t j = 0; j < m; ++j)
-      if (!occ[j]) add(i + j, shadows.contrib(i + j));
+    // A path's light samples are queued one after another: its radiance stays in registers over
+    // the run (the same additions in the same order as add_radiance one sample at a time).
+    for (size_t j = 0; j < m;) {
+      const uint32_t p = shadows.path[i + j];
+      Vec3 L = paths.radiance(p);
+      bool lit = false;
+      for (; j < m && shadows.path[i + j] == p; ++j) {
+        const Vec3 v = shadows.contrib(i + j);
+        if (occ[j] || !any_positive(v)) continue;
+        L += v;
+        lit = true;
+      }
+      if (lit) paths.set_radiance(p, L);
+    }
   });
   c.shadow_rays += shadows.size();
 }

@@ -11,6 +11,7 @@
 #include "scene/camera.hpp"
 
 #include <algorithm>
+#include <cstddef>
 #include <mutex>
 #include <vector>
 
@@ -96,6 +97,35 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
 /// streams keep Accel::kStreamSlots of it in flight).
 inline constexpr size_t kRayChunk = 256;
 
+/// Rays [i, i + m) of a SoA queue (RayQueue, ShadowQueue) as Ray structs (tmin 0): four at a time
+/// by 4x4 transposes, (ox, oy, oz, dx) into each ray's first 16 bytes and (dy, dz, tmin, tmax) into
+/// its last 16; the same values as Queue::ray.
+template <class Queue>
+void gather_rays(const Queue& q, size_t i, size_t m, Ray* __restrict out) {
+  static_assert(sizeof(Ray) == 32 && offsetof(Ray, d) == 12 && offsetof(Ray, tmin) == 24 && offsetof(Ray, tmax) == 28,
+                "Ray is the 8 floats o, d, tmin, tmax");
+  size_t j = 0;
+  for (; j + 4 <= m; j += 4) {
+    const size_t k = i + j;
+    vfloat4 a = vfloat4::load_unaligned(q.ox.data() + k), b = vfloat4::load_unaligned(q.oy.data() + k),
+            c = vfloat4::load_unaligned(q.oz.data() + k), d = vfloat4::load_unaligned(q.dx.data() + k);
+    vfloat4 e = vfloat4::load_unaligned(q.dy.data() + k), f = vfloat4::load_unaligned(q.dz.data() + k), g(0.f),
+            h = vfloat4::load_unaligned(q.tmax.data() + k);
+    transpose4(a, b, c, d);
+    transpose4(e, f, g, h);
+    float* o = reinterpret_cast<float*>(out + j);
+    a.store_unaligned(o);
+    e.store_unaligned(o + 4);
+    b.store_unaligned(o + 8);
+    f.store_unaligned(o + 12);
+    c.store_unaligned(o + 16);
+    g.store_unaligned(o + 20);
+    d.store_unaligned(o + 24);
+    h.store_unaligned(o + 28);
+  }
+  for (; j < m; ++j) out[j] = q.ray(i + j);
+}
+
 /// Calls f(first, count, rays) for the queue's rays in consecutive chunks of at most kRayChunk
 /// (gathered from the SoA queue).
 template <class Queue, class F>
@@ -105,7 +135,7 @@ void for_each_ray_chunk(const Queue& q, F&& f) {
   const size_t n = q.size();
   for (size_t i = 0; i < n; i += P) {
     const size_t m = std::min(P, n - i);
-    for (size_t j = 0; j < m; ++j) r[j] = q.ray(i + j);
+    gather_rays(q, i, m, r);
     f(i, m, r);
   }
 }
