@@ -28,17 +28,36 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
   Hit best[N];
   uint32_t alive = 0;
   bool flat = false;  // a ray with a zero direction component: its far planes need BoxRay::org_far
-  for (int l = 0; l < N; ++l) {
-    const Ray& r = rays[l < n ? l : 0];
-    vbool4 fl;
-    alignas(16) float iv[4];
-    BoxRay::safe_inverse(vfloat4::load_unaligned(&r.d.x), fl).store_aligned(iv);
-    flat |= l < n && (lane_mask(fl) & 7u);
-    ox[l] = r.o.x; oy[l] = r.o.y; oz[l] = r.o.z;
-    ix[l] = iv[0]; iy[l] = iv[1]; iz[l] = iv[2];
-    tmin[l] = r.tmin;
-    tmax[l] = r.tmax;
-    if (l < n && ray_is_valid(r)) alive |= 1u << l;
+  // negative[a]: the rays whose direction's reciprocal is negative on axis a (lanes past n repeat ray 0).
+  uint32_t negative[3] = {0, 0, 0};
+  // Four rays at a time, their 8 floats (o, d, tmin, tmax) transposed into lanes: one reciprocal
+  // per axis and group (safe_inverse lane by lane, so the same bits as per ray).
+  for (int g = 0; g < K; ++g) {
+    vfloat4 v[8];
+    for (int k = 0; k < 4; ++k) {
+      const int l = 4 * g + k;
+      const float* f = &rays[l < n ? l : 0].o.x;
+      v[k] = vfloat4::load_unaligned(f);          // o.x o.y o.z d.x
+      v[4 + k] = vfloat4::load_unaligned(f + 4);  // d.y d.z tmin tmax
+      if (l < n && ray_is_valid(rays[l])) alive |= 1u << l;
+    }
+    transpose4(v[0], v[1], v[2], v[3]);  // ox, oy, oz, dx
+    transpose4(v[4], v[5], v[6], v[7]);  // dy, dz, tmin, tmax
+    const vfloat4 d[3] = {v[3], v[4], v[5]};
+    float* inv_row[3] = {ix + 4 * g, iy + 4 * g, iz + 4 * g};
+    const uint32_t in_packet = (n >= 4 * g + 4 ? 0xfu : n > 4 * g ? (1u << (n - 4 * g)) - 1u : 0u);
+    for (int a = 0; a < 3; ++a) {
+      vbool4 fl;
+      const vfloat4 iv = BoxRay::safe_inverse(d[a], fl);
+      iv.store_aligned(inv_row[a]);
+      flat |= (lane_mask(fl) & in_packet) != 0;
+      negative[a] |= lane_mask(iv < vfloat4(0.f)) << (4 * g);
+    }
+    v[0].store_aligned(ox + 4 * g);
+    v[1].store_aligned(oy + 4 * g);
+    v[2].store_aligned(oz + 4 * g);
+    v[6].store_aligned(tmin + 4 * g);
+    v[7].store_aligned(tmax + 4 * g);
   }
   // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
   // rays point into different octants, or that holds a ray with a zero direction component (whose
@@ -55,17 +74,14 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
   }
   int near_idx[3], far_idx[3];
   if (alive) {
-    const int leader = __builtin_ctz(alive);
-    const float* inv[3] = {ix, iy, iz};
     for (int a = 0; a < 3; ++a) {
-      const bool neg = inv[a][leader] < 0.f;
-      near_idx[a] = 2 * a + neg;
-      far_idx[a] = 2 * a + 1 - neg;
-      for (uint32_t m = alive; m; m &= m - 1)
-        if ((inv[a][__builtin_ctz(m)] < 0.f) != neg) {
-          ray_by_ray();
-          return;
-        }
+      const uint32_t neg = negative[a] & alive;
+      if (neg != 0 && neg != alive) {
+        ray_by_ray();
+        return;
+      }
+      near_idx[a] = 2 * a + (neg != 0);
+      far_idx[a] = 2 * a + 1 - (neg != 0);
     }
   }
   if (bvh.root != kEmptyChild) c.rejected_rays += uint64_t(n - __builtin_popcount(alive));
