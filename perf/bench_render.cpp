@@ -8,7 +8,6 @@
 #include "embree_scene.hpp"
 #include "raysets.hpp"
 #include "render/integrator.hpp"
-#include "render/stages.hpp"
 
 #include "accel/accel.hpp"
 #include "accel/bvh4.hpp"
@@ -105,7 +104,8 @@ const char* query_name(int k) {
 }
 class RenderRays {
  public:
-  RenderRays(const Scene& scene, const RenderSettings& s) : renderer_(scene, s) {
+  /// Records one render of r (r's tree and kernels then replay it).
+  RenderRays(const Scene& scene, Renderer& r) : renderer_(r) {
     renderer_.record_rays(&log_);
     renderer_.render();
     renderer_.record_rays(nullptr);
@@ -114,10 +114,7 @@ class RenderRays {
     occ_.resize(log_.rays.size());
 #ifdef PT_HAVE_EMBREE
     std::vector<uint8_t> main_tree(scene.tris.size());
-    for (size_t t = 0; t < scene.tris.size(); ++t) {
-      const Material& m = scene.materials[scene.tris.material[t]];
-      main_tree[t] = !(m.emissive() && m.emission_camera_only);
-    }
+    for (size_t t = 0; t < scene.tris.size(); ++t) main_tree[t] = !StageResources::camera_only(scene, t);
     embree_.build(scene, 2, &main_tree);
 #endif
     measure();  // warm-up; leaves Embree's answers in hits_ and occ_
@@ -192,7 +189,7 @@ class RenderRays {
       });
     });
   }
-  Renderer renderer_;
+  Renderer& renderer_;
   RayLog log_;
   std::vector<size_t> by_kind_[Replay::kKinds];
   std::vector<Hit> hits_;
@@ -267,7 +264,7 @@ int main(int argc, char** argv) {
     // The raw rate of the render's mix: closest-hit rays at the diffuse rate, any-hit at the shadow rate.
     auto mix_rate = [&](double diffuse, double shadow) { return 1.0 / (closest_share / diffuse + (1.0 - closest_share) / shadow); };
     RawTraversal raw_sets(scene);
-    RenderRays own(scene, s);
+    RenderRays own(scene, rw);
     std::vector<double> tw, tp, tg, rd, rs, speedup, save, vs_raw, vs_diffuse, vs_own, vs_own_embree, own_ours, own_embree;
     std::vector<double> kind_ours[Replay::kKinds], kind_embree[Replay::kKinds];
     for (int i = 0; i < reps; ++i) {

@@ -9,9 +9,35 @@
 
 #include <algorithm>
 #include <chrono>
+#include <mutex>
 #include <stdexcept>
+#include <vector>
 
 namespace pt {
+
+/// An Accel's ray queries, call by call, with the kernel each went to (Accel::record_rays):
+/// bench_render replays a render's queries on the kernels alone and on Embree, which separates
+/// traversal from the rest of the render on the render's own rays. Benchmarks only: a recording
+/// Accel takes a lock per call and keeps every ray.
+struct RayLog {
+  /// closest_packet, closest_many (and closest, one ray per call), occluded_packet, occluded_many
+  /// (and occluded).
+  enum class Query : uint8_t { ClosestPacket, ClosestMany, OccludedPacket, OccludedMany };
+  struct Call {
+    Query query;
+    size_t first, count;  ///< rays[first, first + count)
+  };
+  std::vector<Ray> rays;
+  std::vector<Call> calls;
+  void add(Query q, const Ray* r, size_t n) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    calls.push_back(Call{q, rays.size(), n});
+    rays.insert(rays.end(), r, r + n);
+  }
+
+ private:
+  std::mutex mutex_;
+};
 
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
 class Accel {
@@ -66,10 +92,12 @@ class Accel {
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    if (log_) log_->add(RayLog::Query::ClosestPacket, r, n);
     for (size_t i = 0; i < n; i += kPacketRays)
       closest_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), out + i, nullptr, c);
   }
   void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    if (log_) log_->add(RayLog::Query::OccludedPacket, r, n);
     for (size_t i = 0; i < n; i += kPacketRays)
       any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
   }
@@ -79,11 +107,15 @@ class Accel {
   void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
   /// n incoherent rays with the kernel of the stream mode (streams or one ray at a time).
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    if (log_) log_->add(RayLog::Query::ClosestMany, r, n);
     many(closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
   }
   void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    if (log_) log_->add(RayLog::Query::OccludedMany, r, n);
     many(any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
   }
+  /// Records every query from now on into log (null: stops); see RayLog.
+  void record_rays(RayLog* log) { log_ = log; }
   StreamMode stream_mode() const { return mode_; }
   void set_stream_mode(StreamMode m) { mode_ = m; }
   void set_streams(bool on) { mode_ = on ? StreamMode::on : StreamMode::off; }
@@ -144,8 +176,14 @@ class Accel {
     const int k = (any ? any_tuner_ : closest_tuner_).choice();
     return k < 0 ? "tuning" : k == 1 ? "tuned: streams" : "tuned: loop";
   }
-  Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
-  bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
+  Hit closest(const Ray& r, TraceCounters& c) const {
+    if (log_) log_->add(RayLog::Query::ClosestMany, &r, 1);
+    return closest_(*bvh_, *scene_, r, c);
+  }
+  bool occluded(const Ray& r, TraceCounters& c) const {
+    if (log_) log_->add(RayLog::Query::OccludedMany, &r, 1);
+    return any_(*bvh_, *scene_, r, c);
+  }
   const char* kernel_name() const {
     if (brute_) return "none: every primitive";
     return closest_ == &closest_hit<true, true, true> ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
@@ -157,6 +195,7 @@ class Accel {
   const Scene* scene_;
   const Bvh4* bvh_;
   bool brute_ = false;
+  RayLog* log_ = nullptr;
   StreamMode mode_ = StreamMode::rule;
   bool rule_streams_ = false, rule_streams_incoherent_ = false, rule_probe_ = false;
   /// The rule's choice for a call before any ray is traced: streams, one at a time, or the probe.

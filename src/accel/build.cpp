@@ -617,9 +617,7 @@ class Builder {
         }
       };
       const SpatialBins bins = bin_chunks<SpatialBins>(refs.size(), bin);
-      const Bounds3* bb = bins.box;
-      const uint32_t *enter = bins.enter, *exit_ = bins.exit;
-      sah_sweep(nb, bb, enter, exit_, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
+      sah_sweep(nb, bins.box, bins.enter, bins.exit, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
         if (cost < best_cost) {
           best_cost = cost;
           best_axis = axis;

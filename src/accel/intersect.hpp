@@ -112,17 +112,20 @@ inline bool intersect_sphere(const Ray& r, const Vec3& c, float radius, float& t
 
 /// Reject rays that no kernel can answer meaningfully (NaN/Inf origin or direction, zero direction).
 /// The ray's 8 floats are tested as two 4-lane batches (o.xyz d.x, d.yz tmin tmax): a few
-/// instructions and one branch instead of eight scalar tests (it runs once per traced ray).
-inline bool ray_is_valid(const Ray& r) {
-  static_assert(sizeof(Ray) == 8 * sizeof(float), "Ray is o, d, tmin, tmax packed");
-  const float* f = &r.o.x;
-  const vfloat4 a = vfloat4::load_unaligned(f), b = vfloat4::load_unaligned(f + 4);
+/// instructions and one branch instead of eight scalar tests (it runs once per traced ray). This
+/// form takes the two batches as loaded: a = (o.x, o.y, o.z, d.x), b = (d.y, d.z, tmin, tmax).
+inline bool ray_is_valid(const vfloat4& a, const vfloat4& b) {
   const vfloat4 inf(kInf), zero(0.f);
   // finite: o.xyz, d.xyz (lanes 0-3 of a, 0-1 of b); not NaN: tmin, tmax (lanes 2-3 of b)
   const uint32_t finite = lane_mask(xsimd::abs(a) < inf) | lane_mask(xsimd::abs(b) < inf) << 4;
   const uint32_t ordered = lane_mask(b == b) << 4;
   const uint32_t nonzero_dir = (lane_mask(a != zero) & 8u) | (lane_mask(b != zero) & 3u);
   return ((finite & 0x3fu) | (ordered & 0xc0u)) == 0xffu && nonzero_dir != 0;
+}
+inline bool ray_is_valid(const Ray& r) {
+  static_assert(sizeof(Ray) == 8 * sizeof(float), "Ray is o, d, tmin, tmax packed");
+  const float* f = &r.o.x;
+  return ray_is_valid(vfloat4::load_unaligned(f), vfloat4::load_unaligned(f + 4));
 }
 
 /// The brute-force oracle: every primitive, no acceleration structure.

@@ -27,9 +27,10 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
   bool wr_ready = false;
   Hit best[N];
   uint32_t alive = 0;
-  bool flat = false;  // a ray with a zero direction component: its far planes need BoxRay::org_far
+  uint32_t flat = 0;  // rays with a zero direction component: their far planes need BoxRay::org_far
   // negative[a]: the rays whose direction's reciprocal is negative on axis a (lanes past n repeat ray 0).
   uint32_t negative[3] = {0, 0, 0};
+  const uint32_t in_packet = n >= N ? (1u << N) - 1u : (1u << n) - 1u;  // lanes that hold one of the n rays
   // Four rays at a time, their 8 floats (o, d, tmin, tmax) transposed into lanes: one reciprocal
   // per axis and group (safe_inverse lane by lane, so the same bits as per ray).
   for (int g = 0; g < K; ++g) {
@@ -39,18 +40,17 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
       const float* f = &rays[l < n ? l : 0].o.x;
       v[k] = vfloat4::load_unaligned(f);          // o.x o.y o.z d.x
       v[4 + k] = vfloat4::load_unaligned(f + 4);  // d.y d.z tmin tmax
-      if (l < n && ray_is_valid(rays[l])) alive |= 1u << l;
+      alive |= uint32_t(ray_is_valid(v[k], v[4 + k])) << l;
     }
     transpose4(v[0], v[1], v[2], v[3]);  // ox, oy, oz, dx
     transpose4(v[4], v[5], v[6], v[7]);  // dy, dz, tmin, tmax
     const vfloat4 d[3] = {v[3], v[4], v[5]};
     float* inv_row[3] = {ix + 4 * g, iy + 4 * g, iz + 4 * g};
-    const uint32_t in_packet = (n >= 4 * g + 4 ? 0xfu : n > 4 * g ? (1u << (n - 4 * g)) - 1u : 0u);
     for (int a = 0; a < 3; ++a) {
       vbool4 fl;
       const vfloat4 iv = BoxRay::safe_inverse(d[a], fl);
       iv.store_aligned(inv_row[a]);
-      flat |= (lane_mask(fl) & in_packet) != 0;
+      flat |= (lane_mask(fl) << (4 * g)) & in_packet;
       negative[a] |= lane_mask(iv < vfloat4(0.f)) << (4 * g);
     }
     v[0].store_aligned(ox + 4 * g);
@@ -59,6 +59,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
     v[6].store_aligned(tmin + 4 * g);
     v[7].store_aligned(tmax + 4 * g);
   }
+  alive &= in_packet;
   // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
   // rays point into different octants, or that holds a ray with a zero direction component (whose
   // far planes are measured from BoxRay::org_far), is traced ray by ray.

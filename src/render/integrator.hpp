@@ -84,7 +84,7 @@ class Renderer {
   /// control: ranks, stop requests, checkpoints, resume (RenderControl); null for one process.
   RenderOutput render(const ProgressFn& progress = {}, const PassFn& on_pass = {}, RenderControl* control = nullptr);
   const StageContext& context() const { return ctx_; }
-  /// Records the wavefront's ray queries of the next renders into log (null: stops); see RayLog.
+  /// Records the next renders' queries on the scene's tree into log (null: stops); see RayLog.
   void record_rays(RayLog* log) { res_.record_rays(log); }
   const Camera& camera() const { return res_.camera(); }
   const Bvh4& bvh() const { return res_.bvh(); }

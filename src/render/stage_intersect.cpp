@@ -10,12 +10,10 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
   // Bounce rays go to the tree's incoherent kernel (streams or one ray at a time).
   for_each_ray_chunk(rays, [&](size_t, size_t m, const Ray* r) {
     Hit h[kRayChunk];
-    const bool packets = camera_rays && ctx.settings->packets;
-    if (ctx.ray_log) ctx.ray_log->add(packets ? RayLog::Query::ClosestPacket : RayLog::Query::ClosestMany, r, m);
     if (!camera_rays) {
       ctx.accel->closest_many(r, m, h, c);
       c.bounce_rays += m;
-    } else if (packets) {
+    } else if (ctx.settings->packets) {
       trace_closest_camera_packet(ctx, r, m, h, c);
     } else {
       for (size_t j = 0; j < m; ++j) h[j] = trace_closest(ctx, r[j], true, c);

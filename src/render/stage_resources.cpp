@@ -23,8 +23,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   // Camera-only emitters (CS184 light quads) get a tree of their own that only camera rays see.
   std::vector<uint8_t> main_mask(scene.tris.size(), 1), cam_mask(scene.tris.size(), 0);
   for (size_t t = 0; t < scene.tris.size(); ++t) {
-    const Material& m = scene.materials[scene.tris.material[t]];
-    if (m.emissive() && m.emission_camera_only) {
+    if (camera_only(scene, t)) {
       main_mask[t] = 0;
       cam_mask[t] = 1;
       ++camera_only_;

@@ -18,8 +18,9 @@ class StageResources {
   StageResources& operator=(const StageResources&) = delete;
 
   const StageContext& context() const { return ctx_; }
-  /// Records the wavefront's ray queries into log (null: stops recording); see RayLog.
-  void record_rays(RayLog* log) { ctx_.ray_log = log; }
+  /// Records the queries on the scene's tree (not the camera-only one) into log (null: stops
+  /// recording); see RayLog.
+  void record_rays(RayLog* log) { accel_->record_rays(log); }
   const RenderSettings& settings() const { return settings_; }
   const Scene& scene() const { return scene_; }
   const Camera& camera() const { return camera_; }
@@ -28,6 +29,11 @@ class StageResources {
   const LightSet& lights() const { return lights_; }
   /// Triangles of camera-only emitters (CS184 light quads), in a tree of their own.
   size_t camera_only_triangles() const { return camera_only_; }
+  /// Whether triangle t is one of them (left out of the scene's tree).
+  static bool camera_only(const Scene& scene, size_t t) {
+    const Material& m = scene.materials[scene.tris.material[t]];
+    return m.emissive() && m.emission_camera_only;
+  }
   double collect_seconds() const { return collect_seconds_; }  ///< materials, lights, camera
   double build_seconds() const { return build_seconds_; }      ///< the trees
   /// Emissive materials with one-sided triangles whose fronts light almost nothing (facing_away):

@@ -12,33 +12,9 @@
 
 #include <algorithm>
 #include <cstddef>
-#include <mutex>
 #include <vector>
 
 namespace pt {
-
-/// The ray queries of a render, call by call, as the intersect and shadow stages make them (the
-/// wavefront only): bench_render replays them on the tree's kernels alone and on Embree, which
-/// separates traversal from the rest of the render on the render's own rays. Benchmarks only: a
-/// render that records takes a lock per call and keeps every ray.
-struct RayLog {
-  /// The kernel a call went to (Accel's closest_packet, closest_many, occluded_packet, occluded_many).
-  enum class Query : uint8_t { ClosestPacket, ClosestMany, OccludedPacket, OccludedMany };
-  struct Call {
-    Query query;
-    size_t first, count;  ///< rays[first, first + count)
-  };
-  std::vector<Ray> rays;
-  std::vector<Call> calls;
-  void add(Query q, const Ray* r, size_t n) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    calls.push_back(Call{q, rays.size(), n});
-    rays.insert(rays.end(), r, r + n);
-  }
-
- private:
-  std::mutex mutex_;
-};
 
 /// Read-only state shared by the stages of one render.
 struct StageContext {
@@ -51,7 +27,6 @@ struct StageContext {
   std::vector<ShadingMaterial> materials;
   int probe_count = 1;                  ///< -H: hemisphere samples per shading point
   bool direct_enabled = true;           ///< false when nothing can be light-sampled
-  RayLog* ray_log = nullptr;            ///< records the ray queries (benchmarks); null in renders
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
