@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <map>
 #include <set>
 
 using namespace pt;
@@ -243,6 +244,47 @@ TEST_CASE("the tree does not depend on the thread count: parallel bins and subtr
     CHECK(std::memcmp(one.nodes().begin(), two.nodes().begin(), one.nodes().size() * sizeof(Node4)) == 0);
     CHECK(std::memcmp(one.tri_packs().begin(), two.tri_packs().begin(), one.tri_packs().size() * sizeof(Tri4)) == 0);
     CHECK(one.stats.split_refs == two.stats.split_refs);
+  }
+}
+
+TEST_CASE("sibling leaves share Tri4 packs: disjoint lanes, padding only where no leaf reads, 64 bytes or fewer per triangle") {
+  for (const char* f : {"sky/CBbunny.dae", "meshedit/cow.dae", "meshedit/maxplanck.dae"}) {
+    std::string name = f;
+    CAPTURE(name);
+    const Scene s = load_dae(test::shared_scene(f));
+    const Bvh4 bvh = build_bvh4(s);
+    REQUIRE(bvh.leaves_are_packs());
+    CHECK(validate_bvh4(bvh, s) == "");
+    // Every leaf reference, with the lanes it claims in its pack.
+    std::map<uint32_t, uint32_t> claimed;  // pack reference -> lanes read by some leaf
+    size_t leaves = 0, overlaps = 0, shared = 0;
+    std::vector<ChildRef> stack{bvh.root};
+    while (!stack.empty()) {
+      const ChildRef c = stack.back();
+      stack.pop_back();
+      if (ref::is_leaf(c)) {
+        ++leaves;
+        uint32_t& m = claimed[ref::pack(c)];
+        overlaps += (m & ref::lanes(c)) != 0;
+        shared += m != 0;
+        m |= ref::lanes(c);
+        CHECK(ref::lane(c) + ref::prims(c) <= 4);
+        continue;
+      }
+      for (ChildRef ch : bvh.node(c).child)
+        if (!ref::is_empty(ch)) stack.push_back(ch);
+    }
+    CHECK(leaves == bvh.stats.leaves);
+    CHECK(overlaps == 0);
+    CHECK(shared > 0);  // some pack holds two leaves or more
+    CHECK(claimed.size() == bvh.tri_packs().size());  // every pack is some leaf's
+    CHECK(bvh.tri_packs().size() < leaves);
+    for (const auto& [pr, lanes] : claimed)
+      for (int l = 0; l < 4; ++l) {
+        const uint32_t id = bvh.pack(pr).prim[l];
+        CHECK(((lanes >> l & 1) ? id != kNoHit : id == kNoHit));
+      }
+    CHECK(double(bvh.stats.bytes()) / double(s.tris.size()) <= 64.0);
   }
 }
 
@@ -568,10 +610,10 @@ TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
   s.finalize();
   auto mixed_leaves = [&](const Bvh4& bvh) {
     int mixed = 0;
-    for (const Tri4& p : bvh.tri_packs()) {
+    for (const std::vector<uint32_t>& leaf : leaf_triangles(bvh)) {
       std::set<uint32_t> walls;
-      for (uint32_t id : p.prim)
-        if (id != kNoHit && id >= first_wall) walls.insert((id - first_wall) / 2);
+      for (uint32_t id : leaf)
+        if (id >= first_wall) walls.insert((id - first_wall) / 2);
       mixed += walls.size() > 1;
     }
     return mixed;

@@ -669,13 +669,55 @@ class Builder {
   double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
 };
 
+/// Packs for a triangle-only tree's leaves (each 1 to 4 triangles): a node's leaf children share
+/// packs, placed largest first into the first pack with room (first-fit decreasing), so siblings
+/// that are tested after one another are in the same cache lines. Sets each leaf's pack index
+/// (leaves[l].tri_first) and first lane, and each pack's used lanes; returns the pack count.
+size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::vector<uint8_t>& leaf_lane,
+                   std::vector<uint8_t>& pack_fill) {
+  pack_fill.clear();
+  auto place = [&](const ChildRef* child, int n) {
+    uint32_t kid[4], size[4];
+    int nk = 0;
+    for (int i = 0; i < n; ++i) {
+      if (ref::is_empty(child[i]) || !ref::is_leaf(child[i])) continue;
+      const uint32_t l = ref::record(child[i]);
+      const uint32_t s = tree.leaf_spans[l].second - tree.leaf_spans[l].first;
+      if (s < 1 || s > 4) throw std::logic_error("BVH4 build: a triangle-only leaf of " + std::to_string(s) + " triangles");
+      int k = nk++;
+      for (; k > 0 && size[k - 1] < s; --k) kid[k] = kid[k - 1], size[k] = size[k - 1];  // stable, largest first
+      kid[k] = l;
+      size[k] = s;
+    }
+    const size_t first = pack_fill.size();
+    for (int i = 0; i < nk; ++i) {
+      size_t j = first;
+      while (j < pack_fill.size() && pack_fill[j] + size[i] > 4) ++j;
+      if (j == pack_fill.size()) pack_fill.push_back(0);
+      leaves[kid[i]].tri_first = uint32_t(j);
+      leaf_lane[kid[i]] = pack_fill[j];
+      pack_fill[j] = uint8_t(pack_fill[j] + size[i]);
+    }
+  };
+  for (const Node4& n : tree.nodes) place(n.child, 4);
+  if (tree.nodes.empty() && !tree.leaf_spans.empty()) {
+    const ChildRef root = ref::make_leaf(0);
+    place(&root, 1);
+  }
+  return pack_fill.size();
+}
+
 }  // namespace
 
 bool Bvh4::valid_ref(ChildRef c) const {
   if (ref::is_empty(c)) return false;
   if (!ref::is_leaf(c)) return ref::node(c) % kNodeUnits == 0 && ref::node(c) / kNodeUnits < node_count_;
   if (!leaves_are_packs()) return ref::record(c) < leaves.size();
-  return valid_pack(ref::pack(c)) && pack(ref::pack(c)).prim_count() == ref::prims(c);  // the count it carries is the pack's
+  if (ref::lane(c) + ref::prims(c) > 4 || !valid_pack(ref::pack(c))) return false;
+  const Tri4& p = pack(ref::pack(c));
+  for (uint32_t m = ref::lanes(c); m; m &= m - 1)
+    if (p.prim[__builtin_ctz(m)] == kNoHit) return false;  // every lane it claims holds a triangle
+  return true;
 }
 
 bool Bvh4::valid_pack(uint32_t ref) const {
@@ -685,9 +727,11 @@ bool Bvh4::valid_pack(uint32_t ref) const {
 
 Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
   const size_t bytes = nodes * sizeof(Node4) + packs * sizeof(Tri4);
-  // References hold 31-bit offsets in kRefUnit-byte units and 31-bit leaf indices.
-  if (bytes / kRefUnit > ref::kMaxIndex || leaves.size() > ref::kMaxIndex)
-    throw std::length_error("BVH4 of " + std::to_string(bytes >> 20) + " MiB: references address at most 16 GiB");
+  // References hold 31-bit offsets in kRefUnit-byte units and 31-bit leaf indices; pack leaves
+  // 29-bit offsets.
+  if (leaves_are_packs() ? bytes / kRefUnit > ref::kMaxPackOffset : bytes / kRefUnit > ref::kMaxIndex || leaves.size() > ref::kMaxIndex)
+    throw std::length_error("BVH4 of " + std::to_string(bytes >> 20) + " MiB: references address at most " +
+                            (leaves_are_packs() ? "4" : "16") + " GiB");
   node_count_ = nodes;
   pack_count_ = packs;
   storage_.clear();
@@ -695,7 +739,7 @@ Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
   return tri_packs();
 }
 
-void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
+void Bvh4::set_nodes(const std::vector<Node4>& nodes, const std::vector<ChildRef>& pack_leaves) {
   if (nodes.size() != node_count_) throw std::logic_error("Bvh4::set_nodes: node count differs from allocate()");
   static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == 4,
                 "pack offsets are multiples of 4 units: the low 2 bits hold the count");
@@ -703,8 +747,8 @@ void Bvh4::set_nodes(const std::vector<Node4>& nodes) {
     if (ref::is_empty(c)) return c;
     if (!ref::is_leaf(c)) return node_ref(ref::node(c));
     if (!leaves_are_packs()) return c;
-    const uint32_t j = leaves[ref::record(c)].tri_first;
-    return ref::make_pack_leaf(pack_ref(j), tri_packs()[j].prim_count());
+    if (ref::record(c) >= pack_leaves.size()) throw std::logic_error("Bvh4::set_nodes: a leaf without its pack reference");
+    return pack_leaves[ref::record(c)];
   };
   Node4* out = reinterpret_cast<Node4*>(const_cast<unsigned char*>(base()));
   for (size_t i = 0; i < nodes.size(); ++i) {
@@ -794,27 +838,46 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     bvh.leaves.push_back(rec);
   }
   bvh.stats.split_refs = leaf_refs - nt;
+  // Triangle-only trees: leaves of 1 to 4 triangles, each a run of lanes in a pack it shares with
+  // its siblings.
+  const bool share = bvh.leaves_are_packs();
+  std::vector<uint8_t> leaf_lane(share ? tree.leaf_spans.size() : 0), pack_fill;
+  if (share) npacks = share_packs(tree, bvh.leaves, leaf_lane, pack_fill);
   const Span<Tri4> packs = bvh.allocate(tree.nodes.size(), npacks);
+  auto put = [&](Tri4& out, int lane, uint32_t t, bool used) {
+    Vec3 v[3];
+    scene.tris.corners(t, v[0], v[1], v[2]);
+    for (int vi = 0; vi < 3; ++vi)
+      for (int ax = 0; ax < 3; ++ax) out.v[vi][ax][lane] = v[vi][ax];
+    out.prim[lane] = used ? t : kNoHit;
+  };
   tbb::parallel_for(tbb::blocked_range<size_t>(0, tree.leaf_spans.size(), 4096), [&](const tbb::blocked_range<size_t>& range) {
     for (size_t l = range.begin(); l != range.end(); ++l) {
       const auto& span = tree.leaf_spans[l];
       const uint32_t* tris = tree.leaf_ids.data() + span.first;
       const uint32_t count = span.second - span.first;
       Tri4* out = packs.begin() + bvh.leaves[l].tri_first;
-      for (uint32_t k = 0; k < count; k += 4, ++out) {
-        for (int lane = 0; lane < 4; ++lane) {
-          const bool used = k + lane < count;
-          const uint32_t t = tris[used ? k + lane : k];
-          Vec3 v[3];
-          scene.tris.corners(t, v[0], v[1], v[2]);
-          for (int vi = 0; vi < 3; ++vi)
-            for (int ax = 0; ax < 3; ++ax) out->v[vi][ax][lane] = v[vi][ax];
-          out->prim[lane] = used ? t : kNoHit;
-        }
+      if (share) {
+        for (uint32_t k = 0; k < count; ++k) put(*out, leaf_lane[l] + int(k), tris[k], true);
+        continue;
       }
+      for (uint32_t k = 0; k < count; k += 4, ++out)
+        for (int lane = 0; lane < 4; ++lane) put(*out, lane, tris[k + lane < count ? k + lane : k], k + lane < count);
     }
   });
-  bvh.set_nodes(tree.nodes);
+  std::vector<ChildRef> pack_leaves;
+  if (share) {
+    // Lanes no leaf took repeat lane 0 (written above: every pack's first leaf starts there).
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, npacks, 4096), [&](const tbb::blocked_range<size_t>& range) {
+      for (size_t j = range.begin(); j != range.end(); ++j)
+        for (int lane = pack_fill[j]; lane < 4; ++lane) put(packs[j], lane, packs[j].prim[0], false);
+    });
+    pack_leaves.resize(tree.leaf_spans.size());
+    for (size_t l = 0; l < pack_leaves.size(); ++l)
+      pack_leaves[l] = ref::make_pack_leaf(bvh.pack_ref(bvh.leaves[l].tri_first), leaf_lane[l],
+                                           tree.leaf_spans[l].second - tree.leaf_spans[l].first);
+  }
+  bvh.set_nodes(tree.nodes, pack_leaves);
 
   measure_tree(bvh);
   BuildStats& st = bvh.stats;

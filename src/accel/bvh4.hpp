@@ -28,8 +28,9 @@ inline constexpr int kStackEntries = 3 * kMaxDepth;
 /// base register per step (perf/README.md). Leaves come in one of two encodings, fixed per tree (Bvh4::
 /// leaves_are_packs): in triangle-only trees a leaf is its one Tri4 pack's offset with the pack's
 /// primitive count in the 2 low bits (packs start at multiples of 32 bytes), so a visit counts its
-/// tests without reading the pack; in trees with spheres a leaf is the index of its LeafRecord.
-/// During the build, nodes are numbered by index; Bvh4::set_nodes turns them into offsets.
+/// tests without reading the pack, and the first of its lanes in bits 29-30: sibling leaves share
+/// packs, each leaf a run of lanes of one; in trees with spheres a leaf is the index of its
+/// LeafRecord. During the build, nodes are numbered by index; Bvh4::set_nodes turns them into offsets.
 enum class ChildRef : uint32_t {};
 /// The empty reference (no child): all ones.
 inline constexpr ChildRef kEmptyChild = ChildRef(0xffffffffu);
@@ -37,20 +38,28 @@ inline constexpr ChildRef kEmptyChild = ChildRef(0xffffffffu);
 /// Making and reading child references (a scoped enum, so the walk's loads, stores and compares
 /// are those of the integer it packs, and nothing converts to or from a raw integer implicitly).
 namespace ref {
-inline constexpr uint32_t kLeafBit = 0x80000000u, kCountMask = 3u;
-/// The largest offset or index a reference holds (31 bits).
+inline constexpr uint32_t kLeafBit = 0x80000000u, kCountMask = 3u, kLaneShift = 29u, kLaneMask = 3u << kLaneShift;
+/// The largest offset or index a reference holds (31 bits), and the largest pack offset a pack
+/// leaf holds (29 bits: 4 GiB in kRefUnit units).
 inline constexpr size_t kMaxIndex = size_t(0x7ffffffeu);
+inline constexpr size_t kMaxPackOffset = (size_t(1) << kLaneShift) - 1;
 constexpr uint32_t bits(ChildRef c) { return static_cast<uint32_t>(c); }
 constexpr ChildRef make_node(uint32_t offset) { return ChildRef(offset); }
-/// A triangle-only tree's leaf: its pack's offset (a multiple of 4 units) and primitive count (1 to 4).
-constexpr ChildRef make_pack_leaf(uint32_t pack, uint32_t prims) { return ChildRef(kLeafBit | pack | (prims - 1)); }
+/// A triangle-only tree's leaf: its pack's offset (a multiple of 4 units), its first lane and its
+/// primitive count (1 to 4; lane + prims <= 4).
+constexpr ChildRef make_pack_leaf(uint32_t pack, uint32_t lane, uint32_t prims) {
+  return ChildRef(kLeafBit | lane << kLaneShift | pack | (prims - 1));
+}
 /// A leaf by the index of its LeafRecord (trees with spheres, and every tree during the build).
 constexpr ChildRef make_leaf(uint32_t record) { return ChildRef(kLeafBit | record); }
 constexpr bool is_empty(ChildRef c) { return c == kEmptyChild; }
 constexpr bool is_leaf(ChildRef c) { return (bits(c) & kLeafBit) != 0; }  ///< a leaf (the empty reference counts as one)
 constexpr uint32_t node(ChildRef c) { return bits(c); }  ///< an interior node's offset (or index, during the build)
-constexpr uint32_t pack(ChildRef c) { return bits(c) & ~(kLeafBit | kCountMask); }  ///< a pack leaf's pack offset
-constexpr uint32_t prims(ChildRef c) { return (bits(c) & kCountMask) + 1; }          ///< a pack leaf's primitive count
+constexpr uint32_t pack(ChildRef c) { return bits(c) & ~(kLeafBit | kLaneMask | kCountMask); }  ///< a pack leaf's pack offset
+constexpr uint32_t prims(ChildRef c) { return (bits(c) & kCountMask) + 1; }  ///< a pack leaf's primitive count
+constexpr uint32_t lane(ChildRef c) { return (bits(c) & kLaneMask) >> kLaneShift; }  ///< a pack leaf's first lane
+/// A pack leaf's lanes as a mask: prims(c) lanes from lane(c).
+constexpr uint32_t lanes(ChildRef c) { return ((2u << (bits(c) & kCountMask)) - 1u) << lane(c); }
 constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }                ///< a record leaf's index
 }  // namespace ref
 
@@ -79,7 +88,8 @@ inline Bounds3 child_box(const Node4& n, int i) {
 }
 
 /// Four triangles, vertex components SoA: v[vertex][axis][lane]. Unused lanes repeat lane 0 with
-/// prim id kNoHit (they can never win a closest-hit and any-hit checks the id).
+/// prim id kNoHit (they can never win a closest-hit and any-hit checks the id). In triangle-only
+/// trees a pack holds the triangles of one to four sibling leaves, and a leaf tests only its lanes.
 struct alignas(16) Tri4 {
   float v[3][3][4];
   uint32_t prim[4];
@@ -175,18 +185,22 @@ struct Bvh4 {
   uint32_t pack_ref(size_t j) const { return uint32_t((pack_offset() + j * sizeof(Tri4)) / kRefUnit); }
   /// Whether leaf references address their pack (triangle-only trees) rather than a LeafRecord.
   bool leaves_are_packs() const { return has_tris && !has_spheres; }
-  /// The leaf record of a leaf reference, in either encoding (a triangle-only tree's: its one pack).
+  /// The leaf record of a leaf reference, in either encoding (a triangle-only tree's: its one pack),
+  /// and the lanes of its packs that are the leaf's (a triangle-only tree's: a run of one pack).
   LeafRecord leaf(ChildRef c) const { return leaves_are_packs() ? LeafRecord{ref::pack(c), 1, 0, 0} : leaves[ref::record(c)]; }
+  uint32_t leaf_lanes(ChildRef c) const { return leaves_are_packs() ? ref::lanes(c) : 0xfu; }
   /// Whether c is a reference this tree can follow (a node's or a leaf's).
   bool valid_ref(ChildRef c) const;
   bool valid_pack(uint32_t ref) const;  ///< whether ref addresses a pack
   /// The build's two steps into the storage (one block, nodes first): allocate room for the nodes
   /// and packs (the leaf records already in place) and return the packs to fill; then set_nodes
   /// copies the nodes and rewrites the references of nodes, root and leaf records, given as indices
-  /// (make_node(i), make_leaf(record); LeafRecord::tri_first a pack index), into offsets.
-  /// allocate throws std::length_error beyond what 31-bit references address (16 GiB).
+  /// (make_node(i), make_leaf(record); LeafRecord::tri_first a pack index), into offsets; in a
+  /// triangle-only tree leaf record r becomes pack_leaves[r] (a make_pack_leaf reference).
+  /// allocate throws std::length_error beyond what the references address (16 GiB; 4 GiB in
+  /// triangle-only trees).
   Span<Tri4> allocate(size_t nodes, size_t packs);
-  void set_nodes(const std::vector<Node4>& nodes);
+  void set_nodes(const std::vector<Node4>& nodes, const std::vector<ChildRef>& pack_leaves = {});
 
  private:
   struct alignas(64) Line {

@@ -7,11 +7,12 @@
 
 namespace pt {
 
-/// Watertight test of one ray against a Tri4 pack: mask of hits in [tmin, tmax], with t and
-/// barycentrics per lane. Lanes whose float edge function is exactly 0 are redone by the scalar
-/// reference (its double fallback), so answers match intersect_triangle bit for bit.
+/// Watertight test of one ray against a Tri4 pack's lanes in `lanes`: mask of hits in [tmin, tmax],
+/// with t and barycentrics per lane. Lanes whose float edge function is exactly 0 are redone by the
+/// scalar reference (its double fallback), so answers match intersect_triangle bit for bit.
 PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay& w, float tmax,
-                               float* t_out, float* b1_out, float* b2_out) {  // 16-byte aligned arrays of 4
+                               float* t_out, float* b1_out, float* b2_out,  // 16-byte aligned arrays of 4
+                               uint32_t lanes = 0xfu) {
   const float* o = &r.o.x;  // indexed as an array: glm's operator[] is a switch (branches on kx)
   const vfloat4 ox(o[w.kx]), oy(o[w.ky]), oz(o[w.kz]);
   const vfloat4 sx(w.sx), sy(w.sy), sz(w.sz);
@@ -31,8 +32,8 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
   const vbool4 edge_zero = (U == zero) | (V == zero) | (W == zero);
   const vbool4 inside = !(neg & pos);
   // Most packs miss every lane: stop before the depth and the division.
-  const uint32_t redo = lane_mask(edge_zero);
-  if (!(lane_mask(inside) | redo)) return 0;
+  const uint32_t redo = lane_mask(edge_zero) & lanes;
+  if (!((lane_mask(inside) & lanes) | redo)) return 0;
   const vfloat4 det = U + V + W;
   const vfloat4 T = U * (sz * Az) + V * (sz * Bz) + W * (sz * Cz);
   const vfloat4 inv = vfloat4(1.f) / det;
@@ -41,7 +42,7 @@ PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const Watert
   t.store_aligned(t_out);
   (V * inv).store_aligned(b1_out);
   (W * inv).store_aligned(b2_out);
-  uint32_t mask = lane_mask(ok & (!edge_zero));
+  uint32_t mask = lane_mask(ok & (!edge_zero)) & lanes;
   if (redo) {
     Ray rr = r;
     rr.tmax = tmax;

@@ -26,9 +26,7 @@ void measure_tree(Bvh4& bvh) {
       ++st.leaves;
       const LeafRecord L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
-      int n = 0;
-      for (uint32_t k = 0; k < L.tri_count; ++k) n += int(bvh.pack(L.tri_first + k * kPackUnits).prim_count());
-      n += L.sph_count;
+      const int n = int(leaf_triangles(bvh, c).size() + L.sph_count);
       leaf_prims += size_t(n);
       st.max_leaf_prims = std::max(st.max_leaf_prims, n);
       return;
@@ -40,6 +38,35 @@ void measure_tree(Bvh4& bvh) {
   };
   walk(bvh.root, bvh.bounds, 1);
   st.avg_leaf_prims = st.leaves ? double(leaf_prims) / double(st.leaves) : 0.0;
+}
+
+std::vector<uint32_t> leaf_triangles(const Bvh4& bvh, ChildRef leaf) {
+  std::vector<uint32_t> ids;
+  const LeafRecord L = bvh.leaf(leaf);
+  for (uint32_t k = 0; k < L.tri_count; ++k) {
+    const Tri4& p = bvh.pack(L.tri_first + k * kPackUnits);
+    for (uint32_t m = bvh.leaf_lanes(leaf); m; m &= m - 1)
+      if (p.prim[__builtin_ctz(m)] != kNoHit) ids.push_back(p.prim[__builtin_ctz(m)]);
+  }
+  return ids;
+}
+
+std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh4& bvh) {
+  std::vector<std::vector<uint32_t>> out;
+  if (ref::is_empty(bvh.root)) return out;
+  std::vector<ChildRef> stack{bvh.root};  // at most 3 * kMaxDepth entries, as in the walk
+  while (!stack.empty()) {
+    const ChildRef c = stack.back();
+    stack.pop_back();
+    if (ref::is_leaf(c)) {
+      out.push_back(leaf_triangles(bvh, c));
+      continue;
+    }
+    const Node4& n = bvh.node(c);
+    for (int i = 3; i >= 0; --i)
+      if (n.child[i] != kEmptyChild) stack.push_back(n.child[i]);
+  }
+  return out;
 }
 
 std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
@@ -64,8 +91,8 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
         const uint32_t pr = L.tri_first + k * kPackUnits;
         if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }
         const Tri4& p = bvh.pack(pr);
-        for (int lane = 0; lane < 4; ++lane) {
-          uint32_t t = p.prim[lane];
+        for (uint32_t m = bvh.leaf_lanes(c); m; m &= m - 1) {
+          uint32_t t = p.prim[__builtin_ctz(m)];
           if (t == kNoHit) continue;
           if (t >= nt) { err = "triangle id out of range"; return; }
           ++seen_t[t];

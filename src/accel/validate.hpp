@@ -12,6 +12,11 @@ namespace pt {
 /// (1 per node test, 1 per primitive test, by area relative to the root) and leaf sizes.
 void measure_tree(Bvh4& bvh);
 
+/// The triangle ids a leaf reference holds (its lanes of its packs, padding left out), and those
+/// of every leaf of the tree, depth first.
+std::vector<uint32_t> leaf_triangles(const Bvh4& bvh, ChildRef leaf);
+std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh4& bvh);
+
 /// Tree invariants (depth at most kMaxDepth, every reference followable, every primitive in exactly
 /// one leaf, child boxes enclose their contents, no NaN boxes; with spatial splits: every triangle
 /// in at least one leaf, each leaf box overlapping its triangles and every vertex inside a leaf box

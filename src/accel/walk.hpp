@@ -26,18 +26,20 @@ struct TraversalStack {
 template <bool Tris, bool Spheres, bool Any>
 PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
                               float& tmax, Hit& best, uint64_t& tests) {
-  // Triangle-only trees hold one Tri4 pack per leaf, which the leaf's reference addresses.
-  const LeafRecord L = (Tris && !Spheres) ? kOnePackLeaf : bvh.leaf(leaf);
-  const uint32_t first = (Tris && !Spheres) ? ref::pack(leaf) : L.tri_first;
+  // Triangle-only trees hold each leaf in a run of lanes of one Tri4 pack, which the leaf's
+  // reference addresses and delimits.
+  constexpr bool kPackLeaf = Tris && !Spheres;
+  const LeafRecord L = kPackLeaf ? kOnePackLeaf : bvh.leaf(leaf);
+  const uint32_t first = kPackLeaf ? ref::pack(leaf) : L.tri_first;
   if constexpr (Tris) {
     for (uint32_t k = 0; k < L.tri_count; ++k) {
       const Tri4& p = bvh.pack(first + k * kPackUnits);
       alignas(16) float t[4], b1[4], b2[4];
-      uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2);
-      tests += (Tris && !Spheres) ? ref::prims(leaf) : p.prim_count();  // triangle-only: the count the reference carries
+      uint32_t m = intersect_tri4(p, ray, wr, tmax, t, b1, b2, kPackLeaf ? ref::lanes(leaf) : 0xfu);
+      tests += kPackLeaf ? ref::prims(leaf) : p.prim_count();  // triangle-only: the count the reference carries
       for (; m; m &= m - 1) {
         const int lane = __builtin_ctz(m);
-        if (p.prim[lane] == kNoHit) continue;
+        if (!kPackLeaf && p.prim[lane] == kNoHit) continue;  // pack leaves' lanes all hold triangles
         if constexpr (Any) return true;
         if (closer(t[lane], p.prim[lane], best)) {
           best = Hit{t[lane], p.prim[lane], b1[lane], b2[lane]};
