@@ -248,7 +248,7 @@ TEST_CASE("the tree does not depend on the thread count: parallel bins and subtr
 }
 
 TEST_CASE("sibling leaves share Tri4 packs: disjoint lanes, padding only where no leaf reads, 64 bytes or fewer per triangle") {
-  for (const char* f : {"sky/CBbunny.dae", "meshedit/cow.dae", "meshedit/maxplanck.dae"}) {
+  for (const char* f : {"sky/CBbunny.dae", "keenan/building.dae", "meshedit/cow.dae", "meshedit/maxplanck.dae"}) {
     std::string name = f;
     CAPTURE(name);
     const Scene s = load_dae(test::shared_scene(f));

@@ -71,13 +71,13 @@ class Accel {
   /// The rule: streams for trees over kStreamTreeBytes, and for calls whose rays start far apart
   /// (origin_spread at least kIncoherentSpread: rays in random order, whose nodes miss the caches)
   /// on trees over kStreamIncoherentTreeBytes; one ray at a time otherwise. The CS184 meshes' trees
-  /// (up to 2.9 MiB) render faster one ray at a time (in open scenes a render's queued rays start
+  /// (up to 2.8 MiB) render faster one ray at a time (in open scenes a render's queued rays start
   /// near one another, spread under 0.2; in a Cornell box most are spread further but still share
   /// their nodes), while their random-order RAYS.md sets (spread 0.2-0.4) trace faster with streams
-  /// from building's 2.52 MiB up (peter's tree is 2.30 MiB; perf/README.md). A function of the tree
+  /// from building's 2.40 MiB up (peter's tree is 2.22 MiB; perf/README.md). A function of the tree
   /// and the rays alone: the same command runs the same code.
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
-  static constexpr size_t kStreamIncoherentTreeBytes = (size_t(12) << 20) / 5;  // 2.4 MiB
+  static constexpr size_t kStreamIncoherentTreeBytes = (size_t(23) << 20) / 10;  // 2.3 MiB
   static constexpr float kIncoherentSpread = 0.2f;
   /// Between kProbeTreeBytes (twice this machine's L2) and kStreamIncoherentTreeBytes, a call spread
   /// at least kIncoherentSpread traces its first kProbeRays one at a time and counts their node

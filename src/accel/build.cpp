@@ -669,10 +669,16 @@ class Builder {
   double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
 };
 
-/// Packs for a triangle-only tree's leaves (each 1 to 4 triangles): a node's leaf children share
-/// packs, placed largest first into the first pack with room (first-fit decreasing), so siblings
-/// that are tested after one another are in the same cache lines. Sets each leaf's pack index
-/// (leaves[l].tri_first) and first lane, and each pack's used lanes; returns the pack count.
+/// How far back a leaf looks for a pack with room: building 66.9 bytes per triangle with packs
+/// shared only within a node, 64.5 / 64.0 / 63.8 looking back 4 / 16 / 64 packs, at the same rates
+/// (perf/README.md).
+constexpr size_t kPackWindow = 64;
+
+/// Packs for a triangle-only tree's leaves (each 1 to 4 triangles): node by node in depth-first
+/// order, a node's leaf children largest first, each into the first pack with room among the last
+/// kPackWindow (first-fit decreasing), so siblings and near cousins, tested after one another, are
+/// in the same cache lines. Sets each leaf's pack index (leaves[l].tri_first) and first lane, and
+/// each pack's used lanes; returns the pack count.
 size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::vector<uint8_t>& leaf_lane,
                    std::vector<uint8_t>& pack_fill) {
   pack_fill.clear();
@@ -689,7 +695,7 @@ size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::ve
       kid[k] = l;
       size[k] = s;
     }
-    const size_t first = pack_fill.size();
+    const size_t first = pack_fill.size() > kPackWindow ? pack_fill.size() - kPackWindow : 0;
     for (int i = 0; i < nk; ++i) {
       size_t j = first;
       while (j < pack_fill.size() && pack_fill[j] + size[i] > 4) ++j;
