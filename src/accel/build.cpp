@@ -12,7 +12,9 @@
 #include "accel/intersect.hpp"
 #include "accel/validate.hpp"
 #include "core/counters.hpp"
+#include "core/simd.hpp"
 
+#include <sys/mman.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -20,20 +22,33 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstddef>
 #include <cstring>
+#include <cstdlib>
 #include <functional>
+#include <mutex>
+#include <new>
+#include <type_traits>
 #include <stdexcept>
 
 namespace pt {
 
 namespace {
 
+/// c and size are adjacent: the object-split search loads the four keys as one batch.
 struct PrimRef {
   Vec3 lo, hi;
   Vec3 c;
-  uint32_t id;
   float size = 0.f;  ///< log2 of the box's half area (the split search's fourth axis)
+  uint32_t id;
 };
+static_assert(offsetof(PrimRef, size) == offsetof(PrimRef, c) + 3 * sizeof(float), "keys c.x c.y c.z size in a row");
+
+/// An object bin: (key - lo) * scale in float, truncated, at most nb - 1 (key >= lo, and scale at
+/// most kMaxBinScale keeps the product finite). The binning pass computes it four keys at a time
+/// (vfloat4, the same float operations), the partition one key at a time.
+inline constexpr double kMaxBinScale = 1e30;
+inline int object_bin(float key, float lo, float scale, int nb) { return std::min(nb - 1, int((key - lo) * scale)); }
 
 /// log2 of a box's half area, floored at 2^-100 (points and flat slivers); in double, so that
 /// boxes up to the float range (1e38) give finite keys.
@@ -42,9 +57,107 @@ float size_key(const Vec3& lo, const Vec3& hi) {
   return float(std::log2(std::fmax(x * y + y * z + z * x, 7.9e-31)));
 }
 
+/// Reference arrays freed during a build, kept by size class (powers of two from 64 KiB) for the
+/// next range of the same class until the build ends. Handing them back to the system and taking
+/// fresh pages again cost a 1M-triangle build 40% of its time at 1 thread on this machine's VM (the
+/// kernel's page-fault path; perf/README.md).
+class RefBlocks {
+ public:
+  RefBlocks() = default;
+  RefBlocks(const RefBlocks&) = delete;
+  RefBlocks& operator=(const RefBlocks&) = delete;
+  ~RefBlocks() {
+    for (int c = 0; c < 64; ++c)
+      for (void* p : free_[c]) release(p, c);
+  }
+  void* get(size_t bytes) {
+    const int c = size_class(bytes);
+    if (c < 0) return ::operator new(bytes);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (!free_[c].empty()) {
+        void* p = free_[c].back();
+        free_[c].pop_back();
+        return p;
+      }
+    }
+    const size_t size = size_t(1) << c;
+    if (c < kHugeClass) return ::operator new(size);
+    // 2 MiB pages where the system grants them on request (transparent huge pages in madvise
+    // mode): one fault per 2 MiB instead of per 4 KiB.
+    void* p = std::aligned_alloc(size_t(1) << kHugeClass, size);
+    if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+    madvise(p, size, MADV_HUGEPAGE);
+#endif
+    return p;
+  }
+  void put(void* p, size_t bytes) noexcept {
+    const int c = size_class(bytes);
+    if (c < 0) {
+      ::operator delete(p);
+      return;
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    try {
+      free_[c].push_back(p);
+    } catch (...) {  // no room to list it: give it back
+      release(p, c);
+    }
+  }
+
+ private:
+  static constexpr int kMinClass = 16;   // 64 KiB: smaller arrays come from the heap's own bins
+  static constexpr int kHugeClass = 21;  // 2 MiB and up: aligned to 2 MiB, on huge pages
+  static void release(void* p, int c) noexcept {
+    if (c < kHugeClass) ::operator delete(p);
+    else std::free(p);
+  }
+  static int size_class(size_t bytes) {
+    const int c = bytes <= 1 ? 0 : 64 - __builtin_clzll(bytes - 1);  // ceil(log2(bytes))
+    return c < kMinClass ? -1 : c;
+  }
+  std::mutex mutex_;
+  std::vector<void*> free_[64];
+};
+
+/// The allocator of reference arrays: from the build's RefBlocks (without one, the heap), and
+/// elements left uninitialized by resize (PrimRef's own default only). Arrays moved between ranges
+/// take their allocator along.
+template <class T>
+struct RefAlloc {
+  using value_type = T;
+  using propagate_on_container_move_assignment = std::true_type;
+  using propagate_on_container_swap = std::true_type;
+  RefBlocks* blocks = nullptr;
+  RefAlloc() = default;
+  explicit RefAlloc(RefBlocks* b) : blocks(b) {}
+  template <class U>
+  RefAlloc(const RefAlloc<U>& o) noexcept : blocks(o.blocks) {}
+  T* allocate(size_t n) {
+    if (n > size_t(-1) / sizeof(T)) throw std::bad_array_new_length();
+    return static_cast<T*>(blocks ? blocks->get(n * sizeof(T)) : ::operator new(n * sizeof(T)));
+  }
+  void deallocate(T* p, size_t n) noexcept {
+    if (blocks) blocks->put(p, n * sizeof(T));
+    else ::operator delete(p);
+  }
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... a) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+  }
+  template <class U>
+  bool operator==(const RefAlloc<U>& o) const noexcept { return blocks == o.blocks; }
+};
+using RefVec = std::vector<PrimRef, RefAlloc<PrimRef>>;
+
 /// A node's references (its own vector: spatial splits add references) and their bounds.
 struct Range {
-  std::vector<PrimRef> refs;
+  RefVec refs;
   Bounds3 box, cbox;
   float size_lo = 0.f, size_hi = 0.f;  ///< range of the references' size keys
   uint32_t size() const { return uint32_t(refs.size()); }
@@ -55,6 +168,14 @@ struct Subtree {
   std::vector<Node4> nodes;
   std::vector<uint32_t> leaf_ids;                          ///< primitive ids, leaf after leaf
   std::vector<std::pair<uint32_t, uint32_t>> leaf_spans;   ///< [first, end) into leaf_ids
+  /// Room for the tree of n references (nodes of 2 to 4 children: under n / 2 + 1 of them; at most
+  /// n leaves), so that appending subtrees does not grow the arrays by copies; pages of it left
+  /// unused are never touched.
+  void reserve_for(size_t n) {
+    nodes.reserve(n / 2 + 2);
+    leaf_ids.reserve(n);
+    leaf_spans.reserve(n);
+  }
 };
 
 Bounds3 intersect_boxes(const Bounds3& a, const Bounds3& b) {
@@ -72,8 +193,8 @@ void finish_range(Range& r) {
   for (const PrimRef& p : r.refs) {
     r.box.grow(Bounds3{p.lo, p.hi});
     r.cbox.grow(p.c);
-    r.size_lo = std::fmin(r.size_lo, p.size);
-    r.size_hi = std::fmax(r.size_hi, p.size);
+    r.size_lo = p.size < r.size_lo ? p.size : r.size_lo;  // size keys are finite (size_key)
+    r.size_hi = p.size > r.size_hi ? p.size : r.size_hi;
   }
 }
 
@@ -92,16 +213,31 @@ inline constexpr float kSizeSpread = 8.f;
 inline constexpr int kSahDepth = kMaxDepth - 34;
 static_assert(kSahDepth + 33 <= kMaxDepth, "median levels must fit under kMaxDepth");
 
-/// The object-split search's bins: per key axis (x, y, z, size), each bin's box and count.
+/// The object-split search's bins: per key axis (x, y, z, size), each bin's box (lanes 0-2 of lo
+/// and hi) and count.
 struct ObjectBins {
-  Bounds3 box[4][64];
+  vfloat4 lo[4][64], hi[4][64];
   uint32_t count[4][64] = {};
+  ObjectBins() {
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 64; ++b) {
+        lo[a][b] = vfloat4(kInf);
+        hi[a][b] = vfloat4(-kInf);
+      }
+  }
   void merge(const ObjectBins& o) {
     for (int a = 0; a < 4; ++a)
       for (int b = 0; b < 64; ++b) {
-        box[a][b].grow(o.box[a][b]);
+        lo[a][b] = xsimd::min(lo[a][b], o.lo[a][b]);
+        hi[a][b] = xsimd::max(hi[a][b], o.hi[a][b]);
         count[a][b] += o.count[a][b];
       }
+  }
+  Bounds3 box(int a, int b) const {
+    alignas(16) float l[4], h[4];
+    lo[a][b].store_aligned(l);
+    hi[a][b].store_aligned(h);
+    return Bounds3{Vec3(l[0], l[1], l[2]), Vec3(h[0], h[1], h[2])};
   }
 };
 /// The spatial-split search's bins along one axis: each bin's box (of the reference pieces in it)
@@ -279,6 +415,15 @@ class Builder {
   int best_grouping(const Range& r, int max_groups, double limit, int group[4]) const {
     const int n = int(r.size());
     if (!opt_.interior_leaf_splits || n < 2 || n > 4) return 0;
+    // The cost of every subset of the references (bit i: reference i), once: a partition's cost
+    // is the sum of its blocks'.
+    double subset_cost[16];
+    for (uint32_t m = 1; m < (1u << n); ++m) {
+      Bounds3 b;
+      for (int i = 0; i < n; ++i)
+        if (m >> i & 1) b.grow(Bounds3{r.refs[i].lo, r.refs[i].hi});
+      subset_cost[m] = interior_cost(b);
+    }
     double best = limit;
     int best_k = 0;
     int a[4] = {0, 0, 0, 0};
@@ -286,13 +431,10 @@ class Builder {
       int k = 0;
       for (int i = 0; i < n; ++i) k = std::max(k, a[i] + 1);
       if (k >= 2 && k <= max_groups) {
-        Bounds3 gb[4];
-        for (int i = 0; i < n; ++i) {
-          gb[a[i]].grow(r.refs[i].lo);
-          gb[a[i]].grow(r.refs[i].hi);
-        }
+        uint32_t block[4] = {0, 0, 0, 0};
+        for (int i = 0; i < n; ++i) block[a[i]] |= 1u << i;
         double cost = 0.0;
-        for (int g = 0; g < k; ++g) cost += interior_cost(gb[g]);
+        for (int g = 0; g < k; ++g) cost += subset_cost[block[g]];
         if (cost < best) {
           best = cost;
           best_k = k;
@@ -315,7 +457,7 @@ class Builder {
   /// A small range's references, k groups, into out[0..k) (small ranges are never split spatially:
   /// no budget).
   static void take_groups(const Range& r, const int* group, int k, Range* out) {
-    for (int g = 0; g < k; ++g) out[g].refs.clear();
+    for (int g = 0; g < k; ++g) out[g].refs = RefVec(r.refs.get_allocator());
     for (uint32_t i = 0; i < r.size(); ++i) out[group[i]].refs.push_back(r.refs[i]);
     for (int g = 0; g < k; ++g) finish_range(out[g]);
   }
@@ -337,31 +479,41 @@ class Builder {
     auto key_lo = [&](int axis) { return axis < 3 ? double(r.cbox.lo[axis]) : double(r.size_lo); };
     auto key_ext = [&](int axis) { return axis < 3 ? double(r.cbox.hi[axis]) - r.cbox.lo[axis] : double(r.size_hi) - r.size_lo; };
     auto key = [](const PrimRef& p, int axis) { return axis < 3 ? p.c[axis] : p.size; };
+    alignas(16) float lo[4] = {0, 0, 0, 0}, scale[4] = {0, 0, 0, 0};  // object_bin's, per key axis
+    bool live[4] = {false, false, false, false};
     if (sah) {
       // All axes binned in one pass over the references.
       const int axes = by_size ? 4 : 3;
-      double lo[4], scale[4];
-      bool live[4];
       for (int axis = 0; axis < axes; ++axis) {
-        lo[axis] = key_lo(axis);
+        lo[axis] = float(key_lo(axis));
         const double ext = key_ext(axis);
         live[axis] = ext > 0;
-        scale[axis] = live[axis] ? nb / ext : 0.0;
+        scale[axis] = live[axis] ? float(std::min(nb / ext, kMaxBinScale)) : 0.f;
       }
+      const vfloat4 lo4 = vfloat4::load_aligned(lo), scale4 = vfloat4::load_aligned(scale);
+      using vint4 = xsimd::batch<int32_t, vfloat4::arch_type>;
+      const vint4 last(nb - 1);
       auto bin = [&](ObjectBins& out, size_t begin, size_t end) {
+        alignas(16) int32_t b[4];
         for (size_t i = begin; i < end; ++i) {
           const PrimRef& p = refs[i];
+          const vfloat4 keys = vfloat4::load_unaligned(&p.c.x);  // c.x c.y c.z size
+          xsimd::min(xsimd::batch_cast<int32_t>((keys - lo4) * scale4), last).store_aligned(b);
+          // Lane 3 of each load is the next field (hi.x, c.x): bins keep lanes 0-2 only.
+          const vfloat4 plo = vfloat4::load_unaligned(&p.lo.x), phi = vfloat4::load_unaligned(&p.hi.x);
           for (int axis = 0; axis < axes; ++axis) {
-            const int b = std::min(nb - 1, int((key(p, axis) - lo[axis]) * scale[axis]));
-            out.box[axis][b].grow(Bounds3{p.lo, p.hi});  // lo <= hi: the same as growing by both corners
-            ++out.count[axis][b];
+            out.lo[axis][b[axis]] = xsimd::min(out.lo[axis][b[axis]], plo);
+            out.hi[axis][b[axis]] = xsimd::max(out.hi[axis][b[axis]], phi);
+            ++out.count[axis][b[axis]];
           }
         }
       };
       const ObjectBins bins = bin_chunks<ObjectBins>(refs.size(), bin);
       for (int axis = 0; axis < axes; ++axis) {
         if (!live[axis]) continue;
-        sah_sweep(nb, bins.box[axis], bins.count[axis], bins.count[axis], [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
+        Bounds3 boxes[64];
+        for (int b = 0; b < nb; ++b) boxes[b] = bins.box(axis, b);
+        sah_sweep(nb, boxes, bins.count[axis], bins.count[axis], [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
           // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
           // degenerate input still gets a shallow tree.
           const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
@@ -392,12 +544,9 @@ class Builder {
     }
     uint32_t mid;
     if (best_axis >= 0) {
-      double lo = key_lo(best_axis), ext = key_ext(best_axis);
-      double scale = nb / ext;
-      int axis = best_axis, bin = best_bin;
-      auto it = std::partition(refs.begin(), refs.end(), [&](const PrimRef& p) {
-        return std::min(nb - 1, int((key(p, axis) - lo) * scale)) <= bin;
-      });
+      const int axis = best_axis, bin = best_bin;
+      auto it = std::partition(refs.begin(), refs.end(),
+                               [&](const PrimRef& p) { return object_bin(key(p, axis), lo[axis], scale[axis], nb) <= bin; });
       mid = uint32_t(it - refs.begin());
     } else {
       mid = r.size() / 2;
@@ -420,7 +569,7 @@ class Builder {
     }
     // One copy, of the right part: r's vector becomes left's.
     const size_t parent_size = refs.size();
-    right.refs.assign(refs.begin() + mid, refs.end());
+    right.refs = RefVec(refs.begin() + mid, refs.end(), refs.get_allocator());
     refs.resize(mid);
     left.refs = std::move(refs);
     finish_range(left);
@@ -516,7 +665,10 @@ class Builder {
     for (int i = 0; i < nk; ++i) {
       if (kids[i].size() > opt_.parallel_threshold) {
         parallel[i] = true;
-        tg.run([this, &kids, &subs, &refs, i, depth] { refs[i] = build(kids[i], depth + 1, subs[i]); });
+        tg.run([this, &kids, &subs, &refs, i, depth] {
+          subs[i].reserve_for(kids[i].size());
+          refs[i] = build(kids[i], depth + 1, subs[i]);
+        });
       }
     }
     for (int i = 0; i < nk; ++i)
@@ -550,7 +702,7 @@ class Builder {
     };
     for (Node4& n : sub.nodes) {
       for (auto& c : n.child) c = shift(c);
-      out.nodes.push_back(n);
+      out.nodes.push_back(n);  // within reserve_for's room unless spatial splits went past it
     }
     for (auto& sp : sub.leaf_spans) out.leaf_spans.emplace_back(sp.first + ioff, sp.second + ioff);
     out.leaf_ids.insert(out.leaf_ids.end(), sub.leaf_ids.begin(), sub.leaf_ids.end());
@@ -581,7 +733,7 @@ class Builder {
     double best_cost = object_cost;
     int best_axis = -1;
     float best_plane = 0.f;
-    std::vector<PrimRef>& refs = r.refs;
+    RefVec& refs = r.refs;
     for (int axis = 0; axis < 3; ++axis) {
       const float lo = r.box.lo[axis];
       const double ext = double(r.box.hi[axis]) - lo;
@@ -628,8 +780,8 @@ class Builder {
     if (best_axis < 0) return false;
     const int axis = best_axis;
     const float plane = best_plane;
-    left.refs.clear();
-    right.refs.clear();
+    left.refs = RefVec(refs.get_allocator());
+    right.refs = RefVec(refs.get_allocator());
     size_t added = 0;
     for (const PrimRef& p : refs) {
       if (p.hi[axis] <= plane) { left.refs.push_back(p); continue; }
@@ -789,8 +941,10 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   const size_t nt = tri_ids.size();
   bvh.has_tris = nt > 0;
   bvh.has_spheres = ns > 0;
+  RefBlocks blocks;  // outlives every range
   Range all;
-  std::vector<PrimRef>& refs = all.refs;
+  all.refs = RefVec(RefAlloc<PrimRef>(&blocks));
+  RefVec& refs = all.refs;
   refs.resize(nt + ns);
   for (size_t k = 0; k < nt; ++k) {
     const uint32_t i = tri_ids[k];
@@ -816,6 +970,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
 
   Builder builder(scene, opt, all.box);
   Subtree tree;
+  tree.reserve_for(all.refs.size() + all.budget);
   bvh.root = builder.build(all, 0, tree);
 
   // Leaf packs: triangles in Tri4 packs, spheres listed after them. First each leaf's triangles
