@@ -761,25 +761,27 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   const Accel a(building, small);
   CHECK(a.stream_mode() == Accel::StreamMode::rule);
   CHECK_FALSE(a.rule_streams());
-  CHECK(std::string(a.incoherent_kernel(false)) == "rule: loop, streams for incoherent calls");
-  // building's tree (3.5 MB) is past kStreamIncoherentTreeBytes: rays in random order take
-  // streams, rays that start near one another (a render's queue) one at a time.
-  REQUIRE(small.stats.bytes() > Accel::kStreamIncoherentTreeBytes);
+  CHECK(std::string(a.incoherent_kernel(false)) == "rule: loop, streams for incoherent calls of deep walks");
+  // Rays that start near one another (a render's queue) go one at a time whatever their walks; rays
+  // spread apart take streams exactly when the probe's first kProbeRays walks go deep.
+  REQUIRE(small.stats.bytes() > Accel::kProbeTreeBytes);
   const std::vector<Ray> scattered = random_rays(building, 64, 67);
   CHECK(a.origin_spread(scattered.data(), scattered.size()) >= Accel::kIncoherentSpread);
-  CHECK(a.rule_picks_streams(scattered.data(), scattered.size()));
+  TraceCounters probe;
+  for (size_t i = 0; i < Accel::kProbeRays; ++i) a.closest(scattered[i], probe);
+  CHECK(a.rule_picks_streams(scattered.data(), scattered.size()) == (probe.nodes_visited >= Accel::kDeepWalk * Accel::kProbeRays));
   std::vector<Ray> close = scattered;
   for (size_t i = 0; i < close.size(); ++i) close[i].o = scattered[0].o + Vec3(1e-3f * float(i), 0.f, 0.f);
   CHECK(a.origin_spread(close.data(), close.size()) < Accel::kIncoherentSpread);
   CHECK_FALSE(a.rule_picks_streams(close.data(), close.size()));
-  // CBbunny's tree (2.2 MB) is past kProbeTreeBytes: a call spread at least kIncoherentSpread is
+  // CBbunny's tree (1.6 MiB) is past kProbeTreeBytes: a call spread at least kIncoherentSpread is
   // probed by its first kProbeRays. random_rays starts or aims two thirds of its rays at random
   // triangles, nearly all of them the bunny's: deep walks, streams. Rays from all over the room
   // straight up to the ceiling: short walks, one at a time.
   Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
   const Bvh4 bb = build_bvh4(bunny);
   REQUIRE(bb.stats.bytes() > Accel::kProbeTreeBytes);
-  REQUIRE(bb.stats.bytes() <= Accel::kStreamIncoherentTreeBytes);
+  REQUIRE(bb.stats.bytes() <= Accel::kStreamTreeBytes);
   const Accel ab(bunny, bb);
   CHECK(std::string(ab.incoherent_kernel(true)) == "rule: loop, streams for incoherent calls of deep walks");
   auto probe_nodes = [&](const std::vector<Ray>& rs) {
@@ -802,7 +804,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   CHECK_FALSE(ab.rule_picks_streams(up.data(), up.size()));
   // The probed call (its first rays one at a time, the rest as streams) gives the single-ray
   // answers and counts the same work.
-  for (const std::vector<Ray>* rs : {&bs, static_cast<const std::vector<Ray>*>(&up)}) {
+  for (const std::vector<Ray>* rs : {static_cast<const std::vector<Ray>*>(&bs), static_cast<const std::vector<Ray>*>(&up)}) {
     TraceCounters many, one;
     std::vector<Hit> h(rs->size());
     std::vector<uint8_t> o(rs->size());

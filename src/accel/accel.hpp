@@ -52,7 +52,6 @@ class Accel {
     else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
     else bind<true, true>();
     rule_streams_ = bvh.stats.bytes() > kStreamTreeBytes;
-    rule_streams_incoherent_ = bvh.stats.bytes() > kStreamIncoherentTreeBytes;
     rule_probe_ = bvh.stats.bytes() > kProbeTreeBytes;
   }
   /// Rays per packet: groups of 4 lanes.
@@ -68,24 +67,24 @@ class Accel {
   /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
   /// consecutive rays share their nodes (a render's tile) or walks are short.
   enum class StreamMode { rule, tuned, off, on };
-  /// The rule: streams for trees over kStreamTreeBytes, and for calls whose rays start far apart
-  /// (origin_spread at least kIncoherentSpread: rays in random order, whose nodes miss the caches)
-  /// on trees over kStreamIncoherentTreeBytes; one ray at a time otherwise. The CS184 meshes' trees
-  /// (up to 2.8 MiB) render faster one ray at a time (in open scenes a render's queued rays start
-  /// near one another, spread under 0.2; in a Cornell box most are spread further but still share
-  /// their nodes), while their random-order RAYS.md sets (spread 0.2-0.4) trace faster with streams
-  /// from building's 2.40 MiB up (peter's tree is 2.22 MiB; perf/README.md). A function of the tree
-  /// and the rays alone: the same command runs the same code.
+  /// The rule: streams for trees over kStreamTreeBytes; on trees over kProbeTreeBytes, for calls
+  /// whose rays start far apart (origin_spread at least kIncoherentSpread: rays in random order,
+  /// whose nodes miss the caches) and go deep (the probe below); one ray at a time otherwise. The
+  /// CS184 meshes' trees (up to 2.8 MiB) render faster one ray at a time (in open scenes a render's
+  /// queued rays start near one another, spread under 0.2; in a Cornell box most are spread further
+  /// but still share their nodes), while their random-order RAYS.md sets (spread 0.2-0.4) trace
+  /// faster with streams where the walks are deep (perf/README.md). A function of the tree and the
+  /// rays alone: the same command runs the same code.
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
-  static constexpr size_t kStreamIncoherentTreeBytes = (size_t(23) << 20) / 10;  // 2.3 MiB
   static constexpr float kIncoherentSpread = 0.2f;
-  /// Between kProbeTreeBytes (twice this machine's L2) and kStreamIncoherentTreeBytes, a call spread
-  /// at least kIncoherentSpread traces its first kProbeRays one at a time and counts their node
-  /// visits: walks of kDeepWalk nodes or more on average (rays in random order going deep into a
-  /// tree past the L2: bunny's RAYS.md sets, 8.7 nodes per ray) take streams for the rest of the
-  /// call; shorter walks (a Cornell box's render rays, spread as far but 3.4 nodes per ray on
-  /// CBbunny, most of them ending at a wall) stay one at a time. Node counts, not timings: the same
-  /// rays take the same kernel on every run.
+  /// Between kProbeTreeBytes and kStreamTreeBytes, a call spread at least kIncoherentSpread traces
+  /// its first kProbeRays one at a time and counts their node visits: walks of kDeepWalk nodes or
+  /// more on average (rays in random order going deep into a tree past the L2: bunny's and
+  /// maxplanck's RAYS.md sets, 8.1-10.7 nodes per ray) take streams for the rest of the call;
+  /// shorter walks stay one at a time (building's diffuse set, 4.4 nodes per ray, where streams
+  /// trace 0.95x as fast on this machine; a Cornell box's render rays, spread as far but 3.4 nodes
+  /// per ray on CBbunny, most of them ending at a wall). Node counts, not timings: the same rays
+  /// take the same kernel on every run.
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
   static constexpr size_t kProbeRays = 16;
   static constexpr uint64_t kDeepWalk = 6;
@@ -167,10 +166,9 @@ class Accel {
       case StreamMode::on: return "streams";
       case StreamMode::off: return "loop";
       case StreamMode::rule:
-        return rule_streams_             ? "rule: streams"
-               : rule_streams_incoherent_ ? "rule: loop, streams for incoherent calls"
-               : rule_probe_              ? "rule: loop, streams for incoherent calls of deep walks"
-                                          : "rule: loop";
+        return rule_streams_ ? "rule: streams"
+               : rule_probe_ ? "rule: loop, streams for incoherent calls of deep walks"
+                             : "rule: loop";
       case StreamMode::tuned: break;
     }
     const int k = (any ? any_tuner_ : closest_tuner_).choice();
@@ -197,13 +195,12 @@ class Accel {
   bool brute_ = false;
   RayLog* log_ = nullptr;
   StreamMode mode_ = StreamMode::rule;
-  bool rule_streams_ = false, rule_streams_incoherent_ = false, rule_probe_ = false;
+  bool rule_streams_ = false, rule_probe_ = false;
   /// The rule's choice for a call before any ray is traced: streams, one at a time, or the probe.
   enum class Rule { streams, single, probe };
   Rule rule_for(const Ray* r, size_t n) const {
     if (rule_streams_) return Rule::streams;
     if (!rule_probe_ || origin_spread(r, n) < kIncoherentSpread) return Rule::single;
-    if (rule_streams_incoherent_) return Rule::streams;
     return n > kProbeRays ? Rule::probe : Rule::single;
   }
   /// Whether kProbeRays walks that visited `nodes` nodes in all go deep enough for streams.
