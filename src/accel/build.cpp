@@ -213,21 +213,23 @@ inline constexpr float kSizeSpread = 8.f;
 inline constexpr int kSahDepth = kMaxDepth - 34;
 static_assert(kSahDepth + 33 <= kMaxDepth, "median levels must fit under kMaxDepth");
 
-/// The object-split search's bins: per key axis (x, y, z, size), each bin's box (lanes 0-2 of lo
-/// and hi) and count.
+/// The object-split search's bins: per key axis (x, y, z, size), each of the first nb bins' box
+/// (lanes 0-2 of lo and hi) and count.
 struct ObjectBins {
+  int nb;
   vfloat4 lo[4][64], hi[4][64];
-  uint32_t count[4][64] = {};
-  ObjectBins() {
+  uint32_t count[4][64];
+  explicit ObjectBins(int bins) : nb(bins) {
     for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 64; ++b) {
+      for (int b = 0; b < nb; ++b) {
         lo[a][b] = vfloat4(kInf);
         hi[a][b] = vfloat4(-kInf);
+        count[a][b] = 0;
       }
   }
   void merge(const ObjectBins& o) {
     for (int a = 0; a < 4; ++a)
-      for (int b = 0; b < 64; ++b) {
+      for (int b = 0; b < nb; ++b) {
         lo[a][b] = xsimd::min(lo[a][b], o.lo[a][b]);
         hi[a][b] = xsimd::max(hi[a][b], o.hi[a][b]);
         count[a][b] += o.count[a][b];
@@ -260,14 +262,14 @@ inline constexpr size_t kParallelBinning = 16384;
 /// ranges (the top levels, before subtrees run as tasks) bin in parallel chunks: boxes grow by
 /// min / max and counts add, so the merged bins are the serial ones exactly.
 template <class Bins, class BinFn>
-Bins bin_chunks(size_t n, const BinFn& bin) {
+Bins bin_chunks(size_t n, const Bins& empty, const BinFn& bin) {
   if (n < kParallelBinning) {
-    Bins bins;
+    Bins bins = empty;
     bin(bins, 0, n);
     return bins;
   }
   return tbb::parallel_reduce(
-      tbb::blocked_range<size_t>(0, n, kParallelBinning / 4), Bins(),
+      tbb::blocked_range<size_t>(0, n, kParallelBinning / 4), empty,
       [&](const tbb::blocked_range<size_t>& rg, Bins acc) {
         bin(acc, rg.begin(), rg.end());
         return acc;
@@ -465,7 +467,8 @@ class Builder {
   /// Split r in two; always succeeds for r.size() >= 2 (falls back to the object median).
   void split(Range& r, int depth, Range& left, Range& right) {
     if (opt_.method != SplitMethod::Sah) return simple_split(r, left, right);
-    const int nb = opt_.bins;
+    // Fewer bins for small ranges, as Embree's binned builder (heuristic_binning.h: 4 + 0.05 n).
+    const int nb = std::max(2, std::min(opt_.bins, 4 + int(r.size() / 20)));
     int best_axis = -1, best_bin = -1;
     double best_cost = std::numeric_limits<double>::infinity();
     uint32_t best_imbalance = 0xffffffffu;
@@ -508,7 +511,7 @@ class Builder {
           }
         }
       };
-      const ObjectBins bins = bin_chunks<ObjectBins>(refs.size(), bin);
+      const ObjectBins bins = bin_chunks(refs.size(), ObjectBins(nb), bin);
       for (int axis = 0; axis < axes; ++axis) {
         if (!live[axis]) continue;
         Bounds3 boxes[64];
@@ -768,7 +771,7 @@ class Builder {
           bin_fragments(v, p, axis, planes, b0, b1, bin_of, out.box, frag);
         }
       };
-      const SpatialBins bins = bin_chunks<SpatialBins>(refs.size(), bin);
+      const SpatialBins bins = bin_chunks(refs.size(), SpatialBins(), bin);
       sah_sweep(nb, bins.box, bins.enter, bins.exit, [&](int b, double cost, uint32_t, uint32_t, const Bounds3&, const Bounds3&) {
         if (cost < best_cost) {
           best_cost = cost;
