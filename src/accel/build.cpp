@@ -9,12 +9,12 @@
 // chunks (bin_chunks); the tasks' output is appended in a fixed order and merged bins equal the
 // serial ones, so the tree does not depend on the thread count.
 #include "accel/bvh4.hpp"
+#include "accel/huge_pages.hpp"
 #include "accel/intersect.hpp"
 #include "accel/validate.hpp"
 #include "core/counters.hpp"
 #include "core/simd.hpp"
 
-#include <sys/mman.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -58,9 +58,7 @@ float size_key(const Vec3& lo, const Vec3& hi) {
 }
 
 /// Reference arrays freed during a build, kept by size class (powers of two from 64 KiB) for the
-/// next range of the same class until the build ends. Handing them back to the system and taking
-/// fresh pages again cost a 1M-triangle build 40% of its time at 1 thread on this machine's VM (the
-/// kernel's page-fault path; perf/README.md).
+/// next range of the same class until the build ends, on 2 MiB pages from 2 MiB up (alloc_pages).
 class RefBlocks {
  public:
   RefBlocks() = default;
@@ -81,16 +79,7 @@ class RefBlocks {
         return p;
       }
     }
-    const size_t size = size_t(1) << c;
-    if (c < kHugeClass) return ::operator new(size);
-    // 2 MiB pages where the system grants them on request (transparent huge pages in madvise
-    // mode): one fault per 2 MiB instead of per 4 KiB.
-    void* p = std::aligned_alloc(size_t(1) << kHugeClass, size);
-    if (!p) throw std::bad_alloc();
-#ifdef MADV_HUGEPAGE
-    madvise(p, size, MADV_HUGEPAGE);
-#endif
-    return p;
+    return alloc_pages(size_t(1) << c);
   }
   void put(void* p, size_t bytes) noexcept {
     const int c = size_class(bytes);
@@ -107,12 +96,8 @@ class RefBlocks {
   }
 
  private:
-  static constexpr int kMinClass = 16;   // 64 KiB: smaller arrays come from the heap's own bins
-  static constexpr int kHugeClass = 21;  // 2 MiB and up: aligned to 2 MiB, on huge pages
-  static void release(void* p, int c) noexcept {
-    if (c < kHugeClass) ::operator delete(p);
-    else std::free(p);
-  }
+  static constexpr int kMinClass = 16;  // 64 KiB: smaller arrays come from the heap's own bins
+  static void release(void* p, int c) noexcept { free_pages(p, size_t(1) << c); }
   static int size_class(size_t bytes) {
     const int c = bytes <= 1 ? 0 : 64 - __builtin_clzll(bytes - 1);  // ceil(log2(bytes))
     return c < kMinClass ? -1 : c;
@@ -165,9 +150,9 @@ struct Range {
 };
 
 struct Subtree {
-  std::vector<Node4> nodes;
-  std::vector<uint32_t> leaf_ids;                          ///< primitive ids, leaf after leaf
-  std::vector<std::pair<uint32_t, uint32_t>> leaf_spans;   ///< [first, end) into leaf_ids
+  std::vector<Node4, PageAllocator<Node4>> nodes;
+  std::vector<uint32_t, PageAllocator<uint32_t>> leaf_ids;  ///< primitive ids, leaf after leaf
+  std::vector<std::pair<uint32_t, uint32_t>, PageAllocator<std::pair<uint32_t, uint32_t>>> leaf_spans;  ///< [first, end) into leaf_ids
   /// Room for the tree of n references (nodes of 2 to 4 children: under n / 2 + 1 of them; at most
   /// n leaves), so that appending subtrees does not grow the arrays by copies; pages of it left
   /// unused are never touched.
@@ -396,6 +381,48 @@ PrimRef make_ref(const Bounds3& b, uint32_t id) {
   return p;
 }
 
+/// A partition of n references (2 to 4) into k >= 2 groups: each reference's group and each
+/// group's references as a bit mask.
+struct SetPartition {
+  int k;
+  int group[4];
+  uint32_t block[4];
+};
+/// Every partition of n references into 2 or more groups, in the order of their restricted growth
+/// strings (a[0] = 0, a[i] <= 1 + max(a[0..i-1]); 1, 4 and 14 of them for n = 2, 3, 4), listed once.
+std::vector<SetPartition> partitions_of(int n);
+inline const std::vector<SetPartition>& set_partitions(int n) {
+  static const std::vector<SetPartition> lists[5] = {{}, {}, partitions_of(2), partitions_of(3), partitions_of(4)};
+  return lists[n];
+}
+
+inline std::vector<SetPartition> partitions_of(int n) {
+  std::vector<SetPartition> out;
+  int a[4] = {0, 0, 0, 0};
+  while (true) {
+    int k = 0;
+    for (int i = 0; i < n; ++i) k = std::max(k, a[i] + 1);
+    if (k >= 2) {
+      SetPartition p{k, {0, 0, 0, 0}, {0, 0, 0, 0}};
+      for (int i = 0; i < n; ++i) {
+        p.group[i] = a[i];
+        p.block[a[i]] |= 1u << i;
+      }
+      out.push_back(p);
+    }
+    int i = n - 1;
+    for (; i > 0; --i) {
+      int m = 0;
+      for (int j = 0; j < i; ++j) m = std::max(m, a[j]);
+      if (a[i] <= m) break;
+    }
+    if (i == 0) break;
+    ++a[i];
+    for (int j = i + 1; j < n; ++j) a[j] = 0;
+  }
+  return out;
+}
+
 class Builder {
  public:
   Builder(const Scene& scene, const BuildOptions& opt, const Bounds3& root)
@@ -417,42 +444,27 @@ class Builder {
   int best_grouping(const Range& r, int max_groups, double limit, int group[4]) const {
     const int n = int(r.size());
     if (!opt_.interior_leaf_splits || n < 2 || n > 4) return 0;
-    // The cost of every subset of the references (bit i: reference i), once: a partition's cost
-    // is the sum of its blocks'.
+    // The cost of every subset of the references (bit i: reference i), once, each box grown from
+    // the subset without its lowest reference: a partition's cost is the sum of its blocks'.
+    Bounds3 box[16];
     double subset_cost[16];
     for (uint32_t m = 1; m < (1u << n); ++m) {
-      Bounds3 b;
-      for (int i = 0; i < n; ++i)
-        if (m >> i & 1) b.grow(Bounds3{r.refs[i].lo, r.refs[i].hi});
-      subset_cost[m] = interior_cost(b);
+      const PrimRef& p = r.refs[__builtin_ctz(m)];
+      box[m] = box[m & (m - 1)];
+      box[m].grow(Bounds3{p.lo, p.hi});
+      subset_cost[m] = interior_cost(box[m]);
     }
     double best = limit;
     int best_k = 0;
-    int a[4] = {0, 0, 0, 0};
-    while (true) {
-      int k = 0;
-      for (int i = 0; i < n; ++i) k = std::max(k, a[i] + 1);
-      if (k >= 2 && k <= max_groups) {
-        uint32_t block[4] = {0, 0, 0, 0};
-        for (int i = 0; i < n; ++i) block[a[i]] |= 1u << i;
-        double cost = 0.0;
-        for (int g = 0; g < k; ++g) cost += subset_cost[block[g]];
-        if (cost < best) {
-          best = cost;
-          best_k = k;
-          for (int i = 0; i < n; ++i) group[i] = a[i];
-        }
+    for (const SetPartition& part : set_partitions(n)) {
+      if (part.k > max_groups) continue;
+      double cost = 0.0;
+      for (int g = 0; g < part.k; ++g) cost += subset_cost[part.block[g]];
+      if (cost < best) {
+        best = cost;
+        best_k = part.k;
+        for (int i = 0; i < n; ++i) group[i] = part.group[i];
       }
-      // Next restricted growth string: a[0] = 0, a[i] <= 1 + max(a[0..i-1]).
-      int i = n - 1;
-      for (; i > 0; --i) {
-        int m = 0;
-        for (int j = 0; j < i; ++j) m = std::max(m, a[j]);
-        if (a[i] <= m) break;
-      }
-      if (i == 0) break;
-      ++a[i];
-      for (int j = i + 1; j < n; ++j) a[j] = 0;
     }
     return best_k;
   }
@@ -896,11 +908,11 @@ Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
   node_count_ = nodes;
   pack_count_ = packs;
   storage_.clear();
-  storage_.resize((bytes + sizeof(Line) - 1) / sizeof(Line));  // not zeroed (LineAllocator)
+  storage_.resize((bytes + sizeof(Line) - 1) / sizeof(Line));  // not zeroed (PageAllocator)
   return tri_packs();
 }
 
-void Bvh4::set_nodes(const std::vector<Node4>& nodes, const std::vector<ChildRef>& pack_leaves) {
+void Bvh4::set_nodes(Span<const Node4> nodes, const std::vector<ChildRef>& pack_leaves) {
   if (nodes.size() != node_count_) throw std::logic_error("Bvh4::set_nodes: node count differs from allocate()");
   static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == 4,
                 "pack offsets are multiples of 4 units: the low 2 bits hold the count");
@@ -1041,7 +1053,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
       pack_leaves[l] = ref::make_pack_leaf(bvh.pack_ref(bvh.leaves[l].tri_first), leaf_lane[l],
                                            tree.leaf_spans[l].second - tree.leaf_spans[l].first);
   }
-  bvh.set_nodes(tree.nodes, pack_leaves);
+  bvh.set_nodes(Span<const Node4>{tree.nodes.data(), tree.nodes.size()}, pack_leaves);
 
   measure_tree(bvh);
   BuildStats& st = bvh.stats;

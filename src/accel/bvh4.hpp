@@ -1,5 +1,6 @@
 #pragma once
 // The 4-wide BVH: node layout, leaf packs and the build entry point.
+#include "accel/huge_pages.hpp"
 #include "accel/intersect.hpp"
 #include "core/macros.hpp"
 #include "core/math.hpp"
@@ -200,32 +201,15 @@ struct Bvh4 {
   /// allocate throws std::length_error beyond what the references address (16 GiB; 4 GiB in
   /// triangle-only trees).
   Span<Tri4> allocate(size_t nodes, size_t packs);
-  void set_nodes(const std::vector<Node4>& nodes, const std::vector<ChildRef>& pack_leaves = {});
+  void set_nodes(Span<const Node4> nodes, const std::vector<ChildRef>& pack_leaves = {});
 
  private:
   struct alignas(64) Line {
     unsigned char b[64];
   };
-  /// Leaves new lines uninitialized (the build writes every byte the walk reads).
-  template <class T>
-  struct LineAllocator : std::allocator<T> {
-    template <class U>
-    struct rebind {
-      using other = LineAllocator<U>;
-    };
-    LineAllocator() = default;
-    template <class U>
-    LineAllocator(const LineAllocator<U>&) noexcept {}
-    template <class U>
-    void construct(U* p) noexcept {
-      ::new (static_cast<void*>(p)) U;
-    }
-    template <class U, class... A>
-    void construct(U* p, A&&... a) {
-      ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
-    }
-  };
-  std::vector<Line, LineAllocator<Line>> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
+  /// Leaves new lines uninitialized (the build writes every byte the walk reads); trees of 2 MiB and
+  /// more on 2 MiB pages.
+  std::vector<Line, PageAllocator<Line>> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
   size_t node_count_ = 0, pack_count_ = 0;
   /// The block's start (data(): no branch on emptiness in the walk; an empty tree reads nothing).
   const unsigned char* base() const { return reinterpret_cast<const unsigned char*>(storage_.data()); }
