@@ -961,12 +961,14 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   all.refs = RefVec(RefAlloc<PrimRef>(&blocks));
   RefVec& refs = all.refs;
   refs.resize(nt + ns);
-  for (size_t k = 0; k < nt; ++k) {
-    const uint32_t i = tri_ids[k];
-    Vec3 a, b, c;
-    scene.tris.corners(i, a, b, c);
-    refs[k] = make_ref(Bounds3{glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c))}, uint32_t(i));
-  }
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 4096), [&](const tbb::blocked_range<size_t>& range) {
+    for (size_t k = range.begin(); k != range.end(); ++k) {
+      const uint32_t i = tri_ids[k];
+      Vec3 a, b, c;
+      scene.tris.corners(i, a, b, c);
+      refs[k] = make_ref(Bounds3{glm::min(a, glm::min(b, c)), glm::max(a, glm::max(b, c))}, uint32_t(i));
+    }
+  });
   for (size_t i = 0; i < ns; ++i) {
     Vec3 c = scene.spheres.center(i);
     float rad = scene.spheres.r[i];

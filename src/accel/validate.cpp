@@ -26,7 +26,11 @@ void measure_tree(Bvh4& bvh) {
       ++st.leaves;
       const LeafRecord L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
-      const int n = int(leaf_triangles(bvh, c).size() + L.sph_count);
+      int n = int(L.sph_count);
+      for (uint32_t k = 0; k < L.tri_count; ++k) {
+        const Tri4& p = bvh.pack(L.tri_first + k * kPackUnits);
+        for (uint32_t m = bvh.leaf_lanes(c); m; m &= m - 1) n += p.prim[__builtin_ctz(m)] != kNoHit;
+      }
       leaf_prims += size_t(n);
       st.max_leaf_prims = std::max(st.max_leaf_prims, n);
       return;
