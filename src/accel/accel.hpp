@@ -70,24 +70,23 @@ class Accel {
   /// The rule: streams for trees over kStreamTreeBytes; on trees over kProbeTreeBytes, for calls
   /// whose rays start far apart (origin_spread at least kIncoherentSpread: rays in random order,
   /// whose nodes miss the caches) and go deep (the probe below); one ray at a time otherwise. The
-  /// CS184 meshes' trees (up to 2.8 MiB) render faster one ray at a time (in open scenes a render's
+  /// CS184 meshes' trees (up to 3 MiB) render faster one ray at a time (in open scenes a render's
   /// queued rays start near one another, spread under 0.2; in a Cornell box most are spread further
-  /// but still share their nodes), while their random-order RAYS.md sets (spread 0.2-0.4) trace
-  /// faster with streams where the walks are deep (perf/README.md). A function of the tree and the
-  /// rays alone: the same command runs the same code.
+  /// but still share their nodes), and with 8-wide nodes so do their random-order RAYS.md sets
+  /// (spread 0.2-0.4); streams pay where the walks are deep (perf/README.md). A function of the tree
+  /// and the rays alone: the same command runs the same code.
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
   static constexpr float kIncoherentSpread = 0.2f;
   /// Between kProbeTreeBytes and kStreamTreeBytes, a call spread at least kIncoherentSpread traces
   /// its first kProbeRays one at a time and counts their node visits: walks of kDeepWalk nodes or
-  /// more on average (rays in random order going deep into a tree past the L2: bunny's and
-  /// maxplanck's RAYS.md sets, 8.1-10.7 nodes per ray) take streams for the rest of the call;
-  /// shorter walks stay one at a time (building's diffuse set, 4.4 nodes per ray, where streams
-  /// trace 0.95x as fast on this machine; a Cornell box's render rays, spread as far but 3.4 nodes
-  /// per ray on CBbunny, most of them ending at a wall). Node counts, not timings: the same rays
-  /// take the same kernel on every run.
+  /// more on average (rays in random order going deep into a tree past the L2) take streams for the
+  /// rest of the call; shorter walks stay one at a time: the RAYS.md sets of maxplanck (6.3-7.4
+  /// nodes per ray), bunny (5.6-5.9) and building (3.1-4.1), where streams trace 0.83-0.98x as fast
+  /// as the loop with 8-wide nodes, and a Cornell box's render rays (spread as far, most ending at
+  /// a wall). Node counts, not timings: the same rays take the same kernel on every run.
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
   static constexpr size_t kProbeRays = 16;
-  static constexpr uint64_t kDeepWalk = 6;
+  static constexpr uint64_t kDeepWalk = 8;
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -184,6 +183,8 @@ class Accel {
   }
   const char* kernel_name() const {
     if (brute_) return "none: every primitive";
+    static_assert(kNodeWidth == 4 || kNodeWidth == 8, "kernel names for widths 4 and 8");
+    if (kNodeWidth == 8) return closest_ == &closest_hit<true, true, true> ? "bvh8 tri4+sphere" : bvh_->has_tris ? "bvh8 tri4" : "bvh8 sphere";
     return closest_ == &closest_hit<true, true, true> ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
   }
   const Scene& scene() const { return *scene_; }

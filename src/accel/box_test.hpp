@@ -9,6 +9,9 @@ namespace pt {
 
 /// Ize 2013's scale of far distances (DESIGN.md): 1 + 2 * gamma(3).
 inline constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
+/// Bytes per row of Node4::bounds: the far row of an axis is its near row's offset ^ kRowBytes.
+inline constexpr uint32_t kRowBytes = uint32_t(sizeof(float)) * kNodeWidth;
+static_assert((kRowBytes & (kRowBytes - 1)) == 0, "rows of a power-of-two size: near ^ kRowBytes is far");
 
 /// Far-plane distances are computed with reciprocals scaled by this (and tmax by kFarScale), so
 /// that the scale costs no multiply on the node test's dependent chain. Still conservative (Ize
@@ -31,7 +34,7 @@ struct BoxRay {
   alignas(16) float org_far[4];
   alignas(16) float near_inv[4];  ///< -inv, inv the direction's reciprocal (safe_inverse)
   alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
-  alignas(16) uint32_t near_off[4];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ 16)
+  alignas(16) uint32_t near_off[4];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ kRowBytes)
   BoxRay() = default;
   /// The reciprocal of d = (d.xyz, scratch) with a huge finite stand-in for (nearly) zero
   /// components, which are marked in flat: (bound - org) * inv is then huge or 0, never the NaN of
@@ -51,33 +54,33 @@ struct BoxRay {
     xsimd::select(flat, o - nudge, o).store_aligned(org_far);
     (-iv).store_aligned(near_inv);
     (-iv * vfloat4(kFarInvScale)).store_aligned(far_inv);
-    // 32 bytes per axis, plus 16 (the upper row) where the direction is negative: iv's sign bit
-    // shifted down to bit 4 (iv is never -0 or NaN, so its sign bit is iv < 0).
-    const vuint4 upper = (xsimd::bitwise_cast<vuint4>(iv) >> 27) & vuint4(16u);
-    alignas(16) static constexpr uint32_t kAxisRow[4] = {0u, 32u, 64u, 96u};
+    // Two rows per axis, plus one row (the upper) where the direction is negative: iv's sign bit
+    // (iv is never -0 or NaN, so its sign bit is iv < 0) times kRowBytes.
+    const vuint4 upper = (xsimd::bitwise_cast<vuint4>(iv) >> 31) * vuint4(kRowBytes);
+    alignas(16) static constexpr uint32_t kAxisRow[4] = {0u, 2 * kRowBytes, 4 * kRowBytes, 6 * kRowBytes};
     (upper + vuint4::load_aligned(kAxisRow)).store_aligned(near_off);
   }
 };
 
 /// Distances to the four child boxes; returns the mask of boxes the ray overlaps in [tmin, tmax].
 /// tnear holds the entry distances of those boxes and +inf in the other lanes.
-PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloat4& tnear) {
-  const vfloat4 ox(br.org[0]), oy(br.org[1]), oz(br.org[2]);
-  const vfloat4 nx(br.near_inv[0]), ny(br.near_inv[1]), nz(br.near_inv[2]);
-  const vfloat4 fx(br.far_inv[0]), fy(br.far_inv[1]), fz(br.far_inv[2]);
-  const vfloat4 qx(br.org_far[0]), qy(br.org_far[1]), qz(br.org_far[2]);
+PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloatN& tnear) {
+  const vfloatN ox(br.org[0]), oy(br.org[1]), oz(br.org[2]);
+  const vfloatN nx(br.near_inv[0]), ny(br.near_inv[1]), nz(br.near_inv[2]);
+  const vfloatN fx(br.far_inv[0]), fy(br.far_inv[1]), fz(br.far_inv[2]);
+  const vfloatN qx(br.org_far[0]), qy(br.org_far[1]), qz(br.org_far[2]);
   const char* b = reinterpret_cast<const char*>(n.bounds);
-  auto row = [b](uint32_t off) { return vfloat4::load_aligned(reinterpret_cast<const float*>(b + off)); };
-  const vfloat4 tx0 = (ox - row(br.near_off[0])) * nx;
-  const vfloat4 ty0 = (oy - row(br.near_off[1])) * ny;
-  const vfloat4 tz0 = (oz - row(br.near_off[2])) * nz;
-  const vfloat4 tx1 = (qx - row(br.near_off[0] ^ 16u)) * fx;
-  const vfloat4 ty1 = (qy - row(br.near_off[1] ^ 16u)) * fy;
-  const vfloat4 tz1 = (qz - row(br.near_off[2] ^ 16u)) * fz;
-  const vfloat4 tn = xsimd::max(xsimd::max(tx0, ty0), xsimd::max(tz0, vfloat4(tmin)));
-  const vfloat4 tfar = xsimd::min(xsimd::min(tx1, ty1), xsimd::min(tz1, vfloat4(tmax * kFarScale)));
-  const vbool4 hit = tn <= tfar;
-  tnear = xsimd::select(hit, tn, vfloat4(kInf));
+  auto row = [b](uint32_t off) { return vfloatN::load_aligned(reinterpret_cast<const float*>(b + off)); };
+  const vfloatN tx0 = (ox - row(br.near_off[0])) * nx;
+  const vfloatN ty0 = (oy - row(br.near_off[1])) * ny;
+  const vfloatN tz0 = (oz - row(br.near_off[2])) * nz;
+  const vfloatN tx1 = (qx - row(br.near_off[0] ^ kRowBytes)) * fx;
+  const vfloatN ty1 = (qy - row(br.near_off[1] ^ kRowBytes)) * fy;
+  const vfloatN tz1 = (qz - row(br.near_off[2] ^ kRowBytes)) * fz;
+  const vfloatN tn = xsimd::max(xsimd::max(tx0, ty0), xsimd::max(tz0, vfloatN(tmin)));
+  const vfloatN tfar = xsimd::min(xsimd::min(tx1, ty1), xsimd::min(tz1, vfloatN(tmax * kFarScale)));
+  const vboolN hit = tn <= tfar;
+  tnear = xsimd::select(hit, tn, vfloatN(kInf));
   return lane_mask(hit);
 }
 

@@ -623,7 +623,7 @@ class Builder {
 
   ChildRef build(Range& r, int depth, Subtree& out) {
     if (depth >= kMaxDepth) throw std::logic_error("BVH4 build: depth " + std::to_string(depth) + " despite median splits");
-    Range kids[4];
+    Range kids[kNodeWidth];
     int nk = 1;
     if (r.size() <= uint32_t(opt_.max_leaf)) {
       // A node of its own when the groups cost less than the leaf with the node's test added.
@@ -640,9 +640,9 @@ class Builder {
     }
     // A small range takes a free slot only where two leaves cost less than one (each kid's
     // grouping is searched once: kids[i] changes only when it is split).
-    int cut[4][4], cut_k[4];
-    bool searched[4] = {};
-    while (nk < 4) {
+    int cut[kNodeWidth][4], cut_k[kNodeWidth];
+    bool searched[kNodeWidth] = {};
+    while (nk < kNodeWidth) {
       int pick = -1;
       double best = -1;
       for (int i = 0; i < nk; ++i) {
@@ -671,11 +671,12 @@ class Builder {
     // spatial splits consume a finite budget, so the recursion ends.
     const uint32_t node_index = uint32_t(out.nodes.size());
     out.nodes.emplace_back();
-    ChildRef refs[4] = {kEmptyChild, kEmptyChild, kEmptyChild, kEmptyChild};
-    Bounds3 boxes[4];
+    ChildRef refs[kNodeWidth];
+    for (ChildRef& c : refs) c = kEmptyChild;
+    Bounds3 boxes[kNodeWidth];
     for (int i = 0; i < nk; ++i) boxes[i] = kids[i].box;
-    Subtree subs[4];
-    bool parallel[4] = {};
+    Subtree subs[kNodeWidth];
+    bool parallel[kNodeWidth] = {};
     tbb::task_group tg;
     for (int i = 0; i < nk; ++i) {
       if (kids[i].size() > opt_.parallel_threshold) {
@@ -692,7 +693,7 @@ class Builder {
     for (int i = 0; i < nk; ++i)
       if (parallel[i]) refs[i] = append(out, std::move(subs[i]), refs[i]);
     Node4& node = out.nodes[node_index];
-    for (int i = 0; i < 4; ++i) {
+    for (int i = 0; i < kNodeWidth; ++i) {
       const bool used = i < nk;
       const Bounds3& b = boxes[i < nk ? i : 0];
       node.bounds[0][i] = used ? b.lo.x : kInf;
@@ -702,7 +703,6 @@ class Builder {
       node.bounds[4][i] = used ? b.lo.z : kInf;
       node.bounds[5][i] = used ? b.hi.z : -kInf;
       node.child[i] = used ? refs[i] : kEmptyChild;
-      node.pad[i] = 0;
     }
     return ref::make_node(node_index);
   }
@@ -850,7 +850,7 @@ size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::ve
                    std::vector<uint8_t>& pack_fill) {
   pack_fill.clear();
   auto place = [&](const ChildRef* child, int n) {
-    uint32_t kid[4], size[4];
+    uint32_t kid[kNodeWidth], size[kNodeWidth];
     int nk = 0;
     for (int i = 0; i < n; ++i) {
       if (ref::is_empty(child[i]) || !ref::is_leaf(child[i])) continue;
@@ -872,7 +872,7 @@ size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::ve
       pack_fill[j] = uint8_t(pack_fill[j] + size[i]);
     }
   };
-  for (const Node4& n : tree.nodes) place(n.child, 4);
+  for (const Node4& n : tree.nodes) place(n.child, kNodeWidth);
   if (tree.nodes.empty() && !tree.leaf_spans.empty()) {
     const ChildRef root = ref::make_leaf(0);
     place(&root, 1);

@@ -1,9 +1,11 @@
 #pragma once
-// The 4-wide BVH: node layout, leaf packs and the build entry point.
+// The BVH (kNodeWidth children per node, 8 here; the names keep the 4 of its first width): node
+// layout, leaf packs and the build entry point.
 #include "accel/huge_pages.hpp"
 #include "accel/intersect.hpp"
 #include "core/macros.hpp"
 #include "core/math.hpp"
+#include "core/simd.hpp"
 #include "scene/scene.hpp"
 
 #include <memory>
@@ -19,9 +21,9 @@ inline constexpr size_t kRefUnit = 8;
 /// The deepest a built tree goes, counting its root and leaf levels: build_bvh4 guarantees it and
 /// validate_bvh4 checks it, and the traversal stacks are sized from it.
 inline constexpr int kMaxDepth = 64;
-/// Entries a traversal stack needs: a walk pushes at most 3 children per interior level, and a
+/// Entries a traversal stack needs: a walk pushes at most kNodeWidth - 1 children per interior level, and a
 /// tree has at most kMaxDepth - 1 interior levels.
-inline constexpr int kStackEntries = 3 * kMaxDepth;
+inline constexpr int kStackEntries = (kNodeWidth - 1) * kMaxDepth;
 
 /// A child reference (madmann91/bvh's packed index): an interior node, a leaf, or nothing. Nodes
 /// are addressed by their offset in the tree's storage in kRefUnit units: the walk adds a reference
@@ -64,14 +66,15 @@ constexpr uint32_t lanes(ChildRef c) { return ((2u << (bits(c) & kCountMask)) - 
 constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }                ///< a record leaf's index
 }  // namespace ref
 
-/// Four children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (4 lanes each),
-/// so a ray picks its near/far planes by octant with an index (near x = bounds[sign_x]).
-struct alignas(64) Node4 {
-  float bounds[6][4];
-  ChildRef child[4];
-  uint32_t pad[4];
+/// kNodeWidth children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z
+/// (kNodeWidth lanes each), so a ray picks its near/far planes by octant with an index (near x =
+/// bounds[sign_x]). 28 bytes per child, no padding: 224 bytes at width 8, 32-byte aligned (the
+/// rows' batch loads).
+struct alignas(32) Node4 {
+  float bounds[6][kNodeWidth];
+  ChildRef child[kNodeWidth];
 };
-static_assert(sizeof(Node4) == 128, "one node = two cache lines");
+static_assert(sizeof(Node4) == 28 * kNodeWidth, "28 bytes per child");
 
 /// Half the surface area of a box in double (0 for an empty box): the SAH's measure.
 inline double half_area(const Bounds3& b) {

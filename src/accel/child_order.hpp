@@ -14,8 +14,7 @@ template <bool TrisOnly>
 PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
   if (!ref::is_leaf(c)) {
     const char* p = reinterpret_cast<const char*>(&bvh.node(c));
-    __builtin_prefetch(p);
-    __builtin_prefetch(p + 64);
+    for (size_t off = 0; off < sizeof(Node4); off += 64) __builtin_prefetch(p + off);
   } else if constexpr (TrisOnly) {
     const char* p = reinterpret_cast<const char*>(&bvh.pack(ref::pack(c)));
     __builtin_prefetch(p);
@@ -27,14 +26,13 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack, farthest
 /// first, and returns the nearest; ties go to the lower lane. Two or three hit children (the common
 /// cases) are ordered by one or three compare-exchanges of adjacent entries (a bubble sort, so ties
-/// keep lane order); four by a branch-free 5-exchange network on keys (entry distance bits, lane)
-/// (entry distances are >= tmin >= 0, so their bits order like the floats; only the order, never a
-/// hit, depends on that). The pushed children start loading (prefetch_child): they are visited
-/// later. Faster than the network for every count (perf/README.md).
+/// keep lane order); four or more by an insertion sort of keys (entry distance bits, lane) (entry
+/// distances are >= tmin >= 0, so their bits order like the floats; only the order, never a hit,
+/// depends on that). The pushed children start loading (prefetch_child): they are visited later.
 template <bool TrisOnly>
-PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
+PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
-  alignas(16) float df[4];
+  alignas(32) float df[kNodeWidth];
   tn.store_aligned(df);
   auto push = [&](int lane) {
     PT_DEBUG_ASSERT(sp < kStackEntries);
@@ -60,26 +58,27 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
     push(l1);
     return n.child[l0];
   }
-  uint32_t d[4];
-  std::memcpy(d, df, sizeof d);
-  uint64_t k[4];
-  for (int i = 0; i < 4; ++i) k[i] = uint64_t(d[i]) << 32 | uint32_t(i);
-  auto cx = [&](int a, int b) {
-    const uint64_t lo = std::min(k[a], k[b]), hi = std::max(k[a], k[b]);
-    k[a] = lo;
-    k[b] = hi;
-  };
-  cx(0, 1); cx(2, 3); cx(0, 2); cx(1, 3); cx(1, 2);
-  for (int j = 3; j >= 1; --j) push(int(k[j] & 3u));
-  return n.child[k[0] & 3u];
+  // Four or more: keys (entry distance bits, lane) sorted by insertion, nearest first.
+  uint64_t k[kNodeWidth];
+  int nk = 0;
+  for (uint32_t m = mask; m; m &= m - 1) {
+    const int lane = __builtin_ctz(m);
+    uint32_t d;
+    std::memcpy(&d, &df[lane], sizeof d);
+    const uint64_t key = uint64_t(d) << 32 | uint32_t(lane);
+    int j = nk++;
+    for (; j > 0 && k[j - 1] > key; --j) k[j] = k[j - 1];
+    k[j] = key;
+  }
+  for (int j = nk - 1; j >= 1; --j) push(int(k[j] & 0xffu));
+  return n.child[k[0] & 0xffu];
 }
-
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) in lane order and returns
 /// the nearest, which is taken out of that order. Cheaper than push_hit_children's full ordering
 /// and faster for any-hit queries (perf/README.md): the nearest subtree holds the likely occluder,
 /// and the order of the rest matters less than the work of sorting them.
 template <bool TrisOnly>
-PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloat4& tn, ChildRef* ref_stack,
+PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                            int& sp) {
   const int first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
   for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) {

@@ -96,12 +96,12 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
       if (!ref::is_leaf(cur)) {
         const Node4& nd = bvh.node(cur);
         nodes += uint64_t(__builtin_popcount(cur_mask));
-        ChildRef cref[4];
-        uint32_t cmask[4];
-        float cdist[4];
-        alignas(16) float ctn[4][N];
+        ChildRef cref[kNodeWidth];
+        uint32_t cmask[kNodeWidth];
+        float cdist[kNodeWidth];
+        alignas(16) float ctn[kNodeWidth][N];
         int k = 0;
-        for (int i = 0; i < 4; ++i) {
+        for (int i = 0; i < kNodeWidth; ++i) {
           if (nd.child[i] == kEmptyChild) continue;
           const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]),
               fy(nd.bounds[far_idx[1]][i]), nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
@@ -130,7 +130,8 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
         }
         if (k) {
           // Children nearest first: push the far ones, the farthest first.
-          int order[4] = {0, 1, 2, 3};
+          int order[kNodeWidth];
+          for (int a = 0; a < k; ++a) order[a] = a;
           for (int a = 1; a < k; ++a)
             for (int b = a; b > 0 && cdist[order[b - 1]] > cdist[order[b]]; --b) std::swap(order[b - 1], order[b]);
           for (int a = k - 1; a >= 1; --a) {

@@ -37,7 +37,7 @@ void measure_tree(Bvh4& bvh) {
     }
     st.sah_cost += rel;
     const Node4& n = bvh.node(c);
-    for (int i = 0; i < 4; ++i)
+    for (int i = 0; i < kNodeWidth; ++i)
       if (n.child[i] != kEmptyChild) walk(n.child[i], child_box(n, i), d + 1);
   };
   walk(bvh.root, bvh.bounds, 1);
@@ -129,7 +129,7 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
       return;
     }
     const Node4& n = bvh.node(c);
-    for (int i = 0; i < 4; ++i) {
+    for (int i = 0; i < kNodeWidth; ++i) {
       for (int k = 0; k < 6; ++k)
         if (std::isnan(n.bounds[k][i])) { err = "NaN in a node box"; return; }
       if (n.child[i] == kEmptyChild) continue;

@@ -95,7 +95,7 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
   if (!ref::is_leaf(w.cur)) {
     const Node4& n = bvh.node(w.cur);
     ++nodes;
-    vfloat4 tn;
+    vfloatN tn;
     const uint32_t mask = intersect_node(n, w.br, w.ray->tmin, w.tmax, tn);
     if (mask) {
       if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push

@@ -7,6 +7,7 @@
 #include "core/macros.hpp"
 
 #include <cstdint>
+#include <type_traits>
 
 namespace pt {
 
@@ -14,6 +15,14 @@ using vfloat4 = xsimd::make_sized_batch_t<float, 4>;
 using vbool4 = xsimd::batch_bool<float, vfloat4::arch_type>;
 using vuint4 = xsimd::batch<uint32_t, vfloat4::arch_type>;  ///< 4 lanes of bits (offsets, swizzle indices)
 static_assert(vfloat4::size == 4, "the BVH4 needs 4-lane float batches");
+
+/// The BVH's node width: children per node, their boxes tested as one batch of kNodeWidth floats
+/// (8: one AVX register; 4: the same code on vfloat4).
+inline constexpr int kNodeWidth = 8;
+using vfloatN = xsimd::make_sized_batch_t<float, kNodeWidth>;
+using vboolN = xsimd::batch_bool<float, vfloatN::arch_type>;
+using vuintN = xsimd::batch<uint32_t, vfloatN::arch_type>;
+static_assert(vfloatN::size == kNodeWidth, "node batches hold kNodeWidth lanes");
 
 /// Bit i set when lane i is true.
 inline uint32_t lane_mask(const vbool4& b) {
@@ -23,6 +32,20 @@ inline uint32_t lane_mask(const vbool4& b) {
   alignas(16) bool lanes[4];
   b.store_aligned(lanes);
   return uint32_t(lanes[0]) | uint32_t(lanes[1]) << 1 | uint32_t(lanes[2]) << 2 | uint32_t(lanes[3]) << 3;
+#endif
+}
+
+/// Bit i set when lane i of a node batch is true (the vbool4 overload where kNodeWidth is 4).
+template <class B, std::enable_if_t<std::is_same_v<B, vboolN> && !std::is_same_v<vboolN, vbool4>, int> = 0>
+inline uint32_t lane_mask(const B& b) {
+#if defined(__AVX__)
+  return uint32_t(_mm256_movemask_ps(b));
+#else
+  alignas(32) bool lanes[kNodeWidth];
+  b.store_aligned(lanes);
+  uint32_t m = 0;
+  for (int i = 0; i < kNodeWidth; ++i) m |= uint32_t(lanes[i]) << i;
+  return m;
 #endif
 }
 
@@ -52,6 +75,25 @@ inline void transpose4(vfloat4& a, vfloat4& b, vfloat4& c, vfloat4& d) {
 inline uint32_t min_lanes(const vfloat4& v) {
   const vfloat4 m = xsimd::min(v, xsimd::swizzle(v, xsimd::make_batch_constant<vuint4, detail::SwapPairs>()));
   return lane_mask(v == xsimd::min(m, xsimd::swizzle(m, xsimd::make_batch_constant<vuint4, detail::SwapHalves>())));
+}
+
+/// Bit i set when lane i of a node batch holds its smallest value.
+template <class V, std::enable_if_t<std::is_same_v<V, vfloatN> && !std::is_same_v<vfloatN, vfloat4>, int> = 0>
+inline uint32_t min_lanes(const V& v) {
+#if defined(__AVX__)
+  __m256 m = _mm256_min_ps(v, _mm256_permute_ps(v, 0xb1));  // lanes 1 0 3 2 in each half
+  m = _mm256_min_ps(m, _mm256_permute_ps(m, 0x4e));         // lanes 2 3 0 1 in each half
+  m = _mm256_min_ps(m, _mm256_permute2f128_ps(m, m, 1));    // the halves swapped
+  return uint32_t(_mm256_movemask_ps(_mm256_cmp_ps(v, m, _CMP_EQ_OQ)));
+#else
+  alignas(32) float f[kNodeWidth];
+  v.store_aligned(f);
+  float lo = f[0];
+  for (int i = 1; i < kNodeWidth; ++i) lo = f[i] < lo ? f[i] : lo;
+  uint32_t m = 0;
+  for (int i = 0; i < kNodeWidth; ++i) m |= uint32_t(f[i] == lo) << i;
+  return m;
+#endif
 }
 
 }  // namespace pt

@@ -36,9 +36,9 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
   const size_t nprims = scene.primitive_count() - cam_only;
   log_line("Collecting primitives... Done! (%.4f sec)", stats_.collect_seconds);
   log_line("Building BVH from %zu primitives... Done! (%.4f sec)", nprims, stats_.build_seconds);
-  log_line("BVH4: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive, "
+  log_line("BVH%d: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive, "
            "%zu spatial-split references",
-           bvh.stats.nodes, bvh.stats.leaves, bvh.stats.depth, bvh.stats.avg_leaf_prims, bvh.stats.max_leaf_prims,
+           kNodeWidth, bvh.stats.nodes, bvh.stats.leaves, bvh.stats.depth, bvh.stats.avg_leaf_prims, bvh.stats.max_leaf_prims,
            bvh.stats.sah_cost, nprims ? double(bvh.stats.bytes()) / double(nprims) : 0.0, bvh.stats.split_refs);
 
   std::string k;

@@ -390,15 +390,15 @@ TEST_CASE("ray/box: the node test never misses a box the exact segment touches (
       continue;
     }
     Node4 n;
-    for (int lane = 0; lane < 4; ++lane)
+    for (int lane = 0; lane < kNodeWidth; ++lane)
       for (int a = 0; a < 3; ++a) {
         // Lane 0 is the box; the others are empty (lo > hi).
         n.bounds[2 * a][lane] = lane == 0 ? lo[a] : kInf;
         n.bounds[2 * a + 1][lane] = lane == 0 ? hi[a] : -kInf;
       }
-    for (int lane = 0; lane < 4; ++lane) n.child[lane] = lane == 0 ? ref::make_node(0) : kEmptyChild;
+    for (int lane = 0; lane < kNodeWidth; ++lane) n.child[lane] = lane == 0 ? ref::make_node(0) : kEmptyChild;
     const BoxRay br(r);
-    vfloat4 tnear;
+    vfloatN tnear;
     const uint32_t mask = intersect_node(n, br, r.tmin, r.tmax, tnear);
     ++cases;
     missed += (mask & 1u) == 0;
