@@ -671,6 +671,7 @@ class Builder {
     // spatial splits consume a finite budget, so the recursion ends.
     const uint32_t node_index = uint32_t(out.nodes.size());
     out.nodes.emplace_back();
+    std::memset(static_cast<void*>(&out.nodes.back()), 0, sizeof(Node4));  // padding too (width 4): trees compare bytewise
     ChildRef refs[kNodeWidth];
     for (ChildRef& c : refs) c = kEmptyChild;
     Bounds3 boxes[kNodeWidth];

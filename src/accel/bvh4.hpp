@@ -68,13 +68,13 @@ constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }           
 
 /// kNodeWidth children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z
 /// (kNodeWidth lanes each), so a ray picks its near/far planes by octant with an index (near x =
-/// bounds[sign_x]). 28 bytes per child, no padding: 224 bytes at width 8, 32-byte aligned (the
-/// rows' batch loads).
+/// bounds[sign_x]). 28 bytes per child, 32-byte aligned (the rows' batch loads): 224 bytes at
+/// width 8, 128 at width 4.
 struct alignas(32) Node4 {
   float bounds[6][kNodeWidth];
   ChildRef child[kNodeWidth];
 };
-static_assert(sizeof(Node4) == 28 * kNodeWidth, "28 bytes per child");
+static_assert(sizeof(Node4) == (28 * kNodeWidth + 31) / 32 * 32, "28 bytes per child, rounded up to 32");
 
 /// Half the surface area of a box in double (0 for an empty box): the SAH's measure.
 inline double half_area(const Bounds3& b) {

@@ -1,7 +1,7 @@
 #pragma once
-// The one place the SIMD width and ISA are chosen (DESIGN.md). The BVH4 is 4 wide, so every kernel
-// works on 4-lane float batches; xsimd picks the best instruction set that has them (SSE4.2/AVX
-// encodings on x86-64, NEON on Arm).
+// The one place the SIMD width and ISA are chosen (DESIGN.md). Triangle packs, rays and shading
+// work on 4-lane float batches; a BVH node's child boxes on kNodeWidth lanes (8 with AVX). xsimd
+// picks the best instruction set that has them (SSE4.2/AVX encodings on x86-64, NEON on Arm).
 #include <xsimd/xsimd.hpp>
 
 #include "core/macros.hpp"
@@ -16,9 +16,13 @@ using vbool4 = xsimd::batch_bool<float, vfloat4::arch_type>;
 using vuint4 = xsimd::batch<uint32_t, vfloat4::arch_type>;  ///< 4 lanes of bits (offsets, swizzle indices)
 static_assert(vfloat4::size == 4, "the BVH4 needs 4-lane float batches");
 
-/// The BVH's node width: children per node, their boxes tested as one batch of kNodeWidth floats
-/// (8: one AVX register; 4: the same code on vfloat4).
+/// The BVH's node width: children per node, their boxes tested as one batch of kNodeWidth floats:
+/// 8 (one AVX register) where the build targets AVX, else 4 (the same code on vfloat4).
+#if defined(__AVX__)
 inline constexpr int kNodeWidth = 8;
+#else
+inline constexpr int kNodeWidth = 4;
+#endif
 using vfloatN = xsimd::make_sized_batch_t<float, kNodeWidth>;
 using vboolN = xsimd::batch_bool<float, vfloatN::arch_type>;
 using vuintN = xsimd::batch<uint32_t, vfloatN::arch_type>;
