@@ -23,12 +23,11 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
   }
 }
 
-/// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack, farthest
-/// first, and returns the nearest; ties go to the lower lane. Two or three hit children (the common
-/// cases) are ordered by one or three compare-exchanges of adjacent entries (a bubble sort, so ties
-/// keep lane order); four or more by an insertion sort of keys (entry distance bits, lane) (entry
-/// distances are >= tmin >= 0, so their bits order like the floats; only the order, never a hit,
-/// depends on that). The pushed children start loading (prefetch_child): they are visited later.
+/// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack with their
+/// entry distances and returns the nearest; ties go to the lower lane. Two or three hit children (the common
+/// cases) are pushed farthest first, ordered by one or three compare-exchanges of adjacent entries
+/// (a bubble sort, so ties keep lane order); of four or more, the nearest goes first and the others are pushed in lane
+/// order. The pushed children start loading (prefetch_child): they are visited later.
 template <bool TrisOnly>
 PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
@@ -58,20 +57,11 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
     push(l1);
     return n.child[l0];
   }
-  // Four or more: keys (entry distance bits, lane) sorted by insertion, nearest first.
-  uint64_t k[kNodeWidth];
-  int nk = 0;
-  for (uint32_t m = mask; m; m &= m - 1) {
-    const int lane = __builtin_ctz(m);
-    uint32_t d;
-    std::memcpy(&d, &df[lane], sizeof d);
-    const uint64_t key = uint64_t(d) << 32 | uint32_t(lane);
-    int j = nk++;
-    for (; j > 0 && k[j - 1] > key; --j) k[j] = k[j - 1];
-    k[j] = key;
-  }
-  for (int j = nk - 1; j >= 1; --j) push(int(k[j] & 0xffu));
-  return n.child[k[0] & 0xffu];
+  // Four or more (of up to 8): the nearest first, the rest in lane order with their distances
+  // (sorting them cost more than the culling it helps: perf/README.md).
+  const int first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
+  for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) push(__builtin_ctz(m));
+  return n.child[first];
 }
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) in lane order and returns
 /// the nearest, which is taken out of that order. Cheaper than push_hit_children's full ordering
