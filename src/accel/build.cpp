@@ -24,11 +24,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstring>
-#include <cstdlib>
 #include <functional>
-#include <mutex>
-#include <new>
-#include <type_traits>
 #include <stdexcept>
 
 namespace pt {
@@ -57,88 +53,9 @@ float size_key(const Vec3& lo, const Vec3& hi) {
   return float(std::log2(std::fmax(x * y + y * z + z * x, 7.9e-31)));
 }
 
-/// Reference arrays freed during a build, kept by size class (powers of two from 64 KiB) for the
-/// next range of the same class until the build ends, on 2 MiB pages from 2 MiB up (alloc_pages).
-class RefBlocks {
- public:
-  RefBlocks() = default;
-  RefBlocks(const RefBlocks&) = delete;
-  RefBlocks& operator=(const RefBlocks&) = delete;
-  ~RefBlocks() {
-    for (int c = 0; c < 64; ++c)
-      for (void* p : free_[c]) release(p, c);
-  }
-  void* get(size_t bytes) {
-    const int c = size_class(bytes);
-    if (c < 0) return ::operator new(bytes);
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (!free_[c].empty()) {
-        void* p = free_[c].back();
-        free_[c].pop_back();
-        return p;
-      }
-    }
-    return alloc_pages(size_t(1) << c);
-  }
-  void put(void* p, size_t bytes) noexcept {
-    const int c = size_class(bytes);
-    if (c < 0) {
-      ::operator delete(p);
-      return;
-    }
-    std::lock_guard<std::mutex> lock(mutex_);
-    try {
-      free_[c].push_back(p);
-    } catch (...) {  // no room to list it: give it back
-      release(p, c);
-    }
-  }
-
- private:
-  static constexpr int kMinClass = 16;  // 64 KiB: smaller arrays come from the heap's own bins
-  static void release(void* p, int c) noexcept { free_pages(p, size_t(1) << c); }
-  static int size_class(size_t bytes) {
-    const int c = bytes <= 1 ? 0 : 64 - __builtin_clzll(bytes - 1);  // ceil(log2(bytes))
-    return c < kMinClass ? -1 : c;
-  }
-  std::mutex mutex_;
-  std::vector<void*> free_[64];
-};
-
-/// The allocator of reference arrays: from the build's RefBlocks (without one, the heap), and
-/// elements left uninitialized by resize (PrimRef's own default only). Arrays moved between ranges
-/// take their allocator along.
-template <class T>
-struct RefAlloc {
-  using value_type = T;
-  using propagate_on_container_move_assignment = std::true_type;
-  using propagate_on_container_swap = std::true_type;
-  RefBlocks* blocks = nullptr;
-  RefAlloc() = default;
-  explicit RefAlloc(RefBlocks* b) : blocks(b) {}
-  template <class U>
-  RefAlloc(const RefAlloc<U>& o) noexcept : blocks(o.blocks) {}
-  T* allocate(size_t n) {
-    if (n > size_t(-1) / sizeof(T)) throw std::bad_array_new_length();
-    return static_cast<T*>(blocks ? blocks->get(n * sizeof(T)) : ::operator new(n * sizeof(T)));
-  }
-  void deallocate(T* p, size_t n) noexcept {
-    if (blocks) blocks->put(p, n * sizeof(T));
-    else ::operator delete(p);
-  }
-  template <class U>
-  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
-    ::new (static_cast<void*>(p)) U;
-  }
-  template <class U, class... A>
-  void construct(U* p, A&&... a) {
-    ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
-  }
-  template <class U>
-  bool operator==(const RefAlloc<U>& o) const noexcept { return blocks == o.blocks; }
-};
-using RefVec = std::vector<PrimRef, RefAlloc<PrimRef>>;
+/// Reference arrays: elements left uninitialized by resize, arrays of 2 MiB and more on 2 MiB
+/// pages (PageAllocator).
+using RefVec = std::vector<PrimRef, PageAllocator<PrimRef>>;
 
 /// A node's references (its own vector: spatial splits add references) and their bounds.
 struct Range {
@@ -153,8 +70,8 @@ struct Subtree {
   std::vector<Node4, PageAllocator<Node4>> nodes;
   std::vector<uint32_t, PageAllocator<uint32_t>> leaf_ids;  ///< primitive ids, leaf after leaf
   std::vector<std::pair<uint32_t, uint32_t>, PageAllocator<std::pair<uint32_t, uint32_t>>> leaf_spans;  ///< [first, end) into leaf_ids
-  /// Room for the tree of n references (nodes of 2 to 4 children: under n / 2 + 1 of them; at most
-  /// n leaves), so that appending subtrees does not grow the arrays by copies; pages of it left
+  /// Room for the tree of n references (nodes of 2 or more children: under n / 2 + 1 of them; at
+  /// most n leaves), so that appending subtrees does not grow the arrays by copies; pages of it left
   /// unused are never touched.
   void reserve_for(size_t n) {
     nodes.reserve(n / 2 + 2);
@@ -471,7 +388,7 @@ class Builder {
   /// A small range's references, k groups, into out[0..k) (small ranges are never split spatially:
   /// no budget).
   static void take_groups(const Range& r, const int* group, int k, Range* out) {
-    for (int g = 0; g < k; ++g) out[g].refs = RefVec(r.refs.get_allocator());
+    for (int g = 0; g < k; ++g) out[g].refs.clear();
     for (uint32_t i = 0; i < r.size(); ++i) out[group[i]].refs.push_back(r.refs[i]);
     for (int g = 0; g < k; ++g) finish_range(out[g]);
   }
@@ -584,7 +501,7 @@ class Builder {
     }
     // One copy, of the right part: r's vector becomes left's.
     const size_t parent_size = refs.size();
-    right.refs = RefVec(refs.begin() + mid, refs.end(), refs.get_allocator());
+    right.refs.assign(refs.begin() + mid, refs.end());
     refs.resize(mid);
     left.refs = std::move(refs);
     finish_range(left);
@@ -796,8 +713,8 @@ class Builder {
     if (best_axis < 0) return false;
     const int axis = best_axis;
     const float plane = best_plane;
-    left.refs = RefVec(refs.get_allocator());
-    right.refs = RefVec(refs.get_allocator());
+    left.refs.clear();
+    right.refs.clear();
     size_t added = 0;
     for (const PrimRef& p : refs) {
       if (p.hi[axis] <= plane) { left.refs.push_back(p); continue; }
@@ -957,9 +874,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   const size_t nt = tri_ids.size();
   bvh.has_tris = nt > 0;
   bvh.has_spheres = ns > 0;
-  RefBlocks blocks;  // outlives every range
   Range all;
-  all.refs = RefVec(RefAlloc<PrimRef>(&blocks));
   RefVec& refs = all.refs;
   refs.resize(nt + ns);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 4096), [&](const tbb::blocked_range<size_t>& range) {

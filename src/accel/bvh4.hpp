@@ -212,7 +212,7 @@ struct Bvh4 {
   };
   /// Leaves new lines uninitialized (the build writes every byte the walk reads); trees of 2 MiB and
   /// more on 2 MiB pages.
-  std::vector<Line, PageAllocator<Line>> storage_;  ///< nodes (128 bytes each), then packs (160 bytes each)
+  std::vector<Line, PageAllocator<Line>> storage_;  ///< nodes (sizeof(Node4) each), then packs (160 bytes each)
   size_t node_count_ = 0, pack_count_ = 0;
   /// The block's start (data(): no branch on emptiness in the walk; an empty tree reads nothing).
   const unsigned char* base() const { return reinterpret_cast<const unsigned char*>(storage_.data()); }

@@ -6,6 +6,19 @@
 
 namespace pt {
 
+namespace {
+/// f(id) for each triangle a leaf reference holds: its lanes of its packs, padding left out.
+template <class F>
+void each_leaf_triangle(const Bvh4& bvh, ChildRef leaf, F&& f) {
+  const LeafRecord L = bvh.leaf(leaf);
+  for (uint32_t k = 0; k < L.tri_count; ++k) {
+    const Tri4& p = bvh.pack(L.tri_first + k * kPackUnits);
+    for (uint32_t m = bvh.leaf_lanes(leaf); m; m &= m - 1)
+      if (p.prim[__builtin_ctz(m)] != kNoHit) f(p.prim[__builtin_ctz(m)]);
+  }
+}
+}  // namespace
+
 void measure_tree(Bvh4& bvh) {
   BuildStats& st = bvh.stats;
   st.nodes = bvh.nodes().size();
@@ -27,10 +40,7 @@ void measure_tree(Bvh4& bvh) {
       const LeafRecord L = bvh.leaf(c);
       st.sah_cost += rel * (L.tri_count + L.sph_count);
       int n = int(L.sph_count);
-      for (uint32_t k = 0; k < L.tri_count; ++k) {
-        const Tri4& p = bvh.pack(L.tri_first + k * kPackUnits);
-        for (uint32_t m = bvh.leaf_lanes(c); m; m &= m - 1) n += p.prim[__builtin_ctz(m)] != kNoHit;
-      }
+      each_leaf_triangle(bvh, c, [&](uint32_t) { ++n; });
       leaf_prims += size_t(n);
       st.max_leaf_prims = std::max(st.max_leaf_prims, n);
       return;
@@ -46,19 +56,14 @@ void measure_tree(Bvh4& bvh) {
 
 std::vector<uint32_t> leaf_triangles(const Bvh4& bvh, ChildRef leaf) {
   std::vector<uint32_t> ids;
-  const LeafRecord L = bvh.leaf(leaf);
-  for (uint32_t k = 0; k < L.tri_count; ++k) {
-    const Tri4& p = bvh.pack(L.tri_first + k * kPackUnits);
-    for (uint32_t m = bvh.leaf_lanes(leaf); m; m &= m - 1)
-      if (p.prim[__builtin_ctz(m)] != kNoHit) ids.push_back(p.prim[__builtin_ctz(m)]);
-  }
+  each_leaf_triangle(bvh, leaf, [&](uint32_t id) { ids.push_back(id); });
   return ids;
 }
 
 std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh4& bvh) {
   std::vector<std::vector<uint32_t>> out;
   if (ref::is_empty(bvh.root)) return out;
-  std::vector<ChildRef> stack{bvh.root};  // at most 3 * kMaxDepth entries, as in the walk
+  std::vector<ChildRef> stack{bvh.root};  // at most kStackEntries entries, as in the walk
   while (!stack.empty()) {
     const ChildRef c = stack.back();
     stack.pop_back();
@@ -67,7 +72,7 @@ std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh4& bvh) {
       continue;
     }
     const Node4& n = bvh.node(c);
-    for (int i = 3; i >= 0; --i)
+    for (int i = kNodeWidth - 1; i >= 0; --i)  // child 0 on top: depth first, in child order
       if (n.child[i] != kEmptyChild) stack.push_back(n.child[i]);
   }
   return out;
