@@ -772,7 +772,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   CHECK(a.origin_spread(scattered.data(), scattered.size()) >= Accel::kIncoherentSpread);
   TraceCounters probe;
   for (size_t i = 0; i < Accel::kProbeRays; ++i) a.closest(scattered[i], probe);
-  CHECK(a.rule_picks_streams(scattered.data(), scattered.size()) == (probe.nodes_visited >= Accel::kDeepWalk * Accel::kProbeRays));
+  CHECK(a.rule_picks_streams(scattered.data(), scattered.size()) == (probe.nodes_visited >= Accel::kDeepWalk(false) * Accel::kProbeRays));
   std::vector<Ray> close = scattered;
   for (size_t i = 0; i < close.size(); ++i) close[i].o = scattered[0].o + Vec3(1e-3f * float(i), 0.f, 0.f);
   CHECK(a.origin_spread(close.data(), close.size()) < Accel::kIncoherentSpread);
@@ -794,7 +794,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   };
   const std::vector<Ray> bs = random_rays(bunny, 256, 71);
   CHECK(ab.origin_spread(bs.data(), bs.size()) >= Accel::kIncoherentSpread);
-  CHECK(ab.rule_picks_streams(bs.data(), bs.size()) == (probe_nodes(bs) >= Accel::kDeepWalk * Accel::kProbeRays));
+  CHECK(ab.rule_picks_streams(bs.data(), bs.size()) == (probe_nodes(bs) >= Accel::kDeepWalk(false) * Accel::kProbeRays));
   // Deep walks: random rays through a soup of overlapping triangles (a tree past kProbeTreeBytes
   // and under kStreamTreeBytes) take streams.
   {
@@ -807,7 +807,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
     TraceCounters dc;
     for (size_t i = 0; i < Accel::kProbeRays; ++i) ad.closest(ds[i], dc);
     CHECK(ad.origin_spread(ds.data(), ds.size()) >= Accel::kIncoherentSpread);
-    CHECK(dc.nodes_visited >= Accel::kDeepWalk * Accel::kProbeRays);
+    CHECK(dc.nodes_visited >= Accel::kDeepWalk(false) * Accel::kProbeRays);
     CHECK(ad.rule_picks_streams(ds.data(), ds.size()));
   }
   std::vector<Ray> up = bs;
@@ -817,7 +817,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
     up[i].d = Vec3(0.f, 1.f, 0.f);
   }
   CHECK(ab.origin_spread(up.data(), up.size()) >= Accel::kIncoherentSpread);
-  CHECK(probe_nodes(up) < Accel::kDeepWalk * Accel::kProbeRays);
+  CHECK(probe_nodes(up) < Accel::kDeepWalk(false) * Accel::kProbeRays);
   CHECK_FALSE(ab.rule_picks_streams(up.data(), up.size()));
   // The probed call (its first rays one at a time, the rest as streams) gives the single-ray
   // answers and counts the same work.

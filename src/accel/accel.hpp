@@ -78,15 +78,19 @@ class Accel {
   static constexpr size_t kStreamTreeBytes = size_t(4) << 20;
   static constexpr float kIncoherentSpread = 0.2f;
   /// Between kProbeTreeBytes and kStreamTreeBytes, a call spread at least kIncoherentSpread traces
-  /// its first kProbeRays one at a time and counts their node visits: walks of kDeepWalk nodes or
-  /// more on average (rays in random order going deep into a tree past the L2) take streams for the
-  /// rest of the call; shorter walks stay one at a time: the RAYS.md sets of maxplanck (6.3-7.4
-  /// nodes per ray), bunny (5.6-5.9) and building (3.1-4.1), where streams trace 0.83-0.98x as fast
-  /// as the loop with 8-wide nodes, and a Cornell box's render rays (spread as far, most ending at
-  /// a wall). Node counts, not timings: the same rays take the same kernel on every run.
+  /// its first kProbeRays one at a time and counts their node visits: walks of kDeepWalk(any) nodes
+  /// or more on average (rays in random order going deep into a tree past the L2) take streams for
+  /// the rest of the call; shorter walks stay one at a time. With 8-wide nodes, closest-hit streams
+  /// pay from about 6 nodes per ray (the RAYS.md diffuse sets of maxplanck, 7.4, and bunny, 6.0,
+  /// trace 1.06x / 1.03x as fast with streams as one at a time) but lose on building's 3.1; any-hit
+  /// streams lose up to 6.3 (bunny's shadow set, 5.6: 0.94x; maxplanck's, 6.3: even; building's,
+  /// 4.1: 0.89x). A
+  /// Cornell box's render rays (spread as far, most ending at a wall) walk under 4. Node counts, not
+  /// timings: the same rays take the same kernel on every run.
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
   static constexpr size_t kProbeRays = 16;
-  static constexpr uint64_t kDeepWalk = 8;
+  static constexpr uint64_t kDeepWalkClosest = 5, kDeepWalkAny = 8;
+  static constexpr uint64_t kDeepWalk(bool any) { return any ? kDeepWalkAny : kDeepWalkClosest; }
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
@@ -151,7 +155,7 @@ class Accel {
       Hit h[kProbeRays];
       closest_single_(*bvh_, *scene_, r, kProbeRays, h, nullptr, c);
     }
-    return deep_walks(c.nodes_visited);
+    return deep_walks(c.nodes_visited, any);
   }
   /// Starts the tuners' measurement afresh.
   void retune() const {
@@ -205,7 +209,7 @@ class Accel {
     return n > kProbeRays ? Rule::probe : Rule::single;
   }
   /// Whether kProbeRays walks that visited `nodes` nodes in all go deep enough for streams.
-  static bool deep_walks(uint64_t nodes) { return nodes >= kDeepWalk * kProbeRays; }
+  static bool deep_walks(uint64_t nodes, bool any) { return nodes >= kDeepWalk(any) * kProbeRays; }
   KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
@@ -223,7 +227,7 @@ class Accel {
       }
       const uint64_t before = c.nodes_visited;
       single(*bvh_, *scene_, r, kProbeRays, hits, occ, c);
-      const F rest = deep_walks(c.nodes_visited - before) ? stream : single;
+      const F rest = deep_walks(c.nodes_visited - before, occ != nullptr) ? stream : single;
       rest(*bvh_, *scene_, r + kProbeRays, n - kProbeRays, hits ? hits + kProbeRays : nullptr, occ ? occ + kProbeRays : nullptr, c);
       return;
     }
