@@ -3,6 +3,7 @@
 // recursive design) sharing every kernel, in the same process: time, rays/s (every ray counted),
 // ratio, where each one's time goes, and what kernel specialization saves (the generic
 // triangle+sphere kernel and adaptive moments forced on).
+#include "accel/huge_pages.hpp"
 #include "bench_common.hpp"
 #include "core/log.hpp"
 #include "embree_scene.hpp"
@@ -214,6 +215,7 @@ void print_stages(const char* label, const TraceCounters& c) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  pt::keep_freed_memory();
   int reps = 5, spp = 64, w = 480, h = 360;
   size_t gen_tris = 1000000;
   std::vector<std::string> only;

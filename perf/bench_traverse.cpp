@@ -6,6 +6,7 @@
 // check against Embree.
 #include "accel/bvh4.hpp"
 #include "accel/accel.hpp"
+#include "accel/huge_pages.hpp"
 #include "bench_common.hpp"
 #include "core/rng.hpp"
 #include "raysets.hpp"
@@ -257,6 +258,7 @@ void print_summary(const Summary& sum) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  pt::keep_freed_memory();
   Options opt;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];

@@ -2,6 +2,7 @@
 // (rendered once and cached under perf/cache, keyed by the scene's bytes and the settings) and
 // writes error against time: a CSV, a markdown table (time to relMSE 1e-2 and 1e-3, error at equal
 // time) and, through plot_convergence.py (Debian's python3-matplotlib), a log-log plot.
+#include "accel/huge_pages.hpp"
 #include "bench_common.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
@@ -66,6 +67,7 @@ double error_at(const Curve& c, double t) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  pt::keep_freed_memory();
   std::string scene_path, out_dir = "perf/results", cache_dir = "perf/cache", only, env_path, set = "lights";
   int w = 240, h = 180, depth = 5, ref_spp = 4096, max_spp = 1 << 16;
   PixelFilter filter = PixelFilter::Box;

@@ -9,6 +9,9 @@
 #if defined(__linux__)
 #include <sys/mman.h>
 #endif
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 
 namespace pt {
 
@@ -31,6 +34,21 @@ inline void* alloc_pages(size_t bytes, size_t align = alignof(std::max_align_t))
 inline void free_pages(void* p, size_t bytes, size_t align = alignof(std::max_align_t)) noexcept {
   if (bytes < kHugePageBytes) ::operator delete(p, std::align_val_t(align));
   else std::free(p);
+}
+
+/// A process policy for the programs' main(): freed blocks stay in the process for the next
+/// allocation. A build allocates and frees arrays of 128 KiB to a few MiB (a node's children's
+/// references); glibc maps each one afresh and unmaps it when freed until its adaptive mmap
+/// threshold has grown past them, so a process's first builds fault the same pages in again and
+/// again. On this project's VM, where a fault costs microseconds, building's first build took
+/// 0.026-0.030 s with glibc's defaults and 0.021-0.024 s with this, its third 0.018 s either way
+/// (perf/README.md). Blocks under 32 MiB (glibc's largest threshold) then come from the heap,
+/// which is trimmed only past 256 MiB free.
+inline void keep_freed_memory() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+#endif
 }
 
 /// A std::vector allocator on alloc_pages, elements left uninitialized by resize (their own

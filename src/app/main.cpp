@@ -1,4 +1,5 @@
 // The CLI: parse, load, render, write. Everything else lives in the library.
+#include "accel/huge_pages.hpp"
 #include "app/cli.hpp"
 #include "core/error.hpp"
 #include "core/log.hpp"
@@ -339,6 +340,7 @@ int run(int argc, char** argv, Cluster* cluster) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  pt::keep_freed_memory();
 #ifdef PT_MPI
   MpiCluster mpi(argc, argv);
   Cluster* cluster = &mpi;

@@ -2,6 +2,7 @@
 // RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
 #include "accel/bvh4.hpp"
 #include "accel/accel.hpp"
+#include "accel/huge_pages.hpp"
 #include "core/error.hpp"
 #include "io/atomic_file.hpp"
 #include "scene/scene.hpp"
@@ -19,6 +20,7 @@
 using namespace pt;
 
 int main(int argc, char** argv) {
+  pt::keep_freed_memory();
   try {
     std::vector<std::string> pos;
     bool occluded = false;
