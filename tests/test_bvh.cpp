@@ -284,8 +284,8 @@ TEST_CASE("sibling leaves share Tri4 packs: disjoint lanes, padding only where n
         const uint32_t id = bvh.pack(pr).prim[l];
         CHECK(((lanes >> l & 1) ? id != kNoHit : id == kNoHit));
       }
-    // building: 64.5 (its 1992 spatial-split references need 498 more packs than its triangles).
-    CHECK(double(bvh.stats.bytes()) / double(s.tris.size()) <= (name == "keenan/building.dae" ? 65.0 : 64.0));
+    // building: 62.1 (its 1992 spatial-split references need 498 more packs than its triangles).
+    CHECK(double(bvh.stats.bytes()) / double(s.tris.size()) <= 64.0);
   }
 }
 

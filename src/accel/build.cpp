@@ -346,6 +346,7 @@ class Builder {
       : scene_(scene), opt_(opt), root_area_(half_area(root)) {
     const double v = volume_d(root);
     chord_ = root_area_ > 0 && v > 0 ? 2.0 * v / root_area_ : 0.0;  // 4V / S, S = 2 * half area
+    root_cost_ = interior_cost(root);
   }
 
   /// The chance that an interior ray segment overlaps box b, up to a common factor (see
@@ -546,7 +547,7 @@ class Builder {
       // A node of its own when the groups cost less than the leaf with the node's test added.
       int group[4];
       const double leaf = interior_cost(r.box);
-      nk = best_grouping(r, 4, leaf - opt_.node_cost * leaf, group);
+      nk = best_grouping(r, 4, leaf - opt_.node_cost * leaf - opt_.min_group_gain * root_cost_, group);
       if (nk > 0) take_groups(r, group, nk, kids);
       else if (depth > 0) return make_leaf(r, out);
       // The root is a node even over one leaf: its box test is what turns away the rays that miss
@@ -752,6 +753,7 @@ class Builder {
   BuildOptions opt_;
   double root_area_;
   double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
+  double root_cost_ = 0.0;  ///< interior_cost of the root box
 };
 
 /// How far back a leaf looks for a pack with room: building 66.9 bytes per triangle with packs

@@ -161,6 +161,10 @@ struct BuildOptions {
   /// big triangles of different walls in one leaf whose box every interior ray enters.
   bool interior_leaf_splits = true;
   double node_cost = 0.25;          ///< a node test's cost against one Tri4 pack test's (leaf-split decisions)
+  /// A leaf becomes a node of smaller leaves only where that saves at least this fraction of the
+  /// root's interior cost besides the node's test: a room's walls, not the slivers deep in a mesh,
+  /// whose nodes cost bytes and no measured speed (perf/README.md).
+  double min_group_gain = 1e-3;
   /// The object-split search bins by each reference's size (log2 of its box's half area) as a
   /// fourth axis, where sizes in a range differ by more than 2^8: big primitives around small ones
   /// (a room's walls around a mesh) share centroids with them, so no centroid plane separates them.
