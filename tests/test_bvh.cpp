@@ -644,6 +644,48 @@ TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
   CHECK(c_on.prim_tests < c_off.prim_tests);
 }
 
+TEST_CASE("interior leaf splits: CBbunny's walls keep leaves of their own without the light quad") {
+  // The renderer's tree leaves the camera-only light quad out. The object split then mixed the ten
+  // wall triangles four to a range, which only four leaves (not two) paid for: with a two-way
+  // grouping per free slot, two room-sized nodes held the walls and every interior ray entered
+  // both (the render's bounce rays 4.09 nodes each against 2.00 with the quad). Groupings of up to
+  // four and the merging of two halves of one wall keep each wall in root leaves.
+  Scene s = load_dae(test::shared_scene("sky/CBbunny.dae"));
+  std::vector<uint8_t> keep(s.tris.size(), 1);
+  size_t left_out = 0;
+  for (size_t t = 0; t < s.tris.size(); ++t) {
+    const Material& m = s.materials[s.tris.material[t]];
+    if (m.emissive() && m.emission_camera_only) {
+      keep[t] = 0;
+      ++left_out;
+    }
+  }
+  REQUIRE(left_out == 2);
+  const Bvh4 masked = build_bvh4(s, BuildOptions{}, &keep), full = build_bvh4(s);
+  CHECK(validate_bvh4(masked, s, &keep) == "");
+  // No interior node at the root spans the room: the walls are leaves there.
+  const Node4& root = masked.node(masked.root);
+  const Vec3 room = s.bounds().extent();
+  for (int i = 0; i < kNodeWidth; ++i) {
+    if (ref::is_empty(root.child[i]) || ref::is_leaf(root.child[i])) continue;
+    const Vec3 e(root.bounds[1][i] - root.bounds[0][i], root.bounds[3][i] - root.bounds[2][i], root.bounds[5][i] - root.bounds[4][i]);
+    CHECK((e.x < 0.9f * room.x || e.y < 0.9f * room.y || e.z < 0.9f * room.z));
+  }
+  // Rays from the floor to the walls and ceiling visit about as many nodes as in the full tree.
+  TraceCounters c_masked, c_full;
+  const Bounds3 b = s.bounds();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<float> U(0.05f, 0.95f);
+  for (int i = 0; i < 4000; ++i) {
+    Ray r;
+    r.o = Vec3(b.lo.x + U(rng) * (b.hi.x - b.lo.x), b.lo.y + 1e-4f, b.lo.z + U(rng) * (b.hi.z - b.lo.z));
+    r.d = glm::normalize(Vec3(2 * U(rng) - 1, U(rng), 2 * U(rng) - 1));
+    closest_hit<true, false, true>(masked, s, r, c_masked);
+    closest_hit<true, false, true>(full, s, r, c_full);
+  }
+  CHECK(double(c_masked.nodes_visited) <= 1.1 * double(c_full.nodes_visited));
+}
+
 TEST_CASE("the size axis: CBbunny's walls apart from the bunny, fewer nodes for floor-to-light shadow rays") {
   // The bunny's small triangles and the walls share centroids: only the size key separates them.
   Scene s = load_dae(test::shared_scene("sky/CBbunny.dae"));

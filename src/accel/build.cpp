@@ -386,6 +386,24 @@ class Builder {
     }
     return best_k;
   }
+  /// Merges one pair of small kids (together at most max_leaf references) whose joint box costs
+  /// no more than the dearer of their own (within 1e-3: one box holds the other up to rounding),
+  /// into the first; the last kid takes the second's place. Returns whether it merged.
+  bool merge_contained(Range* kids, int& nk) const {
+    for (int i = 0; i < nk; ++i)
+      for (int j = i + 1; j < nk; ++j) {
+        if (kids[i].size() + kids[j].size() > uint32_t(opt_.max_leaf)) continue;
+        Bounds3 u = kids[i].box;
+        u.grow(kids[j].box);
+        if (interior_cost(u) > 1.001 * std::max(interior_cost(kids[i].box), interior_cost(kids[j].box))) continue;
+        kids[i].refs.insert(kids[i].refs.end(), kids[j].refs.begin(), kids[j].refs.end());
+        finish_range(kids[i]);
+        if (j != nk - 1) kids[j] = std::move(kids[nk - 1]);
+        --nk;
+        return true;
+      }
+    return false;
+  }
   /// A small range's references, k groups, into out[0..k) (small ranges are never split spatially:
   /// no budget).
   static void take_groups(const Range& r, const int* group, int k, Range* out) {
@@ -556,17 +574,22 @@ class Builder {
     } else {
       kids[0] = std::move(r);
     }
-    // A small range takes a free slot only where two leaves cost less than one (each kid's
-    // grouping is searched once: kids[i] changes only when it is split).
+    // A small range takes free slots only where its references in two to four leaves (at most
+    // one more than the free slots) cost less than in one. Searched afresh each round: the free
+    // slots shrink as kids split (a room's walls mixed two to a range by the object split pay
+    // only as four leaves, not as two).
+    // Small kids one of whose boxes holds the other's (the two triangles of one wall, split apart
+    // by an object split that mixed walls) are then merged into one leaf, which costs no more,
+    // and the freed slot goes back to the fill (a few rounds at most).
     int cut[kNodeWidth][4], cut_k[kNodeWidth];
-    bool searched[kNodeWidth] = {};
+    for (int round = 0; round < 4; ++round) {
     while (nk < kNodeWidth) {
       int pick = -1;
       double best = -1;
+      const int max_groups = std::min(4, kNodeWidth - nk + 1);
       for (int i = 0; i < nk; ++i) {
         if (kids[i].size() <= uint32_t(opt_.max_leaf)) {
-          if (!searched[i]) cut_k[i] = best_grouping(kids[i], 2, interior_cost(kids[i].box), cut[i]);
-          searched[i] = true;
+          cut_k[i] = best_grouping(kids[i], max_groups, interior_cost(kids[i].box), cut[i]);
           if (cut_k[i] == 0) continue;
         }
         const double a = half_area(kids[i].box);
@@ -577,13 +600,21 @@ class Builder {
         }
       }
       if (pick < 0) break;
+      if (kids[pick].size() <= uint32_t(opt_.max_leaf)) {
+        const int k = cut_k[pick];
+        Range parts[4];
+        take_groups(kids[pick], cut[pick], k, parts);
+        kids[pick] = std::move(parts[0]);
+        for (int g = 1; g < k; ++g) kids[nk++] = std::move(parts[g]);
+        continue;
+      }
       Range two[2];
-      if (kids[pick].size() <= uint32_t(opt_.max_leaf)) take_groups(kids[pick], cut[pick], 2, two);
-      else split(kids[pick], depth, two[0], two[1]);
+      split(kids[pick], depth, two[0], two[1]);
       kids[pick] = std::move(two[0]);
       kids[nk] = std::move(two[1]);
-      searched[pick] = searched[nk] = false;
       ++nk;
+    }
+    if (!merge_contained(kids, nk)) break;
     }
     // Every split leaves references on both sides (split() falls back to the object median), and
     // spatial splits consume a finite budget, so the recursion ends.
