@@ -23,21 +23,37 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
   }
 }
 
+/// Starts loading every hit child (mask) at once, the one the walk goes on to included, before the
+/// order is known: the ordering is on a single closest-hit walk's dependent chain, and the next
+/// child's lines are the ones it waits for (perf/README.md). A stream's slots hide that wait
+/// behind the other rays' steps: they prefetch the pushed children only, and the next one after
+/// the order (walk_step's PrefetchNext). Any-hit walks measured slower with it in bench_traverse.
+template <bool TrisOnly>
+PT_FORCEINLINE void prefetch_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask) {
+  for (uint32_t m = mask; m; m &= m - 1) prefetch_child<TrisOnly>(bvh, n.child[__builtin_ctz(m)]);
+}
+
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) onto a stack with their
 /// entry distances and returns the nearest; ties go to the lower lane. Two or three hit children (the common
 /// cases) are pushed farthest first, ordered by one or three compare-exchanges of adjacent entries
 /// (a bubble sort, so ties keep lane order); of four or more, the nearest goes first and the others are pushed in lane
-/// order. The pushed children start loading (prefetch_child): they are visited later.
-template <bool TrisOnly>
+/// order. EarlyPrefetch: every hit child starts loading first (prefetch_hit_children); otherwise
+/// the pushed ones as they are pushed (prefetch_child).
+template <bool TrisOnly, bool EarlyPrefetch>
 PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
+  if constexpr (EarlyPrefetch) prefetch_hit_children<TrisOnly>(bvh, n, mask);
   alignas(32) float df[kNodeWidth];
   tn.store_aligned(df);
   auto push = [&](int lane) {
     PT_DEBUG_ASSERT(sp < kStackEntries);
     ref_stack[sp] = n.child[lane];
-    dist_stack[sp] = df[lane];
-    prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
+    if constexpr (EarlyPrefetch) {
+      dist_stack[sp++] = df[lane];
+    } else {
+      dist_stack[sp] = df[lane];
+      prefetch_child<TrisOnly>(bvh, ref_stack[sp++]);
+    }
   };
   const int cnt = __builtin_popcount(mask);
   if (cnt <= 3) {

@@ -100,7 +100,7 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
     if (mask) {
       if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
       else if constexpr (Any) w.cur = push_nearest_first<kTrisOnly>(bvh, n, mask, tn, st.ref, w.sp);
-      else w.cur = push_hit_children<kTrisOnly>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
+      else w.cur = push_hit_children<kTrisOnly, !PrefetchNext>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
       if constexpr (PrefetchNext) prefetch_child<kTrisOnly>(bvh, w.cur);
       return false;
     }
