@@ -663,6 +663,9 @@ TEST_CASE("interior leaf splits: CBbunny's walls keep leaves of their own withou
   REQUIRE(left_out == 2);
   const Bvh4 masked = build_bvh4(s, BuildOptions{}, &keep), full = build_bvh4(s);
   CHECK(validate_bvh4(masked, s, &keep) == "");
+  // Five walls and the bunny fit in the root's slots only with 8-wide nodes (4-wide builds,
+  // NATIVE=OFF, keep some walls a level down in either tree).
+  if (kNodeWidth < 8) return;
   // No interior node at the root spans the room: the walls are leaves there.
   const Node4& root = masked.node(masked.root);
   const Vec3 room = s.bounds().extent();
