@@ -84,9 +84,8 @@ class Accel {
   /// pay from about 6 nodes per ray (the RAYS.md diffuse sets of maxplanck, 7.4, and bunny, 6.0,
   /// trace 1.06x / 1.03x as fast with streams as one at a time) but lose on building's 3.1; any-hit
   /// streams lose up to 6.3 (bunny's shadow set, 5.6: 0.94x; maxplanck's, 6.3: even; building's,
-  /// 4.1: 0.89x). A
-  /// Cornell box's render rays (spread as far, most ending at a wall) walk under 4. Node counts, not
-  /// timings: the same rays take the same kernel on every run.
+  /// 4.1: 0.89x). A Cornell box's render rays (spread as far, most ending at a wall) walk under 4.
+  /// Node counts, not timings: the same rays take the same kernel on every run.
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
   static constexpr size_t kProbeRays = 16;
   static constexpr uint64_t kDeepWalkClosest = 5, kDeepWalkAny = 8;
@@ -110,11 +109,11 @@ class Accel {
   /// n incoherent rays with the kernel of the stream mode (streams or one ray at a time).
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
     if (log_) log_->add(RayLog::Query::ClosestMany, r, n);
-    many(closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
+    many(false, closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
   }
   void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
     if (log_) log_->add(RayLog::Query::OccludedMany, r, n);
-    many(any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
+    many(true, any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
   }
   /// Records every query from now on into log (null: stops); see RayLog.
   void record_rays(RayLog* log) { log_ = log; }
@@ -188,8 +187,10 @@ class Accel {
   const char* kernel_name() const {
     if (brute_) return "none: every primitive";
     static_assert(kNodeWidth == 4 || kNodeWidth == 8, "kernel names for widths 4 and 8");
-    if (kNodeWidth == 8) return closest_ == &closest_hit<true, true, true> ? "bvh8 tri4+sphere" : bvh_->has_tris ? "bvh8 tri4" : "bvh8 sphere";
-    return closest_ == &closest_hit<true, true, true> ? "bvh4 tri4+sphere" : bvh_->has_tris ? "bvh4 tri4" : "bvh4 sphere";
+    static constexpr const char* kNames[2][3] = {{"bvh4 tri4+sphere", "bvh4 tri4", "bvh4 sphere"},
+                                                  {"bvh8 tri4+sphere", "bvh8 tri4", "bvh8 sphere"}};
+    const char* const* names = kNames[kNodeWidth == 8];
+    return closest_ == &closest_hit<true, true, true> ? names[0] : bvh_->has_tris ? names[1] : names[2];
   }
   const Scene& scene() const { return *scene_; }
   const Bvh4& bvh() const { return *bvh_; }
@@ -218,7 +219,8 @@ class Accel {
   using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
   template <class F>
-  void many(const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ, TraceCounters& c) const {
+  void many(bool any, const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ,
+            TraceCounters& c) const {
     if (mode_ == StreamMode::rule) {
       const Rule rule = rule_for(r, n);
       if (rule != Rule::probe) {
@@ -227,7 +229,7 @@ class Accel {
       }
       const uint64_t before = c.nodes_visited;
       single(*bvh_, *scene_, r, kProbeRays, hits, occ, c);
-      const F rest = deep_walks(c.nodes_visited - before, occ != nullptr) ? stream : single;
+      const F rest = deep_walks(c.nodes_visited - before, any) ? stream : single;
       rest(*bvh_, *scene_, r + kProbeRays, n - kProbeRays, hits ? hits + kProbeRays : nullptr, occ ? occ + kProbeRays : nullptr, c);
       return;
     }

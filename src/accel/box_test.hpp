@@ -1,5 +1,5 @@
 #pragma once
-// One ray against the four child boxes of a BVH4 node: the conservative slab test (Ize 2013,
+// One ray against the child boxes of a BVH node: the conservative slab test (Ize 2013,
 // JCGT 2(2)) with near/far planes chosen by the ray's octant.
 #include "accel/bvh4.hpp"
 #include "core/math.hpp"
@@ -62,7 +62,8 @@ struct BoxRay {
   }
 };
 
-/// Distances to the four child boxes; returns the mask of boxes the ray overlaps in [tmin, tmax].
+/// Distances to a node's kNodeWidth child boxes; returns the mask of boxes the ray overlaps in
+/// [tmin, tmax].
 /// tnear holds the entry distances of those boxes and +inf in the other lanes.
 PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloatN& tnear) {
   const vfloatN ox(br.org[0]), oy(br.org[1]), oz(br.org[2]);

@@ -307,13 +307,7 @@ struct SetPartition {
 };
 /// Every partition of n references into 2 or more groups, in the order of their restricted growth
 /// strings (a[0] = 0, a[i] <= 1 + max(a[0..i-1]); 1, 4 and 14 of them for n = 2, 3, 4), listed once.
-std::vector<SetPartition> partitions_of(int n);
-inline const std::vector<SetPartition>& set_partitions(int n) {
-  static const std::vector<SetPartition> lists[5] = {{}, {}, partitions_of(2), partitions_of(3), partitions_of(4)};
-  return lists[n];
-}
-
-inline std::vector<SetPartition> partitions_of(int n) {
+std::vector<SetPartition> partitions_of(int n) {
   std::vector<SetPartition> out;
   int a[4] = {0, 0, 0, 0};
   while (true) {
@@ -338,6 +332,10 @@ inline std::vector<SetPartition> partitions_of(int n) {
     for (int j = i + 1; j < n; ++j) a[j] = 0;
   }
   return out;
+}
+const std::vector<SetPartition>& set_partitions(int n) {
+  static const std::vector<SetPartition> lists[5] = {{}, {}, partitions_of(2), partitions_of(3), partitions_of(4)};
+  return lists[n];
 }
 
 class Builder {
@@ -403,6 +401,57 @@ class Builder {
         return true;
       }
     return false;
+  }
+  /// Splits kids (nk of them) until a node's kNodeWidth slots are used or no split pays, the
+  /// largest box first. A small range (max_leaf references or fewer) takes free slots only where
+  /// it costs less as two to four leaves (at most one more than the slots left) than as one: a
+  /// room's walls mixed two to a range by the object split pay only as four leaves. Small kids
+  /// whose joint box costs no more than either's (one wall's two triangles split apart) are then
+  /// merged, and the freed slot goes back to the fill (a few rounds at most).
+  void fill_slots(Range* kids, int& nk, int depth) {
+    // Each small kid's grouping, and the most groups it was searched for: still the answer while
+    // the kid is unchanged and no more groups are allowed (a best partition of k groups is also
+    // the best of those with fewer, when k is among them).
+    int cut[kNodeWidth][4], cut_k[kNodeWidth], searched_for[kNodeWidth] = {};
+    for (int round = 0; round < 4; ++round) {
+      while (nk < kNodeWidth) {
+        const int max_groups = std::min(4, kNodeWidth - nk + 1);
+        int pick = -1;
+        double best = -1;
+        for (int i = 0; i < nk; ++i) {
+          if (kids[i].size() <= uint32_t(opt_.max_leaf)) {
+            if (searched_for[i] < max_groups || cut_k[i] > max_groups) {
+              cut_k[i] = best_grouping(kids[i], max_groups, interior_cost(kids[i].box), cut[i]);
+              searched_for[i] = max_groups;
+            }
+            if (cut_k[i] == 0) continue;
+          }
+          const double a = half_area(kids[i].box);
+          // Largest box first; equal boxes (identical or zero-area input): the largest range.
+          if (a > best || (a == best && pick >= 0 && kids[i].size() > kids[pick].size())) {
+            best = a;
+            pick = i;
+          }
+        }
+        if (pick < 0) break;
+        Range parts[4];
+        int k = 2;
+        if (kids[pick].size() <= uint32_t(opt_.max_leaf)) {
+          k = cut_k[pick];
+          take_groups(kids[pick], cut[pick], k, parts);
+        } else {
+          split(kids[pick], depth, parts[0], parts[1]);
+        }
+        kids[pick] = std::move(parts[0]);
+        searched_for[pick] = 0;
+        for (int g = 1; g < k; ++g) {
+          searched_for[nk] = 0;
+          kids[nk++] = std::move(parts[g]);
+        }
+      }
+      if (!merge_contained(kids, nk)) break;
+      std::fill(searched_for, searched_for + nk, 0);  // kids moved (merges are rare)
+    }
   }
   /// A small range's references, k groups, into out[0..k) (small ranges are never split spatially:
   /// no budget).
@@ -574,48 +623,7 @@ class Builder {
     } else {
       kids[0] = std::move(r);
     }
-    // A small range takes free slots only where its references in two to four leaves (at most
-    // one more than the free slots) cost less than in one. Searched afresh each round: the free
-    // slots shrink as kids split (a room's walls mixed two to a range by the object split pay
-    // only as four leaves, not as two).
-    // Small kids one of whose boxes holds the other's (the two triangles of one wall, split apart
-    // by an object split that mixed walls) are then merged into one leaf, which costs no more,
-    // and the freed slot goes back to the fill (a few rounds at most).
-    int cut[kNodeWidth][4], cut_k[kNodeWidth];
-    for (int round = 0; round < 4; ++round) {
-    while (nk < kNodeWidth) {
-      int pick = -1;
-      double best = -1;
-      const int max_groups = std::min(4, kNodeWidth - nk + 1);
-      for (int i = 0; i < nk; ++i) {
-        if (kids[i].size() <= uint32_t(opt_.max_leaf)) {
-          cut_k[i] = best_grouping(kids[i], max_groups, interior_cost(kids[i].box), cut[i]);
-          if (cut_k[i] == 0) continue;
-        }
-        const double a = half_area(kids[i].box);
-        // Largest box first; equal boxes (identical or zero-area input): the largest range.
-        if (a > best || (a == best && pick >= 0 && kids[i].size() > kids[pick].size())) {
-          best = a;
-          pick = i;
-        }
-      }
-      if (pick < 0) break;
-      if (kids[pick].size() <= uint32_t(opt_.max_leaf)) {
-        const int k = cut_k[pick];
-        Range parts[4];
-        take_groups(kids[pick], cut[pick], k, parts);
-        kids[pick] = std::move(parts[0]);
-        for (int g = 1; g < k; ++g) kids[nk++] = std::move(parts[g]);
-        continue;
-      }
-      Range two[2];
-      split(kids[pick], depth, two[0], two[1]);
-      kids[pick] = std::move(two[0]);
-      kids[nk] = std::move(two[1]);
-      ++nk;
-    }
-    if (!merge_contained(kids, nk)) break;
-    }
+    fill_slots(kids, nk, depth);
     // Every split leaves references on both sides (split() falls back to the object median), and
     // spatial splits consume a finite budget, so the recursion ends.
     const uint32_t node_index = uint32_t(out.nodes.size());

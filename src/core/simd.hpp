@@ -39,19 +39,14 @@ inline uint32_t lane_mask(const vbool4& b) {
 #endif
 }
 
-/// Bit i set when lane i of a node batch is true (the vbool4 overload where kNodeWidth is 4).
+#if defined(__AVX__)
+/// Bit i set when lane i of a node batch is true (8 lanes: the node width with AVX; at width 4 the
+/// vbool4 overload serves).
 template <class B, std::enable_if_t<std::is_same_v<B, vboolN> && !std::is_same_v<vboolN, vbool4>, int> = 0>
 inline uint32_t lane_mask(const B& b) {
-#if defined(__AVX__)
   return uint32_t(_mm256_movemask_ps(b));
-#else
-  alignas(32) bool lanes[kNodeWidth];
-  b.store_aligned(lanes);
-  uint32_t m = 0;
-  for (int i = 0; i < kNodeWidth; ++i) m |= uint32_t(lanes[i]) << i;
-  return m;
-#endif
 }
+#endif
 
 namespace detail {
 struct SwapPairs {  // lanes 1 0 3 2
@@ -81,23 +76,15 @@ inline uint32_t min_lanes(const vfloat4& v) {
   return lane_mask(v == xsimd::min(m, xsimd::swizzle(m, xsimd::make_batch_constant<vuint4, detail::SwapHalves>())));
 }
 
-/// Bit i set when lane i of a node batch holds its smallest value.
+#if defined(__AVX__)
+/// Bit i set when lane i of a node batch holds its smallest value (8 lanes, as lane_mask above).
 template <class V, std::enable_if_t<std::is_same_v<V, vfloatN> && !std::is_same_v<vfloatN, vfloat4>, int> = 0>
 inline uint32_t min_lanes(const V& v) {
-#if defined(__AVX__)
   __m256 m = _mm256_min_ps(v, _mm256_permute_ps(v, 0xb1));  // lanes 1 0 3 2 in each half
   m = _mm256_min_ps(m, _mm256_permute_ps(m, 0x4e));         // lanes 2 3 0 1 in each half
   m = _mm256_min_ps(m, _mm256_permute2f128_ps(m, m, 1));    // the halves swapped
   return uint32_t(_mm256_movemask_ps(_mm256_cmp_ps(v, m, _CMP_EQ_OQ)));
-#else
-  alignas(32) float f[kNodeWidth];
-  v.store_aligned(f);
-  float lo = f[0];
-  for (int i = 1; i < kNodeWidth; ++i) lo = f[i] < lo ? f[i] : lo;
-  uint32_t m = 0;
-  for (int i = 0; i < kNodeWidth; ++i) m |= uint32_t(f[i] == lo) << i;
-  return m;
-#endif
 }
+#endif
 
 }  // namespace pt
