@@ -15,6 +15,33 @@
 
 namespace pt {
 
+/// The packet groups and stream slots of the kernels Accel binds.
+inline constexpr int kAccelPacketGroups = 4, kAccelStreamSlots = 16;
+
+/// The kernels Accel binds, for one kind of tree (Tris, Spheres), compiled once in
+/// accel/kernels.cpp (X = template) and declared everywhere else (X = extern template): every
+/// program runs the same machine code, and the register allocation of a walk's loop, on which its
+/// speed depends by up to 8% (perf/README.md), no longer varies with the translation unit that
+/// builds an Accel (bench_traverse's kernels differed from trace_rays' and the renderer's).
+#define PT_ACCEL_KERNELS(X, T, S)                                                                                 \
+  X Hit closest_hit<T, S, true>(const Bvh4&, const Scene&, const Ray&, TraceCounters&);                         \
+  X bool any_hit<T, S, true>(const Bvh4&, const Scene&, const Ray&, TraceCounters&);                            \
+  X void trace_packet<T, S, false, kAccelPacketGroups>(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, \
+                                                       TraceCounters&);                                          \
+  X void trace_packet<T, S, true, kAccelPacketGroups>(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*,  \
+                                                      TraceCounters&);                                           \
+  X void trace_stream<T, S, false, kAccelStreamSlots>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*,       \
+                                                      uint8_t*, TraceCounters&);                                 \
+  X void trace_stream<T, S, true, kAccelStreamSlots>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*,        \
+                                                     uint8_t*, TraceCounters&);                                  \
+  X void trace_single<T, S, false>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&); \
+  X void trace_single<T, S, true>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+#define PT_ACCEL_ALL_KERNELS(X) \
+  PT_ACCEL_KERNELS(X, true, false) PT_ACCEL_KERNELS(X, false, true) PT_ACCEL_KERNELS(X, true, true)
+#ifndef PT_ACCEL_KERNELS_HERE
+PT_ACCEL_ALL_KERNELS(extern template)
+#endif
+
 /// An Accel's ray queries, call by call, with the kernel each went to (Accel::record_rays):
 /// bench_render replays a render's queries on the kernels alone and on Embree, which separates
 /// traversal from the rest of the render on the render's own rays. Benchmarks only: a recording
@@ -55,10 +82,10 @@ class Accel {
     rule_probe_ = bvh.stats.bytes() > kProbeTreeBytes;
   }
   /// Rays per packet: groups of 4 lanes.
-  static constexpr int kPacketGroups = 4;
+  static constexpr int kPacketGroups = kAccelPacketGroups;
   static constexpr int kPacketRays = 4 * kPacketGroups;
   /// Rays in flight per thread in the stream kernels.
-  static constexpr int kStreamSlots = 16;
+  static constexpr int kStreamSlots = kAccelStreamSlots;
   /// How closest_many / occluded_many trace incoherent rays: one at a time (off), as streams (on),
   /// by the tree-size rule (rule, the default: streams when the tree exceeds kStreamTreeBytes), or
   /// tuned: whichever of the two measures faster on the calls at hand (KernelTuner, one per kind of
