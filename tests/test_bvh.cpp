@@ -831,7 +831,9 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   REQUIRE(bb.stats.bytes() > Accel::kProbeTreeBytes);
   REQUIRE(bb.stats.bytes() <= Accel::kStreamTreeBytes);
   const Accel ab(bunny, bb);
-  CHECK(std::string(ab.incoherent_kernel(true)) == "rule: loop, streams for incoherent calls of deep walks");
+  CHECK(std::string(ab.incoherent_kernel(false)) == "rule: loop, streams for incoherent calls of deep walks");
+  CHECK(std::string(ab.incoherent_kernel(true)) ==
+        "rule: loop, streams for incoherent calls of deep walks, lane order for mostly unoccluded ones");
   auto probe_nodes = [&](const std::vector<Ray>& rs) {
     TraceCounters c;
     for (size_t i = 0; i < Accel::kProbeRays; ++i) ab.closest(rs[i], c);
@@ -900,6 +902,55 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   }
   CHECK(diff == 0);
   CHECK(c1.nodes_visited == c2.nodes_visited);
+}
+
+TEST_CASE("any-hit calls whose probe rays mostly pass go on in lane order, with the same answers") {
+  // building's tree is past kProbeTreeBytes: an any-hit call of rays spread apart traces its first
+  // kAnyProbeRays nearest child first, and the rest in lane order when at most half of those were
+  // occluded. The same scattered rays, short (a tenth of the scene: most end in open air) and
+  // unbounded (nearly all end at a wall), take the two orders.
+  Scene building = load_dae(test::shared_scene("keenan/building.dae"));
+  const Bvh4 bvh = build_bvh4(building);
+  REQUIRE(bvh.stats.bytes() > Accel::kProbeTreeBytes);
+  REQUIRE(bvh.stats.bytes() <= Accel::kStreamTreeBytes);
+  const Accel a(building, bvh);
+  const std::vector<Ray> far_rays = random_rays(building, 512, 97);
+  std::vector<Ray> short_rays = far_rays;
+  const Vec3 e = building.bounds().extent();
+  for (Ray& r : short_rays) r.tmax = 0.1f * std::max(e.x, std::max(e.y, e.z));
+  auto probe_occluded = [&](const std::vector<Ray>& rs) {
+    TraceCounters c;
+    size_t occ = 0;
+    for (size_t i = 0; i < Accel::kAnyProbeRays; ++i) occ += a.occluded(rs[i], c);
+    return occ;
+  };
+  CHECK(a.origin_spread(far_rays.data(), far_rays.size()) >= Accel::kIncoherentSpread);
+  CHECK(2 * probe_occluded(short_rays) <= Accel::kAnyProbeRays);
+  CHECK(2 * probe_occluded(far_rays) > Accel::kAnyProbeRays);
+  CHECK(a.rule_picks_lane_order(short_rays.data(), short_rays.size()));
+  CHECK_FALSE(a.rule_picks_lane_order(far_rays.data(), far_rays.size()));
+  CHECK_FALSE(a.rule_picks_streams(short_rays.data(), short_rays.size(), true));
+  for (const std::vector<Ray>* rs : {static_cast<const std::vector<Ray>*>(&short_rays), &far_rays}) {
+    const bool lanes = a.rule_picks_lane_order(rs->data(), rs->size());
+    std::vector<uint8_t> o(rs->size()), again(rs->size());
+    TraceCounters many, twice, one, rest;
+    a.occluded_many(rs->data(), rs->size(), o.data(), many);
+    a.occluded_many(rs->data(), rs->size(), again.data(), twice);
+    // The answers are the single-ray query's, and the work is the probe's plus that of the rest
+    // in the order the rule chose (the same on every run).
+    size_t differ = 0;
+    for (size_t i = 0; i < rs->size(); ++i) differ += a.occluded((*rs)[i], one) != (o[i] != 0);
+    CHECK(differ == 0);
+    CHECK(o == again);
+    CHECK(many.nodes_visited == twice.nodes_visited);
+    const size_t m = Accel::kAnyProbeRays;
+    std::vector<uint8_t> ro(rs->size() - m);
+    for (size_t i = 0; i < m; ++i) a.occluded((*rs)[i], rest);
+    if (lanes) trace_single<true, false, true, false>(bvh, building, rs->data() + m, rs->size() - m, nullptr, ro.data(), rest);
+    else trace_single<true, false, true>(bvh, building, rs->data() + m, rs->size() - m, nullptr, ro.data(), rest);
+    CHECK(many.nodes_visited == rest.nodes_visited);
+    CHECK(many.prim_tests == rest.prim_tests);
+  }
 }
 
 TEST_CASE("the build keeps every tree within kMaxDepth: exponentially spaced triangles") {

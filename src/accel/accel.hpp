@@ -35,7 +35,8 @@ inline constexpr int kAccelPacketGroups = 4, kAccelStreamSlots = 16;
   X void trace_stream<T, S, true, kAccelStreamSlots>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*,        \
                                                      uint8_t*, TraceCounters&);                                  \
   X void trace_single<T, S, false>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&); \
-  X void trace_single<T, S, true>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+  X void trace_single<T, S, true>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);  \
+  X void trace_single<T, S, true, false>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
 #define PT_ACCEL_ALL_KERNELS(X) \
   PT_ACCEL_KERNELS(X, true, false) PT_ACCEL_KERNELS(X, false, true) PT_ACCEL_KERNELS(X, true, true)
 #ifndef PT_ACCEL_KERNELS_HERE
@@ -113,8 +114,16 @@ class Accel {
   /// streams lose up to 6.3 (bunny's shadow set, 5.6: 0.94x; maxplanck's, 6.3: even; building's,
   /// 4.1: 0.89x). A Cornell box's render rays (spread as far, most ending at a wall) walk under 4.
   /// Node counts, not timings: the same rays take the same kernel on every run.
+  ///
+  /// An any-hit call's probe (kAnyProbeRays, nearest child first) also picks the order of the
+  /// rest: when at most half of its rays are occluded, lane order (push_lane_order). Nearest first
+  /// saves work only on rays that end at an occluder; an unoccluded ray visits every node its
+  /// segment overlaps in any order, and there the horizontal minimum only lengthens each node's
+  /// dependent chain. On the RAYS.md shadow sets, lane order against nearest first, one thread
+  /// (trace_rays): building (40% occluded) 1.08x, CBbunny (79%) 0.69x, bunny (96%) 0.77x.
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
-  static constexpr size_t kProbeRays = 16;
+  static constexpr size_t kProbeRays = 16, kAnyProbeRays = 32;
+  static constexpr size_t probe_rays(bool any) { return any ? kAnyProbeRays : kProbeRays; }
   static constexpr uint64_t kDeepWalkClosest = 5, kDeepWalkAny = 8;
   static constexpr uint64_t kDeepWalk(bool any) { return any ? kDeepWalkAny : kDeepWalkClosest; }
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
@@ -166,22 +175,20 @@ class Accel {
     return ext > 0.f ? sum / (float(m - 1) * ext) : 0.f;
   }
   /// Whether the rule picks streams for a call of these n closest-hit (any = false) or any-hit rays
-  /// (after its probe, for the calls that make one: the rays past the first kProbeRays).
+  /// (after its probe, for the calls that make one: the rays past the first probe_rays(any)).
   bool rule_picks_streams(const Ray* r, size_t n, bool any = false) const {
-    switch (rule_for(r, n)) {
+    switch (rule_for(r, n, any)) {
       case Rule::streams: return true;
       case Rule::single: return false;
       case Rule::probe: break;
     }
-    TraceCounters c;
-    if (any) {
-      uint8_t o[kProbeRays];
-      any_single_(*bvh_, *scene_, r, kProbeRays, nullptr, o, c);
-    } else {
-      Hit h[kProbeRays];
-      closest_single_(*bvh_, *scene_, r, kProbeRays, h, nullptr, c);
-    }
-    return deep_walks(c.nodes_visited, any);
+    return probe(r, n, any).streams;
+  }
+  /// Whether the rule takes lane order for an any-hit call of these n rays (past its probe).
+  bool rule_picks_lane_order(const Ray* r, size_t n) const {
+    if (rule_for(r, n, true) != Rule::probe) return false;
+    const Probe p = probe(r, n, true);
+    return !p.streams && p.lane_order;
   }
   /// Starts the tuners' measurement afresh.
   void retune() const {
@@ -196,7 +203,8 @@ class Accel {
       case StreamMode::off: return "loop";
       case StreamMode::rule:
         return rule_streams_ ? "rule: streams"
-               : rule_probe_ ? "rule: loop, streams for incoherent calls of deep walks"
+               : rule_probe_ ? (any ? "rule: loop, streams for incoherent calls of deep walks, lane order for mostly unoccluded ones"
+                                    : "rule: loop, streams for incoherent calls of deep walks")
                              : "rule: loop";
       case StreamMode::tuned: break;
     }
@@ -231,13 +239,36 @@ class Accel {
   bool rule_streams_ = false, rule_probe_ = false;
   /// The rule's choice for a call before any ray is traced: streams, one at a time, or the probe.
   enum class Rule { streams, single, probe };
-  Rule rule_for(const Ray* r, size_t n) const {
+  Rule rule_for(const Ray* r, size_t n, bool any) const {
     if (rule_streams_) return Rule::streams;
     if (!rule_probe_ || origin_spread(r, n) < kIncoherentSpread) return Rule::single;
-    return n > kProbeRays ? Rule::probe : Rule::single;
+    return n > probe_rays(any) ? Rule::probe : Rule::single;
   }
-  /// Whether kProbeRays walks that visited `nodes` nodes in all go deep enough for streams.
-  static bool deep_walks(uint64_t nodes, bool any) { return nodes >= kDeepWalk(any) * kProbeRays; }
+  /// What a call's probe decides: streams (its walks go deep), and for any-hit calls lane order
+  /// (at most half of its rays occluded).
+  struct Probe {
+    bool streams = false, lane_order = false;
+  };
+  /// The probe's decisions from its walks: probe_rays(any) rays that visited `nodes` nodes in all,
+  /// `occluded` of them occluded (any hit).
+  static Probe decide(uint64_t nodes, size_t occluded, bool any) {
+    const size_t m = probe_rays(any);
+    return Probe{nodes >= kDeepWalk(any) * m, any && 2 * occluded <= m};
+  }
+  /// Traces a call's probe rays (the first probe_rays(any), n more than that) one at a time and decides.
+  Probe probe(const Ray* r, size_t n, bool any) const {
+    TraceCounters c;
+    if (any) {
+      uint8_t o[kAnyProbeRays];
+      any_single_(*bvh_, *scene_, r, kAnyProbeRays, nullptr, o, c);
+      size_t occ = 0;
+      for (uint8_t v : o) occ += v != 0;
+      return decide(c.nodes_visited, occ, true);
+    }
+    Hit h[kProbeRays];
+    closest_single_(*bvh_, *scene_, r, kProbeRays, h, nullptr, c);
+    return decide(c.nodes_visited, 0, false);
+  }
   KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
   bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
@@ -245,19 +276,26 @@ class Accel {
   PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
   using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
+  StreamFn any_lanes_ = nullptr;  ///< any hit one ray at a time, children in lane order
   template <class F>
   void many(bool any, const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ,
             TraceCounters& c) const {
     if (mode_ == StreamMode::rule) {
-      const Rule rule = rule_for(r, n);
+      const Rule rule = rule_for(r, n, any);
       if (rule != Rule::probe) {
         (rule == Rule::streams ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
         return;
       }
+      // The probe's rays are the call's first: their answers and work count as the call's.
+      const size_t m = probe_rays(any);
       const uint64_t before = c.nodes_visited;
-      single(*bvh_, *scene_, r, kProbeRays, hits, occ, c);
-      const F rest = deep_walks(c.nodes_visited - before, any) ? stream : single;
-      rest(*bvh_, *scene_, r + kProbeRays, n - kProbeRays, hits ? hits + kProbeRays : nullptr, occ ? occ + kProbeRays : nullptr, c);
+      single(*bvh_, *scene_, r, m, hits, occ, c);
+      size_t occluded = 0;
+      if (any)
+        for (size_t i = 0; i < m; ++i) occluded += occ[i] != 0;
+      const Probe p = decide(c.nodes_visited - before, occluded, any);
+      const F rest = p.streams ? stream : p.lane_order ? any_lanes_ : single;
+      rest(*bvh_, *scene_, r + m, n - m, hits ? hits + m : nullptr, occ ? occ + m : nullptr, c);
       return;
     }
     if (mode_ != StreamMode::tuned) {
@@ -279,7 +317,7 @@ class Accel {
       closest_packet_ = &brute_packet<Tris, Spheres, false>;
       any_packet_ = &brute_packet<Tris, Spheres, true>;
       closest_stream_ = closest_single_ = &brute_many<Tris, Spheres, false>;
-      any_stream_ = any_single_ = &brute_many<Tris, Spheres, true>;
+      any_stream_ = any_single_ = any_lanes_ = &brute_many<Tris, Spheres, true>;
       return;
     }
     closest_ = &closest_hit<Tris, Spheres, true>;
@@ -290,6 +328,7 @@ class Accel {
     any_stream_ = &trace_stream<Tris, Spheres, true, kStreamSlots>;
     closest_single_ = &trace_single<Tris, Spheres, false>;
     any_single_ = &trace_single<Tris, Spheres, true>;
+    any_lanes_ = &trace_single<Tris, Spheres, true, false>;
   }
 };
 

@@ -83,10 +83,12 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
 /// the nearest, which is taken out of that order. Cheaper than push_hit_children's full ordering
 /// and faster for any-hit queries (perf/README.md): the nearest subtree holds the likely occluder,
 /// and the order of the rest matters less than the work of sorting them.
-template <bool TrisOnly>
+template <bool TrisOnly, bool Nearest = true>
 PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                            int& sp) {
-  const int first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
+  int first;
+  if constexpr (Nearest) first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
+  else first = __builtin_ctz(mask);
   for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) {
     const int i = __builtin_ctz(m);
     PT_DEBUG_ASSERT(sp < kStackEntries);

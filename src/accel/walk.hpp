@@ -87,8 +87,9 @@ struct RayWalk {
 /// closest hit). Returns true when the walk is over: stack empty, or (Any) a hit found, hit set.
 /// PrefetchNext starts loading the node the walk goes on to: the stream kernel's next step for this
 /// ray comes after the other rays' steps; a single ray loads it at once (there the prefetch only
-/// costs instructions).
-template <bool Tris, bool Spheres, bool Any, bool PrefetchNext>
+/// costs instructions). Nearest = false: any-hit walks take the hit children in lane order
+/// (push_lane_order) instead of nearest first.
+template <bool Tris, bool Spheres, bool Any, bool PrefetchNext, bool Nearest = true>
 PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
                               uint64_t& tests, bool& hit) {
   constexpr bool kTrisOnly = Tris && !Spheres;
@@ -99,7 +100,7 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
     const uint32_t mask = intersect_node(n, w.br, w.ray->tmin, w.tmax, tn);
     if (mask) {
       if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
-      else if constexpr (Any) w.cur = push_nearest_first<kTrisOnly>(bvh, n, mask, tn, st.ref, w.sp);
+      else if constexpr (Any) w.cur = push_nearest_first<kTrisOnly, Nearest>(bvh, n, mask, tn, st.ref, w.sp);
       else w.cur = push_hit_children<kTrisOnly, !PrefetchNext>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
       if constexpr (PrefetchNext) prefetch_child<kTrisOnly>(bvh, w.cur);
       return false;
@@ -122,7 +123,7 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
 }
 
 /// One ray's whole walk: the closest hit (Any = false) or whether any hit lies in [tmin, tmax].
-template <bool Tris, bool Spheres, bool Any, bool Stats>
+template <bool Tris, bool Spheres, bool Any, bool Stats, bool Nearest = true>
 PT_FORCEINLINE Hit walk_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c, bool& hit) {
   hit = false;
   if (bvh.root == kEmptyChild) return Hit{};
@@ -133,7 +134,7 @@ PT_FORCEINLINE Hit walk_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray,
   RayWalk w(ray, bvh.root);
   TraversalStack st;
   uint64_t nodes = 0, tests = 0;
-  while (!walk_step<Tris, Spheres, Any, false>(bvh, scene, w, st, nodes, tests, hit)) {
+  while (!walk_step<Tris, Spheres, Any, false, Nearest>(bvh, scene, w, st, nodes, tests, hit)) {
   }
   if constexpr (Stats) {
     c.nodes_visited += nodes;
@@ -159,13 +160,13 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
 }
 
 /// n rays one at a time (the incoherent-ray kernel of trees that streams do not pay for), with
-/// trace_stream's signature so that Accel picks either by one pointer.
-template <bool Tris, bool Spheres, bool Any>
+/// trace_stream's signature so that Accel picks either by one pointer. Nearest: as walk_step's.
+template <bool Tris, bool Spheres, bool Any, bool Nearest = true>
 void trace_single(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
                   TraceCounters& c) {
   for (size_t i = 0; i < n; ++i) {
     bool hit;
-    const Hit h = walk_ray<Tris, Spheres, Any, true>(bvh, scene, rays[i], c, hit);
+    const Hit h = walk_ray<Tris, Spheres, Any, true, Nearest>(bvh, scene, rays[i], c, hit);
     if constexpr (Any) occluded[i] = hit;
     else hits[i] = h;
   }
