@@ -651,16 +651,23 @@ class Builder {
     for (int i = 0; i < nk; ++i)
       if (parallel[i]) refs[i] = append(out, std::move(subs[i]), refs[i]);
     Node4& node = out.nodes[node_index];
+    // Lanes hold the kids largest box first (ties: the kids' order): the order of the any-hit
+    // walks that take lane order (Accel's order probe), in which a large box is the likelier
+    // occluder. Walks that order by distance see it only in ties and in the pushes of four or more.
+    int kid_at[kNodeWidth];
+    for (int i = 0; i < kNodeWidth; ++i) kid_at[i] = i;
+    std::stable_sort(kid_at, kid_at + nk, [&](int a, int b) { return half_area(boxes[a]) > half_area(boxes[b]); });
     for (int i = 0; i < kNodeWidth; ++i) {
       const bool used = i < nk;
-      const Bounds3& b = boxes[i < nk ? i : 0];
+      const int k = used ? kid_at[i] : 0;
+      const Bounds3& b = boxes[k];
       node.bounds[0][i] = used ? b.lo.x : kInf;
       node.bounds[1][i] = used ? b.hi.x : -kInf;
       node.bounds[2][i] = used ? b.lo.y : kInf;
       node.bounds[3][i] = used ? b.hi.y : -kInf;
       node.bounds[4][i] = used ? b.lo.z : kInf;
       node.bounds[5][i] = used ? b.hi.z : -kInf;
-      node.child[i] = used ? refs[i] : kEmptyChild;
+      node.child[i] = used ? refs[k] : kEmptyChild;
     }
     return ref::make_node(node_index);
   }
