@@ -116,7 +116,8 @@ class Accel {
   /// Node counts, not timings: the same rays take the same kernel on every run.
   ///
   /// An any-hit call's probe (kAnyProbeRays, nearest child first) also picks the order of the
-  /// rest: when at most half of its rays are occluded, lane order (push_lane_order). Nearest first
+  /// rest: when at most half of its rays are occluded, lane order (push_nearest_first's Nearest =
+  /// false). Nearest first
   /// saves work only on rays that end at an occluder; an unoccluded ray visits every node its
   /// segment overlaps in any order, and there the horizontal minimum only lengthens each node's
   /// dependent chain. On the RAYS.md shadow sets, lane order against nearest first, one thread
@@ -182,12 +183,12 @@ class Accel {
       case Rule::single: return false;
       case Rule::probe: break;
     }
-    return probe(r, n, any).streams;
+    return probe(r, any).streams;
   }
   /// Whether the rule takes lane order for an any-hit call of these n rays (past its probe).
   bool rule_picks_lane_order(const Ray* r, size_t n) const {
     if (rule_for(r, n, true) != Rule::probe) return false;
-    const Probe p = probe(r, n, true);
+    const Probe p = probe(r, true);
     return !p.streams && p.lane_order;
   }
   /// Starts the tuners' measurement afresh.
@@ -255,8 +256,9 @@ class Accel {
     const size_t m = probe_rays(any);
     return Probe{nodes >= kDeepWalk(any) * m, any && 2 * occluded <= m};
   }
-  /// Traces a call's probe rays (the first probe_rays(any), n more than that) one at a time and decides.
-  Probe probe(const Ray* r, size_t n, bool any) const {
+  /// Traces a call's probe rays (its first probe_rays(any); rule_for has checked that the call has
+  /// more) one at a time and decides.
+  Probe probe(const Ray* r, bool any) const {
     TraceCounters c;
     if (any) {
       uint8_t o[kAnyProbeRays];

@@ -82,7 +82,9 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
 /// Pushes the children whose boxes the ray overlaps (mask, two or more) in lane order and returns
 /// the nearest, which is taken out of that order. Cheaper than push_hit_children's full ordering
 /// and faster for any-hit queries (perf/README.md): the nearest subtree holds the likely occluder,
-/// and the order of the rest matters less than the work of sorting them.
+/// and the order of the rest matters less than the work of sorting them. Nearest = false returns
+/// the first in lane order instead: no horizontal minimum on the walk's dependent chain, for
+/// calls of rays that mostly pass unoccluded (Accel's order probe).
 template <bool TrisOnly, bool Nearest = true>
 PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                            int& sp) {

@@ -87,8 +87,8 @@ struct RayWalk {
 /// closest hit). Returns true when the walk is over: stack empty, or (Any) a hit found, hit set.
 /// PrefetchNext starts loading the node the walk goes on to: the stream kernel's next step for this
 /// ray comes after the other rays' steps; a single ray loads it at once (there the prefetch only
-/// costs instructions). Nearest = false: any-hit walks take the hit children in lane order
-/// (push_lane_order) instead of nearest first.
+/// costs instructions). Nearest = false: any-hit walks take the hit children in lane order instead
+/// of nearest first (push_nearest_first).
 template <bool Tris, bool Spheres, bool Any, bool PrefetchNext, bool Nearest = true>
 PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
                               uint64_t& tests, bool& hit) {
