@@ -212,11 +212,9 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       // The tuner's label after the run: "tuned: loop" or "tuned: streams" (the kind it chose).
       const std::string tuned_name = primary ? "packets" : tuned_kernel.substr(tuned_kernel.find(' ') + 1);
       // The rule's choice for the set's first range of 1024 rays (the RAYS.md sets are uniform).
-      const size_t first = std::min<size_t>(1024, n);
-      const char* kernel = primary                                                             ? "packets"
-                           : accel.rule_picks_streams(set.rays.data(), first, set.occ)         ? "streams"
-                           : set.occ && accel.rule_picks_lane_order(set.rays.data(), first) ? "lanes"
-                                                                                              : "loop";
+      static constexpr const char* kKernelNames[] = {"loop", "lanes", "streams"};  // Accel::Kernel's order
+      const char* kernel =
+          primary ? "packets" : kKernelNames[int(accel.rule_kernel(set.rays.data(), std::min<size_t>(1024, n), set.occ))];
       std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads,
                   emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e,
                   kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,

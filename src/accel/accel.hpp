@@ -175,22 +175,24 @@ class Accel {
     const float ext = e.x + e.y + e.z;
     return ext > 0.f ? sum / (float(m - 1) * ext) : 0.f;
   }
-  /// Whether the rule picks streams for a call of these n closest-hit (any = false) or any-hit rays
+  /// The kernels the rule runs a call's rays on: one at a time (loop), one at a time with any-hit
+  /// children in lane order (lanes), or streams.
+  enum class Kernel { loop, lanes, streams };
+  /// The kernel the rule picks for a call of these n closest-hit (any = false) or any-hit rays
   /// (after its probe, for the calls that make one: the rays past the first probe_rays(any)).
-  bool rule_picks_streams(const Ray* r, size_t n, bool any = false) const {
+  Kernel rule_kernel(const Ray* r, size_t n, bool any) const {
     switch (rule_for(r, n, any)) {
-      case Rule::streams: return true;
-      case Rule::single: return false;
+      case Rule::streams: return Kernel::streams;
+      case Rule::single: return Kernel::loop;
       case Rule::probe: break;
     }
-    return probe(r, any).streams;
+    Hit h[kProbeRays];
+    uint8_t o[kAnyProbeRays];
+    TraceCounters c;
+    return probe(any, r, h, o, c);
   }
-  /// Whether the rule takes lane order for an any-hit call of these n rays (past its probe).
-  bool rule_picks_lane_order(const Ray* r, size_t n) const {
-    if (rule_for(r, n, true) != Rule::probe) return false;
-    const Probe p = probe(r, true);
-    return !p.streams && p.lane_order;
-  }
+  bool rule_picks_streams(const Ray* r, size_t n, bool any = false) const { return rule_kernel(r, n, any) == Kernel::streams; }
+  bool rule_picks_lane_order(const Ray* r, size_t n) const { return rule_kernel(r, n, true) == Kernel::lanes; }
   /// Starts the tuners' measurement afresh.
   void retune() const {
     closest_tuner_.retune();
@@ -245,31 +247,19 @@ class Accel {
     if (!rule_probe_ || origin_spread(r, n) < kIncoherentSpread) return Rule::single;
     return n > probe_rays(any) ? Rule::probe : Rule::single;
   }
-  /// What a call's probe decides: streams (its walks go deep), and for any-hit calls lane order
-  /// (at most half of its rays occluded).
-  struct Probe {
-    bool streams = false, lane_order = false;
-  };
-  /// The probe's decisions from its walks: probe_rays(any) rays that visited `nodes` nodes in all,
-  /// `occluded` of them occluded (any hit).
-  static Probe decide(uint64_t nodes, size_t occluded, bool any) {
-    const size_t m = probe_rays(any);
-    return Probe{nodes >= kDeepWalk(any) * m, any && 2 * occluded <= m};
-  }
   /// Traces a call's probe rays (its first probe_rays(any); rule_for has checked that the call has
-  /// more) one at a time and decides.
-  Probe probe(const Ray* r, bool any) const {
-    TraceCounters c;
-    if (any) {
-      uint8_t o[kAnyProbeRays];
-      any_single_(*bvh_, *scene_, r, kAnyProbeRays, nullptr, o, c);
-      size_t occ = 0;
-      for (uint8_t v : o) occ += v != 0;
-      return decide(c.nodes_visited, occ, true);
-    }
-    Hit h[kProbeRays];
-    closest_single_(*bvh_, *scene_, r, kProbeRays, h, nullptr, c);
-    return decide(c.nodes_visited, 0, false);
+  /// more) one at a time into hits (closest hit) or occ (any hit), counting into c, and picks the
+  /// kernel for the rest: streams where the walks go deep (kDeepWalk(any) nodes per ray), else for
+  /// any-hit calls lane order where at most half of the rays were occluded.
+  Kernel probe(bool any, const Ray* r, Hit* hits, uint8_t* occ, TraceCounters& c) const {
+    const size_t m = probe_rays(any);
+    const uint64_t before = c.nodes_visited;
+    (any ? any_single_ : closest_single_)(*bvh_, *scene_, r, m, any ? nullptr : hits, any ? occ : nullptr, c);
+    if (c.nodes_visited - before >= kDeepWalk(any) * m) return Kernel::streams;
+    if (!any) return Kernel::loop;
+    size_t occluded = 0;
+    for (size_t i = 0; i < m; ++i) occluded += occ[i] != 0;
+    return 2 * occluded <= m ? Kernel::lanes : Kernel::loop;
   }
   KernelTuner closest_tuner_, any_tuner_;
   Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
@@ -290,13 +280,8 @@ class Accel {
       }
       // The probe's rays are the call's first: their answers and work count as the call's.
       const size_t m = probe_rays(any);
-      const uint64_t before = c.nodes_visited;
-      single(*bvh_, *scene_, r, m, hits, occ, c);
-      size_t occluded = 0;
-      if (any)
-        for (size_t i = 0; i < m; ++i) occluded += occ[i] != 0;
-      const Probe p = decide(c.nodes_visited - before, occluded, any);
-      const F rest = p.streams ? stream : p.lane_order ? any_lanes_ : single;
+      const Kernel k = probe(any, r, hits, occ, c);
+      const F rest = k == Kernel::streams ? stream : k == Kernel::lanes ? any_lanes_ : single;
       rest(*bvh_, *scene_, r + m, n - m, hits ? hits + m : nullptr, occ ? occ + m : nullptr, c);
       return;
     }
