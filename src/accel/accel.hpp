@@ -117,10 +117,9 @@ class Accel {
   ///
   /// An any-hit call's probe (kAnyProbeRays, nearest child first) also picks the order of the
   /// rest: when at most half of its rays are occluded, lane order (push_nearest_first's Nearest =
-  /// false). Nearest first
-  /// saves work only on rays that end at an occluder; an unoccluded ray visits every node its
-  /// segment overlaps in any order, and there the horizontal minimum only lengthens each node's
-  /// dependent chain. On the RAYS.md shadow sets, lane order against nearest first, one thread
+  /// false). Nearest first saves work only on rays that end at an occluder; an unoccluded ray
+  /// visits every node its segment overlaps in any order, and there the horizontal minimum only
+  /// lengthens each node's dependent chain. On the RAYS.md shadow sets, lane order against nearest first, one thread
   /// (trace_rays): building (40% occluded) 1.08x, CBbunny (79%) 0.69x, bunny (96%) 0.77x.
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
   static constexpr size_t kProbeRays = 16, kAnyProbeRays = 32;
