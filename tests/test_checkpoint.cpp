@@ -1,6 +1,7 @@
 // --checkpoint / --resume end to end: a render killed (SIGKILL) at random moments and resumed ends
 // with the bytes of an uninterrupted one, in every mode; SIGTERM writes a checkpoint and an image
 // and exits non-zero; corrupted, cut and mismatched checkpoints are refused and overwrite nothing.
+#include "render/checkpoint.hpp"
 #include "test_util.hpp"
 
 #include <doctest/doctest.h>
@@ -113,11 +114,34 @@ TEST_CASE("checkpoint: corrupted, cut, foreign and mismatched checkpoints are re
   refused(dir + "/cut.bin", common, "corrupted or cut short");
   test::write_text(dir + "/foreign.bin", "not a checkpoint at all, just text");
   refused(dir + "/foreign.bin", common, "not a pathtracer checkpoint");
-  refused(ck, "--quiet -t 2 -r 32 24 -s 32 -m 2 " + kScene, "another scene or other settings");
-  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -p 0 0 8 8 " + kScene, "another scene or other settings");
-  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -a 8 0.05 " + kScene, "another scene or other settings");
-  refused(ck, "--quiet -t 2 -r 40 24 -s 16 -m 2 " + kScene, "another scene or other settings");
-  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 " + test::shared_scene("sky/CBspheres_lambertian.dae"), "another scene or other settings");
+  // Each difference is named, with both values.
+  refused(ck, "--quiet -t 2 -r 32 24 -s 32 -m 2 " + kScene, "-s: checkpoint 16, this command 32");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -p 0 0 8 8 " + kScene, "-p: checkpoint whole image, this command 0 0 8 8");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -a 8 0.05 " + kScene, "-a: checkpoint off, this command 8 0.05");
+  refused(ck, "--quiet -t 2 -r 40 24 -s 16 -m 2 " + kScene, "-r: checkpoint 32 24, this command 40 24");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 3 --seed 5 " + kScene, "-m: checkpoint 2, this command 3; --seed: checkpoint 0, this command 5");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -e " + test::shared_path("envmaps/courtyard.exr") + " " + kScene,
+          "-e: checkpoint none, this command");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 " + test::shared_scene("sky/CBspheres_lambertian.dae"), "the scene file's bytes differ");
+  // The same path with other bytes (an edited scene).
+  const std::string edited = dir + "/edited.dae";
+  test::write_text(edited, test::read_text(kScene));
+  const std::string ck2 = dir + "/ck2.bin";
+  REQUIRE(test::run_cli(common.substr(0, common.size() - kScene.size()) + edited + " --checkpoint " + ck2 + " -f " + dir + "/b.png").exit_code == 0);
+  test::write_text(edited, test::read_text(kScene) + "<!-- edited -->\n");
+  refused(ck2, "--quiet -t 2 -r 32 24 -s 16 -m 2 " + edited, "the scene file " + edited + " has other bytes");
+  // Another build: the key's build id differs (a checkpoint of this one, its id changed).
+  RenderState st = RenderState::parse(good, ck);
+  st.key.build = "0123456789ab GNU 11.0 Release";
+  test::write_text(dir + "/other_build.bin", st.serialize());
+  refused(dir + "/other_build.bin", common, "another build: checkpoint '0123456789ab GNU 11.0 Release', this command '");
+  // An older format.
+  std::string old = good;
+  old[7] = '1';
+  test::write_text(dir + "/old.bin", old);
+  refused(dir + "/old.bin", common, "format PTCKPT01, written by another build");
+  test::write_text(dir + "/empty.bin", "");
+  refused(dir + "/empty.bin", common, "the checkpoint file is empty");
   CHECK(test::read_text(ck) == good);
   refused(dir + "/none.bin", common, "none.bin");
 }

@@ -82,7 +82,10 @@ TEST_CASE("bad input: unreadable file (a folder)") {
 
 TEST_CASE("bad input: not XML") {
   Case c;
-  expect_failure(c, c.run(c.write("junk.dae", "\x01\x02 this is <<< not xml")), {"junk.dae:1", "not valid XML"});
+  expect_failure(c, c.run(c.write("junk.dae", "\x01\x02 this is <<< not xml")), {"junk.dae", "holds text, not COLLADA"});
+  // XML that breaks off: the line named is one the file has.
+  Case cut;
+  expect_failure(cut, cut.run(cut.write("cut.dae", "<?xml version=\"1.0\"?>\n<COLLADA>\n  <asset>\n")), {"cut.dae:3:", "not valid XML"});
 }
 
 TEST_CASE("bad input: XML with no scene") {
@@ -198,7 +201,7 @@ TEST_CASE("--config reads the same options from a TOML file; the command line wi
   const std::string bad = c.write("bad.toml", "s = many\n");
   Case c2;
   expect_failure(c2, test::run_cli("--config " + bad + " -f " + c2.out + " " + test::source_path("scenes/cornell_spheres.dae")),
-                 {"spp", "expected an integer, got 'many'"});
+                 {"bad.toml:1", "s: expected an integer, got 'many'"});
   Case c3;
   expect_failure(c3, test::run_cli("--config " + c3.dir + "/none.toml -f " + c3.out + " " + test::source_path("scenes/cornell_spheres.dae")),
                  {"none.toml"});
@@ -285,7 +288,7 @@ TEST_CASE("-e lights an unlit scene; the warning goes; a missing or malformed ma
   CHECK(test::file_exists(c.out));
   Case missing;
   expect_failure(missing, missing.run("-e " + missing.dir + "/none.exr " + test::shared_scene("sky/bunny_unlit.dae")),
-                 {"none.exr", "cannot read as OpenEXR"});
+                 {"none.exr", "cannot open"});
   Case garbage;
   const std::string bad = garbage.write("bad.exr", "this is not an EXR file");
   expect_failure(garbage, garbage.run("-e " + bad + " " + test::shared_scene("sky/bunny_unlit.dae")), {"bad.exr"});

@@ -1,12 +1,17 @@
 #include "app/cli.hpp"
 
+#include "app/config_file.hpp"
 #include "core/error.hpp"
 
 #include <CLI/CLI.hpp>
 
 #include <cerrno>
 #include <cmath>
+#include <cstring>
+#include <fstream>
+#include <initializer_list>
 #include <limits>
+#include <sstream>
 #include <thread>
 #include <unistd.h>
 
@@ -124,6 +129,7 @@ struct Raw {
               mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file",
               microfacet = "visible", env_sampling = "importance", exr_pixel = "float", accel = "sah";
   bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
+  std::string config;
 };
 
 /// Declares every option on app, bound to raw and to the settings' strings.
@@ -139,7 +145,7 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("-t", r.threads, "render threads (default: all hardware threads)")->check(integer_in(1, 4096))->group(course);
   app.add_option("-m", r.max_depth, "maximum ray depth (default 1)")->check(integer_in(0, 1 << 20))->group(course);
   app.add_option("-o", r.accumulate, "1: accumulate every bounce up to -m (default); 0: only the m-th bounce")
-      ->check(integer_in(0, 1 << 30))->group(course);
+      ->check(integer_in(0, 1))->group(course);
   app.add_option("-e", s.env_map, "environment light: a latitude-longitude map, OpenEXR (.exr) or Radiance (.hdr)")
       ->type_name("PATH")->group(course);
   app.add_option("-b", r.lens_radius, "lens radius (default 0: pinhole)")->check(real_in(0, 1e30))->group(course);
@@ -238,11 +244,179 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
       ->check(real_in(1e-12, 1e9))->type_name("E")->group(lng);
   app.add_flag("--quiet", r.quiet, "no log lines and no progress")->group(lng);
   app.add_flag("--no-progress", r.no_progress, "log lines but no progress bar")->group(lng);
-  app.set_config("--config", "", "read options from a TOML file (key = value, long names or the course's letters: "
-                                 "spp = 64, r = [480, 360]); the command line wins")
-      ->type_name("FILE")->group(lng);
+  app.add_option("--config", r.config, "read options from a TOML file (key = value, long names or the course's letters: "
+                                       "spp = 64, r = [480, 360]); the command line wins")
+      ->type_name("FILE")->configurable(false)->group(lng);
 
   app.add_option("scene", s.scene_file, "the scene: COLLADA (.dae) or OBJ (.obj)")->type_name("SCENE");
+}
+
+/// A number such as -1 or -2.5e3 is a value, not an option.
+bool is_number(const std::string& t) {
+  if (t.empty()) return false;
+  char* end = nullptr;
+  std::strtod(t.c_str(), &end);
+  return end != t.c_str() && *end == 0;
+}
+bool looks_like_option(const std::string& t) { return t.size() > 1 && t[0] == '-' && !is_number(t); }
+
+/// Optimal string alignment distance (Damerau-Levenshtein with adjacent transpositions).
+size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::vector<size_t>> d(a.size() + 1, std::vector<size_t>(b.size() + 1, 0));
+  for (size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (size_t i = 1; i <= a.size(); ++i)
+    for (size_t j = 1; j <= b.size(); ++j) {
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] != b[j - 1])});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  return d[a.size()][b.size()];
+}
+
+/// " (did you mean --sampler?)" for the option nearest to `typed` (names without dashes), or "".
+std::string suggestion(const CLI::App& app, std::string typed, const char* dashes_long, const char* dashes_short) {
+  while (!typed.empty() && typed[0] == '-') typed.erase(0, 1);
+  typed = typed.substr(0, typed.find('='));
+  std::string best;
+  size_t best_d = std::string::npos;
+  for (const CLI::Option* o : app.get_options()) {
+    for (const std::string& n : o->get_lnames()) {
+      const size_t d = edit_distance(typed, n);
+      if (d < best_d) best_d = d, best = dashes_long + n;
+    }
+    for (const std::string& n : o->get_snames()) {
+      const size_t d = edit_distance(typed, n);
+      if (d < best_d) best_d = d, best = dashes_short + n;
+    }
+  }
+  // Near enough to be a slip: at most a third of the word (and 2 edits) away.
+  if (best.empty() || best_d > std::max<size_t>(1, std::min<size_t>(2, typed.size() / 3))) return "";
+  return "; did you mean " + best + "?";
+}
+
+const CLI::Option* find_option(const CLI::App& app, const std::string& name) {
+  for (const CLI::Option* o : app.get_options())
+    if (o->check_name(name)) return o;
+  return nullptr;
+}
+
+/// How the options were typed: CLI11 names an option by its long name ("--spp"); a message says
+/// the flag the user typed ("-s").
+using TypedNames = std::vector<std::pair<const CLI::Option*, std::string>>;
+
+/// Checks the words before CLI11 sees them: every option exists (else the nearest is suggested),
+/// has all its values ("-r 320" is short of H), and at most one scene file is given. `where` is
+/// prefixed to messages ("render.toml:3: ").
+void scan_args(const CLI::App& app, const std::vector<std::string>& args, TypedNames& typed, const std::string& where) {
+  std::vector<std::string> positional;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& t = args[i];
+    if (t == "--") {
+      positional.insert(positional.end(), args.begin() + long(i) + 1, args.end());
+      break;
+    }
+    if (!looks_like_option(t)) {
+      positional.push_back(t);
+      continue;
+    }
+    const bool lng = t.compare(0, 2, "--") == 0;
+    const std::string name = lng ? t.substr(0, t.find('=')) : t.substr(0, 2);
+    const CLI::Option* o = find_option(app, name);
+    if (!o || o->get_name(true, false) == "scene")
+      throw InputError(where + "unknown option '" + t + "'" + suggestion(app, t, "--", "-") + " (see --help)");
+    typed.emplace_back(o, name);
+    const size_t want = size_t(std::max(0, o->get_items_expected_max()));
+    size_t got = 0;
+    if (lng && t.find('=') != std::string::npos) got = 1;
+    else if (!lng && t.size() > 2) {
+      if (want == 0) throw InputError(where + "unknown option '" + t + "'" + suggestion(app, t, "--", "-") + " (see --help)");
+      got = 1;  // -s4
+    }
+    if (want == 0) continue;
+    std::string seen;
+    while (got < want && i + 1 < args.size() && !looks_like_option(args[i + 1]) && args[i + 1] != "--") {
+      seen += (seen.empty() ? "'" : ", '") + args[++i] + "'";
+      ++got;
+    }
+    if (got < want) {
+      const std::string type = o->get_type_name().empty() ? "" : " (" + o->get_type_name() + ")";
+      throw InputError(where + name + ": expected " + std::to_string(want) + (want == 1 ? " value" : " values") + type + ", got " +
+                       (got == 0 ? std::string("none") : std::to_string(got) + ": " + seen) + " (see --help)");
+    }
+  }
+  if (positional.size() > 1) {
+    std::string list;
+    for (const std::string& p : positional) list += (list.empty() ? "'" : ", '") + p + "'";
+    throw InputError(where + "one scene file is rendered at a time, got " + std::to_string(positional.size()) + ": " + list +
+                     " (is a flag's value missing, or one too many?)");
+  }
+}
+
+/// CLI11's message with the option's name as the user typed it.
+std::string as_typed(std::string msg, const TypedNames& typed) {
+  for (auto it = typed.rbegin(); it != typed.rend(); ++it) {
+    const std::string canon = it->first->get_name();
+    if (msg.compare(0, canon.size() + 1, canon + ":") == 0) return it->second + msg.substr(canon.size());
+  }
+  return msg;
+}
+
+/// The arguments a --config file stands for, each line checked alone so that an error names it.
+std::vector<std::string> config_args(const std::string& path) {
+  require_regular_file(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open config file: ") + std::strerror(errno));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  std::vector<std::string> out;
+  for (const ConfigEntry& e : parse_config(ss.str(), path)) {
+    const std::string where = path + ":" + std::to_string(e.line) + ": ";
+    const std::string flag = (e.key.size() == 1 ? "-" : "--") + e.key;
+    CLI::App app("pathtracer", "pathtracer");
+    Raw r;
+    RenderSettings s;
+    declare(app, r, s);
+    const CLI::Option* o = find_option(app, flag);
+    if (!o || e.key == "config" || e.key == "scene")
+      throw InputError(where + "unknown key '" + e.key + "'" + (e.key == "scene" ? " (the scene is given on the command line)" : suggestion(app, e.key, "", "")));
+    std::vector<std::string> line;
+    if (o->get_items_expected_max() == 0) {
+      if (!e.is_bool) throw InputError(where + e.key + " is a switch: true or false, got '" + e.values[0] + "'");
+      if (e.values[0] == "true") line.push_back(flag);
+    } else {
+      line.push_back(flag);
+      line.insert(line.end(), e.values.begin(), e.values.end());
+    }
+    TypedNames typed;
+    scan_args(app, line, typed, where);
+    std::vector<std::string> rev(line.rbegin(), line.rend());
+    try {
+      app.parse(rev);
+    } catch (const CLI::ParseError& err) {
+      throw InputError(where + as_typed(err.what(), {{o, e.key}}));
+    }
+    out.insert(out.end(), line.begin(), line.end());
+  }
+  return out;
+}
+
+/// The path's extension, lower case, without the dot ("" when it has none).
+std::string extension_of(const std::string& path) {
+  const size_t slash = path.find_last_of('/'), dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string e = path.substr(dot + 1);
+  for (char& c : e) c = char(std::tolower(static_cast<unsigned char>(c)));
+  return e;
+}
+
+/// Refuses a path whose extension is none of `exts`; `formats` lists them for the message.
+void require_extension(const char* flag, const std::string& path, std::initializer_list<const char*> exts, const char* formats) {
+  if (path.empty()) return;
+  const std::string e = extension_of(path);
+  for (const char* x : exts)
+    if (e == x) return;
+  throw InputError(std::string(flag) + " " + path + ": " + (e.empty() ? "the name has no extension" : "'." + e + "' names no such format") +
+                   "; " + formats);
 }
 
 std::string join_config(const std::string& toml) {
@@ -276,18 +450,26 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   Raw r;
   CLI::App app("pathtracer", "pathtracer");
   declare(app, r, s);
-  std::vector<std::string> rev(args.rbegin(), args.rend());  // CLI11 takes its arguments back to front
-  try {
-    app.parse(rev);
-  } catch (const CLI::ParseError& e) {
-    if (r.help) {
+  for (const std::string& a : args)
+    if (a == "-h" || a == "--help") {
       res.help = true;
       return res;
     }
-    std::string what = e.what();
-    if (e.get_name() == "ExtrasError" && !s.scene_file.empty())
-      what = "more than one scene file given, or an unknown option: " + what;
-    throw InputError(what + " (see --help)");
+  TypedNames typed;
+  scan_args(app, args, typed, "");
+  // --config FILE: its options go first, so that the command line's (the last of a repeated flag
+  // wins) override them.
+  std::vector<std::string> all;
+  for (size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--config" && i + 1 < args.size()) all = config_args(args[i + 1]);
+    else if (args[i].compare(0, 9, "--config=") == 0) all = config_args(args[i].substr(9));
+  }
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<std::string> rev(all.rbegin(), all.rend());  // CLI11 takes its arguments back to front
+  try {
+    app.parse(rev);
+  } catch (const CLI::ParseError& e) {
+    throw InputError(as_typed(e.what(), typed) + " (see --help)");
   }
   res.help = r.help;
   if (res.help) return res;
@@ -378,6 +560,14 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   if (s.threads == 0) s.threads = int(std::max(1u, std::thread::hardware_concurrency()));
   if (s.adaptive && s.batch > s.spp) s.batch = s.spp;
   if (s.adaptive && s.allocate_error) throw InputError("-a and --allocate error are two ways of placing samples: choose one");
+  require_extension("-f", s.output, {"png", "jpg", "jpeg", "exr"}, "the image is written as PNG (.png), JPEG (.jpg, .jpeg) or OpenEXR (.exr)");
+  require_extension("--hdr", s.hdr_output, {"pfm", "exr"}, "linear radiance is written as PFM (.pfm) or OpenEXR (.exr)");
+  require_extension("-e", s.env_map, {"exr", "hdr"}, "environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
+  // Legal, but one of the two does nothing: said, not refused.
+  if (s.hemisphere && given("--mis") && s.mis)
+    warn("-H samples the hemisphere uniformly and takes no light samples, so --mis on has nothing to combine; it is ignored");
+  if (given("--checkpoint-every") && s.checkpoint.empty()) warn("--checkpoint-every does nothing without --checkpoint FILE");
+  if (given("--env-sampling") && s.env_map.empty()) warn("--env-sampling does nothing without -e MAP");
   res.effective = join_config(app.config_to_str(false, false));
   return res;
 }

@@ -6,6 +6,7 @@
 
 #include <climits>
 #include <cstdlib>
+#include <string>
 
 namespace pt {
 
@@ -91,6 +92,27 @@ std::vector<double> MpiCluster::gather(double v) {
   std::vector<double> all(size_t(size_), 0.0);
   MPI_Gather(&v, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, 0, MPI_COMM_WORLD);
   return all;
+}
+
+std::vector<std::string> MpiCluster::gather(const std::string& v) {
+  const int n = int(v.size());
+  std::vector<int> sizes(size_t(size_), 0), at(size_t(size_), 0);
+  MPI_Gather(&n, 1, MPI_INT, sizes.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+  std::string all;
+  if (rank_ == 0) {
+    int total = 0;
+    for (int r = 0; r < size_; ++r) {
+      at[size_t(r)] = total;
+      total += sizes[size_t(r)];
+    }
+    all.resize(size_t(total));
+  }
+  MPI_Gatherv(v.data(), n, MPI_CHAR, all.data(), sizes.data(), at.data(), MPI_CHAR, 0, MPI_COMM_WORLD);
+  bytes_ += v.size();
+  std::vector<std::string> out;
+  if (rank_ == 0)
+    for (int r = 0; r < size_; ++r) out.push_back(all.substr(size_t(at[size_t(r)]), size_t(sizes[size_t(r)])));
+  return out;
 }
 
 void MpiCluster::abort(int code) {

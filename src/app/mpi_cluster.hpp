@@ -25,6 +25,7 @@ class MpiCluster final : public Cluster {
   void max(std::vector<uint8_t>& v) override;
   void broadcast(std::vector<uint64_t>& v) override;
   std::vector<double> gather(double v) override;
+  std::vector<std::string> gather(const std::string& v) override;
   uint64_t bytes_exchanged() const override { return bytes_; }
   /// Ends every rank of the job with this exit code.
   [[noreturn]] void abort(int code);

@@ -17,7 +17,9 @@ void log_line(const char* fmt, ...) {
   std::vfprintf(stdout, fmt, ap);
   va_end(ap);
   std::fputc('\n', stdout);
-  std::fflush(stdout);
+  // A reader that went away (`| head -1`: EPIPE, SIGPIPE being ignored) ends the log, not the
+  // render: the image is still written and the exit status is the render's.
+  if (std::fflush(stdout) != 0 || std::ferror(stdout)) g_quiet = true;
 }
 
 }  // namespace pt

@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace pt {
@@ -41,6 +42,12 @@ void write_file_atomic(const std::string& path, const std::string& bytes, const 
 
 void check_output_writable(const std::string& path) {
   if (path.empty()) throw InputError("empty output path");
+  // The output replaces what is there by a rename: a folder cannot be replaced, and a device or
+  // pipe (/dev/null) must not be.
+  struct stat st;
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+    throw InputError(FileLoc{path, 0, ""}, std::string("cannot write output: ") +
+                                               (S_ISDIR(st.st_mode) ? "it is a folder" : "it exists and is not a regular file"));
   const std::string tmp = temp_name(path);
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) fail(path, "output", errno);

@@ -1,6 +1,7 @@
 #include "io/exr.hpp"
 
 #include "core/error.hpp"
+#include "core/file_kind.hpp"
 #include "io/atomic_file.hpp"
 
 #include <OpenEXR/ImfChannelList.h>
@@ -15,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 
@@ -49,19 +51,41 @@ std::string lower_extension(const std::string& path) {
   return e;
 }
 
-/// Refuses non-finite texels, naming the first; negative values (lossy compression rings around a
-/// bright sun by a few 1e-6 below zero) become 0.
-void check_texels(RgbImage& img, const std::string& path) {
-  for (int y = 0; y < img.height; ++y)
-    for (int x = 0; x < img.width; ++x) {
-      Vec3& v = img.at(x, y);
-      for (int c = 0; c < 3; ++c) {
-        if (!std::isfinite(v[c]))
-          throw InputError(path + ": pixel (" + std::to_string(x) + ", " + std::to_string(y) + ") channel " + "RGB"[c] +
-                           " is " + std::to_string(v[c]) + ": radiance must be finite");
-        v[c] = std::fmax(v[c], 0.f);
-      }
+/// A negative texel is a lossy codec's ringing (DWA's 8x8 blocks ring a few 1e-3 below zero next
+/// to a bright sun) when it is within this fraction of the brightest value of any channel within
+/// kRingReach pixels; the shipped maps' worst is 0.0102 (perf/README.md). It becomes 0. Any other
+/// negative is refused.
+constexpr float kRingFraction = 0.05f;
+constexpr int kRingReach = 8;
+
+float brightest_near(const RgbImage& img, int x, int y) {
+  float m = 0.f;
+  for (int yy = std::max(0, y - kRingReach); yy <= std::min(img.height - 1, y + kRingReach); ++yy)
+    for (int dx = -kRingReach; dx <= kRingReach; ++dx) {
+      const Vec3& v = img.at(((x + dx) % img.width + img.width) % img.width, yy);
+      m = std::fmax(m, std::fmax(v.x, std::fmax(v.y, v.z)));
     }
+  return m;
+}
+
+/// Refuses non-finite texels and negative ones that are not ringing, naming the first.
+void check_texels(RgbImage& img, const std::string& path) {
+  auto where = [&](int x, int y, int c) { return path + ": pixel (" + std::to_string(x) + ", " + std::to_string(y) + ") channel " + "RGB"[c]; };
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      for (int c = 0; c < 3; ++c) {
+        const float v = img.at(x, y)[c];
+        if (!std::isfinite(v)) throw InputError(where(x, y, c) + " is " + std::to_string(v) + ": radiance must be finite");
+        if (v < 0.f && -v > kRingFraction * brightest_near(img, x, y)) {
+          char b[32];
+          std::snprintf(b, sizeof b, "%g", double(v));
+          throw InputError(where(x, y, c) + " is " + b + ": radiance must not be negative (only a lossy codec's ringing, within " +
+                           std::to_string(int(kRingFraction * 100)) + "% of the brightest texel " + std::to_string(kRingReach) +
+                           " pixels around, is taken as 0)");
+        }
+      }
+  // Ringing becomes 0 once every texel is checked (each test above sees the file's values).
+  for (Vec3& v : img.px) v = glm::max(v, Vec3(0.f));
 }
 
 }  // namespace
@@ -139,8 +163,13 @@ void write_exr(const std::string& path, const RgbImage& img, ExrPixel pixel,
 
 RgbImage read_radiance_image(const std::string& path) {
   const std::string ext = lower_extension(path);
-  if (ext == "exr") return read_exr(path);
-  if (ext != "hdr") throw InputError(path + ": environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
+  if (ext != "exr" && ext != "hdr") throw InputError(path + ": environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
+  const std::string head = read_head(path, 16);
+  if (ext == "exr") {
+    require_kind(path, head, "an OpenEXR image", "an OpenEXR image");
+    return read_exr(path);
+  }
+  require_kind(path, head, "a Radiance HDR image", "a Radiance HDR image");
   int w = 0, h = 0, n = 0;
   float* data = stbi_loadf(path.c_str(), &w, &h, &n, 3);
   if (!data) throw InputError(path + ": cannot read as Radiance HDR: " + (stbi_failure_reason() ? stbi_failure_reason() : "unknown"));

@@ -1,6 +1,7 @@
 #include "io/image.hpp"
 
 #include "core/error.hpp"
+#include "core/file_kind.hpp"
 #include "io/atomic_file.hpp"
 
 #include <stb_image_write.h>
@@ -52,6 +53,7 @@ void write_pfm(const std::string& path, const RgbImage& img) {
 }
 
 RgbImage read_pfm(const std::string& path) {
+  require_kind(path, read_head(path, 16), "a PFM image", "a PFM image");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open PFM: ") + std::strerror(errno));
   std::string magic;

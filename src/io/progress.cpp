@@ -25,15 +25,15 @@ void Progress::update(size_t done, size_t total, uint64_t rays) {
     bar[30] = 0;
     std::fprintf(stderr, "\r[%s] %3d%%  elapsed %.1fs  ETA %.1fs  %.1f Mrays/s ", bar, int(frac * 100), elapsed, eta,
                  elapsed > 0 ? double(rays) / elapsed / 1e6 : 0.0);
-    std::fflush(stderr);
     drew_ = true;
+    if (std::fflush(stderr) != 0 || std::ferror(stderr)) enabled_ = false;  // nobody reads it any more
   } else {
     int decile = int(frac * 10);
     if (decile > last_decile_) {
       last_decile_ = decile;
       std::fprintf(stderr, "[PathTracer] progress %d%% (%.1fs, %.1f Mrays/s)\n", decile * 10, elapsed,
                    elapsed > 0 ? double(rays) / elapsed / 1e6 : 0.0);
-      std::fflush(stderr);
+      if (std::fflush(stderr) != 0 || std::ferror(stderr)) enabled_ = false;
     }
   }
 }

@@ -1,5 +1,6 @@
 #pragma once
 // Progress: a bar with elapsed time, ETA and rays/s on a terminal, a plain line per 10% otherwise.
+#include <atomic>
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
@@ -15,7 +16,8 @@ class Progress {
   void finish();
 
  private:
-  bool enabled_, terminal_;
+  std::atomic<bool> enabled_;  ///< off when told, and once stderr fails (its reader went away)
+  bool terminal_;
   std::mutex m_;
   std::chrono::steady_clock::time_point start_, last_;
   int last_decile_ = 0;

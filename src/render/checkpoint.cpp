@@ -1,7 +1,7 @@
 #include "render/checkpoint.hpp"
 
 #include "core/error.hpp"
-#include "render/error_metrics.hpp"
+#include "core/hash.hpp"
 
 #include <cstring>
 
@@ -10,12 +10,8 @@ namespace pt {
 namespace {
 
 constexpr uint64_t kAnyLength = ~uint64_t(0);
-constexpr char kMagic[8] = {'P', 'T', 'C', 'K', 'P', 'T', '0', '1'};
+constexpr char kMagic[8] = {'P', 'T', 'C', 'K', 'P', 'T', '0', '2'};
 
-uint64_t fnv1a(const char* p, size_t n, uint64_t h = 1469598103934665603ULL) {
-  for (size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(p[i])) * 1099511628211ULL;
-  return h;
-}
 
 class Writer {
  public:
@@ -69,7 +65,8 @@ class Reader {
 std::string RenderState::serialize() const {
   Writer w;
   w.out.append(kMagic, sizeof kMagic);
-  w.put(key);
+  const std::string k = key.serialize();
+  w.put(std::vector<char>(k.begin(), k.end()));
   w.put(int32_t(film.width));
   w.put(int32_t(film.height));
   w.put(uint8_t(film.moments));
@@ -96,8 +93,11 @@ std::string RenderState::serialize() const {
 }
 
 RenderState RenderState::parse(const std::string& bytes, const std::string& name) {
-  if (bytes.size() < sizeof kMagic + 8 || std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
-    throw InputError(name + ": not a pathtracer checkpoint (no PTCKPT01 header)");
+  if (bytes.size() < sizeof kMagic + 8 || std::memcmp(bytes.data(), kMagic, 6) != 0)
+    throw InputError(name + (bytes.empty() ? ": the checkpoint file is empty" : ": not a pathtracer checkpoint (no PTCKPT header)"));
+  if (std::memcmp(bytes.data(), kMagic, sizeof kMagic) != 0)
+    throw InputError(name + ": checkpoint of format " + bytes.substr(0, 8) + ", written by another build; this one reads " +
+                     std::string(kMagic, sizeof kMagic));
   uint64_t sum = 0;
   std::memcpy(&sum, bytes.data() + bytes.size() - 8, 8);
   if (fnv1a(bytes.data(), bytes.size() - 8) != sum)
@@ -107,7 +107,9 @@ RenderState RenderState::parse(const std::string& bytes, const std::string& name
   RenderState s;
   int32_t w = 0, h = 0;
   uint8_t moments = 0, rgb = 0, in_pass = 0;
-  r.get(s.key);
+  std::vector<char> key;
+  r.get(key, kAnyLength);
+  s.key = RenderKey::parse(std::string(key.begin(), key.end()), name);
   r.get(w);
   r.get(h);
   r.get(moments);
@@ -135,17 +137,6 @@ RenderState RenderState::parse(const std::string& bytes, const std::string& name
   r.get(s.round_to, np);
   r.get(s.done, np);
   return s;
-}
-
-uint64_t checkpoint_key(const std::string& scene_bytes, const RenderSettings& s) {
-  // The reference key covers the scene and the image-changing settings; -a's and the sampling
-  // choices it leaves out join here.
-  char more[256];
-  std::snprintf(more, sizeof more, "a%d:%d:%g alloc%d fr%d ms%d cell%d:%d:%d:%d:%d", int(s.adaptive), s.batch, double(s.tolerance),
-                int(s.allocate_error), int(s.filter), int(s.microfacet_sampling), int(s.has_cell), s.cell_x, s.cell_y, s.cell_w,
-                s.cell_h);
-  const std::string k = reference_cache_key(scene_bytes, s) + more + " cam:" + s.camera.settings_file;
-  return fnv1a(k.data(), k.size());
 }
 
 }  // namespace pt

@@ -1,11 +1,13 @@
 #pragma once
 // A render's completed work, as --checkpoint writes it and --resume reads it: the film's sums and
 // sample counts, the per-pixel sample ranges and flags, where the sample schedule stands, which
-// tiles of the pass in progress are done, the counters of the work done, and a key of the scene
-// and every setting that changes the image. The bytes end in a checksum; a file that is cut short,
-// corrupted, or of another scene or other settings is refused by name.
+// tiles of the pass in progress are done, the counters of the work done, and the render key (the
+// build, the input files' bytes and every setting that changes the image). The bytes end in a
+// checksum; a file that is cut short or corrupted is refused by name, and main names every
+// difference between its key and the command's.
 #include "core/counters.hpp"
 #include "render/film.hpp"
+#include "render/render_key.hpp"
 #include "render/settings.hpp"
 
 #include <cstdint>
@@ -15,7 +17,7 @@
 namespace pt {
 
 struct RenderState {
-  uint64_t key = 0;                 ///< checkpoint_key of the scene and settings
+  RenderKey key;                    ///< of the render the state belongs to
   uint32_t schedule_end = 0;        ///< samples (mean budget) covered by the passes begun
   bool in_pass = false;             ///< a pass was stopped part-way: pass_s0/s1 and tile_done hold
   uint32_t pass_s0 = 0, pass_s1 = 0;
@@ -31,8 +33,5 @@ struct RenderState {
   /// Throws InputError naming `name` when the bytes are not a whole, intact checkpoint.
   static RenderState parse(const std::string& bytes, const std::string& name);
 };
-
-/// Key of the scene's bytes (and every file it renders from) and the settings that change the image.
-uint64_t checkpoint_key(const std::string& scene_bytes, const RenderSettings& s);
 
 }  // namespace pt

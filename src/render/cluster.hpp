@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace pt {
@@ -31,6 +32,8 @@ class Cluster {
   virtual void broadcast(std::vector<uint64_t>& v) = 0;
   /// Collective: every rank's value, on rank 0 (index = rank); elsewhere unspecified.
   virtual std::vector<double> gather(double v) = 0;
+  /// Collective: every rank's bytes, on rank 0 (index = rank); elsewhere empty.
+  virtual std::vector<std::string> gather(const std::string& v) = 0;
   /// Bytes this rank has given to reductions and broadcasts so far.
   virtual uint64_t bytes_exchanged() const { return 0; }
 };
@@ -54,6 +57,7 @@ class LocalCluster final : public Cluster {
   void max(std::vector<uint8_t>&) override {}
   void broadcast(std::vector<uint64_t>&) override {}
   std::vector<double> gather(double v) override { return {v}; }
+  std::vector<std::string> gather(const std::string& v) override { return {v}; }
 
  private:
   size_t tiles_ = 0;

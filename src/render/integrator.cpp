@@ -445,6 +445,7 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
     control->checkpoint(st);
     last_checkpoint = std::chrono::steady_clock::now();
   };
+  bool checkpoint_current = false;  // the last checkpoint holds every pass done
   double per_sample = 0;
   bool stopped = false;
   while (true) {
@@ -467,6 +468,7 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
     }
     const auto tp = std::chrono::steady_clock::now();
     const bool complete = sweep(s0, s1, targets_set);
+    checkpoint_current = false;
     per_sample = seconds_since(tp) / double(std::max<uint32_t>(1, s1 - s0));
     if (!complete) {
       if (checkpointing) take_checkpoint(true, s0, s1);
@@ -477,6 +479,7 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
     if (cl.rank() == 0) due[0] = checkpointing && seconds_since(last_checkpoint) >= (control->checkpoint_every > 0 ? control->checkpoint_every : 60.0);
     cl.broadcast(due);
     if (due[0]) take_checkpoint(false, s0, s1);
+    checkpoint_current = due[0] != 0;
     if (!on_pass) {
       if (progress && progressive) progress(size_t(s1), size_t(spp), rays_so_far.load());
       continue;
@@ -495,6 +498,9 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
     if (!go[0]) break;
     if (settings_.adaptive && nd == done.size()) break;
   }
+  // A finished render's last checkpoint holds all of it: if the outputs cannot be written (a full
+  // disk), --resume of it writes them without rendering again.
+  if (checkpointing && !stopped && !checkpoint_current) take_checkpoint(false, s0, s1);
   if (control) control->stopped = stopped;
   mean_image(out.image);
   for (uint32_t k : film.n) out.stats.samples += k;

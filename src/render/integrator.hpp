@@ -56,11 +56,13 @@ struct RenderControl {
   Cluster* cluster = nullptr;               ///< null: this process alone
   const std::atomic<bool>* stop = nullptr;  ///< once set (SIGINT, SIGTERM), no tile is started
   double checkpoint_every = 60;             ///< seconds between checkpoints (at pass ends)
-  /// Called on rank 0 with the state to write: at pass ends every checkpoint_every seconds, and
-  /// when a stop request ended the render. Unset: no checkpoints.
+  /// Called on rank 0 with the state to write: at pass ends every checkpoint_every seconds, when
+  /// a stop request ended the render, and once the render is done (unless the last one holds it
+  /// all already). Unset: no checkpoints. It must not throw: a failed write is the caller's to
+  /// report, and the render goes on.
   std::function<void(const RenderState&)> checkpoint;
   const RenderState* resume = nullptr;      ///< continue from this state
-  uint64_t key = 0;                         ///< checkpoint_key, stored in every state
+  RenderKey key;                            ///< stored in every state
   bool stopped = false;                     ///< out: a stop request ended the render early
 };
 

@@ -1,6 +1,7 @@
 #include "scene/camera.hpp"
 
 #include "core/error.hpp"
+#include "core/file_kind.hpp"
 
 #include <cerrno>
 #include <cstring>
@@ -136,6 +137,16 @@ Camera parse_camera_settings(const std::string& text, const std::string& name, i
     if (!(len > 1e-6f)) throw InputError(FileLoc{name, 4, ""}, "camera-to-world matrix is singular");
     m[col] /= len;
   }
+  // A rotation: orthogonal columns, determinant +1. The course writes 6-8 significant digits, so
+  // 1e-3 leaves room for rounding; anything else would frame a sheared or mirrored view.
+  const float d01 = glm::dot(m[0], m[1]), d02 = glm::dot(m[0], m[2]), d12 = glm::dot(m[1], m[2]);
+  const float det = glm::determinant(m);
+  if (std::fabs(d01) > 1e-3f || std::fabs(d02) > 1e-3f || std::fabs(d12) > 1e-3f || std::fabs(det - 1.f) > 1e-3f) {
+    char b[200];
+    std::snprintf(b, sizeof b, "the camera-to-world matrix is not a rotation (its columns' dot products are %.3g, %.3g, %.3g and its "
+                  "determinant %.4g; a rotation has 0, 0, 0 and 1)", double(d01), double(d02), double(d12), double(det));
+    throw InputError(FileLoc{name, 4, ""}, b);
+  }
   c.c2w = m;
   double th, tv;
   fit_fov_cs184(hf, vf, double(w) / double(h), th, tv);
@@ -145,6 +156,7 @@ Camera parse_camera_settings(const std::string& text, const std::string& name, i
 }
 
 Camera load_camera_settings(const std::string& path, int w, int h) {
+  require_kind(path, read_head(path), "text", "camera settings (six lines of numbers)");
   std::ifstream in(path);
   if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open camera settings: ") + std::strerror(errno));
   std::ostringstream ss;

@@ -555,7 +555,9 @@ Scene DaeParser::parse() {
   auto res = doc.load_buffer(text_.data(), text_.size(), pugi::parse_default);
   if (!res) {
     auto it = std::upper_bound(line_starts_.begin(), line_starts_.end(), size_t(std::max<ptrdiff_t>(0, res.offset)));
-    throw InputError(FileLoc{name_, int(it - line_starts_.begin()), ""},
+    // pugixml reports the end of input one past the last line; the message names a line the file has.
+    const int lines = int(line_starts_.size()) - (!text_.empty() && text_.back() == '\n' ? 1 : 0);
+    throw InputError(FileLoc{name_, std::max(1, std::min(int(it - line_starts_.begin()), lines)), ""},
                      std::string("not valid XML: ") + res.description());
   }
   auto root = doc.child("COLLADA");

@@ -1,5 +1,7 @@
 #include "scene/scene.hpp"
 
+#include "core/file_kind.hpp"
+
 #include "core/error.hpp"
 
 #include <algorithm>
@@ -121,8 +123,16 @@ Scene load_scene(const std::string& path) {
     for (auto& ch : tail) ch = char(std::tolower(ch));
     return tail == e;
   };
-  if (ends_with(".dae")) return load_dae(path);
-  if (ends_with(".obj")) return load_obj(path);
+  if (ends_with(".dae")) {
+    require_kind(path, read_head(path), "XML", "COLLADA (an XML file)");
+    return load_dae(path);
+  }
+  if (ends_with(".obj")) {
+    const std::string head = read_head(path);
+    const std::string kind = file_kind(head);
+    if (kind != "text") require_kind(path, head, "OBJ text", "OBJ text");
+    return load_obj(path);
+  }
   throw InputError(FileLoc{path, 0, ""}, "unknown scene format (expected .dae or .obj)");
 }
 

@@ -106,3 +106,51 @@ TEST_CASE("MPI: a rank that dies ends the job with a message naming it, not a ha
   CHECK((r.output.find("rank") != std::string::npos || r.output.find("process") != std::string::npos));
   CHECK_FALSE(test::file_exists(dir + "/x.png"));
 }
+
+namespace {
+/// An MPMD job: one rank with `a`, the others (`more` of them) with `b`.
+test::RunResult mpmd(const std::string& a, const std::string& b, int more = 1) {
+  const std::string bin = std::string(PT_PATHTRACER_MPI_BIN);
+  const std::string cmd = std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe --mca btl_vader_single_copy_mechanism none -np 1 " +
+                          bin + " " + a + " : -np " + std::to_string(more) + " " + bin + " " + b;
+  return test::run_cli("", ("timeout 60 " + cmd).c_str());
+}
+}  // namespace
+
+TEST_CASE("MPI: ranks given different scenes, settings or maps refuse the job before any tile, naming the ranks and what differs") {
+  const std::string dir = test::temp_dir();
+  const std::string out = " -f " + dir + "/x.png --hdr " + dir + "/x.pfm ";
+  const std::string common = "--quiet -t 1 -r 32 24 -s 8" + out;
+  struct Mismatch {
+    const char* name;
+    std::string a, b;
+    std::vector<std::string> needles;
+  };
+  const std::string lamb = test::shared_scene("sky/CBspheres_lambertian.dae"), bunny = test::shared_scene("sky/CBbunny.dae");
+  const std::vector<Mismatch> cases = {
+      {"scene", common + lamb, common + bunny, {"rank 1 differs from rank 0: the scene file's bytes differ: rank 0 " + lamb + ", rank 1 " + bunny}},
+      {"-s", common + kScene, common + "-s 16 " + kScene, {"rank 1 differs from rank 0: -s: rank 0 8, rank 1 16"}},
+      {"-m and --seed", common + kScene, common + "-m 3 --seed 2 " + kScene, {"-m: rank 0 1, rank 1 3; --seed: rank 0 0, rank 1 2"}},
+      {"map", common + "-e " + test::shared_path("envmaps/city.exr") + " " + kScene,
+       common + "-e " + test::shared_path("envmaps/courtyard.exr") + " " + kScene, {"the environment map's bytes differ"}},
+  };
+  for (const Mismatch& m : cases) {
+    CAPTURE(m.name);
+    for (int more : {1, 2}) {
+      auto r = mpmd(m.a, m.b, more);
+      CAPTURE(r.output);
+      CHECK(r.exit_code != 0);
+      CHECK(r.exit_code != 124);  // ended by itself
+      CHECK(r.output.find("error: the ranks were given different renders, so none is rendered") != std::string::npos);
+      for (const std::string& n : m.needles) CHECK(r.output.find(n) != std::string::npos);
+      if (more == 2) CHECK(r.output.find("rank 2 differs from rank 0") != std::string::npos);
+      CHECK_FALSE(test::file_exists(dir + "/x.png"));
+      CHECK_FALSE(test::file_exists(dir + "/x.pfm"));
+    }
+  }
+  // Settings that do not change the image (-t, the output path, --quiet) may differ.
+  auto ok = mpmd(common + "-t 2 " + kScene, "--no-progress -t 1 -r 32 24 -s 8 -f " + dir + "/other.png " + kScene);
+  CAPTURE(ok.output);
+  CHECK(ok.exit_code == 0);
+  CHECK(test::file_exists(dir + "/x.png"));
+}
