@@ -6,7 +6,7 @@ NATIVE  ?= ON
 SCENE   ?= scenes/cornell_spheres.dae
 CMAKE_FLAGS ?=
 
-DEBS := cmake g++ make libxsimd-dev libtbb-dev libglm-dev libtinyobjloader-dev libstb-dev doctest-dev libpugixml-dev libcli11-dev nlohmann-json3-dev libopenexr-dev openmpi-bin libopenmpi-dev
+DEBS := cmake g++ make libxsimd-dev libtbb-dev libglm-dev libtinyobjloader-dev libstb-dev doctest-dev libpugixml-dev libcli11-dev nlohmann-json3-dev libopenexr-dev openmpi-bin libopenmpi-dev python3
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: deps configure build render test bench test-asan fuzz clean

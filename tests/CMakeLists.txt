@@ -59,6 +59,17 @@ add_test(NAME check_layers_refuses_upward_include
 set_tests_properties(check_layers_refuses_upward_include PROPERTIES
                      PASS_REGULAR_EXPRESSION "1 include\\(s\\) run back up the layers:.*upward.hpp")
 
+# perf/soak.py in short: a progressive render with checkpoints, each resumed to the bytes of the
+# uninterrupted render of its samples, and its peak RSS flat. Not in the sanitizer build, whose
+# allocator quarantine grows the resident set by design.
+find_package(Python3 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND AND NOT PT_SANITIZE)
+  add_test(NAME soak_short
+           COMMAND Python3::Interpreter ${CMAKE_SOURCE_DIR}/perf/soak.py --seconds 3 --size 48 36 --every 0.3 --cell 16 --rss-at 1
+                   --out ${CMAKE_CURRENT_BINARY_DIR}/soak-short --pathtracer $<TARGET_FILE:pathtracer>
+                   --scene ${CMAKE_SOURCE_DIR}/scenes/cornell_spheres.dae)
+endif()
+
 # MPI on loopback: pathtracer-mpi under mpirun (--allow-run-as-root: CI runs as root;
 # --oversubscribe: 3 ranks on 2 cores).
 if(PT_HAVE_MPI)

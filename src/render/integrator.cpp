@@ -446,7 +446,12 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
     last_checkpoint = std::chrono::steady_clock::now();
   };
   bool checkpoint_current = false;  // the last checkpoint holds every pass done
-  double per_sample = 0;
+  // Seconds a sample per pixel takes, for cutting the next pass to the time left. Resumed: the
+  // rate of the work the state holds, so that the first pass does not double the samples
+  // whatever --time has left.
+  double per_sample = control && control->resume && control->resume->schedule_end > 0
+                          ? control->resume->seconds / double(control->resume->schedule_end)
+                          : 0.0;
   bool stopped = false;
   while (true) {
     bool targets_set = false;
