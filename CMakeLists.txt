@@ -100,6 +100,11 @@ target_link_libraries(pt_accel PUBLIC pt_scene)
 pt_layer(render)
 target_link_libraries(pt_render PUBLIC pt_accel)
 pt_layer(io ${CMAKE_SOURCE_DIR}/third_party/stb_impl.cpp)
+if(PT_SANITIZE)
+  # stb's JPEG encoder shifts negative DCT coefficients left (stb_image_write.h, its Huffman
+  # step): defined in C++20 and what g++ does; UBSan's C++17 check would stop every JPEG output.
+  set_source_files_properties(${CMAKE_SOURCE_DIR}/third_party/stb_impl.cpp PROPERTIES COMPILE_OPTIONS -fno-sanitize=shift-base)
+endif()
 target_link_libraries(pt_io PUBLIC pt_core PRIVATE pt_deps_stb OpenEXR::OpenEXR)
 # app: the CLI parser as a library of its own, so that tests can call it; main and trace_rays.
 add_library(pt_app STATIC src/app/cli.cpp src/app/config_file.cpp)

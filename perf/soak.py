@@ -64,6 +64,8 @@ def main():
     ap.add_argument("--every", type=float, default=5, help="--checkpoint-every")
     ap.add_argument("--depth", type=int, default=5, help="-m")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--flags", default="--look-from 0 0.7 -3.4 --look-at 0 0.7 0 --vfov 38",
+                    help="more flags for every run (default: CBbunny's box filling a 16:9 frame)")
     ap.add_argument("--cell", type=int, default=64, help="side of the compared cell")
     ap.add_argument("--rss-at", type=float, default=60, help="seconds at which the first peak RSS is recorded")
     ap.add_argument("--max-rss-growth", type=float, default=0.10,
@@ -80,7 +82,7 @@ def main():
     if os.path.exists(ck):
         os.remove(ck)
     w, h = a.size
-    common = [a.pathtracer, "-t", str(a.threads), "-r", str(w), str(h), "-m", str(a.depth), "--no-progress"]
+    common = [a.pathtracer, "-t", str(a.threads), "-r", str(w), str(h), "-m", str(a.depth), "--no-progress"] + a.flags.split()
     soak = common + ["--time", str(a.seconds), "--checkpoint", ck, "--checkpoint-every", str(a.every),
                      "-f", os.path.join(a.out, "soak.png"), a.scene]
     print("soak:", " ".join(soak), flush=True)

@@ -38,8 +38,8 @@ struct SmallDisk {
     std::FILE* f = std::fopen(path.c_str(), "wb");
     REQUIRE(f);
     const size_t n = 64 * 1024 - free_bytes;
-    std::vector<char> zeros(n, 0);
-    std::fwrite(zeros.data(), 1, n, f);
+    const std::vector<char> zeros(n + 1, 0);
+    if (n) std::fwrite(zeros.data(), 1, n, f);
     std::fclose(f);
   }
   std::vector<std::string> files() const {
