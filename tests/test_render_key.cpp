@@ -72,4 +72,9 @@ TEST_CASE("render key: rank_disagreement names every rank that differs from rank
   CHECK(msg.find("the ranks were given different renders") == 0);
   CHECK(msg.find("rank 1 differs from rank 0: another build") != std::string::npos);
   CHECK(msg.find("rank 2 differs from rank 0: -s: rank 0 1, rank 2 4") != std::string::npos);
+  // When to stop: the ranks must agree (their passes end together); a resume may change it.
+  RenderSettings timed = s;
+  timed.time_budget = 60;
+  CHECK(rank_disagreement({key_of(s), key_of(timed)}).find("--time: rank 0 none, rank 1 60") != std::string::npos);
+  CHECK(key_of(s).differences(key_of(timed), "checkpoint", "this command").empty());
 }

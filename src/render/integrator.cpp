@@ -258,7 +258,11 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
   const int W = settings_.width, H = settings_.height;
   LocalCluster local;
   Cluster& cl = control && control->cluster ? *control->cluster : local;
-  const bool checkpointing = control && control->checkpoint;
+  // Rank 0 writes the checkpoints, so its --checkpoint decides the collective steps they take
+  // (the ranks' command lines may differ in it: it does not change the image).
+  std::vector<uint64_t> ck_flag{control && control->checkpoint ? 1u : 0u};
+  cl.broadcast(ck_flag);
+  const bool checkpointing = ck_flag[0] != 0;
   const bool allocate = settings_.allocate_error;
   Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
   std::vector<uint8_t> done(film.pixels(), 0);
@@ -424,7 +428,7 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
   // Rank 0 writes the state; in_pass: the pass [a0, a1) stopped with tile_done's tiles done.
   auto take_checkpoint = [&](bool in_pass, uint32_t a0, uint32_t a1) {
     const TraceCounters c = counters_now();  // collective
-    if (cl.rank() != 0) return;
+      if (cl.rank() != 0 || !control->checkpoint) return;
     RenderState st;
     st.key = control->key;
     st.schedule_end = schedule.end();

@@ -20,7 +20,7 @@ std::string vec(const Vec3& v) { return num(v.x) + " " + num(v.y) + " " + num(v.
 const char* on_off(bool b) { return b ? "on" : "off"; }
 
 /// Files are compared by their bytes, so their settings say only whether one is given.
-bool is_file_setting(const std::string& flag) { return flag == "-e" || flag == "-c"; }
+bool is_file_setting(const std::string& flag) { return flag == "-e" || flag == "-c" || flag == "--reference"; }
 
 std::string hex(uint64_t v) {
   char b[20];
@@ -79,6 +79,12 @@ SettingList image_settings(const RenderSettings& s) {
   };
 }
 
+SettingList stopping_settings(const RenderSettings& s) {
+  return {{"--time", s.time_budget > 0 ? num(s.time_budget) : "none"},
+          {"--target-error", s.target_error > 0 ? num(s.target_error) : "none"},
+          {"--reference", s.reference.empty() ? "none" : s.reference}};
+}
+
 RenderKey make_render_key(const RenderSettings& s, const std::string& scene_bytes, const std::string& map_bytes,
                           const std::string& camera_bytes) {
   RenderKey k;
@@ -90,6 +96,7 @@ RenderKey make_render_key(const RenderSettings& s, const std::string& scene_byte
   k.camera_file = s.camera.settings_file;
   k.camera = k.camera_file.empty() ? 0 : fnv1a(camera_bytes);
   k.settings = image_settings(s);
+  k.stopping = stopping_settings(s);
   return k;
 }
 
@@ -104,6 +111,8 @@ std::string RenderKey::serialize() const {
   put_line(out, "camera", hex(camera));
   put_line(out, "settings", std::to_string(settings.size()));
   for (const auto& [flag, value] : settings) put_line(out, flag, value);
+  put_line(out, "stopping", std::to_string(stopping.size()));
+  for (const auto& [flag, value] : stopping) put_line(out, flag, value);
   return out;
 }
 
@@ -130,12 +139,16 @@ RenderKey RenderKey::parse(const std::string& bytes, const std::string& name) {
   k.camera_file = lines[5].second;
   k.camera = std::strtoull(lines[6].second.c_str(), nullptr, 16);
   const size_t n = size_t(std::strtoull(lines[7].second.c_str(), nullptr, 10));
-  if (lines.size() != 8 + n) throw InputError(name + ": the render key lists " + std::to_string(lines.size() - 8) + " settings, not " + std::to_string(n));
-  k.settings.assign(lines.begin() + 8, lines.end());
+  if (lines.size() < 9 + n || lines[8 + n].first != "stopping") throw InputError(name + ": the render key's settings are cut short");
+  const size_t m = size_t(std::strtoull(lines[8 + n].second.c_str(), nullptr, 10));
+  if (lines.size() != 9 + n + m) throw InputError(name + ": the render key lists " + std::to_string(lines.size() - 9 - n) + " stopping settings, not " + std::to_string(m));
+  k.settings.assign(lines.begin() + 8, lines.begin() + long(8 + n));
+  k.stopping.assign(lines.begin() + long(9 + n), lines.end());
   return k;
 }
 
-std::vector<std::string> RenderKey::differences(const RenderKey& o, const std::string& mine, const std::string& theirs) const {
+std::vector<std::string> RenderKey::differences(const RenderKey& o, const std::string& mine, const std::string& theirs,
+                                                bool with_stopping) const {
   std::vector<std::string> d;
   auto both = [&](const std::string& a, const std::string& b) { return mine + " " + a + ", " + theirs + " " + b; };
   if (build != o.build) d.push_back("another build: " + both("'" + build + "'", "'" + o.build + "'"));
@@ -149,24 +162,28 @@ std::vector<std::string> RenderKey::differences(const RenderKey& o, const std::s
     d.push_back(camera_file == o.camera_file ? "the camera file " + camera_file + " has other bytes"
                                              : "the camera file's bytes differ: " + both(camera_file, o.camera_file));
   // Settings by flag, so that a key of an older list still names what it can.
-  for (const auto& [flag, value] : settings) {
-    const std::string* other = nullptr;
-    for (const auto& p : o.settings)
-      if (p.first == flag) other = &p.second;
-    if (!other) {
-      d.push_back(flag + ": " + both(value, "(not recorded)"));
-      continue;
+  auto compare = [&](const SettingList& a, const SettingList& b) {
+    for (const auto& [flag, value] : a) {
+      const std::string* other = nullptr;
+      for (const auto& p : b)
+        if (p.first == flag) other = &p.second;
+      if (!other) {
+        d.push_back(flag + ": " + both(value, "(not recorded)"));
+        continue;
+      }
+      const bool differ = is_file_setting(flag) ? ((value == "none") != (*other == "none")) : value != *other;
+      if (differ) d.push_back(flag + ": " + both(value, *other));
     }
-    const bool differ = is_file_setting(flag) ? ((value == "none") != (*other == "none")) : value != *other;
-    if (differ) d.push_back(flag + ": " + both(value, *other));
-  }
+  };
+  compare(settings, o.settings);
+  if (with_stopping) compare(stopping, o.stopping);
   return d;
 }
 
 std::string rank_disagreement(const std::vector<RenderKey>& keys) {
   std::string msg;
   for (size_t r = 1; r < keys.size(); ++r) {
-    const std::vector<std::string> d = keys[0].differences(keys[r], "rank 0", "rank " + std::to_string(r));
+    const std::vector<std::string> d = keys[0].differences(keys[r], "rank 0", "rank " + std::to_string(r), true);
     if (d.empty()) continue;
     std::string line = "rank " + std::to_string(r) + " differs from rank 0: ";
     for (size_t i = 0; i < d.size(); ++i) line += (i ? "; " : "") + d[i];

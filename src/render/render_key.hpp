@@ -15,6 +15,9 @@ namespace pt {
 /// (flag as typed, value) for every setting that changes the image, in a fixed order.
 using SettingList = std::vector<std::pair<std::string, std::string>>;
 SettingList image_settings(const RenderSettings& s);
+/// Settings that decide when the render stops, not what a sample is (--time, --target-error,
+/// --reference): the ranks of a job must agree on them; a resumed render may change them.
+SettingList stopping_settings(const RenderSettings& s);
 
 struct RenderKey {
   std::string build;        ///< build_id() of the program that made it
@@ -25,6 +28,7 @@ struct RenderKey {
   std::string camera_file;  ///< -c as given, or empty
   uint64_t camera = 0;      ///< of the camera file's bytes (0 without -c)
   SettingList settings;     ///< image_settings()
+  SettingList stopping;     ///< stopping_settings(), compared only when asked
 
   std::string serialize() const;
   /// Throws InputError naming `name` when the bytes are not a key.
@@ -32,7 +36,8 @@ struct RenderKey {
   /// One line per difference, `mine` and `theirs` naming the two sides: "-s: checkpoint 512,
   /// this command 256", "the scene file's bytes differ (...)", "another build (...)". Empty:
   /// the two render the same image.
-  std::vector<std::string> differences(const RenderKey& theirs, const std::string& mine, const std::string& their_name) const;
+  std::vector<std::string> differences(const RenderKey& theirs, const std::string& mine, const std::string& their_name,
+                                       bool with_stopping = false) const;
   bool operator==(const RenderKey& o) const { return differences(o, "", "").empty(); }
 };
 
@@ -40,8 +45,8 @@ struct RenderKey {
 RenderKey make_render_key(const RenderSettings& s, const std::string& scene_bytes, const std::string& map_bytes,
                           const std::string& camera_bytes);
 
-/// Empty when every rank's key equals rank 0's; else one message naming each rank that differs
-/// and what differs.
+/// Empty when every rank's key equals rank 0's, stopping settings included; else one message
+/// naming each rank that differs and what differs.
 std::string rank_disagreement(const std::vector<RenderKey>& keys);
 
 }  // namespace pt

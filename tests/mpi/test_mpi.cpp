@@ -148,9 +148,31 @@ TEST_CASE("MPI: ranks given different scenes, settings or maps refuse the job be
       CHECK_FALSE(test::file_exists(dir + "/x.pfm"));
     }
   }
+  // When to stop: passes end together, so the ranks must agree on --time.
+  auto timed = mpmd(common + "--time 30 " + kScene, common + kScene);
+  CAPTURE(timed.output);
+  CHECK(timed.exit_code != 0);
+  CHECK(timed.output.find("--time: rank 0 30, rank 1 none") != std::string::npos);
+  CHECK_FALSE(test::file_exists(dir + "/x.png"));
   // Settings that do not change the image (-t, the output path, --quiet) may differ.
   auto ok = mpmd(common + "-t 2 " + kScene, "--no-progress -t 1 -r 32 24 -s 8 -f " + dir + "/other.png " + kScene);
   CAPTURE(ok.output);
   CHECK(ok.exit_code == 0);
   CHECK(test::file_exists(dir + "/x.png"));
+}
+
+TEST_CASE("MPI: --checkpoint on some ranks only: rank 0's decides, and the bytes are the single process's") {
+  const std::string dir = test::temp_dir();
+  const std::string common = "--quiet -t 1 -r 48 36 -s 64 -m 3 " + kScene;
+  REQUIRE(test::run_cli("-t 2 " + common + " --hdr " + dir + "/one.pfm").exit_code == 0);
+  for (int with_on_rank0 : {1, 0}) {
+    CAPTURE(with_on_rank0);
+    const std::string ck = " --checkpoint " + dir + "/ck.bin --checkpoint-every 0.001";
+    std::remove((dir + "/ck.bin").c_str());
+    auto r = mpmd(common + " --hdr " + dir + "/mpi.pfm" + (with_on_rank0 ? ck : ""), common + (with_on_rank0 ? "" : ck), 2);
+    CAPTURE(r.output);
+    REQUIRE(r.exit_code == 0);
+    CHECK(test::read_text(dir + "/mpi.pfm") == test::read_text(dir + "/one.pfm"));
+    CHECK(test::file_exists(dir + "/ck.bin") == bool(with_on_rank0));
+  }
 }
