@@ -120,7 +120,7 @@ class HelpFormatter : public CLI::Formatter {
 
 /// Values as parsed, before they are turned into RenderSettings.
 struct Raw {
-  long long spp = 1, light_samples = 1, threads = 0, max_depth = 1, min_depth = 0, accumulate = 1, rr_depth = 4, seed = 0;
+  long long bvh_level = 0, spp = 1, light_samples = 1, threads = 0, max_depth = 1, min_depth = 0, accumulate = 1, rr_depth = 4, seed = 0;
   double lens_radius = 0, focal_distance = 4.7, time_budget = 0, target_error = 0, vfov = 0;
   std::vector<long long> size, cell;
   std::vector<std::string> adaptive;  // N TOL, checked as a pair
@@ -163,8 +163,11 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_flag("-h,--help", r.help, "this text")->group(course);
 
   const char* lng = "Long options";
-  app.add_option("--mode", r.mode, "what to render: path (default), normals or bvh-cost")
-      ->check(one_of({"path", "normals", "bvh-cost"}))->type_name("MODE")->group(lng);
+  app.add_option("--mode", r.mode, "what to render: path (default), normals, bvh-cost, or bvh-boxes (the boxes of the BVH's "
+                                   "nodes at --bvh-level over the normals)")
+      ->check(one_of({"path", "normals", "bvh-cost", "bvh-boxes"}))->type_name("MODE")->group(lng);
+  app.add_option("--bvh-level", r.bvh_level, "the tree depth --mode bvh-boxes draws (default 0: the root's box)")
+      ->check(integer_in(0, 64))->type_name("K")->group(lng);
   app.add_option("--integrator", r.integrator, "wavefront stages (default) or the per-path baseline loop")
       ->check(one_of({"wavefront", "path"}))->type_name("wavefront|path")->group(lng);
   app.add_option("--min-depth", r.min_depth, "record bounces N to -m only (with -o 1): 1 leaves out the emission seen "
@@ -507,7 +510,12 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     s.cell_w = int(r.cell[2]);
     s.cell_h = int(r.cell[3]);
   }
-  s.mode = r.mode == "path" ? RenderMode::Path : r.mode == "normals" ? RenderMode::Normals : RenderMode::BvhCost;
+  s.mode = r.mode == "path" ? RenderMode::Path : r.mode == "normals" ? RenderMode::Normals
+         : r.mode == "bvh-cost" ? RenderMode::BvhCost : RenderMode::BvhBoxes;
+  s.bvh_level = int(r.bvh_level);
+  if (given("--bvh-level") && s.mode != RenderMode::BvhBoxes) warn("--bvh-level does nothing without --mode bvh-boxes");
+  if (s.mode == RenderMode::BvhBoxes && r.accel == "none")
+    throw InputError("--mode bvh-boxes draws the BVH's boxes, and --accel none builds none: use sah, median or mean");
   s.wavefront = r.integrator == "wavefront";
   if (r.rr == "auto" || r.rr == "throughput") s.rr = RouletteMode::Throughput;
   else if (r.rr == "off") s.rr = RouletteMode::Off;

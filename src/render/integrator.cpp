@@ -1,5 +1,6 @@
 #include "render/integrator.hpp"
 
+#include "core/error.hpp"
 #include "core/log.hpp"
 #include "render/debug_modes.hpp"
 #include "render/shade_vertex.hpp"
@@ -44,6 +45,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
   std::string k;
   if (settings_.mode == RenderMode::Normals) k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";
   else if (settings_.mode == RenderMode::BvhCost) k = "bvh-cost: generate, intersect (" + std::string(accel_->kernel_name()) + ", counting)";
+  else if (settings_.mode == RenderMode::BvhBoxes) k = "bvh-boxes: generate, intersect (" + std::string(accel_->kernel_name()) + "), box edges";
   else {
     k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
     k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
@@ -546,11 +548,18 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass,
   auto t0 = std::chrono::steady_clock::now();
   if (settings_.mode != RenderMode::Path) {
     std::vector<float> cost(size_t(W) * size_t(H), 0.f);
+    BoxOverlay boxes;
+    if (settings_.mode == RenderMode::BvhBoxes) {
+      boxes = boxes_at_depth(res_.bvh(), settings_.bvh_level);
+      log_line("BVH boxes: %zu nodes at depth %d (the tree's are at depths 0 to %d)", boxes.boxes.size(), settings_.bvh_level,
+               res_.bvh().stats.depth - 1);
+      if (boxes.boxes.empty()) warn("--bvh-level " + std::to_string(settings_.bvh_level) + ": the tree has no nodes that deep");
+    }
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
       TraceCounters& c = tc.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
         const uint64_t before = c.rays();
-        debug_tile(ctx_, tl[i], out.image, cost, c);
+        debug_tile(ctx_, tl[i], out.image, cost, c, settings_.mode == RenderMode::BvhBoxes ? &boxes : nullptr);
         tile_rays(c, before);
         size_t d = ++done;
         if (progress) progress(d, tl.size(), rays_so_far.load());

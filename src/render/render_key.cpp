@@ -38,7 +38,7 @@ void put_line(std::string& out, const std::string& k, std::string v) {
 }  // namespace
 
 SettingList image_settings(const RenderSettings& s) {
-  const char* modes[] = {"path", "normals", "bvh-cost"};
+  const char* modes[] = {"path", "normals", "bvh-cost", "bvh-boxes"};
   const char* falloffs[] = {"file", "inverse-square", "none"};
   std::string rr = s.rr == RouletteMode::Throughput ? "auto" : s.rr == RouletteMode::Off ? "off" : num(s.rr_termination);
   const CameraOverride& c = s.camera;
@@ -50,6 +50,7 @@ SettingList image_settings(const RenderSettings& s) {
       {"-o", s.accumulate_bounces ? "1" : "0"},
       {"--min-depth", std::to_string(s.min_depth)},
       {"--mode", modes[int(s.mode)]},
+      {"--bvh-level", s.mode == RenderMode::BvhBoxes ? std::to_string(s.bvh_level) : "none"},
       {"-H", on_off(s.hemisphere)},
       {"--mis", on_off(s.mis)},
       {"--rr", rr},

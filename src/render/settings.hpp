@@ -11,7 +11,7 @@
 
 namespace pt {
 
-enum class RenderMode { Path, Normals, BvhCost };
+enum class RenderMode { Path, Normals, BvhCost, BvhBoxes };
 enum class RouletteMode { Throughput, Fixed, Off };
 /// Pixel filter, by filter importance sampling of the camera-ray offsets: box (the course's
 /// uniform offsets inside the pixel) or Blackman-Harris 1.5 px (Cycles' default).
@@ -51,6 +51,7 @@ struct RenderSettings {
   /// where each pixel's estimated error says they lower relMSE most (allocate_samples)
   bool allocate_error = false;
   RenderMode mode = RenderMode::Path;
+  int bvh_level = 0;           ///< --bvh-level: the tree depth --mode bvh-boxes draws
   RouletteMode rr = RouletteMode::Throughput;
   float rr_termination = 0.35f;  ///< --rr P: fixed termination probability
   int rr_min_depth = 4;          ///< throughput roulette starts after this many bounces (Mitsuba 3's rr_depth; survival_probability says why 4)
