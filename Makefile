@@ -6,13 +6,16 @@ NATIVE  ?= ON
 SCENE   ?= scenes/cornell_spheres.dae
 CMAKE_FLAGS ?=
 
-DEBS := cmake g++ make libxsimd-dev libtbb-dev libglm-dev libtinyobjloader-dev libstb-dev doctest-dev libpugixml-dev libcli11-dev nlohmann-json3-dev libopenexr-dev openmpi-bin libopenmpi-dev python3
+DEBS := cmake g++ make libxsimd-dev libtbb-dev libglm-dev libtinyobjloader-dev libstb-dev doctest-dev libpugixml-dev libcli11-dev nlohmann-json3-dev libopenexr-dev openmpi-bin libopenmpi-dev python3 libcpp-httplib-dev chromium
+# The viewer's browser test: puppeteer-core from npm (no browser download: it drives Debian's chromium).
+PUPPETEER := puppeteer-core@22.15.0
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: deps configure build render test bench test-asan fuzz clean
 
 deps:
 	@missing=""; for p in $(DEBS); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; done; \
+	command -v node >/dev/null && command -v npm >/dev/null || missing="$$missing nodejs npm"; \
 	if [ -n "$$missing" ]; then \
 	  echo "Installing missing Debian packages:$$missing"; \
 	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
@@ -28,6 +31,8 @@ render: build
 	./$(BUILD)/pathtracer -t $(JOBS) -s 64 -l 4 -m 5 -r 480 360 -f cornell_spheres.png $(SCENE)
 
 test: build
+	@[ -d $(BUILD)/viewer-test/node_modules/puppeteer-core ] || { echo "Installing $(PUPPETEER) for the viewer's browser test"; \
+	  npm install --no-audit --no-fund --silent --prefix $(BUILD)/viewer-test $(PUPPETEER); }
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 bench: build

@@ -59,6 +59,18 @@ add_test(NAME check_layers_refuses_upward_include
 set_tests_properties(check_layers_refuses_upward_include PROPERTIES
                      PASS_REGULAR_EXPRESSION "1 include\\(s\\) run back up the layers:.*upward.hpp")
 
+# The viewer's API test talks HTTP with cpp-httplib's client.
+target_link_libraries(test_viewer_api PRIVATE PkgConfig::HTTPLIB)
+
+# The viewer in a real browser: Debian's chromium, headless, driven by puppeteer-core, which
+# `make test` installs into BUILD/viewer-test (npm). Not in the sanitizer build.
+find_program(PT_NODE node)
+if(PT_NODE AND NOT PT_SANITIZE)
+  add_test(NAME viewer_browser
+           COMMAND ${PT_NODE} ${CMAKE_SOURCE_DIR}/tests/viewer/browser_test.cjs ${CMAKE_BINARY_DIR}/viewer-test/node_modules
+                   $<TARGET_FILE:pathtracer> ${CMAKE_SOURCE_DIR}/scenes/cornell_spheres.dae ${CMAKE_CURRENT_BINARY_DIR}/viewer-work)
+endif()
+
 # perf/soak.py in short: a progressive render with checkpoints, each resumed to the bytes of the
 # uninterrupted render of its samples, and its peak RSS flat. Not in the sanitizer build, whose
 # allocator quarantine grows the resident set by design.

@@ -192,7 +192,7 @@ TEST_CASE("--config reads the same options from a TOML file; the command line wi
   REQUIRE(at != std::string::npos);
   const std::string line = r.output.substr(at, r.output.find('\n', at) - at);
   CAPTURE(line);
-  for (const char* kv : {"r=[20, 10]", "spp=3", "m=2", "seed=7", "filter=\"bh\""}) CHECK(line.find(kv) != std::string::npos);
+  for (const char* kv : {"r=[20, 10]", "spp=3", "max-depth=2", "seed=7", "filter=\"bh\""}) CHECK(line.find(kv) != std::string::npos);
   int w = 0, h = 0;
   CHECK(test::png_size(c.out, w, h));
   CHECK(w == 20);

@@ -121,7 +121,8 @@ class HelpFormatter : public CLI::Formatter {
 /// Values as parsed, before they are turned into RenderSettings.
 struct Raw {
   long long bvh_level = 0, spp = 1, light_samples = 1, threads = 0, max_depth = 1, min_depth = 0, accumulate = 1, rr_depth = 4, seed = 0;
-  double lens_radius = 0, focal_distance = 4.7, time_budget = 0, target_error = 0, vfov = 0;
+  double lens_radius = 0, focal_distance = 4.7, time_budget = 0, target_error = 0, vfov = 0, exposure = 0;
+  std::string serve, serve_maps;
   std::vector<long long> size, cell;
   std::vector<std::string> adaptive;  // N TOL, checked as a pair
   std::vector<double> look_from, look_at, up;
@@ -141,12 +142,12 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   const char* course = "Course flags (UC Berkeley CS184 PathTracer)";
   app.add_option("-s,--spp", r.spp, "camera rays per pixel (default 1; the maximum with -a; the mean with --allocate error)")
       ->check(integer_in(1, kMaxSpp))->group(course);
-  app.add_option("-l", r.light_samples, "samples per area light (default 1)")->check(integer_in(1, 1 << 16))->group(course);
+  app.add_option("-l,--light-samples", r.light_samples, "samples per area light (default 1)")->check(integer_in(1, 1 << 16))->group(course);
   app.add_option("-t", r.threads, "render threads (default: all hardware threads)")->check(integer_in(1, 4096))->group(course);
-  app.add_option("-m", r.max_depth, "maximum ray depth (default 1)")->check(integer_in(0, 1 << 20))->group(course);
+  app.add_option("-m,--max-depth", r.max_depth, "maximum ray depth (default 1)")->check(integer_in(0, 1 << 20))->group(course);
   app.add_option("-o", r.accumulate, "1: accumulate every bounce up to -m (default); 0: only the m-th bounce")
       ->check(integer_in(0, 1))->group(course);
-  app.add_option("-e", s.env_map, "environment light: a latitude-longitude map, OpenEXR (.exr) or Radiance (.hdr)")
+  app.add_option("-e,--env", s.env_map, "environment light: a latitude-longitude map, OpenEXR (.exr) or Radiance (.hdr)")
       ->type_name("PATH")->group(course);
   app.add_option("-b", r.lens_radius, "lens radius (default 0: pinhole)")->check(real_in(0, 1e30))->group(course);
   app.add_option("-d", r.focal_distance, "focal distance (default 4.7)")->check(real_in(1e-30, 1e30))->group(course);
@@ -158,7 +159,7 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("-a", r.adaptive, "adaptive sampling: batches of N samples, stop when 1.96 sigma/sqrt(n) <= TOL mean")
       ->expected(2)->allow_extra_args(false)->type_name("N TOL")->group(course);
   app.add_flag("-H", r.hemisphere, "direct light by uniform hemisphere sampling (default: light importance sampling)")->group(course);
-  app.add_option("-p", r.cell, "render only that cell of the image")->expected(4)->allow_extra_args(false)->type_name("X Y DX DY")
+  app.add_option("-p,--cell", r.cell, "render only that cell of the image")->expected(4)->allow_extra_args(false)->type_name("X Y DX DY")
       ->check(integer_in(0, kMaxSize))->group(course);
   app.add_flag("-h,--help", r.help, "this text")->group(course);
 
@@ -205,6 +206,13 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
                                            "placed in rounds of doubling budgets by each pixel's estimated relative error "
                                            "(writes the _rate.png sample-rate image)")
       ->check(one_of({"uniform", "error"}))->type_name("uniform|error")->group(lng);
+  app.add_option("--exposure", r.exposure, "PNG and JPEG outputs: radiance times 2^STOPS before the tone map (default 0)")
+      ->check(real_in(-64, 64))->type_name("STOPS")->group(lng);
+  app.add_option("--serve", r.serve, "a live viewer in the browser on [HOST:]PORT (HOST 127.0.0.1 unless given; PORT 0: any "
+                                     "free port): the URL with its token is printed")
+      ->type_name("[HOST:]PORT")->group(lng);
+  app.add_option("--serve-maps", r.serve_maps, "environment maps the viewer offers besides -e, separated by commas")
+      ->type_name("MAP,MAP")->group(lng);
   app.add_option("--tonemap", r.tonemap, "PNG tone map (default srgb)")->check(one_of({"srgb", "cs184"}))->type_name("srgb|cs184")->group(lng);
   app.add_option("--hdr", s.hdr_output, "also write the linear radiance, as OpenEXR (.exr) or else PFM")
       ->type_name("FILE.pfm|FILE.exr")->group(lng);
@@ -439,6 +447,31 @@ Vec3 vec3_of(const std::vector<double>& v) { return Vec3(float(v[0]), float(v[1]
 
 }  // namespace
 
+std::vector<std::vector<std::string>> option_groups(const std::vector<std::string>& args) {
+  CLI::App app("pathtracer", "pathtracer");
+  Raw r;
+  RenderSettings s;
+  declare(app, r, s);
+  TypedNames typed;
+  scan_args(app, args, typed, "");
+  std::vector<std::vector<std::string>> out;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& t = args[i];
+    if (!looks_like_option(t)) {
+      out.push_back({t});
+      continue;
+    }
+    const bool lng = t.compare(0, 2, "--") == 0;
+    const CLI::Option* o = find_option(app, lng ? t.substr(0, t.find('=')) : t.substr(0, 2));
+    size_t want = size_t(std::max(0, o->get_items_expected_max()));
+    if ((lng && t.find('=') != std::string::npos) || (!lng && t.size() > 2)) want = want ? want - 1 : 0;
+    std::vector<std::string> g{t};
+    for (size_t k = 0; k < want && i + 1 < args.size(); ++k) g.push_back(args[++i]);
+    out.push_back(g);
+  }
+  return out;
+}
+
 std::string usage_text() {
   CLI::App app("pathtracer: a CPU path tracer for the UC Berkeley CS184 scenes (COLLADA) and OBJ/MTL", "pathtracer");
   Raw r;
@@ -540,6 +573,14 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.allocate_error = r.allocate == "error";
   res.tonemap = r.tonemap == "srgb" ? Tonemap::Srgb : Tonemap::Cs184;
   res.exr_pixel = r.exr_pixel == "half" ? ExrPixel::Half : ExrPixel::Float;
+  res.exposure = float(r.exposure);
+  res.serve = r.serve;
+  for (size_t at = 0; !r.serve_maps.empty() && at <= r.serve_maps.size();) {
+    const size_t comma = std::min(r.serve_maps.find(',', at), r.serve_maps.size());
+    if (comma > at) res.serve_maps.push_back(r.serve_maps.substr(at, comma - at));
+    at = comma + 1;
+  }
+  for (const std::string& m : res.serve_maps) require_extension("--serve-maps", m, {"exr", "hdr"}, "environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
   s.camera.file_camera = r.file_camera;
   if (!r.up.empty()) s.camera.up = vec3_of(r.up);
   s.camera.vfov = float(r.vfov);

@@ -1,7 +1,9 @@
 // The CLI: parse, load, render, write. Everything else lives in the library.
 #include "accel/huge_pages.hpp"
 #include "app/cli.hpp"
+#include "app/viewer.hpp"
 #include "core/error.hpp"
+#include "core/file_kind.hpp"
 #include "core/log.hpp"
 #include "io/exr.hpp"
 #include "io/image.hpp"
@@ -23,9 +25,7 @@
 #include <cstdio>
 #include <cstring>
 #include <ctime>
-#include <fstream>
 #include <functional>
-#include <sstream>
 #include <unistd.h>
 
 #ifdef PT_MPI
@@ -69,13 +69,6 @@ void install_stop_handlers() {
   // A closed pipe (`| head`) is an EPIPE on the next write, which ends the log (core/log.cpp),
   // not the process.
   std::signal(SIGPIPE, SIG_IGN);
-}
-
-std::string read_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
 }
 
 std::string default_output(const std::string& scene) {
@@ -189,7 +182,7 @@ Inputs read_inputs(const RenderSettings& s, bool need_key) {
   if (!s.camera.settings_file.empty()) load_camera_settings(s.camera.settings_file, s.width, s.height);
   if (!s.resume.empty()) {
     require_regular_file(s.resume);
-    in.resumed = RenderState::parse(read_bytes(s.resume), s.resume);
+    in.resumed = RenderState::parse(read_file_bytes(s.resume), s.resume);
   }
   if (!s.reference.empty()) {
     in.reference = read_pfm(s.reference);
@@ -198,9 +191,7 @@ Inputs read_inputs(const RenderSettings& s, bool need_key) {
                                                         std::to_string(in.reference.height) + ", the render is " + std::to_string(s.width) +
                                                         "x" + std::to_string(s.height));
   }
-  if (need_key)
-    in.key = make_render_key(s, read_bytes(s.scene_file), s.env_map.empty() ? "" : read_bytes(s.env_map),
-                             s.camera.settings_file.empty() ? "" : read_bytes(s.camera.settings_file));
+  if (need_key) in.key = read_render_key(s);
   return in;
 }
 
@@ -345,8 +336,8 @@ std::string write_outputs(const CliResult& cli, const RenderSettings& s, const R
   attempt("", s.output, [&] {
     if (ends_with(s.output, ".exr")) write_exr(s.output, out.image, cli.exr_pixel, exr_attributes(cli, out));
     else if (ends_with(s.output, ".jpg") || ends_with(s.output, ".jpeg"))
-      write_jpg(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
-    else write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap));
+      write_jpg(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap, std::exp2(cli.exposure)));
+    else write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap, std::exp2(cli.exposure)));
   });
   if (out.has_rate)
     attempt("sample rate", rate_path(s.output), [&] { write_png(rate_path(s.output), out.rate.width, out.rate.height, to_rgb8(out.rate, Tonemap::Srgb)); });
@@ -368,6 +359,15 @@ int run(int argc, char** argv, Cluster* cluster) {
   if (cli.help) {
     if (root) std::fputs(usage_text().c_str(), stdout);
     return 0;
+  }
+  if (!cli.serve.empty()) {
+    if (cluster && cluster->size() > 1) throw InputError("--serve runs the viewer in one process: use build/pathtracer, not mpirun");
+    set_log_quiet(cli.settings.quiet);
+    install_stop_handlers();
+    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(cli.settings.threads));
+    check_render_limits(cli.settings);
+    const int rc = serve(args, cli, g_stop);
+    return g_stop ? 128 + int(g_signal) : rc;
   }
   RenderSettings s = cli.settings;
   if (!root) {

@@ -5,8 +5,19 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 
 namespace pt {
+
+std::string read_file_bytes(const std::string& path) {
+  require_regular_file(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw InputError(FileLoc{path, 0, ""}, "cannot read file");
+  return ss.str();
+}
 
 std::string read_head(const std::string& path, size_t n) {
   require_regular_file(path);

@@ -5,6 +5,10 @@
 
 namespace pt {
 
+/// The file's bytes; throws InputError naming it when it cannot be opened or read, or is not a
+/// regular file.
+std::string read_file_bytes(const std::string& path);
+
 /// The first `n` bytes of the file (fewer when it is shorter); throws InputError when it cannot
 /// be opened or is not a regular file.
 std::string read_head(const std::string& path, size_t n = 512);

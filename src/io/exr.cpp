@@ -124,6 +124,11 @@ RgbImage read_exr(const std::string& path) {
 
 void write_exr(const std::string& path, const RgbImage& img, ExrPixel pixel,
                const std::vector<std::pair<std::string, std::string>>& attributes) {
+  write_file_atomic(path, encode_exr(img, pixel, attributes, path), "OpenEXR");
+}
+
+std::string encode_exr(const RgbImage& img, ExrPixel pixel, const std::vector<std::pair<std::string, std::string>>& attributes,
+                       const std::string& path) {
   std::string bytes;
   try {
     Imf::Header header(img.width, img.height);
@@ -158,7 +163,7 @@ void write_exr(const std::string& path, const RgbImage& img, ExrPixel pixel,
   } catch (const std::exception& e) {
     throw InputError(path + ": cannot encode OpenEXR: " + e.what());
   }
-  write_file_atomic(path, bytes, "OpenEXR");
+  return bytes;
 }
 
 RgbImage read_radiance_image(const std::string& path) {

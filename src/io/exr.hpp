@@ -22,5 +22,8 @@ void write_exr(const std::string& path, const RgbImage& img, ExrPixel pixel,
 
 /// Radiance .hdr (RGBE, stb_image) or .exr by extension, for -e.
 RgbImage read_radiance_image(const std::string& path);
+/// The OpenEXR file's bytes, as write_exr writes them; `name` is for messages.
+std::string encode_exr(const RgbImage& img, ExrPixel pixel, const std::vector<std::pair<std::string, std::string>>& attributes,
+                       const std::string& name = "image");
 
 }  // namespace pt

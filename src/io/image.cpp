@@ -20,17 +20,27 @@ float tonemap_channel(float v, Tonemap tm) {
   return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
 }
 
-std::vector<uint8_t> to_rgb8(const RgbImage& img, Tonemap tm) {
+std::vector<uint8_t> to_rgb8(const RgbImage& img, Tonemap tm, float scale) {
   std::vector<uint8_t> out(img.px.size() * 3);
   for (size_t i = 0; i < img.px.size(); ++i)
-    for (int c = 0; c < 3; ++c) out[3 * i + size_t(c)] = uint8_t(std::lround(255.f * tonemap_channel(img.px[i][c], tm)));
+    for (int c = 0; c < 3; ++c) out[3 * i + size_t(c)] = uint8_t(std::lround(255.f * tonemap_channel(img.px[i][c] * scale, tm)));
   return out;
+}
+
+std::string encode_png(int w, int h, const std::vector<uint8_t>& rgb8) {
+  std::string bytes;
+  auto append = [](void* ctx, void* data, int size) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size)); };
+  if (!stbi_write_png_to_func(append, &bytes, w, h, 3, rgb8.data(), w * 3)) throw InputError("cannot encode PNG");
+  return bytes;
 }
 
 void write_png(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8) {
   std::string bytes;
-  auto append = [](void* ctx, void* data, int size) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size)); };
-  if (!stbi_write_png_to_func(append, &bytes, w, h, 3, rgb8.data(), w * 3)) throw InputError(FileLoc{path, 0, ""}, "cannot encode PNG");
+  try {
+    bytes = encode_png(w, h, rgb8);
+  } catch (const InputError& e) {
+    throw InputError(FileLoc{path, 0, ""}, e.what());
+  }
   write_file_atomic(path, bytes, "PNG");
 }
 

@@ -290,7 +290,8 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
   // each pixel adds its samples in sample order, -a tests at the same batch boundaries, and a round
   // of --allocate error is placed at its start.
   const bool progressive = bool(on_pass) || checkpointing;
-  const double pass_cap = on_pass ? kMaxPassSeconds : std::max(1.0, control && control->checkpoint_every > 0 ? control->checkpoint_every : 60.0);
+  const double pass_cap = on_pass ? (control && control->max_pass_seconds > 0 ? control->max_pass_seconds : kMaxPassSeconds)
+                                  : std::max(1.0, control && control->checkpoint_every > 0 ? control->checkpoint_every : 60.0);
   SampleSchedule schedule(spp, allocate, progressive, settings_.time_budget, pass_cap);
   // --allocate error: a round's samples are placed at its start (allocate_samples); a pass that
   // ends inside a round takes the same share of every pixel's samples of it, so a round's image

@@ -64,6 +64,9 @@ struct RenderControl {
   const RenderState* resume = nullptr;      ///< continue from this state
   RenderKey key;                            ///< stored in every state
   bool stopped = false;                     ///< out: a stop request ended the render early
+  /// Progressive passes (with on_pass) last at most about this long; 0: kMaxPassSeconds. The
+  /// live viewer shows a frame at each pass's end.
+  double max_pass_seconds = 0;
 };
 
 /// One thread's queues, reused from tile to tile (no allocation or page faults in the loop).

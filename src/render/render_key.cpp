@@ -2,6 +2,7 @@
 
 #include "core/build_info.hpp"
 #include "core/error.hpp"
+#include "core/file_kind.hpp"
 #include "core/hash.hpp"
 
 #include <cstdio>
@@ -99,6 +100,11 @@ RenderKey make_render_key(const RenderSettings& s, const std::string& scene_byte
   k.settings = image_settings(s);
   k.stopping = stopping_settings(s);
   return k;
+}
+
+RenderKey read_render_key(const RenderSettings& s) {
+  return make_render_key(s, read_file_bytes(s.scene_file), s.env_map.empty() ? "" : read_file_bytes(s.env_map),
+                         s.camera.settings_file.empty() ? "" : read_file_bytes(s.camera.settings_file));
 }
 
 std::string RenderKey::serialize() const {

@@ -45,6 +45,9 @@ struct RenderKey {
 RenderKey make_render_key(const RenderSettings& s, const std::string& scene_bytes, const std::string& map_bytes,
                           const std::string& camera_bytes);
 
+/// make_render_key over the files `s` names (the scene, -e, -c), read whole.
+RenderKey read_render_key(const RenderSettings& s);
+
 /// Empty when every rank's key equals rank 0's, stopping settings included; else one message
 /// naming each rank that differs and what differs.
 std::string rank_disagreement(const std::vector<RenderKey>& keys);

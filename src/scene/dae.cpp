@@ -1,6 +1,7 @@
 // COLLADA loader for the CS184 subset (scene README: up axis, nested <matrix> nodes, camera, CGL
 // lights, materials and spheres, polylist/triangles meshes).
 #include "core/error.hpp"
+#include "core/file_kind.hpp"
 #include "scene/scene.hpp"
 
 #include <pugixml.hpp>
@@ -17,16 +18,6 @@
 namespace pt {
 
 namespace {
-
-std::string read_file(const std::string& path) {
-  require_regular_file(path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw InputError(FileLoc{path, 0, ""}, "cannot read file");
-  return ss.str();
-}
 
 class DaeParser {
  public:
@@ -587,6 +578,6 @@ Scene load_dae_from_memory(const std::string& text, const std::string& name) {
   return s;
 }
 
-Scene load_dae(const std::string& path) { return load_dae_from_memory(read_file(path), path); }
+Scene load_dae(const std::string& path) { return load_dae_from_memory(read_file_bytes(path), path); }
 
 }  // namespace pt
