@@ -283,3 +283,16 @@ TEST_CASE("viewer: with --checkpoint, SIGINT writes it, and --resume of it with 
   REQUIRE(test::run_cli("--quiet " + command + " --hdr " + dir + "/ref.pfm -f " + dir + "/ref.png").exit_code == 0);
   CHECK(test::read_text(dir + "/resumed.pfm") == test::read_text(dir + "/ref.pfm"));
 }
+
+TEST_CASE("viewer: a change cancels a debug-mode render too (they stop at the next tile)") {
+  // bvh-boxes at depth 3 tests every ray against 512 boxes: seconds of work, long enough to cut.
+  Server s("-t 2 -r 480 360 -s 16 --mode bvh-boxes --bvh-level 3 " + test::shared_scene("meshedit/cow.dae"));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  REQUIRE(s.state()["done"] == false);
+  CHECK(post_status(s, "/api/settings", "{\"mode\": \"normals\", \"spp\": 1}") == 200);
+  const json st = s.wait_done();
+  CHECK(st["done"].get<bool>());
+  CHECK(st["cancel_ms"].get<double>() >= 0.0);  // the bvh-boxes render was stopped, not finished
+  CHECK(s.stop() == 130);
+  CHECK(s.log.find("Viewer: the pass in progress stopped") != std::string::npos);
+}

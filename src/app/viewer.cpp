@@ -124,6 +124,7 @@ class Viewer {
       if (m != cli.settings.env_map) maps_.push_back(m);
     for (size_t i = 1; i < maps_.size(); ++i) read_radiance_image(maps_[i]);  // each map is checked before serving
     scene_ = std::make_unique<Scene>(load_scene(cli.settings.scene_file));
+    frame_.image = RgbImage(cli.settings.width, cli.settings.height);  // black until the first pass ends
   }
 
   /// The arguments of what is rendered now: the command line's, then the viewer's own.

@@ -556,9 +556,14 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass,
                res_.bvh().stats.depth - 1);
       if (boxes.boxes.empty()) warn("--bvh-level " + std::to_string(settings_.bvh_level) + ": the tree has no nodes that deep");
     }
+    std::atomic<bool> skipped{false};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tl.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
       TraceCounters& c = tc.local();
       for (size_t i = r.begin(); i != r.end(); ++i) {
+        if (control && control->stop && control->stop->load()) {  // a stop request: no new tile
+          skipped = true;
+          continue;
+        }
         const uint64_t before = c.rays();
         debug_tile(ctx_, tl[i], out.image, cost, c, settings_.mode == RenderMode::BvhBoxes ? &boxes : nullptr);
         tile_rays(c, before);
@@ -566,6 +571,7 @@ RenderOutput Renderer::render(const ProgressFn& progress, const PassFn& on_pass,
         if (progress) progress(d, tl.size(), rays_so_far.load());
       }
     });
+    if (control) control->stopped = skipped.load();
     if (settings_.mode == RenderMode::BvhCost) bvh_cost_map(cost, out.image);
     out.stats.counters = merge(tc);
     out.stats.rank_mrays = {0.0};
