@@ -80,7 +80,44 @@ async function main() {
     for (let i = 0; i < second.length; ++i) changed += second[i] !== first[i];
     check(changed > 1000, `the image changed (${changed} channel values)`);
 
+    // Pan (shift-drag) moves the target; the wheel dollies; "select cell" and a drag render a cell.
+    const untilState = async (ok) => {
+      let st = await state();
+      for (let i = 0; i < 100 && !ok(st); ++i) { await sleep(100); st = await state(); }
+      return st;
+    };
+    const dist = (v) => Math.hypot(...v.look_from.map((x, i) => x - v.look_at[i]));
+    const orbited = await state();
+    await page.keyboard.down("Shift");
+    await page.mouse.move(cx, cy);
+    await page.mouse.down();
+    await page.mouse.move(cx + 20, cy - 15, { steps: 4 });
+    await page.mouse.up();
+    await page.keyboard.up("Shift");
+    const panned = await untilState((st) => JSON.stringify(st.view.look_at) !== JSON.stringify(orbited.view.look_at));
+    check(JSON.stringify(panned.view.look_at) !== JSON.stringify(orbited.view.look_at), "shift-drag pans the target");
+    check(Math.abs(dist(panned.view) - dist(orbited.view)) < 1e-3 * dist(orbited.view), "a pan keeps the distance");
+    await page.mouse.move(cx, cy);
+    await page.mouse.wheel({ deltaY: 400 });
+    const dollied = await untilState((st) => dist(st.view) > 1.2 * dist(panned.view));
+    check(dist(dollied.view) > 1.2 * dist(panned.view), "the wheel dollies out");
+    await page.click("#cellmode");
+    await page.mouse.move(box.x + 20, box.y + 20);
+    await page.mouse.down();
+    await page.mouse.move(box.x + 100, box.y + 80, { steps: 4 });
+    await page.mouse.up();
+    const celled = await untilState((st) => Array.isArray(st.settings.cell) && st.done);
+    check(Array.isArray(celled.settings.cell) && celled.command.includes("--cell"), "a drag in cell mode renders a cell (-p)");
+    await page.select("#mode", "normals");
+    const normals = await untilState((st) => st.settings.mode === "normals" && st.done);
+    check(normals.command.includes("--mode normals"), "the mode control sets --mode");
+    await page.click("#reset");
+    const reset = await untilState((st) => !("look-from" in st.options) && st.done);
+    check(!("look-from" in reset.options), "reset view drops the view's options");
+
     // The command reproduces the image.
+    await untilState((st) => st.done);
+    await page.waitForFunction((f) => Number(document.getElementById("view").dataset.frame) >= f, { timeout: 30000 }, (await state()).frame);
     const command = await page.$eval("#command", (el) => el.value);
     const final = await state();
     check(command === final.command, "the command field shows the state's command");
