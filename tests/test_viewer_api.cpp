@@ -144,7 +144,8 @@ TEST_CASE("viewer: every /api request needs the token; the rest is 404; bodies o
 }
 
 TEST_CASE("viewer: a malformed or out-of-range value is 400 naming the field; no request names a file") {
-  Server s("-t 2 -r 64 48 -s 4 --serve-maps " + test::shared_path("envmaps/courtyard.exr") + " " + kScene);
+  Server s("-t 2 -r 64 48 --spp=4 -m2 --serve-maps " + test::shared_path("envmaps/courtyard.exr") + " " + kScene);
+  CHECK(s.state()["command"].get<std::string>().find("--spp 4 --max-depth 2") != std::string::npos);  // = and joined values apart
   struct Bad {
     const char* path;
     const char* body;

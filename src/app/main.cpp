@@ -450,7 +450,7 @@ int run(int argc, char** argv, Cluster* cluster) {
   const int status = control.stopped ? (g_signal ? 128 + int(g_signal) : 1) : 0;
   const std::string failed = write_outputs(cli, s, out, csv, cluster);
   if (!failed.empty()) {
-    std::string msg = "the render finished but " + failed;
+    std::string msg = std::string(control.stopped ? "the render stopped, and " : "the render finished, but ") + failed;
     if (!s.checkpoint.empty())
       msg += writer.have_good ? "; its work is saved in " + s.checkpoint + ": --resume " + s.checkpoint + " with the same command writes the outputs"
                               : "; no checkpoint was written either: the work is lost";

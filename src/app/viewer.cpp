@@ -109,8 +109,13 @@ struct Frame {
 class Viewer {
  public:
   Viewer(const std::vector<std::string>& args, const CliResult& cli) : cli_(cli) {
-    for (const std::vector<std::string>& g : option_groups(args)) {
+    for (std::vector<std::string> g : option_groups(args)) {
       const std::string f = flag_of(g[0]);
+      // --spp=16 and -s16: the value apart, as the viewer's own options are kept.
+      if (!f.empty() && g[0].size() > f.size()) {
+        g.insert(g.begin() + 1, g[0].substr(f.size() + (g[0][f.size()] == '=' ? 1 : 0)));
+        g[0] = f;
+      }
       if (f.empty() || !dropped(f)) base_.insert(base_.end(), g.begin(), g.end());
       else if (f != "--serve" && f != "--serve-maps" && !(f == "-f" || f == "--hdr" || f == "--stats-json" || f == "--checkpoint" ||
                                                           f == "--checkpoint-every" || f == "--resume" || f == "--reference" ||
