@@ -136,7 +136,7 @@ if(MPI_CXX_FOUND AND NOT PT_SANITIZE AND NOT PT_FUZZ)
 endif()
 
 add_executable(trace_rays src/app/trace_rays.cpp)
-target_link_libraries(trace_rays PRIVATE pt_accel pt_io)
+target_link_libraries(trace_rays PRIVATE pt_accel pt_io CLI11::CLI11)
 set_target_properties(trace_rays PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_precompile_headers(trace_rays REUSE_FROM pt_core)
 

@@ -13,6 +13,7 @@
 #include "accel/accel.hpp"
 #include "accel/bvh4.hpp"
 
+#include <CLI/CLI.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -219,18 +220,19 @@ int main(int argc, char** argv) {
   int reps = 5, spp = 64, w = 480, h = 360;
   size_t gen_tris = 1000000;
   std::vector<std::string> only;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--reps" && i + 1 < argc) reps = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--spp" && i + 1 < argc) spp = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--size" && i + 2 < argc) { w = std::atoi(argv[++i]); h = std::atoi(argv[++i]); }
-    else if (a == "--gen" && i + 1 < argc) gen_tris = std::strtoull(argv[++i], nullptr, 10);
-    else if (a == "--only" && i + 1 < argc) only.push_back(argv[++i]);
-    else {
-      std::printf("usage: bench_render [--reps K] [--spp N] [--size W H] [--gen TRIANGLES] [--only CBbunny|CBspheres_lambertian|building|generated]...\n");
-      return a == "-h" || a == "--help" ? 0 : 2;
-    }
+  std::vector<int> size;
+  CLI::App app("bench_render: the wavefront against the per-path loop", "bench_render");
+  app.add_option("--reps", reps, "timed repetitions after the warm-up")->check(CLI::Range(1, 1000));
+  app.add_option("--spp", spp, "samples per pixel")->check(CLI::Range(1, 1 << 20));
+  app.add_option("--size", size, "the image's W H")->expected(2)->check(CLI::Range(1, 1 << 16));
+  app.add_option("--gen", gen_tris, "triangles of the generated mesh")->check(CLI::Range(size_t(1), size_t(1) << 30));
+  app.add_option("--only", only, "only these scenes")->check(CLI::IsMember({"CBbunny", "CBspheres_lambertian", "building", "generated"}));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
   }
+  if (!size.empty()) w = size[0], h = size[1];
   set_log_quiet(true);
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   bench::print_banner("bench_render: wavefront vs per-path loop, 2 threads");

@@ -11,6 +11,7 @@
 #include "core/rng.hpp"
 #include "raysets.hpp"
 
+#include <CLI/CLI.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -260,22 +261,24 @@ void print_summary(const Summary& sum) {
 int main(int argc, char** argv) {
   pt::keep_freed_memory();
   Options opt;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--n" && i + 1 < argc) opt.n = std::strtoull(argv[++i], nullptr, 10);
-    else if (a == "--reps" && i + 1 < argc) opt.reps = std::max(1, std::atoi(argv[++i]));
-    else if (a == "--size" && i + 2 < argc) { opt.w = std::atoi(argv[++i]); opt.h = std::atoi(argv[++i]); }
-    else if (a == "--gen" && i + 1 < argc) opt.gen_tris = std::strtoull(argv[++i], nullptr, 10);
-    else if (a == "--only" && i + 1 < argc) opt.only.push_back(argv[++i]);
-    else if (a == "--embree-quality" && i + 1 < argc) opt.embree_quality = argv[++i];
-    else if (a == "--split" && i + 1 < argc) opt.split = std::atof(argv[++i]);
-    else if (a == "--embree-accel" && i + 1 < argc) opt.embree_accel = argv[++i];
-    else if (a == "--alpha" && i + 1 < argc) opt.alpha = std::atof(argv[++i]);
-    else {
-      std::printf("usage: bench_traverse [--n RAYS] [--reps K] [--size W H] [--gen TRIANGLES] [--only MESH]... [--embree-quality low|medium|high] [--split BUDGET] [--alpha OVERLAP] [--embree-accel bvh4.triangle4|bvh8.triangle4|...]\n");
-      return a == "-h" || a == "--help" ? 0 : 2;
-    }
+  std::vector<int> size;
+  CLI::App app("bench_traverse: the RAYS.md ray sets through our BVH and Embree's", "bench_traverse");
+  app.add_option("--n", opt.n, "rays per diffuse and shadow set")->check(CLI::Range(size_t(1), size_t(1) << 32));
+  app.add_option("--reps", opt.reps, "timed repetitions after the warm-up (the median is reported)")->check(CLI::Range(1, 1000));
+  app.add_option("--size", size, "primary rays: the image's W H")->expected(2)->check(CLI::Range(1, 1 << 16));
+  app.add_option("--gen", opt.gen_tris, "triangles of the generated mesh")->check(CLI::Range(size_t(1), size_t(1) << 30));
+  app.add_option("--only", opt.only, "only these meshes (CBbunny, building, maxplanck, cow, bunny, generated)")
+      ->check(CLI::IsMember({"CBbunny", "building", "maxplanck", "cow", "bunny", "generated"}));
+  app.add_option("--embree-quality", opt.embree_quality, "Embree's build quality")->check(CLI::IsMember({"low", "medium", "high"}));
+  app.add_option("--split", opt.split, "our spatial-split budget")->check(CLI::Range(0.0, 1e3));
+  app.add_option("--alpha", opt.alpha, "our spatial-split overlap threshold")->check(CLI::Range(0.0, 1.0));
+  app.add_option("--embree-accel", opt.embree_accel, "Embree's accel (bvh4.triangle4, bvh8.triangle4, ...)");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
   }
+  if (!size.empty()) opt.w = size[0], opt.h = size[1];
   bench::print_banner("bench_traverse: RAYS.md ray sets, BVH4 vs Embree");
 #ifdef PT_HAVE_EMBREE
   std::printf("baseline: Embree %d.%d.%d\n", RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH);

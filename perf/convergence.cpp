@@ -11,6 +11,7 @@
 #include "render/error_metrics.hpp"
 #include "render/integrator.hpp"
 
+#include <CLI/CLI.hpp>
 #include <tbb/global_control.h>
 
 #include <fstream>
@@ -74,31 +75,30 @@ int main(int argc, char** argv) {
   bool pairs = false;
   int pair_levels = 3;
   double budget = 8.0;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-    if (a == "--size") { w = std::atoi(next().c_str()); h = std::atoi(next().c_str()); }
-    else if (a == "-m") depth = std::atoi(next().c_str());
-    else if (a == "--time") budget = std::atof(next().c_str());
-    else if (a == "--ref-spp") ref_spp = std::atoi(next().c_str());
-    else if (a == "--max-spp") max_spp = std::atoi(next().c_str());
-    else if (a == "--out") out_dir = next();
-    else if (a == "--cache") cache_dir = next();
-    else if (a == "--only") only = next();
-    else if (a == "--env") env_path = next();
-    else if (a == "--set") set = next();
-    else if (a == "--pairs") pairs = true;
-    else if (a == "--pair-levels") pair_levels = std::max(1, std::min(8, std::atoi(next().c_str())));
-    else if (a == "--filter") filter = next() == "bh" ? PixelFilter::BlackmanHarris : PixelFilter::Box;
-    else if (a == "-h" || a == "--help") {
-      std::printf("usage: convergence SCENE [--size W H] [-m DEPTH] [--time SECONDS] [--ref-spp N] [--out DIR] [--cache DIR] [--only NAME] [--env MAP.exr] [--set lights|env|microfacet] [--filter box|bh] [--pairs] [--pair-levels K (8/4 up to (8<<(K-1))/(4<<(K-1)), default 3)]\n");
-      return 0;
-    } else scene_path = a;
+  std::vector<int> size;
+  std::string filter_name = "box";
+  CLI::App app("convergence: relMSE against time for each sampling strategy", "convergence");
+  app.add_option("scene", scene_path, "the scene")->required();
+  app.add_option("--size", size, "the image's W H")->expected(2)->check(CLI::Range(1, 1 << 14));
+  app.add_option("-m", depth, "maximum ray depth")->check(CLI::Range(0, 64));
+  app.add_option("--time", budget, "seconds per strategy")->check(CLI::Range(0.01, 1e5));
+  app.add_option("--ref-spp", ref_spp, "the reference's samples per pixel")->check(CLI::Range(1, 1 << 24));
+  app.add_option("--max-spp", max_spp, "the most samples per pixel a strategy takes")->check(CLI::Range(1, 1 << 24));
+  app.add_option("--out", out_dir, "where the CSV rows go");
+  app.add_option("--cache", cache_dir, "where references are kept");
+  app.add_option("--only", only, "one strategy by name");
+  app.add_option("--env", env_path, "an environment map")->check(CLI::ExistingFile);
+  app.add_option("--set", set, "the strategies compared")->check(CLI::IsMember({"lights", "env", "microfacet"}));
+  app.add_flag("--pairs", pairs, "also the per-pixel pairs of fixed sample counts");
+  app.add_option("--pair-levels", pair_levels, "pairs 8/4 up to (8<<(K-1))/(4<<(K-1))")->check(CLI::Range(1, 8));
+  app.add_option("--filter", filter_name, "pixel filter")->check(CLI::IsMember({"box", "bh"}));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
   }
-  if (scene_path.empty()) {
-    std::fprintf(stderr, "convergence: no scene given (see --help)\n");
-    return 2;
-  }
+  if (!size.empty()) w = size[0], h = size[1];
+  filter = filter_name == "bh" ? PixelFilter::BlackmanHarris : PixelFilter::Box;
   try {
     set_log_quiet(true);
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);

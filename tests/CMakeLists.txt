@@ -71,6 +71,11 @@ if(PT_NODE AND NOT PT_SANITIZE)
                    $<TARGET_FILE:pathtracer> ${CMAKE_SOURCE_DIR}/scenes/cornell_spheres.dae ${CMAKE_CURRENT_BINARY_DIR}/viewer-work)
 endif()
 
+# The tools refuse what they cannot mean (CLI11), naming the option.
+add_test(NAME trace_rays_refuses_bad_args COMMAND trace_rays a.obj b.bin c.bin --streams sideways)
+set_tests_properties(trace_rays_refuses_bad_args PROPERTIES PASS_REGULAR_EXPRESSION "--streams: Check sideways")
+# (the benchmarks' own: perf/CMakeLists.txt)
+
 # perf/soak.py in short: a progressive render with checkpoints, each resumed to the bytes of the
 # uninterrupted render of its samples, and its peak RSS flat. Not in the sanitizer build, whose
 # allocator quarantine grows the resident set by design.

@@ -1,4 +1,4 @@
-// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]: trace a ray file in the layout of
+// trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off] (--help): trace a ray file in the layout of
 // RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
 #include "accel/bvh4.hpp"
 #include "accel/accel.hpp"
@@ -7,6 +7,7 @@
 #include "io/atomic_file.hpp"
 #include "scene/scene.hpp"
 
+#include <CLI/CLI.hpp>
 #include <tbb/blocked_range.h>
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
@@ -15,6 +16,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <thread>
 
 using namespace pt;
@@ -22,33 +24,25 @@ using namespace pt;
 int main(int argc, char** argv) {
   pt::keep_freed_memory();
   try {
-    std::vector<std::string> pos;
+    std::vector<std::string> pos(3);
     bool occluded = false;
     Accel::StreamMode streams = Accel::StreamMode::rule;  // the renderer's default
     int threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    for (int i = 1; i < argc; ++i) {
-      std::string a = argv[i];
-      if (a == "--occluded") occluded = true;
-      else if (a == "-t" && i + 1 < argc) threads = std::max(1, std::atoi(argv[++i]));
-      else if (a == "--streams" && i + 1 < argc) {
-        const std::string v = argv[++i];
-        if (v == "rule" || v == "auto") streams = Accel::StreamMode::rule;
-        else if (v == "tuned") streams = Accel::StreamMode::tuned;
-        else if (v == "on") streams = Accel::StreamMode::on;
-        else if (v == "off") streams = Accel::StreamMode::off;
-        else {
-          std::fprintf(stderr, "trace_rays: --streams expects rule, tuned, on or off, got '%s'\n", v.c_str());
-          return 2;
-        }
-      }
-      else if (a == "-h" || a == "--help") {
-        std::puts("usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]");
-        return 0;
-      } else pos.push_back(a);
-    }
-    if (pos.size() != 3) {
-      std::fprintf(stderr, "usage: trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off]\n");
-      return 2;
+    const std::map<std::string, Accel::StreamMode> modes{{"rule", Accel::StreamMode::rule}, {"auto", Accel::StreamMode::rule},
+                                                         {"tuned", Accel::StreamMode::tuned}, {"on", Accel::StreamMode::on},
+                                                         {"off", Accel::StreamMode::off}};
+    CLI::App app("trace_rays: a RAYS.md ray file through the renderer's kernel for incoherent rays", "trace_rays");
+    app.add_option("mesh", pos[0], "the mesh (OBJ)")->required();
+    app.add_option("rays", pos[1], "the ray file (RAYS.md layout)")->required();
+    app.add_option("out", pos[2], "the hits, in the same layout")->required();
+    app.add_flag("--occluded", occluded, "any-hit queries (shadow rays) instead of closest hits");
+    app.add_option("-t", threads, "threads")->check(CLI::Range(1, 4096));
+    app.add_option("--streams", streams, "the kernel: by rule (the renderer's default), tuned, streams (on) or one ray at a time (off)")
+        ->transform(CLI::CheckedTransformer(modes));
+    try {
+      app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+      return app.exit(e);
     }
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, size_t(threads));
     Scene scene = load_obj(pos[0]);
