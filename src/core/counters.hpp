@@ -8,14 +8,21 @@
 
 namespace pt {
 
+/// The counters, declared once: the sums, the reduction over ranks and the checkpoints iterate
+/// this list (with stage_ns after it), so a new counter is one line.
+#define PT_TRACE_COUNTERS(X)                                                        \
+  X(camera_rays)       /* closest-hit queries from the camera */                    \
+  X(bounce_rays)       /* closest-hit queries after a scattering event */           \
+  X(shadow_rays)       /* any-hit queries */                                        \
+  X(nodes_visited)     /* BVH nodes whose child boxes were tested */                \
+  X(prim_tests)        /* ray/primitive intersection tests */                       \
+  X(nonfinite_samples) /* samples dropped for a NaN or Inf radiance */              \
+  X(rejected_rays)     /* rays with a NaN/Inf origin or direction, answered as misses */
+
 struct TraceCounters {
-  uint64_t camera_rays = 0;   ///< closest-hit queries from the camera
-  uint64_t bounce_rays = 0;   ///< closest-hit queries after a scattering event
-  uint64_t shadow_rays = 0;   ///< any-hit queries
-  uint64_t nodes_visited = 0; ///< BVH nodes whose child boxes were tested
-  uint64_t prim_tests = 0;    ///< ray/primitive intersection tests
-  uint64_t nonfinite_samples = 0;
-  uint64_t rejected_rays = 0; ///< rays with a NaN/Inf origin or direction, answered as misses
+#define PT_COUNTER_DECLARE(name) uint64_t name = 0;
+  PT_TRACE_COUNTERS(PT_COUNTER_DECLARE)
+#undef PT_COUNTER_DECLARE
   /// Wall time per wavefront stage (nanoseconds, summed over this thread's tiles).
   enum Stage { kGenerate, kIntersect, kShade, kShadow, kRoulette, kAccumulate, kAdaptive, kStageCount };
   uint64_t stage_ns[kStageCount] = {};
@@ -24,15 +31,27 @@ struct TraceCounters {
     return names[s];
   }
   uint64_t rays() const { return camera_rays + bounce_rays + shadow_rays; }
+  /// f(value) for every counter in the list's order, then the stage times.
+  template <class Self, class F>
+  static void for_each(Self& c, F&& f) {
+#define PT_COUNTER_VISIT(name) f(c.name);
+    PT_TRACE_COUNTERS(PT_COUNTER_VISIT)
+#undef PT_COUNTER_VISIT
+    for (auto& ns : c.stage_ns) f(ns);
+  }
+  static constexpr size_t kFields = [] {
+    size_t n = 0;
+#define PT_COUNTER_COUNT(name) ++n;
+    PT_TRACE_COUNTERS(PT_COUNTER_COUNT)
+#undef PT_COUNTER_COUNT
+    return n + size_t(kStageCount);
+  }();
   TraceCounters& operator+=(const TraceCounters& o) {
-    camera_rays += o.camera_rays;
-    bounce_rays += o.bounce_rays;
-    shadow_rays += o.shadow_rays;
-    nodes_visited += o.nodes_visited;
-    prim_tests += o.prim_tests;
-    nonfinite_samples += o.nonfinite_samples;
-    rejected_rays += o.rejected_rays;
-    for (int i = 0; i < kStageCount; ++i) stage_ns[i] += o.stage_ns[i];
+    uint64_t* mine[kFields];
+    size_t k = 0;
+    for_each(*this, [&](uint64_t& v) { mine[k++] = &v; });
+    k = 0;
+    for_each(o, [&](uint64_t v) { *mine[k++] += v; });
     return *this;
   }
 };

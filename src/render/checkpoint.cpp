@@ -71,23 +71,13 @@ std::string RenderState::serialize() const {
   w.put(int32_t(film.height));
   w.put(uint8_t(film.moments));
   w.put(uint8_t(film.rgb_moments));
-  w.put(schedule_end);
-  w.put(uint8_t(in_pass));
-  w.put(pass_s0);
-  w.put(pass_s1);
-  w.put(round_begin);
-  w.put(round_last);
-  w.put(counters);
-  w.put(seconds);
+#define PT_STATE_PUT(type, name, ...) w.put(name);
+  PT_RENDER_STATE_SCALARS(PT_STATE_PUT)
   w.put(tile_done);
-  for (const auto* v : {&film.sum_r, &film.sum_g, &film.sum_b, &film.sum_y, &film.sum_y2, &film.sum_r2, &film.sum_g2, &film.sum_b2})
-    w.put(*v);
+  for (const auto* v : film.sums()) w.put(*v);
   w.put(film.n);
-  w.put(taken);
-  w.put(target);
-  w.put(round_from);
-  w.put(round_to);
-  w.put(done);
+  PT_RENDER_STATE_PIXEL_ARRAYS(PT_STATE_PUT)
+#undef PT_STATE_PUT
   w.put(fnv1a(w.out.data(), w.out.size()));
   return w.out;
 }
@@ -106,7 +96,7 @@ RenderState RenderState::parse(const std::string& bytes, const std::string& name
   Reader r(body, name);
   RenderState s;
   int32_t w = 0, h = 0;
-  uint8_t moments = 0, rgb = 0, in_pass = 0;
+  uint8_t moments = 0, rgb = 0;
   std::vector<char> key;
   r.get(key, kAnyLength);
   s.key = RenderKey::parse(std::string(key.begin(), key.end()), name);
@@ -117,25 +107,15 @@ RenderState RenderState::parse(const std::string& bytes, const std::string& name
   if (w <= 0 || h <= 0 || int64_t(w) * h > (int64_t(1) << 31)) throw InputError(name + ": checkpoint has an impossible image size");
   s.film = Film(w, h, moments != 0, rgb != 0);
   const uint64_t np = uint64_t(w) * uint64_t(h);
-  r.get(s.schedule_end);
-  r.get(in_pass);
-  s.in_pass = in_pass != 0;
-  r.get(s.pass_s0);
-  r.get(s.pass_s1);
-  r.get(s.round_begin);
-  r.get(s.round_last);
-  r.get(s.counters);
-  r.get(s.seconds);
+#define PT_STATE_GET(type, name, ...) r.get(s.name);
+  PT_RENDER_STATE_SCALARS(PT_STATE_GET)
+#undef PT_STATE_GET
   r.get(s.tile_done, kAnyLength);
-  for (auto* v : {&s.film.sum_r, &s.film.sum_g, &s.film.sum_b, &s.film.sum_y, &s.film.sum_y2, &s.film.sum_r2, &s.film.sum_g2,
-                  &s.film.sum_b2})
-    r.get(*v, v->empty() ? 0 : np);
+  for (auto* v : s.film.sums()) r.get(*v, v->empty() ? 0 : np);
   r.get(s.film.n, np);
-  r.get(s.taken, np);
-  r.get(s.target, np);
-  r.get(s.round_from, np);
-  r.get(s.round_to, np);
-  r.get(s.done, np);
+#define PT_STATE_GET(type, name) r.get(s.name, np);
+  PT_RENDER_STATE_PIXEL_ARRAYS(PT_STATE_GET)
+#undef PT_STATE_GET
   return s;
 }
 

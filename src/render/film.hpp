@@ -3,6 +3,7 @@
 // moments the adaptive stage needs and the RGB second moments the error-driven allocation needs.
 #include "core/math.hpp"
 
+#include <array>
 #include <vector>
 
 namespace pt {
@@ -10,23 +11,47 @@ namespace pt {
 /// relMSE's offset: the mean of (x - r)^2 / (r^2 + kRelMseEpsilon) (error_metrics.hpp).
 inline constexpr double kRelMseEpsilon = 0.01;
 
+/// The film's per-pixel sums, declared once with the flag that keeps each (true: always): the
+/// constructor, checkpoints and the ranks' merge iterate this list, so a new sum is one line.
+#define PT_FILM_SUMS(X)  \
+  X(sum_r, true)         \
+  X(sum_g, true)         \
+  X(sum_b, true)         \
+  X(sum_y, moments)      \
+  X(sum_y2, moments)     \
+  X(sum_r2, rgb_moments) \
+  X(sum_g2, rgb_moments) \
+  X(sum_b2, rgb_moments)
+
 struct Film {
   int width = 0, height = 0;
-  std::vector<double> sum_r, sum_g, sum_b, sum_y, sum_y2;
-  std::vector<double> sum_r2, sum_g2, sum_b2;  ///< only with rgb_moments
-  std::vector<uint32_t> n;
   bool moments = true;       ///< keep the illuminance moments (only the adaptive stage needs them)
   bool rgb_moments = false;  ///< keep the RGB second moments (only allocate_samples needs them)
+#define PT_FILM_DECLARE(name, kept) std::vector<double> name;  ///< empty when not kept
+  PT_FILM_SUMS(PT_FILM_DECLARE)
+#undef PT_FILM_DECLARE
+  std::vector<uint32_t> n;   ///< samples per pixel
 
   Film() = default;
   Film(int w, int h, bool with_moments = true, bool with_rgb_moments = false)
       : width(w), height(h), moments(with_moments), rgb_moments(with_rgb_moments) {
-    size_t np = size_t(w) * size_t(h);
-    sum_r.assign(np, 0.0); sum_g.assign(np, 0.0); sum_b.assign(np, 0.0);
-    sum_y.assign(np, 0.0); sum_y2.assign(np, 0.0);
-    if (rgb_moments) { sum_r2.assign(np, 0.0); sum_g2.assign(np, 0.0); sum_b2.assign(np, 0.0); }
+    const size_t np = size_t(w) * size_t(h);
+#define PT_FILM_ALLOCATE(name, kept) \
+  if (kept) name.assign(np, 0.0);
+    PT_FILM_SUMS(PT_FILM_ALLOCATE)
+#undef PT_FILM_ALLOCATE
     n.assign(np, 0u);
   }
+#define PT_FILM_COUNT(name, kept) +1
+  static constexpr size_t kSums = 0 PT_FILM_SUMS(PT_FILM_COUNT);
+#undef PT_FILM_COUNT
+  /// Every sum in PT_FILM_SUMS' order (those not kept are empty).
+  std::array<std::vector<double>*, kSums> sums() {
+#define PT_FILM_ADDRESS(name, kept) &name,
+    return {PT_FILM_SUMS(PT_FILM_ADDRESS)};
+  }
+  std::array<const std::vector<double>*, kSums> sums() const { return {PT_FILM_SUMS(PT_FILM_ADDRESS)}; }
+#undef PT_FILM_ADDRESS
   size_t pixels() const { return n.size(); }
   void add(uint32_t p, const Vec3& L) {
     sum_r[p] += L.x; sum_g[p] += L.y; sum_b[p] += L.z;

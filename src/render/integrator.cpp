@@ -220,21 +220,14 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
 namespace {
 /// TraceCounters as a vector of its fields (for a reduction over ranks) and back.
 std::vector<uint64_t> counter_fields(const TraceCounters& c) {
-  std::vector<uint64_t> v = {c.camera_rays, c.bounce_rays, c.shadow_rays, c.nodes_visited, c.prim_tests, c.nonfinite_samples,
-                             c.rejected_rays};
-  for (uint64_t ns : c.stage_ns) v.push_back(ns);
+  std::vector<uint64_t> v;
+  TraceCounters::for_each(c, [&](uint64_t x) { v.push_back(x); });
   return v;
 }
 TraceCounters counters_from(const std::vector<uint64_t>& v) {
   TraceCounters c;
-  c.camera_rays = v[0];
-  c.bounce_rays = v[1];
-  c.shadow_rays = v[2];
-  c.nodes_visited = v[3];
-  c.prim_tests = v[4];
-  c.nonfinite_samples = v[5];
-  c.rejected_rays = v[6];
-  for (int i = 0; i < TraceCounters::kStageCount; ++i) c.stage_ns[i] = v[7 + size_t(i)];
+  size_t k = 0;
+  TraceCounters::for_each(c, [&](uint64_t& x) { x = v[k++]; });
   return c;
 }
 
@@ -266,14 +259,19 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
   cl.broadcast(ck_flag);
   const bool checkpointing = ck_flag[0] != 0;
   const bool allocate = settings_.allocate_error;
-  Film film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
-  std::vector<uint8_t> done(film.pixels(), 0);
+  // The render's state, what a checkpoint holds and a resume restores: the locals below are its
+  // fields, so each of the two is one copy of it.
+  RenderState work;
+  Film& film = work.film;
+  std::vector<uint8_t>& done = work.done;  // -a: pixels that stopped
+  std::vector<uint32_t>&taken = work.taken, &target = work.target;
+  film = Film(W, H, settings_.adaptive || settings_.pixel_variance || settings_.generic_kernels, allocate);
+  done.assign(film.pixels(), 0);
   tbb::enumerable_thread_specific<WavefrontQueues> queues;
   const uint32_t spp = uint32_t(settings_.spp);
   // Samples taken and wanted per pixel (every mode but -a, whose batches stop pixels instead);
   // the pixels of the tiles (-p) are the active ones, and with --allocate error share the budget.
   const bool ranges = !settings_.adaptive;
-  std::vector<uint32_t> taken, target;
   std::vector<uint8_t> active;
   uint64_t active_pixels = 0;
   if (ranges) {
@@ -296,34 +294,23 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
   // --allocate error: a round's samples are placed at its start (allocate_samples); a pass that
   // ends inside a round takes the same share of every pixel's samples of it, so a round's image
   // does not depend on how it was split into passes.
-  uint32_t round_begin = 0, round_last = 0;  // the round in progress, [round_begin, round_last)
-  std::vector<uint32_t> round_from, round_to;
-  std::vector<uint8_t> tile_done(tl.size(), 0);
+  uint32_t &round_begin = work.round_begin, &round_last = work.round_last;  // the round in progress, [round_begin, round_last)
+  std::vector<uint32_t>&round_from = work.round_from, &round_to = work.round_to;
+  std::vector<uint8_t>& tile_done = work.tile_done;  // of the pass in progress
+  tile_done.assign(tl.size(), 0);
   bool resume_pass = false;
   uint32_t s0 = 0, s1 = 0;
   double seconds_before = 0;
   base_counters_ = TraceCounters{};
   if (control && control->resume) {
     const RenderState& st = *control->resume;
-    film = st.film;
-    if (ranges) {
-      taken = st.taken;
-      target = st.target;
-    }
-    done = st.done;
-    round_from = st.round_from;
-    round_to = st.round_to;
-    round_begin = st.round_begin;
-    round_last = st.round_last;
+    work = st;
+    resume_pass = st.in_pass && st.tile_done.size() == tl.size();
+    if (!resume_pass) tile_done.assign(tl.size(), 0);
+    else s0 = st.pass_s0, s1 = st.pass_s1;
     schedule.resume_at(st.schedule_end);
     base_counters_ = st.counters;
     seconds_before = st.seconds;
-    if (st.in_pass && st.tile_done.size() == tl.size()) {
-      resume_pass = true;
-      s0 = st.pass_s0;
-      s1 = st.pass_s1;
-      tile_done = st.tile_done;
-    }
   }
   // Progress without on_pass: tiles done over all rounds.
   size_t progress_base = 0, progress_total = schedule.sweep_passes() * tl.size();
@@ -398,12 +385,7 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
             owned[p] = mine[i];
           }
       }
-      for (auto* v : {&film.sum_r, &film.sum_g, &film.sum_b}) merge_pixels(cl, *v, owned, any);
-      if (film.moments) {
-        merge_pixels(cl, film.sum_y, owned, any);
-        merge_pixels(cl, film.sum_y2, owned, any);
-      }
-      for (auto* v : {&film.sum_r2, &film.sum_g2, &film.sum_b2}) merge_pixels(cl, *v, owned, any);
+      for (auto* v : film.sums()) merge_pixels(cl, *v, owned, any);  // an empty (unkept) sum merges nothing
       merge_pixels(cl, film.n, owned, any);
       merge_pixels(cl, taken, owned, any);
       merge_pixels(cl, done, owned, any);
@@ -431,22 +413,14 @@ void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, Threa
   // Rank 0 writes the state; in_pass: the pass [a0, a1) stopped with tile_done's tiles done.
   auto take_checkpoint = [&](bool in_pass, uint32_t a0, uint32_t a1) {
     const TraceCounters c = counters_now();  // collective
-      if (cl.rank() != 0 || !control->checkpoint) return;
-    RenderState st;
+    if (cl.rank() != 0 || !control->checkpoint) return;
+    RenderState st = work;
     st.key = control->key;
     st.schedule_end = schedule.end();
     st.in_pass = in_pass;
     st.pass_s0 = a0;
     st.pass_s1 = a1;
-    if (in_pass) st.tile_done = tile_done;
-    st.round_begin = round_begin;
-    st.round_last = round_last;
-    st.film = film;
-    st.taken = taken;
-    st.target = target;
-    st.round_from = round_from;
-    st.round_to = round_to;
-    st.done = done;
+    if (!in_pass) st.tile_done.clear();
     st.counters = c;
     st.seconds = seconds_before + seconds_since(t0);
     control->checkpoint(st);
