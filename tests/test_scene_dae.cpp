@@ -254,3 +254,17 @@ TEST_CASE("deeply nested nodes load without recursion; nesting past the limit an
     CHECK(m.find("a cycle") != std::string::npos);
   }
 }
+
+TEST_CASE("glass with a roughness renders smooth, and the file is told so; roughness 0 says nothing") {
+  clear_warnings();
+  test::DaeParts d;
+  d.effect_extra = "<extra><technique profile=\"CGL\"><glass><ior>1.5</ior><roughness>0.3</roughness></glass></technique></extra>";
+  const Scene s = load_dae_from_memory(test::make_dae(d), "rough.dae");
+  CHECK(s.materials.back().kind == MaterialKind::Glass);
+  CHECK(warnings_so_far().find("rough.dae:") != std::string::npos);
+  CHECK(warnings_so_far().find("roughness 0.300000 is not modelled: the surface renders as a smooth dielectric") != std::string::npos);
+  clear_warnings();
+  d.effect_extra = "<extra><technique profile=\"CGL\"><refraction><roughness>0</roughness></refraction></technique></extra>";
+  load_dae_from_memory(test::make_dae(d), "smooth.dae");
+  CHECK(warnings_so_far().find("roughness") == std::string::npos);
+}

@@ -94,6 +94,13 @@ class DaeParser {
     if (v.size() < 3) fail(n, "expected at least 3 colour values, found " + std::to_string(v.size()));
     return Vec3(float(v[0]), float(v[1]), float(v[2]));
   }
+  /// Glass and refraction are smooth dielectrics, as in the course's renderer, which ignores
+  /// <roughness> too (every CS184 scene gives 0): a rough one is said to render smooth.
+  void smooth_only(const pugi::xml_node& bsdf) const {
+    const float r = scalar(bsdf.child("roughness"), 0.f);
+    if (r != 0.f)
+      warn_at(bsdf.child("roughness"), "roughness " + std::to_string(r) + " is not modelled: the surface renders as a smooth dielectric");
+  }
   float scalar(const pugi::xml_node& n, float fallback) const {
     if (!n) return fallback;
     auto v = numbers(n);
@@ -198,12 +205,12 @@ Material DaeParser::parse_effect(const pugi::xml_node& effect, const std::string
       mat.kind = MaterialKind::Glass;
       mat.reflectance = bsdf.child("reflectance") ? color(bsdf.child("reflectance")) : Vec3(1.f);
       mat.transmittance = bsdf.child("transmittance") ? color(bsdf.child("transmittance")) : Vec3(1.f);
-      mat.roughness = scalar(bsdf.child("roughness"), 0.f);
+      smooth_only(bsdf);
       mat.ior = scalar(bsdf.child("ior"), 1.5f);
     } else if (kind == "refraction") {
       mat.kind = MaterialKind::Refraction;
       mat.transmittance = bsdf.child("transmittance") ? color(bsdf.child("transmittance")) : Vec3(1.f);
-      mat.roughness = scalar(bsdf.child("roughness"), 0.f);
+      smooth_only(bsdf);
       mat.ior = scalar(bsdf.child("ior"), 1.5f);
     } else if (kind == "microfacet") {
       mat.kind = MaterialKind::Microfacet;

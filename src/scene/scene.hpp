@@ -17,8 +17,7 @@ struct Material {
   Vec3 emission{0.f};        ///< radiance leaving the surface (Emission, or OBJ Ke)
   Vec3 reflectance{0.f};     ///< mirror / glass
   Vec3 transmittance{0.f};   ///< glass / refraction
-  float roughness = 0.f;
-  float ior = 1.f;
+  float ior = 1.f;           ///< glass / refraction (smooth dielectrics)
   float alpha = 0.f;         ///< microfacet roughness
   Vec3 eta{0.f}, k{0.f};     ///< microfacet conductor
   /// CS184 rule (scene README, "two traps"): an emissive mesh that duplicates the light-list
