@@ -721,13 +721,12 @@ TEST_CASE("the kernel tuner picks the faster kernel by time per ray and measures
     constexpr uint64_t kRays = 1000;
     uint64_t calls[2] = {0, 0}, warm = 0;
     int guard = 0;
-    while (t.choice() < 0 && ++guard < 100000) {
+    while (!t.choice() && ++guard < 100000) {
       KernelTuner::Phase ph;
-      const int k = t.pick(ph);
-      REQUIRE((k == 0 || k == 1));
+      const KernelTuner::Candidate k = t.pick(ph);
       warm += ph == KernelTuner::Phase::warmup;
-      if (ph == KernelTuner::Phase::trial) ++calls[k];
-      t.report(k, ph, kRays, k == 0 ? ns0 : ns1);
+      if (ph == KernelTuner::Phase::trial) ++calls[int(k)];
+      t.report(k, ph, kRays, k == KernelTuner::Candidate::base ? ns0 : ns1);
     }
     CHECK(warm == KernelTuner::kWarmupCalls);
     // Both kernels were measured on at least kTrialRays rays, neither far more than the other.
@@ -735,12 +734,13 @@ TEST_CASE("the kernel tuner picks the faster kernel by time per ray and measures
     CHECK(calls[1] * kRays >= KernelTuner::kTrialRays);
     CHECK(calls[0] < 3 * calls[1]);
     CHECK(calls[1] < 3 * calls[0]);
-    const int chosen = t.choice();
+    REQUIRE(t.choice());
+    const KernelTuner::Candidate chosen = *t.choice();
     // Serving: the choice holds until kServeRays rays, then the tuner measures again.
     uint64_t served = 0;
     while (t.choice() == chosen && served < 2 * KernelTuner::kServeRays) {
       KernelTuner::Phase ph;
-      const int k = t.pick(ph);
+      const KernelTuner::Candidate k = t.pick(ph);
       CHECK(ph == KernelTuner::Phase::serve);
       CHECK(k == chosen);
       t.report(k, ph, kRays, 1);
@@ -748,8 +748,8 @@ TEST_CASE("the kernel tuner picks the faster kernel by time per ray and measures
     }
     CHECK(served >= KernelTuner::kServeRays);
     CHECK(served < KernelTuner::kServeRays + 2 * kRays);
-    CHECK(t.choice() == -1);
-    return chosen;
+    CHECK_FALSE(t.choice());
+    return int(chosen);
   };
   CHECK(run(300, 100) == 1);  // kernel 1 three times as fast
   CHECK(run(100, 300) == 0);

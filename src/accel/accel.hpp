@@ -210,8 +210,8 @@ class Accel {
                              : "rule: loop";
       case StreamMode::tuned: break;
     }
-    const int k = (any ? any_tuner_ : closest_tuner_).choice();
-    return k < 0 ? "tuning" : k == 1 ? "tuned: streams" : "tuned: loop";
+    const auto k = (any ? any_tuner_ : closest_tuner_).choice();
+    return !k ? "tuning" : *k == KernelTuner::Candidate::other ? "tuned: streams" : "tuned: loop";
   }
   Hit closest(const Ray& r, TraceCounters& c) const {
     if (log_) log_->add(RayLog::Query::ClosestMany, &r, 1);
@@ -289,9 +289,9 @@ class Accel {
       return;
     }
     KernelTuner::Phase phase;
-    const int k = tuner.pick(phase);
+    const KernelTuner::Candidate k = tuner.pick(phase);  // base: one ray at a time; other: streams
     const auto t0 = std::chrono::steady_clock::now();
-    (k == 1 ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
+    (k == KernelTuner::Candidate::other ? stream : single)(*bvh_, *scene_, r, n, hits, occ, c);
     const auto ns = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
     tuner.report(k, phase, n, uint64_t(std::max<int64_t>(0, ns)));
   }

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <cstdint>
 #include <mutex>
+#include <optional>
 
 namespace pt {
 
@@ -22,19 +23,22 @@ class KernelTuner {
   static constexpr uint64_t kWarmupCalls = 8, kTrialRays = uint64_t(1) << 15, kServeRays = uint64_t(1) << 23;
   static constexpr double kMargin = 0.02;
   enum class Phase { warmup, trial, serve };
-  /// The kernel (0 or 1) for the next call, and the phase it runs in.
-  int pick(Phase& phase) const {
+  /// The two kernels: the default, and the other one, chosen only when it is faster by kMargin.
+  enum class Candidate : int { base = 0, other = 1 };
+  /// The kernel for the next call, and the phase it runs in.
+  Candidate pick(Phase& phase) const {
     const int c = choice_.load(std::memory_order_acquire);
     if (c >= 0) {
       phase = Phase::serve;
-      return c;
+      return Candidate(c);
     }
     const uint64_t n = calls_.fetch_add(1, std::memory_order_relaxed);
     phase = n < kWarmupCalls ? Phase::warmup : Phase::trial;
-    return int(mix64(n + 0x9e3779b97f4a7c15ull) & 1u);
+    return Candidate(int(mix64(n + 0x9e3779b97f4a7c15ull) & 1u));
   }
-  /// What a call of kernel k in phase took: rays and nanoseconds.
-  void report(int k, Phase phase, uint64_t rays, uint64_t ns) const {
+  /// What a call of kernel `which` in phase took: rays and nanoseconds.
+  void report(Candidate which, Phase phase, uint64_t rays, uint64_t ns) const {
+    const int k = int(which);
     if (phase == Phase::warmup) return;
     if (phase == Phase::serve) {
       if (served_.fetch_add(rays, std::memory_order_relaxed) + rays >= kServeRays) retune();
@@ -42,7 +46,7 @@ class KernelTuner {
     }
     ns_[k].fetch_add(ns, std::memory_order_relaxed);
     const uint64_t mine = rays_[k].fetch_add(rays, std::memory_order_relaxed) + rays;
-    if (mine < kTrialRays || rays_[k ^ 1].load(std::memory_order_relaxed) < kTrialRays) return;
+    if (mine < kTrialRays || rays_[1 - k].load(std::memory_order_relaxed) < kTrialRays) return;
     std::lock_guard<std::mutex> lock(m_);
     if (choice_.load(std::memory_order_relaxed) >= 0) return;
     // Time per ray: ns1 / rays1 < (1 - kMargin) ns0 / rays0.
@@ -61,12 +65,15 @@ class KernelTuner {
     served_.store(0, std::memory_order_relaxed);
     choice_.store(-1, std::memory_order_release);
   }
-  /// The kernel chosen (0 or 1), or -1 while measuring.
-  int choice() const { return choice_.load(std::memory_order_acquire); }
+  /// The kernel chosen; none while measuring.
+  std::optional<Candidate> choice() const {
+    const int c = choice_.load(std::memory_order_acquire);
+    return c < 0 ? std::nullopt : std::optional<Candidate>(Candidate(c));
+  }
 
  private:
   mutable std::mutex m_;
-  mutable std::atomic<int> choice_{-1};
+  mutable std::atomic<int> choice_{-1};  ///< a Candidate, or -1 while measuring
   mutable std::atomic<uint64_t> calls_{0}, served_{0};
   mutable std::atomic<uint64_t> ns_[2] = {{0}, {0}}, rays_[2] = {{0}, {0}};
 };
