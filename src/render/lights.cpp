@@ -23,13 +23,13 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
       ls.mesh_radiance.push_back(L.radiance);
       continue;
     }
-    int idx = int(ls.lights.size());
+    const uint32_t idx = uint32_t(ls.lights.size());
     ls.lights.push_back(L);
     if (L.kind == LightKind::Point && falloff != PointFalloff::File)
       ls.lights.back().attenuation = falloff == PointFalloff::None ? Vec3(1.f, 0.f, 0.f) : Vec3(0.f, 0.f, 1.f);
     bool is_delta = L.kind == LightKind::Point || L.kind == LightKind::Directional;
-    ls.units.push_back(LightUnit{idx, is_delta ? 1 : ns});
-    if (L.kind == LightKind::Area) ls.area_rects.push_back(idx);
+    ls.units.push_back(LightUnit{LightUnit::Kind::list, idx, is_delta ? 1 : ns});
+    if (L.kind == LightKind::Area) ls.area_rects.push_back(int(idx));
     if (L.kind == LightKind::Ambient) {
       ls.has_ambient = true;
       ls.ambient += L.radiance;
@@ -42,11 +42,11 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
     ls.mesh_power = acc;
     for (auto& c : ls.mesh_cdf) c /= acc;
     ls.mesh_cdf.back() = 1.f;
-    ls.units.push_back(LightUnit{kMeshLightUnit, ns});
+    ls.units.push_back(LightUnit{LightUnit::Kind::mesh, 0, ns});
   }
   if (env) {
     ls.env = env;
-    ls.units.push_back(LightUnit{kEnvLightUnit, ns});
+    ls.units.push_back(LightUnit{LightUnit::Kind::environment, 0, ns});
   }
   return ls;
 }

@@ -31,11 +31,12 @@ struct LightSample {
   bool delta = false;  ///< point/directional: one sample is exact
 };
 
-/// LightUnit::light of the mesh-light group and of the environment map.
-inline constexpr int kMeshLightUnit = -1, kEnvLightUnit = -2;
-
+/// What one shading point samples `samples` times: a light of the list, the emissive triangles
+/// as one mesh light (by power), or the environment map.
 struct LightUnit {
-  int light = -1;       ///< index into scene.lights, or kMeshLightUnit / kEnvLightUnit
+  enum class Kind { list, mesh, environment };
+  Kind kind = Kind::list;
+  uint32_t light = 0;  ///< Kind::list: the index into LightSet::lights
   int samples = 1;
 };
 
@@ -210,7 +211,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   auto finite_point = [&](const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area) {
     s = finite_light_sample(p, q, nl, radiance, pdf_area, scene.offset_scale);
   };
-  if (u.light == kEnvLightUnit) {
+  if (u.kind == LightUnit::Kind::environment) {
     float pdf = 0.f;
     Vec3 L;
     if (!env->sample(u1, u2, s.wi, pdf, L)) return s;
@@ -220,7 +221,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
     s.valid = true;
     return s;
   }
-  if (u.light == kMeshLightUnit) {
+  if (u.kind == LightUnit::Kind::mesh) {
     size_t k = size_t(std::upper_bound(mesh_cdf.begin(), mesh_cdf.end(), u3) - mesh_cdf.begin());
     k = std::min(k, mesh_cdf.size() - 1);
     float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);

@@ -200,7 +200,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
             rng.get2(uint32_t(depth), slot, u1, u2);
           }
           // The third number picks a triangle of the mesh light; the other lights do not draw it.
-          const float u3 = u.light == kMeshLightUnit ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
+          const float u3 = u.kind == LightUnit::Kind::mesh ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
           const LightSample ls = lights.sample(*ctx.scene, u, sp.p, ns, u1, u2, u3);
           LightShadow sh;
           if (diffuse) {

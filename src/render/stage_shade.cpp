@@ -326,7 +326,7 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   // triangles (the mesh light, picked by a third number) go one vertex at a time.
   bool list_lights = !lights.units.empty();
   for (const LightUnit& u : lights.units)
-    list_lights = list_lights && u.light >= 0 && lights.lights[size_t(u.light)].kind != LightKind::Triangle;
+    list_lights = list_lights && u.kind == LightUnit::Kind::list && lights.lights[size_t(u.light)].kind != LightKind::Triangle;
   const bool fast_path = batch && list_lights && ctx.direct_enabled && S.mode == RenderMode::Path;
   thread_local ShadeScratch scratch;
   if (batch) scratch.reserve(light_pairs);
