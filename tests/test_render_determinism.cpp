@@ -138,9 +138,9 @@ TEST_CASE("ray streams (bounce rays, light samples, hemisphere probes) leave the
       Scene scene = load_dae(test::shared_scene(f));
       RenderSettings s = kernel_test_settings();
       s.hemisphere = hemi;
-      s.streams = StreamChoice::Off;
+      s.streams = StreamMode::off;
       RenderOutput off = Renderer(scene, s).render();
-      s.streams = StreamChoice::On;
+      s.streams = StreamMode::on;
       RenderOutput on = Renderer(scene, s).render();
       CHECK(on.stats.counters.rays() == off.stats.counters.rays());
       CHECK(on.stats.counters.bounce_rays == off.stats.counters.bounce_rays);

@@ -1,6 +1,7 @@
 #pragma once
 // Accel: the scene's ray queries (closest hit, any hit; one ray, packets, streams) with kernels
 // bound once from what the tree holds. The one face of accel/ that render/ uses.
+#include "accel/stream_mode.hpp"
 #include "accel/brute.hpp"
 #include "accel/kernel_tuner.hpp"
 #include "accel/packet.hpp"
@@ -94,7 +95,7 @@ class Accel {
   /// depend on timing noise. Streams hide memory latency and win where each ray's nodes miss the
   /// caches (large trees, rays in random order: perf/README.md); one ray at a time wins where
   /// consecutive rays share their nodes (a render's tile) or walks are short.
-  enum class StreamMode { rule, tuned, off, on };
+  using StreamMode = pt::StreamMode;  // accel/stream_mode.hpp
   /// The rule: streams for trees over kStreamTreeBytes; on trees over kProbeTreeBytes, for calls
   /// whose rays start far apart (origin_spread at least kIncoherentSpread: rays in random order,
   /// whose nodes miss the caches) and go deep (the probe below); one ray at a time otherwise. The

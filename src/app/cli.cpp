@@ -587,8 +587,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.generic_kernels = r.generic;
   s.packets = r.packets != "off";
   s.shadow_packets = r.packets == "camera+shadow";
-  s.streams = r.streams == "on" ? StreamChoice::On : r.streams == "off" ? StreamChoice::Off
-            : r.streams == "tuned" ? StreamChoice::Tuned : StreamChoice::Rule;
+  for (const auto& [name, mode] : stream_mode_names())
+    if (r.streams == name) s.streams = mode;
   s.time_budget = r.time_budget;
   s.target_error = r.target_error;
   s.quiet = r.quiet;

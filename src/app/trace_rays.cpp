@@ -28,9 +28,7 @@ int main(int argc, char** argv) {
     bool occluded = false;
     Accel::StreamMode streams = Accel::StreamMode::rule;  // the renderer's default
     int threads = int(std::max(1u, std::thread::hardware_concurrency()));
-    const std::map<std::string, Accel::StreamMode> modes{{"rule", Accel::StreamMode::rule}, {"auto", Accel::StreamMode::rule},
-                                                         {"tuned", Accel::StreamMode::tuned}, {"on", Accel::StreamMode::on},
-                                                         {"off", Accel::StreamMode::off}};
+    const std::map<std::string, StreamMode> modes(stream_mode_names().begin(), stream_mode_names().end());
     CLI::App app("trace_rays: a RAYS.md ray file through the renderer's kernel for incoherent rays", "trace_rays");
     app.add_option("mesh", pos[0], "the mesh (OBJ)")->required();
     app.add_option("rays", pos[1], "the ray file (RAYS.md layout)")->required();

@@ -1,5 +1,6 @@
 #pragma once
 // Everything a render is told; the CLI fills it (app/cli.hpp), the stages read it.
+#include "accel/stream_mode.hpp"
 #include "core/rng.hpp"
 #include "render/lights.hpp"
 #include "render/microfacet.hpp"
@@ -16,9 +17,7 @@ enum class RouletteMode { Throughput, Fixed, Off };
 /// Pixel filter, by filter importance sampling of the camera-ray offsets: box (the course's
 /// uniform offsets inside the pixel) or Blackman-Harris 1.5 px (Cycles' default).
 enum class PixelFilter { Box, BlackmanHarris };
-/// --streams: how incoherent rays are traced (Accel::StreamMode): by the tree-size rule, tuned by
-/// timing, always as interleaved streams, or one at a time.
-enum class StreamChoice { Rule, Tuned, On, Off };
+
 /// --accel: the BVH's split rule, or none (every ray against every primitive).
 enum class AccelChoice { Sah, Median, Mean, None };
 
@@ -65,7 +64,7 @@ struct RenderSettings {
   bool generic_kernels = false; ///< --generic-kernels: no specialization (benchmarks what it saves)
   bool packets = true;          ///< --packets: camera rays traced as coherent packets
   bool shadow_packets = false;  ///< --packets camera+shadow: also the light samples of camera-ray hits
-  StreamChoice streams = StreamChoice::Rule;
+  StreamMode streams = StreamMode::rule;  ///< --streams (accel/stream_mode.hpp)
   AccelChoice accel = AccelChoice::Sah;  ///< --accel sah|median|mean|none
   CameraOverride camera;
   std::string scene_file, output, hdr_output, stats_json, env_map;

@@ -5,18 +5,6 @@
 
 namespace pt {
 
-namespace {
-Accel::StreamMode stream_mode(StreamChoice c) {
-  switch (c) {
-    case StreamChoice::On: return Accel::StreamMode::on;
-    case StreamChoice::Off: return Accel::StreamMode::off;
-    case StreamChoice::Tuned: return Accel::StreamMode::tuned;
-    case StreamChoice::Rule: break;
-  }
-  return Accel::StreamMode::rule;
-}
-}  // namespace
-
 StageResources::StageResources(const Scene& scene, const RenderSettings& settings) : scene_(scene), settings_(settings) {
   const auto t0 = std::chrono::steady_clock::now();
   camera_ = make_camera(scene, settings_.width, settings_.height, settings_.camera);
@@ -51,7 +39,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   build_seconds_ = seconds_since(t1);
 
   accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels, settings_.accel == AccelChoice::None);
-  accel_->set_stream_mode(stream_mode(settings_.streams));
+  accel_->set_stream_mode(settings_.streams);
   if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_, false, settings_.accel == AccelChoice::None);
   ctx_.scene = &scene_;
   ctx_.accel = accel_.get();
