@@ -70,7 +70,7 @@ TEST_CASE("checkpoint: a render killed at random moments and resumed gives the u
 
 TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is done, exits 143; --resume with -t 1 finishes it") {
   const std::string dir = test::temp_dir();
-  const std::string common = "-t 2 -r 64 48 " + spp(1024) + "-m 4 " + kScene;
+  const std::string common = "-t 2 -r 64 48 " + spp(4096) + "-m 4 " + kScene;
   auto ref = test::run_cli("--quiet " + common + " --hdr " + dir + "/ref.pfm -f " + dir + "/ref.png");
   REQUIRE(ref.exit_code == 0);
   const std::string bin = std::string("timeout --preserve-status -s TERM 0.5 ") + PT_PATHTRACER_BIN;
@@ -82,7 +82,7 @@ TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is don
   CHECK(test::file_exists(dir + "/ck.bin"));
   CHECK(test::file_exists(dir + "/part.png"));
   CHECK(test::read_text(dir + "/part.pfm") != test::read_text(dir + "/ref.pfm"));
-  auto done = test::run_cli("--quiet -t 1 -r 64 48 " + spp(1024) + "-m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
+  auto done = test::run_cli("--quiet -t 1 -r 64 48 " + spp(4096) + "-m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
                             dir + "/out.png");
   CAPTURE(done.output);
   REQUIRE(done.exit_code == 0);

@@ -71,9 +71,15 @@ struct RayLog {
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
 class Accel {
  public:
-  /// generic: always the triangle+sphere kernel (to measure what specialization saves). brute: no
-  /// tree walk, every ray against every primitive (--accel none; brute.hpp).
-  Accel(const Scene& scene, const Bvh4& bvh, bool generic = false, bool brute = false) : scene_(&scene), bvh_(&bvh), brute_(brute) {
+  /// The kernels: compiled for the primitive kinds the tree holds, or always the triangle+sphere
+  /// one (--generic-kernels, to measure what specialization saves).
+  enum class Kernels { specialized, generic };
+  /// How a ray finds its primitives: the tree walk, or every ray against every primitive (--accel
+  /// none; brute.hpp).
+  enum class Search { tree, brute_force };
+  Accel(const Scene& scene, const Bvh4& bvh, Kernels kernels = Kernels::specialized, Search search = Search::tree)
+      : scene_(&scene), bvh_(&bvh), brute_(search == Search::brute_force) {
+    const bool generic = kernels == Kernels::generic;
     if (bvh.leaves_are_packs() && bvh.stats.leaves < bvh.tri_packs().size())
       throw std::logic_error("triangle-only BVH4 must hold each leaf in one pack");
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).

@@ -906,15 +906,14 @@ size_t BuildStats::bytes() const {
   return nodes * sizeof(Node4) + leaf_records * sizeof(LeafRecord) + tri_packs * sizeof(Tri4);
 }
 
-Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vector<uint8_t>* tri_mask,
-                bool include_spheres) {
+Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vector<uint8_t>* tri_mask) {
   auto t0 = std::chrono::steady_clock::now();
   BuildOptions opt = opt_in;
   opt.bins = std::max(2, std::min(64, opt.bins));
   opt.max_leaf = std::max(1, std::min(4, opt.max_leaf));
   if (opt.method != SplitMethod::Sah) opt.spatial_splits = opt.interior_leaf_splits = opt.size_splits = false;
   Bvh4 bvh;
-  const size_t ns = include_spheres ? scene.spheres.size() : 0;
+  const size_t ns = opt.spheres ? scene.spheres.size() : 0;
   std::vector<uint32_t> tri_ids;
   tri_ids.reserve(scene.tris.size());
   for (size_t i = 0; i < scene.tris.size(); ++i)

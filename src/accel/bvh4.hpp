@@ -146,6 +146,7 @@ enum class SplitMethod { Sah, Median, Mean };
 
 struct BuildOptions {
   SplitMethod method = SplitMethod::Sah;  ///< Median and Mean turn the SAH's refinements off
+  bool spheres = true;             ///< the scene's spheres too (the camera-only emitters' tree has none)
   int bins = 32;
   int max_leaf = 4;                ///< a leaf holds at most this many primitives (one Tri4 pack)
   size_t parallel_threshold = 1024; ///< subtrees larger than this are built as parallel tasks
@@ -225,7 +226,6 @@ struct Bvh4 {
 
 /// Build over the scene's triangles and spheres; with tri_mask, only triangles whose entry is
 /// non-zero (the renderer keeps camera-only emitters in a tree of their own).
-Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt = {}, const std::vector<uint8_t>* tri_mask = nullptr,
-                bool include_spheres = true);
+Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt = {}, const std::vector<uint8_t>* tri_mask = nullptr);
 
 }  // namespace pt

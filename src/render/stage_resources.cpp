@@ -35,12 +35,17 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
              : settings_.accel == AccelChoice::Sah  ? SplitMethod::Sah
                                                     : SplitMethod::Median;
   bvh_ = build_bvh4(scene, opt, camera_only_ ? &main_mask : nullptr);
-  if (camera_only_) camera_bvh_ = build_bvh4(scene, opt, &cam_mask, false);
+  if (camera_only_) {
+    BuildOptions camera_opt = opt;
+    camera_opt.spheres = false;
+    camera_bvh_ = build_bvh4(scene, camera_opt, &cam_mask);
+  }
   build_seconds_ = seconds_since(t1);
 
-  accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels, settings_.accel == AccelChoice::None);
+  const Accel::Search search = settings_.accel == AccelChoice::None ? Accel::Search::brute_force : Accel::Search::tree;
+  accel_ = std::make_unique<Accel>(scene, bvh_, settings_.generic_kernels ? Accel::Kernels::generic : Accel::Kernels::specialized, search);
   accel_->set_stream_mode(settings_.streams);
-  if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_, false, settings_.accel == AccelChoice::None);
+  if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_, Accel::Kernels::specialized, search);
   ctx_.scene = &scene_;
   ctx_.accel = accel_.get();
   ctx_.camera_only = camera_accel_.get();
