@@ -88,7 +88,7 @@ struct EmbreeScene {
     Hit h;
     if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
       h.t = rh.ray.tfar;
-      h.prim = rh.hit.geomID == 1 ? rh.hit.primID | kSphereBit : rh.hit.primID;
+      h.prim = (rh.hit.geomID == 1 ? PrimId::sphere(rh.hit.primID) : PrimId::triangle(rh.hit.primID)).bits;
     }
     return h;
   }

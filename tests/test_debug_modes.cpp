@@ -30,7 +30,7 @@ TEST_CASE("normal-mode render of the default scene: sphere normals face the came
       Vec3 col = out.image.at(x, y);
       sum += col.x + col.y + col.z;
       sum2 += double(col.x) * col.x + double(col.y) * col.y + double(col.z) * col.z;
-      if (!h.valid() || !(h.prim & kSphereBit)) continue;
+      if (!h.valid() || !PrimId{h.prim}.is_sphere()) continue;
       ++sphere_pixels;
       Vec3 n = col * 2.f - Vec3(1.f);
       if (glm::dot(n, -ray.d) > 0.f) ++facing;

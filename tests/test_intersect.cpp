@@ -105,7 +105,11 @@ TEST_CASE("brute force oracle: closest of several, any-hit, NaN rays rejected") 
   CHECK(h.t == doctest::Approx(1));
   r.d = Vec3(0, 0, 1);
   h = brute_force_closest(s, r);
-  CHECK(h.prim == (0u | kSphereBit));
+  CHECK(h.prim == PrimId::sphere(0).bits);
+  CHECK(PrimId{h.prim}.is_sphere());
+  CHECK(PrimId{h.prim}.index() == 0);
+  CHECK_FALSE(PrimId::triangle(7).is_sphere());
+  CHECK(PrimId::triangle(7).index() == 7);
   CHECK(h.t == doctest::Approx(1.5));
   r.tmax = 1.f;
   CHECK_FALSE(brute_force_any(s, r));

@@ -50,8 +50,8 @@ PT_FORCEINLINE Hit brute_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray
         hit = true;
         return best;
       }
-      if (closer(t, s | kSphereBit, best)) {
-        best = Hit{t, s | kSphereBit, 0.f, 0.f};
+      if (closer(t, PrimId::sphere(s).bits, best)) {
+        best = Hit{t, PrimId::sphere(s).bits, 0.f, 0.f};
         tmax = t;
       }
     }

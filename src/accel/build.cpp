@@ -738,7 +738,7 @@ class Builder {
           if (b1 > b0 && p.hi[axis] == planes[b1 - 1]) --b1;  // touches the plane only
           ++out.enter[b0];
           ++out.exit[b1];
-          if (b0 == b1 || (p.id & kSphereBit)) {
+          if (b0 == b1 || PrimId{p.id}.is_sphere()) {
             // Spheres are not split: their whole box counts in the bins they span.
             for (int b = b0; b <= b1; ++b) out.box[b].grow(Bounds3{p.lo, p.hi});
             continue;
@@ -766,7 +766,7 @@ class Builder {
     for (const PrimRef& p : refs) {
       if (p.hi[axis] <= plane) { left.refs.push_back(p); continue; }
       if (p.lo[axis] >= plane) { right.refs.push_back(p); continue; }
-      if (p.id & kSphereBit) {
+      if (PrimId{p.id}.is_sphere()) {
         (p.c[axis] < plane ? left : right).refs.push_back(p);
         continue;
       }
@@ -939,7 +939,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     PrimRef& r = refs[nt + i] = make_ref(
         Bounds3{Vec3(next_float_down(c.x - rad), next_float_down(c.y - rad), next_float_down(c.z - rad)),
                 Vec3(next_float_up(c.x + rad), next_float_up(c.y + rad), next_float_up(c.z + rad))},
-        uint32_t(i) | kSphereBit);
+        PrimId::sphere(uint32_t(i)).bits);
     r.c = c;
   }
   bvh.stats.primitives = refs.size();
@@ -966,7 +966,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     uint32_t end = span.first;
     for (uint32_t i = span.first; i < span.second; ++i) {
       const uint32_t id = ids[i];
-      if (id & kSphereBit) bvh.sphere_order.push_back(id & ~kSphereBit);
+      if (PrimId{id}.is_sphere()) bvh.sphere_order.push_back(PrimId{id}.index());
       else ids[end++] = id;
     }
     std::sort(ids + span.first, ids + end);

@@ -9,7 +9,7 @@ namespace {
 void closest_sphere(const Scene& s, Ray& ray, Hit& best) {
   for (size_t i = 0; i < s.spheres.size(); ++i) {
     float t;
-    const uint32_t id = uint32_t(i) | kSphereBit;
+    const uint32_t id = PrimId::sphere(uint32_t(i)).bits;
     if (intersect_sphere(ray, s.spheres.center(i), s.spheres.r[i], t) && closer(t, id, best)) {
       best = Hit{t, id, 0.f, 0.f};
       ray.tmax = t;

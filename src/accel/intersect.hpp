@@ -12,6 +12,18 @@ namespace pt {
 inline constexpr uint32_t kNoHit = 0xffffffffu;
 inline constexpr uint32_t kSphereBit = 0x80000000u;  ///< prim id of sphere i: i | kSphereBit
 
+/// A primitive's id as hits, leaves and queues store it (a plain uint32_t there, for the SIMD
+/// walks and the SoA arrays): triangle i is i, sphere i is i with kSphereBit set. Every reading
+/// and making of those bits goes through this type.
+struct PrimId {
+  uint32_t bits = kNoHit;
+  static constexpr PrimId triangle(uint32_t i) { return {i}; }
+  static constexpr PrimId sphere(uint32_t i) { return {i | kSphereBit}; }
+  constexpr bool is_sphere() const { return (bits & kSphereBit) != 0; }
+  /// The index among the scene's triangles or spheres.
+  constexpr uint32_t index() const { return bits & ~kSphereBit; }
+};
+
 struct Hit {
   float t = kInf;
   uint32_t prim = kNoHit;
@@ -189,7 +201,7 @@ inline SurfacePoint surface_point_triangle(const TriangleSoA& T, const Ray& r, c
 
 inline SurfacePoint surface_point_sphere(const SphereSoA& S, const Ray& r, const Hit& h) {
   SurfacePoint sp;
-  const uint32_t i = h.prim & ~kSphereBit;
+  const uint32_t i = PrimId{h.prim}.index();
   sphere_surface(S.center(i), S.r[i], r.o, r.d, h.t, sp.p, sp.ng);
   sp.ns = sp.ng;
   sp.material = S.material[i];
@@ -197,7 +209,7 @@ inline SurfacePoint surface_point_sphere(const SphereSoA& S, const Ray& r, const
 }
 
 inline SurfacePoint surface_point(const Scene& s, const Ray& r, const Hit& h) {
-  return (h.prim & kSphereBit) ? surface_point_sphere(s.spheres, r, h) : surface_point_triangle(s.tris, r, h);
+  return PrimId{h.prim}.is_sphere() ? surface_point_sphere(s.spheres, r, h) : surface_point_triangle(s.tris, r, h);
 }
 
 }  // namespace pt

@@ -57,8 +57,8 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
       ++tests;
       if (!intersect_sphere(rr, scene.spheres.center(s), scene.spheres.r[s], t)) continue;
       if constexpr (Any) return true;
-      if (closer(t, s | kSphereBit, best)) {
-        best = Hit{t, s | kSphereBit, 0.f, 0.f};
+      if (closer(t, PrimId::sphere(s).bits, best)) {
+        best = Hit{t, PrimId::sphere(s).bits, 0.f, 0.f};
         tmax = t;
       }
     }

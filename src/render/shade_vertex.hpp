@@ -168,7 +168,7 @@ inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit
     const bool seen = depth == 0 ? (lit_side || mat.emission_camera_only) : (sees && lit_side && !mat.emission_camera_only);
     if (seen && bounce_recorded(S, depth)) {
       float w = 1.f;
-      if (depth > 0 && !spec && !(hit.prim & kSphereBit)) {
+      if (depth > 0 && !spec && !PrimId{hit.prim}.is_sphere()) {
         Vec3 a, b, c;
         ctx.scene->tris.corners(hit.prim, a, b, c);
         const float area = 0.5f * glm::length(glm::cross(b - a, c - a));
@@ -261,7 +261,8 @@ inline Vec3 probe_radiance(const StageContext& ctx, const Ray& r, const Hit& h) 
     const Vec3 env = ctx.lights->env ? ctx.lights->env->eval(glm::normalize(r.d)) : Vec3(0.f);
     return env + ((ctx.lights->has_ambient && r.d.y > 0.f) ? ctx.lights->ambient : Vec3(0.f));
   }
-  uint32_t m = (h.prim & kSphereBit) ? ctx.scene->spheres.material[h.prim & ~kSphereBit] : ctx.scene->tris.material[h.prim];
+  const PrimId id{h.prim};
+  uint32_t m = id.is_sphere() ? ctx.scene->spheres.material[id.index()] : ctx.scene->tris.material[id.index()];
   const ShadingMaterial& mat = ctx.materials[m];
   if (mat.emission_camera_only || !any_positive(mat.emission)) return Vec3(0.f);
   SurfacePoint sp = surface_point(*ctx.scene, r, h);

@@ -96,13 +96,13 @@ struct FastShade {
       sc.can_light[j] = samples_lights(ctx, depth);
       sc.can_continue[j] = continues(S, depth, false);  // the batch shades diffuse surfaces only
       const uint32_t prim = hits.prim[i];
-      const bool sphere = prim != kNoHit && (prim & kSphereBit);
+      const bool sphere = prim != kNoHit && PrimId{prim}.is_sphere();
       sc.sphere[j] = sphere;
       bool fast = prim != kNoHit;
       uint32_t mat = 0;
       vi[0][j] = vi[1][j] = vi[2][j] = 0;
       if (sphere) {
-        const uint32_t k = prim & ~kSphereBit;
+        const uint32_t k = PrimId{prim}.index();
         mat = Sp.material[k];
         fAx[j] = Sp.cx[k]; fAy[j] = Sp.cy[k]; fAz[j] = Sp.cz[k];
         fRad[j] = Sp.r[k];
