@@ -810,9 +810,9 @@ constexpr size_t kPackWindow = 64;
 /// Packs for a triangle-only tree's leaves (each 1 to 4 triangles): node by node in depth-first
 /// order, a node's leaf children largest first, each into the first pack with room among the last
 /// kPackWindow (first-fit decreasing), so siblings and near cousins, tested after one another, are
-/// in the same cache lines. Sets each leaf's pack index (leaves[l].tri_first) and first lane, and
-/// each pack's used lanes; returns the pack count.
-size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::vector<uint8_t>& leaf_lane,
+/// in the same cache lines. Sets each leaf's pack index (leaf_pack[l]) and first lane, and each
+/// pack's used lanes; returns the pack count.
+size_t share_packs(const Subtree& tree, std::vector<uint32_t>& leaf_pack, std::vector<uint8_t>& leaf_lane,
                    std::vector<uint8_t>& pack_fill) {
   pack_fill.clear();
   auto place = [&](const ChildRef* child, int n) {
@@ -833,7 +833,7 @@ size_t share_packs(const Subtree& tree, std::vector<LeafRecord>& leaves, std::ve
       size_t j = first;
       while (j < pack_fill.size() && pack_fill[j] + size[i] > 4) ++j;
       if (j == pack_fill.size()) pack_fill.push_back(0);
-      leaves[kid[i]].tri_first = uint32_t(j);
+      leaf_pack[kid[i]] = uint32_t(j);
       leaf_lane[kid[i]] = pack_fill[j];
       pack_fill[j] = uint8_t(pack_fill[j] + size[i]);
     }
@@ -878,7 +878,7 @@ Span<Tri4> Bvh4::allocate(size_t nodes, size_t packs) {
   return tri_packs();
 }
 
-void Bvh4::set_nodes(Span<const Node4> nodes, const std::vector<ChildRef>& pack_leaves) {
+void Bvh4::set_nodes(Span<const Node4> nodes, const std::vector<uint32_t>& leaf_packs, const std::vector<ChildRef>& pack_leaves) {
   if (nodes.size() != node_count_) throw std::logic_error("Bvh4::set_nodes: node count differs from allocate()");
   static_assert(sizeof(Node4) % 32 == 0 && sizeof(Tri4) % 32 == 0 && 32 / kRefUnit == 4,
                 "pack offsets are multiples of 4 units: the low 2 bits hold the count");
@@ -899,7 +899,7 @@ void Bvh4::set_nodes(Span<const Node4> nodes, const std::vector<ChildRef>& pack_
     leaves.clear();  // the references now address the packs
     leaves.shrink_to_fit();
   }
-  for (LeafRecord& L : leaves) L.tri_first = pack_ref(L.tri_first);
+  for (size_t r = 0; r < leaves.size(); ++r) leaves[r].first_pack = pack_ref(leaf_packs[r]);
 }
 
 size_t BuildStats::bytes() const {
@@ -957,10 +957,12 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   // (deduplicated: fragments of one triangle) and records, then the packs, written straight into
   // the tree's storage.
   bvh.leaves.reserve(tree.leaf_spans.size());
+  std::vector<uint32_t> leaf_pack;  // each leaf's first pack, by index (set_nodes makes it a reference)
+  leaf_pack.reserve(tree.leaf_spans.size());
   size_t leaf_refs = 0, npacks = 0;
   for (auto& span : tree.leaf_spans) {
     LeafRecord rec;
-    rec.tri_first = uint32_t(npacks);
+    leaf_pack.push_back(uint32_t(npacks));
     rec.sph_first = uint32_t(bvh.sphere_order.size());
     uint32_t* ids = tree.leaf_ids.data();
     uint32_t end = span.first;
@@ -983,7 +985,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
   // its siblings.
   const bool share = bvh.leaves_are_packs();
   std::vector<uint8_t> leaf_lane(share ? tree.leaf_spans.size() : 0), pack_fill;
-  if (share) npacks = share_packs(tree, bvh.leaves, leaf_lane, pack_fill);
+  if (share) npacks = share_packs(tree, leaf_pack, leaf_lane, pack_fill);
   const Span<Tri4> packs = bvh.allocate(tree.nodes.size(), npacks);
   auto put = [&](Tri4& out, int lane, uint32_t t, bool used) {
     Vec3 v[3];
@@ -997,7 +999,7 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
       const auto& span = tree.leaf_spans[l];
       const uint32_t* tris = tree.leaf_ids.data() + span.first;
       const uint32_t count = span.second - span.first;
-      Tri4* out = packs.begin() + bvh.leaves[l].tri_first;
+      Tri4* out = packs.begin() + leaf_pack[l];
       if (share) {
         for (uint32_t k = 0; k < count; ++k) put(*out, leaf_lane[l] + int(k), tris[k], true);
         continue;
@@ -1015,10 +1017,10 @@ Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt_in, const std::vecto
     });
     pack_leaves.resize(tree.leaf_spans.size());
     for (size_t l = 0; l < pack_leaves.size(); ++l)
-      pack_leaves[l] = ref::make_pack_leaf(bvh.pack_ref(bvh.leaves[l].tri_first), leaf_lane[l],
+      pack_leaves[l] = ref::make_pack_leaf(bvh.pack_ref(leaf_pack[l]), leaf_lane[l],
                                            tree.leaf_spans[l].second - tree.leaf_spans[l].first);
   }
-  bvh.set_nodes(Span<const Node4>{tree.nodes.data(), tree.nodes.size()}, pack_leaves);
+  bvh.set_nodes(Span<const Node4>{tree.nodes.data(), tree.nodes.size()}, leaf_pack, pack_leaves);
 
   measure_tree(bvh);
   BuildStats& st = bvh.stats;

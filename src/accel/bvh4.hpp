@@ -121,7 +121,7 @@ struct Span {
 };
 
 struct LeafRecord {
-  uint32_t tri_first = 0;  ///< the first Tri4 pack, as a reference (Bvh4::pack); the others follow it
+  uint32_t first_pack = 0;  ///< the first Tri4 pack, as a reference (Bvh4::pack); the others follow it
   uint16_t tri_count = 0;  ///< number of Tri4 packs
   uint16_t sph_count = 0;  ///< number of spheres
   uint32_t sph_first = 0;  ///< first entry of sphere_order
@@ -182,7 +182,7 @@ struct Bvh4 {
   BuildStats stats;
   bool has_tris = false, has_spheres = false;
 
-  /// The node a reference addresses, and the pack at an offset (ref::pack, LeafRecord::tri_first).
+  /// The node a reference addresses, and the pack at an offset (ref::pack, LeafRecord::first_pack).
   const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(ref::node(c)) * kRefUnit); }
   const Tri4& pack(uint32_t ref) const { return *reinterpret_cast<const Tri4*>(base() + size_t(ref) * kRefUnit); }
   /// Nodes and packs by index (node 0 is the root when the tree has nodes), for checks and statistics.
@@ -204,12 +204,13 @@ struct Bvh4 {
   /// The build's two steps into the storage (one block, nodes first): allocate room for the nodes
   /// and packs (the leaf records already in place) and return the packs to fill; then set_nodes
   /// copies the nodes and rewrites the references of nodes, root and leaf records, given as indices
-  /// (make_node(i), make_leaf(record); LeafRecord::tri_first a pack index), into offsets; in a
+  /// (make_node(i), make_leaf(record)), into offsets, and gives leaf record r the reference of pack
+  /// leaf_packs[r] (the packs' indices, which the build keeps apart from the records); in a
   /// triangle-only tree leaf record r becomes pack_leaves[r] (a make_pack_leaf reference).
   /// allocate throws std::length_error beyond what the references address (16 GiB; 4 GiB in
   /// triangle-only trees).
   Span<Tri4> allocate(size_t nodes, size_t packs);
-  void set_nodes(Span<const Node4> nodes, const std::vector<ChildRef>& pack_leaves = {});
+  void set_nodes(Span<const Node4> nodes, const std::vector<uint32_t>& leaf_packs, const std::vector<ChildRef>& pack_leaves = {});
 
  private:
   struct alignas(64) Line {

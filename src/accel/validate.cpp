@@ -12,7 +12,7 @@ template <class F>
 void each_leaf_triangle(const Bvh4& bvh, ChildRef leaf, F&& f) {
   const LeafRecord L = bvh.leaf(leaf);
   for (uint32_t k = 0; k < L.tri_count; ++k) {
-    const Tri4& p = bvh.pack(L.tri_first + k * kPackUnits);
+    const Tri4& p = bvh.pack(L.first_pack + k * kPackUnits);
     for (uint32_t m = bvh.leaf_lanes(leaf); m; m &= m - 1)
       if (p.prim[__builtin_ctz(m)] != kNoHit) f(p.prim[__builtin_ctz(m)]);
   }
@@ -97,7 +97,7 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
     if (ref::is_leaf(c)) {
       const LeafRecord L = bvh.leaf(c);
       for (uint32_t k = 0; k < L.tri_count; ++k) {
-        const uint32_t pr = L.tri_first + k * kPackUnits;
+        const uint32_t pr = L.first_pack + k * kPackUnits;
         if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }
         const Tri4& p = bvh.pack(pr);
         for (uint32_t m = bvh.leaf_lanes(c); m; m &= m - 1) {

@@ -30,7 +30,7 @@ PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf
   // reference addresses and delimits.
   constexpr bool kPackLeaf = Tris && !Spheres;
   const LeafRecord L = kPackLeaf ? kOnePackLeaf : bvh.leaf(leaf);
-  const uint32_t first = kPackLeaf ? ref::pack(leaf) : L.tri_first;
+  const uint32_t first = kPackLeaf ? ref::pack(leaf) : L.first_pack;
   if constexpr (Tris) {
     for (uint32_t k = 0; k < L.tri_count; ++k) {
       const Tri4& p = bvh.pack(first + k * kPackUnits);
