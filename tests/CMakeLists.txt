@@ -1,8 +1,10 @@
 # doctest suites, one executable per module/stage so ctest -j2 runs them side by side.
 find_package(doctest REQUIRED)
 
-add_library(pt_test_main OBJECT test_main.cpp)
+# test_main.cpp, and the brute-force oracle the BVH and intersection tests check against.
+add_library(pt_test_main OBJECT test_main.cpp brute_force_oracle.cpp)
 target_link_libraries(pt_test_main PUBLIC pt_all doctest::doctest)
+target_include_directories(pt_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
 set(PT_TEST_DEFS
     PT_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

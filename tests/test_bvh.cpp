@@ -3,6 +3,7 @@
 #include "accel/validate.hpp"
 #include "accel/bvh4.hpp"
 #include "accel/accel.hpp"
+#include "brute_force_oracle.hpp"
 #include "test_util.hpp"
 
 #include <tbb/blocked_range.h>
@@ -19,6 +20,22 @@
 using namespace pt;
 
 namespace {
+
+/// Accel's queries with a kernel named (what Accel's stream mode on, and its rule, run).
+void closest_streams(Accel& a, const Ray* r, size_t n, Hit* out, TraceCounters& c) {
+  const StreamMode was = a.stream_mode();
+  a.set_stream_mode(StreamMode::on);
+  a.closest_many(r, n, out, c);
+  a.set_stream_mode(was);
+}
+void occluded_streams(Accel& a, const Ray* r, size_t n, uint8_t* out, TraceCounters& c) {
+  const StreamMode was = a.stream_mode();
+  a.set_stream_mode(StreamMode::on);
+  a.occluded_many(r, n, out, c);
+  a.set_stream_mode(was);
+}
+bool picks_streams(const Accel& a, const Ray* r, size_t n, bool any = false) { return a.rule_kernel(r, n, any) == Accel::Kernel::streams; }
+bool picks_lane_order(const Accel& a, const Ray* r, size_t n) { return a.rule_kernel(r, n, true) == Accel::Kernel::lanes; }
 
 /// 1/3 rays from random points in the (enlarged) box in random directions, 1/3 from surface
 /// points (the diffuse set's shape), 1/3 aimed at random points on random primitives.
@@ -537,8 +554,8 @@ TEST_CASE("stream traversal gives every ray the single-ray answer, with the same
     TraceCounters single, stream;
     std::vector<Hit> sh(rays.size());
     std::vector<uint8_t> so(rays.size(), 7);
-    acc.closest_stream(rays.data(), rays.size(), sh.data(), stream);
-    acc.occluded_stream(rays.data(), rays.size(), so.data(), stream);
+    closest_streams(acc, rays.data(), rays.size(), sh.data(), stream);
+    occluded_streams(acc, rays.data(), rays.size(), so.data(), stream);
     size_t hit_diff = 0, occ_diff = 0, hits = 0;
     for (size_t i = 0; i < rays.size(); ++i) {
       const Hit h = acc.closest(rays[i], single);
@@ -555,9 +572,9 @@ TEST_CASE("stream traversal gives every ray the single-ray answer, with the same
     CHECK(stream.prim_tests == single.prim_tests);
     // Fewer rays than slots, and none.
     std::vector<Hit> few(3);
-    acc.closest_stream(rays.data(), 3, few.data(), stream);
+    closest_streams(acc, rays.data(), 3, few.data(), stream);
     for (int i = 0; i < 3; ++i) CHECK(few[i].prim == acc.closest(rays[i], single).prim);
-    acc.closest_stream(rays.data(), 0, few.data(), stream);
+    closest_streams(acc, rays.data(), 0, few.data(), stream);
   };
   Scene bunny = load_dae(test::shared_scene("sky/CBbunny.dae"));
   check(bunny, random_rays(bunny, 20000, 31));
@@ -584,8 +601,8 @@ TEST_CASE("stream traversal gives every ray the single-ray answer, with the same
   std::vector<Hit> h(5);
   std::vector<uint8_t> o(5, 1);
   TraceCounters c;
-  ea.closest_stream(r.data(), 5, h.data(), c);
-  ea.occluded_stream(r.data(), 5, o.data(), c);
+  closest_streams(ea, r.data(), 5, h.data(), c);
+  occluded_streams(ea, r.data(), 5, o.data(), c);
   for (int i = 0; i < 5; ++i) {
     CHECK(!h[i].valid());
     CHECK(o[i] == 0);
@@ -798,7 +815,7 @@ TEST_CASE("tuned incoherent-ray calls give every ray the single-ray answer, with
   CHECK((ak == "tuned: loop" || ak == "tuned: streams"));
   acc.retune();
   CHECK(std::string(acc.incoherent_kernel(true)) == "tuning");
-  acc.set_streams(true);
+  acc.set_stream_mode(StreamMode::on);
   CHECK(std::string(acc.incoherent_kernel(true)) == "streams");
 }
 
@@ -817,11 +834,11 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   CHECK(a.origin_spread(scattered.data(), scattered.size()) >= Accel::kIncoherentSpread);
   TraceCounters probe;
   for (size_t i = 0; i < Accel::kProbeRays; ++i) a.closest(scattered[i], probe);
-  CHECK(a.rule_picks_streams(scattered.data(), scattered.size()) == (probe.nodes_visited >= Accel::kDeepWalk(false) * Accel::kProbeRays));
+  CHECK(picks_streams(a, scattered.data(), scattered.size()) == (probe.nodes_visited >= Accel::kDeepWalk(false) * Accel::kProbeRays));
   std::vector<Ray> close = scattered;
   for (size_t i = 0; i < close.size(); ++i) close[i].o = scattered[0].o + Vec3(1e-3f * float(i), 0.f, 0.f);
   CHECK(a.origin_spread(close.data(), close.size()) < Accel::kIncoherentSpread);
-  CHECK_FALSE(a.rule_picks_streams(close.data(), close.size()));
+  CHECK_FALSE(picks_streams(a, close.data(), close.size()));
   // CBbunny's tree (1.6 MiB) is past kProbeTreeBytes: a call spread at least kIncoherentSpread is
   // probed by its first kProbeRays. random_rays starts or aims two thirds of its rays at random
   // triangles, nearly all of them the bunny's: deep walks, streams. Rays from all over the room
@@ -841,7 +858,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   };
   const std::vector<Ray> bs = random_rays(bunny, 256, 71);
   CHECK(ab.origin_spread(bs.data(), bs.size()) >= Accel::kIncoherentSpread);
-  CHECK(ab.rule_picks_streams(bs.data(), bs.size()) == (probe_nodes(bs) >= Accel::kDeepWalk(false) * Accel::kProbeRays));
+  CHECK(picks_streams(ab, bs.data(), bs.size()) == (probe_nodes(bs) >= Accel::kDeepWalk(false) * Accel::kProbeRays));
   // Deep walks: random rays through a soup of overlapping triangles (a tree past kProbeTreeBytes
   // and under kStreamTreeBytes) take streams.
   {
@@ -855,7 +872,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
     for (size_t i = 0; i < Accel::kProbeRays; ++i) ad.closest(ds[i], dc);
     CHECK(ad.origin_spread(ds.data(), ds.size()) >= Accel::kIncoherentSpread);
     CHECK(dc.nodes_visited >= Accel::kDeepWalk(false) * Accel::kProbeRays);
-    CHECK(ad.rule_picks_streams(ds.data(), ds.size()));
+    CHECK(picks_streams(ad, ds.data(), ds.size()));
   }
   std::vector<Ray> up = bs;
   const Bounds3 room = bunny.bounds();
@@ -865,7 +882,7 @@ TEST_CASE("the default incoherent-ray kernel is a rule of the tree's size and th
   }
   CHECK(ab.origin_spread(up.data(), up.size()) >= Accel::kIncoherentSpread);
   CHECK(probe_nodes(up) < Accel::kDeepWalk(false) * Accel::kProbeRays);
-  CHECK_FALSE(ab.rule_picks_streams(up.data(), up.size()));
+  CHECK_FALSE(picks_streams(ab, up.data(), up.size()));
   // The probed call (its first rays one at a time, the rest as streams) gives the single-ray
   // answers and counts the same work.
   for (const std::vector<Ray>* rs : {static_cast<const std::vector<Ray>*>(&bs), static_cast<const std::vector<Ray>*>(&up)}) {
@@ -927,11 +944,11 @@ TEST_CASE("any-hit calls whose probe rays mostly pass go on in lane order, with 
   CHECK(a.origin_spread(far_rays.data(), far_rays.size()) >= Accel::kIncoherentSpread);
   CHECK(2 * probe_occluded(short_rays) <= Accel::kAnyProbeRays);
   CHECK(2 * probe_occluded(far_rays) > Accel::kAnyProbeRays);
-  CHECK(a.rule_picks_lane_order(short_rays.data(), short_rays.size()));
-  CHECK_FALSE(a.rule_picks_lane_order(far_rays.data(), far_rays.size()));
-  CHECK_FALSE(a.rule_picks_streams(short_rays.data(), short_rays.size(), true));
+  CHECK(picks_lane_order(a, short_rays.data(), short_rays.size()));
+  CHECK_FALSE(picks_lane_order(a, far_rays.data(), far_rays.size()));
+  CHECK_FALSE(picks_streams(a, short_rays.data(), short_rays.size(), true));
   for (const std::vector<Ray>* rs : {static_cast<const std::vector<Ray>*>(&short_rays), &far_rays}) {
-    const bool lanes = a.rule_picks_lane_order(rs->data(), rs->size());
+    const bool lanes = picks_lane_order(a, rs->data(), rs->size());
     std::vector<uint8_t> o(rs->size()), again(rs->size());
     TraceCounters many, twice, one, rest;
     a.occluded_many(rs->data(), rs->size(), o.data(), many);

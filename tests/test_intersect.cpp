@@ -1,6 +1,7 @@
 // Scalar reference tests: hand-computed triangle and sphere hits, the stable quadratic, the
 // brute-force oracle, barycentric normal interpolation.
 #include "accel/intersect.hpp"
+#include "brute_force_oracle.hpp"
 
 #include <doctest/doctest.h>
 

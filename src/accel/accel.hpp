@@ -145,11 +145,8 @@ class Accel {
     for (size_t i = 0; i < n; i += kPacketRays)
       any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
   }
-  /// n incoherent rays (bounce, shadow) traced kStreamSlots at a time, interleaved (trace_stream);
-  /// the same answers as closest() / occluded() ray by ray.
-  void closest_stream(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { closest_stream_(*bvh_, *scene_, r, n, out, nullptr, c); }
-  void occluded_stream(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { any_stream_(*bvh_, *scene_, r, n, nullptr, out, c); }
-  /// n incoherent rays with the kernel of the stream mode (streams or one ray at a time).
+  /// n incoherent rays with the kernel of the stream mode: streams (kStreamSlots at a time,
+  /// interleaved: trace_stream) or one ray at a time; the same answers as closest() / occluded().
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
     if (log_) log_->add(RayLog::Query::ClosestMany, r, n);
     many(false, closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
@@ -162,7 +159,6 @@ class Accel {
   void record_rays(RayLog* log) { log_ = log; }
   StreamMode stream_mode() const { return mode_; }
   void set_stream_mode(StreamMode m) { mode_ = m; }
-  void set_streams(bool on) { mode_ = on ? StreamMode::on : StreamMode::off; }
   /// Whether the rule picks streams for this tree whatever the rays.
   bool rule_streams() const { return rule_streams_; }
   /// How far apart consecutive rays of a call start, over the tree's size: the mean L1 distance
@@ -197,8 +193,6 @@ class Accel {
     TraceCounters c;
     return probe(any, r, h, o, c);
   }
-  bool rule_picks_streams(const Ray* r, size_t n, bool any = false) const { return rule_kernel(r, n, any) == Kernel::streams; }
-  bool rule_picks_lane_order(const Ray* r, size_t n) const { return rule_kernel(r, n, true) == Kernel::lanes; }
   /// Starts the tuners' measurement afresh.
   void retune() const {
     closest_tuner_.retune();

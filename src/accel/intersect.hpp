@@ -140,26 +140,6 @@ inline bool ray_is_valid(const Ray& r) {
   return ray_is_valid(vfloat4::load_unaligned(f), vfloat4::load_unaligned(f + 4));
 }
 
-/// The brute-force oracle: every primitive, no acceleration structure.
-Hit brute_force_closest(const Scene& s, const Ray& r);
-bool brute_force_any(const Scene& s, const Ray& r);
-
-/// The same oracle over a flat copy of the triangles, with an exact-safe bounding-sphere reject in
-/// double before each watertight test (for tests that trace 1e5 rays against 5e4 triangles).
-/// Answers are identical to brute_force_closest / brute_force_any.
-class BruteForceOracle {
- public:
-  explicit BruteForceOracle(const Scene& s);
-  Hit closest(const Ray& r) const;
-  bool any(const Ray& r) const;
-
- private:
-  bool may_hit(size_t i, const Ray& r, double inv_len2) const;
-  const Scene& scene_;
-  std::vector<Vec3> v_;               ///< 3 corners per triangle
-  std::vector<double> cx_, cy_, cz_, rad_;
-};
-
 /// Where a hit landed: position, geometric normal (by winding, or outward for spheres) and
 /// shading normal (interpolated when the mesh has normals).
 struct SurfacePoint {

@@ -3,6 +3,7 @@
 #include "accel/validate.hpp"
 #include "accel/bvh4.hpp"
 #include "accel/accel.hpp"
+#include "brute_force_oracle.hpp"
 #include "test_util.hpp"
 
 #include <doctest/doctest.h>

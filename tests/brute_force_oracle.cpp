@@ -1,4 +1,4 @@
-#include "accel/intersect.hpp"
+#include "brute_force_oracle.hpp"
 
 #include <algorithm>
 
