@@ -12,6 +12,7 @@ option(PT_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OF
 option(PT_BUILD_TESTS "Build the doctest suite" ON)
 option(PT_BUILD_PERF "Build the benchmarks in perf/" ON)
 option(PT_FUZZ "Build the libFuzzer targets (clang) instead of tests and benchmarks" OFF)
+option(PT_WERROR "Treat the enabled warnings as errors (.ci/run builds with it)" OFF)
 
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 # No FMA contraction anywhere: the watertight edge functions and the RAYS.md generator rely on
@@ -24,6 +25,9 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 # bit-identical with and without it, and CBspheres_lambertian renders in 0.71x the time.
 set(PT_FP_FLAGS -ffp-contract=off -fno-math-errno -fno-trapping-math)
 add_compile_options(${PT_FP_FLAGS} -Wall -Wextra -Wno-unused-parameter)
+if(PT_WERROR)
+  add_compile_options(-Werror)
+endif()
 if(PT_NATIVE)
   add_compile_options(-march=native)
 endif()

@@ -42,7 +42,7 @@ bench: build
 # AddressSanitizer + UndefinedBehaviorSanitizer build of the suite. The 1e7-triangle memory case
 # and the 23-scene BVH-vs-brute-force sweep are left to the Release run (ASan makes them minutes).
 test-asan: deps
-	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPT_SANITIZE=ON -DPT_BUILD_PERF=OFF -DPT_NATIVE=$(NATIVE) > build-asan.configure.log 2>&1 || (cat build-asan.configure.log; exit 1)
+	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPT_SANITIZE=ON -DPT_BUILD_PERF=OFF -DPT_NATIVE=$(NATIVE) $(CMAKE_FLAGS) > build-asan.configure.log 2>&1 || (cat build-asan.configure.log; exit 1)
 	cmake --build build-asan -j $(JOBS)
 	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) -E 'robust_test_memory|^test_bvh$$'
 
