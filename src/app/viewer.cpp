@@ -482,6 +482,10 @@ int serve(const std::vector<std::string>& args, const CliResult& cli, const std:
   const std::string token = make_token();
   httplib::Server svr;
   svr.set_payload_max_length(kMaxBody);
+  // An idle keep-alive connection (a browser tab) holds a worker, and with it the shutdown, for
+  // this long: 1 s, not cpp-httplib's 5 (SIGINT took 5.0 s with one open). The page asks every
+  // 0.2 s, so its connection is still reused.
+  svr.set_keep_alive_timeout(1);
   svr.set_pre_routing_handler([&](const httplib::Request& req, httplib::Response& res) {
     if (req.path.compare(0, 5, "/api/") == 0 && !token_ok(req, token)) {
       refuse(res, 401, "missing or wrong token (?token= or Authorization: Bearer)");
