@@ -360,15 +360,6 @@ int run(int argc, char** argv, Cluster* cluster) {
     if (root) std::fputs(usage_text().c_str(), stdout);
     return 0;
   }
-  if (!cli.serve.empty()) {
-    if (cluster && cluster->size() > 1) throw InputError("--serve runs the viewer in one process: use build/pathtracer, not mpirun");
-    set_log_quiet(cli.settings.quiet);
-    install_stop_handlers();
-    tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(cli.settings.threads));
-    check_render_limits(cli.settings);
-    const int rc = serve(args, cli, g_stop);
-    return g_stop ? 128 + int(g_signal) : rc;
-  }
   RenderSettings s = cli.settings;
   if (!root) {
     // Rank 0 alone prints the log and writes the outputs.
@@ -379,6 +370,11 @@ int run(int argc, char** argv, Cluster* cluster) {
   install_stop_handlers();
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, size_t(s.threads));
   check_render_limits(s);
+  if (!cli.serve.empty()) {
+    if (cluster && cluster->size() > 1) throw InputError("--serve runs the viewer in one process: use build/pathtracer, not mpirun");
+    const int rc = serve(args, cli, g_stop);
+    return g_stop ? 128 + int(g_signal) : rc;
+  }
   if (s.output.empty()) s.output = default_output(s.scene_file);
   if (root) check_outputs(s);
   const bool ranks = cluster && cluster->size() > 1;

@@ -48,16 +48,19 @@ std::string flag_of(const std::string& t) {
   return t.size() > 1 && t[0] == '-' ? t.substr(0, 2) : "";
 }
 
-/// Options the viewer takes out of its command line: its own, the outputs, and what would stop a
-/// render before -s (the viewer's renders run to -s, and the page saves the outputs), and those it
-/// sets itself.
-bool dropped(const std::string& f) {
+/// What the viewer does with an option of its command line: keeps it in the command; leaves it out
+/// (its own flags, the outputs, and what would stop a render before -s: the viewer's renders run to
+/// -s, the page saves the outputs, and cli_ keeps --checkpoint for SIGINT); or takes it as one of
+/// the options it sets itself (the page's controls and the view).
+enum class Role { keep, leave_out, viewer };
+Role role_of(const std::string& f) {
   for (const char* d : {"--serve", "--serve-maps", "-f", "--hdr", "--stats-json", "--checkpoint", "--checkpoint-every", "--resume",
-                        "--reference", "--error-log", "--time", "--target-error", "--quiet", "--no-progress", "-s", "--spp", "-m",
-                        "--max-depth", "-l", "--light-samples", "-e", "--env", "--mode", "--bvh-level", "--accel", "--exposure", "-p",
-                        "--cell", "--look-from", "--look-at", "--up", "--vfov"})
-    if (f == d) return true;
-  return false;
+                        "--reference", "--error-log", "--time", "--target-error", "--quiet", "--no-progress"})
+    if (f == d) return Role::leave_out;
+  for (const char* d : {"-s", "--spp", "-m", "--max-depth", "-l", "--light-samples", "-e", "--env", "--mode", "--bvh-level", "--accel",
+                        "--exposure", "-p", "--cell", "--look-from", "--look-at", "--up", "--vfov"})
+    if (f == d) return Role::viewer;
+  return Role::keep;
 }
 
 bool loopback(const std::string& host) { return host == "localhost" || host == "::1" || host.compare(0, 4, "127.") == 0; }
@@ -116,12 +119,9 @@ class Viewer {
         g.insert(g.begin() + 1, g[0].substr(f.size() + (g[0][f.size()] == '=' ? 1 : 0)));
         g[0] = f;
       }
-      if (f.empty() || !dropped(f)) base_.insert(base_.end(), g.begin(), g.end());
-      else if (f != "--serve" && f != "--serve-maps" && !(f == "-f" || f == "--hdr" || f == "--stats-json" || f == "--checkpoint" ||
-                                                          f == "--checkpoint-every" || f == "--resume" || f == "--reference" ||
-                                                          f == "--error-log" || f == "--time" || f == "--target-error" ||
-                                                          f == "--quiet" || f == "--no-progress"))  // these the viewer reads from cli_
-        set(canonical(f), std::vector<std::string>(g.begin() + 1, g.end()));
+      const Role r = f.empty() ? Role::keep : role_of(f);
+      if (r == Role::keep) base_.insert(base_.end(), g.begin(), g.end());
+      else if (r == Role::viewer) set(canonical(f), std::vector<std::string>(g.begin() + 1, g.end()));
     }
     maps_.push_back("none");
     if (!cli.settings.env_map.empty()) maps_.push_back(cli.settings.env_map);
