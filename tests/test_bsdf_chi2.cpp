@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
 #include <functional>
 #include <random>
 #include <vector>
@@ -202,4 +203,14 @@ TEST_CASE("microfacet: erfinv inverts erf; conductor Fresnel matches its normal-
   const float e = 0.2f, k = 3.9f;
   CHECK(fresnel_conductor(1.f, e, k) == doctest::Approx(((e - 1) * (e - 1) + k * k) / ((e + 1) * (e + 1) + k * k)).epsilon(1e-5));
   CHECK(fresnel_conductor(0.f, e, k) == doctest::Approx(1.f).epsilon(1e-5));
+  // At every angle: Born and Wolf's amplitudes in complex double precision.
+  for (const auto& [eta, kappa] : {std::pair{0.2f, 3.9f}, std::pair{1.1f, 6.7f}, std::pair{2.7f, 0.3f}, std::pair{0.05f, 1.f}})
+    for (double c = 0.0; c <= 1.0; c += 0.0625) {
+      using C = std::complex<double>;
+      const C n(eta, kappa), cos_t = std::sqrt(C(1.0) - (1.0 - c * c) / (n * n));
+      const double r = 0.5 * (std::norm((n * c - cos_t) / (n * c + cos_t)) + std::norm((c - n * cos_t) / (c + n * cos_t)));
+      CAPTURE(eta);
+      CAPTURE(c);
+      CHECK(fresnel_conductor(float(c), eta, kappa) == doctest::Approx(r).epsilon(1e-5));
+    }
 }

@@ -1,7 +1,7 @@
 // Light sampling: irradiance under a square light against the closed form (uniform and product
 // area sampling), the product density's MIS pdf and its degenerate cases.
 #include "render/lights.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
 

@@ -2,6 +2,7 @@
 // draw the same numbers and produce the same film.
 #include "render_util.hpp"
 #include "test_util.hpp"
+#include "io/exr.hpp"
 
 #include <doctest/doctest.h>
 
@@ -51,39 +52,63 @@ TEST_CASE("-t 1 and -t 2 give bit-identical PNG and HDR files") {
 }
 
 TEST_CASE("wavefront and per-path integrators produce the same film, across scenes and settings") {
-  // The wavefront shades the common vertex (diffuse; area, point, directional or ambient lights:
-  // CBspheres_lambertian, bunny, cube, cow) in vectorized phases and the rest
-  // through shade_vertex; the per-path loop shades every vertex through shade_vertex.
+  // Both run the shade stage's batches: the wavefront over its queues' chunks, the per-path loop
+  // over a batch of one path. The cases cover every BSDF class (diffuse, mirror, glass, refraction,
+  // microfacet, emitter), every light kind (area, point, directional, ambient, the environment map,
+  // emissive OBJ triangles), -H and the random sampler.
   struct Case {
     const char* file;
     bool file_camera;
     int max_depth, light_samples;
     bool accumulate, mis;
+    const char* env = nullptr;
+    bool hemisphere = false, random = false;
   };
+  const std::string dir = test::temp_dir();
+  test::write_text(dir + "/lamp.mtl", "newmtl white\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0.2 0.2 0.2\nKe 6 5 4\n");
+  test::write_text(dir + "/lamp.obj",
+            "mtllib lamp.mtl\nv -2 0 -2\nv 2 0 -2\nv 2 0 2\nv -2 0 2\nv -0.5 1.5 -0.5\nv 0.5 1.5 -0.5\nv 0.5 1.5 0.5\nv -0.5 1.5 0.5\n"
+            "v -2 0 -2\nv 2 0 -2\nv 2 3 -2\nv -2 3 -2\nusemtl white\nf 1 3 2\nf 1 4 3\nf 9 10 11\nf 9 11 12\nusemtl lamp\nf 5 6 7\nf 5 7 8\n");
+  const std::string courtyard = test::shared_path("envmaps/courtyard.exr");
   for (const Case& k : {Case{"sky/CBspheres_lambertian.dae", true, 5, 2, true, true}, Case{"sky/CBbunny.dae", false, 5, 1, false, true},
                         Case{"sky/CBspheres_microfacet_al_ag.dae", false, 4, 2, true, true},
                         Case{"sky/CBspheres_lambertian.dae", false, 4, 3, true, false}, Case{"sky/CBgems.dae", false, 4, 1, true, true},
+                        Case{"sky/CBspheres.dae", false, 6, 2, true, true}, Case{"sky/CBspheres_refract.dae", false, 5, 1, true, true},
+                        Case{"sky/bunny_microfacet_cu_unlit.dae", false, 4, 2, true, true, courtyard.c_str()},
+                        Case{"sky/bunny_unlit.dae", false, 3, 1, true, true, courtyard.c_str(), true},
+                        Case{"sky/CBspheres.dae", false, 4, 2, true, true, nullptr, false, true},
+                        Case{"sky/CBbunny.dae", false, 3, 2, true, true, nullptr, true},
                         Case{"sky/bunny.dae", false, 4, 2, true, true}, Case{"simple/cube.dae", false, 3, 1, true, true},
-                        Case{"meshedit/cow.dae", false, 3, 1, false, true}}) {
+                        Case{"meshedit/cow.dae", false, 3, 1, false, true}, Case{"lamp.obj", false, 4, 2, true, true},
+                        Case{"lamp.obj", false, 3, 1, true, true, nullptr, true, true}}) {
     CAPTURE(k.file);
     CAPTURE(k.max_depth);
-    Scene scene = load_dae(test::shared_scene(k.file));
+    CAPTURE(k.hemisphere);
+    CAPTURE(k.random);
+    const std::string file = k.file;
+    Scene scene = file.size() > 4 && file.substr(file.size() - 4) == ".obj" ? load_obj(dir + "/" + file) : load_dae(test::shared_scene(file));
     RenderSettings s = test::small_settings(24, 18, 8);
     s.camera.file_camera = k.file_camera;
     s.max_depth = k.max_depth;
     s.light_samples = k.light_samples;
     s.accumulate_bounces = k.accumulate;
     s.mis = k.mis;
+    s.hemisphere = k.hemisphere;
+    if (k.random) s.sampler = SamplerKind::Random;
+    if (k.env) s.environment = std::make_shared<EnvironmentMap>(read_radiance_image(k.env), EnvSampling::Importance);
     RenderOutput w = Renderer(scene, s).render();
     RenderSettings p = s;
     p.wavefront = false;
     RenderOutput q = Renderer(scene, p).render();
     CHECK(w.stats.counters.rays() == q.stats.counters.rays());
-    size_t differ = 0;
-    for (size_t i = 0; i < w.film.pixels(); ++i)
+    size_t differ = 0, lit = 0;
+    for (size_t i = 0; i < w.film.pixels(); ++i) {
       differ += w.film.sum_r[i] != q.film.sum_r[i] || w.film.sum_g[i] != q.film.sum_g[i] || w.film.sum_b[i] != q.film.sum_b[i] ||
                 w.film.n[i] != q.film.n[i];
+      lit += w.film.sum_r[i] > 0.0;
+    }
     CHECK(differ == 0);
+    CHECK(lit > 0);  // a render of something, not of nothing
   }
   // Samples placed by --allocate error: both integrators take the same samples of each pixel.
   Scene scene = load_dae(test::shared_scene("sky/CBspheres_lambertian.dae"));

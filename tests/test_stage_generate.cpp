@@ -1,6 +1,6 @@
 // generate: ray count, pixel coverage, uniform sub-pixel offsets.
 #include "render/stage_resources.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
 

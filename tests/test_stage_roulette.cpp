@@ -1,6 +1,6 @@
 // roulette: the expectation of the throughput is preserved; compaction keeps exactly the survivors.
 #include "render/stage_resources.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
 

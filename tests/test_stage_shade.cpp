@@ -1,7 +1,7 @@
 // shade: the stage's queue outputs (emission at the camera hit, shadow rays per light sample, one
 // continuation with the path state advanced).
 #include "render/stage_resources.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
 

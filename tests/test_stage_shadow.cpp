@@ -1,6 +1,6 @@
 // shadow: occluded and free cases; -H probes find the light.
 #include "render/stage_resources.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
 

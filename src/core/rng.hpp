@@ -98,9 +98,13 @@ struct PixelSampler {
     PixelSampler s;
     s.kind = kind;
     if (kind == SamplerKind::Random) s.key = sample_key(render_seed, pixel, sample);
-    s.seed = hash32(uint32_t(render_seed * 0x9e3779b9u) ^ hash32(pixel + 0x632be5abu));
+    s.seed = pixel_seed(render_seed, pixel);
     s.rev_index = reverse_bits32(sample);
     return s;
+  }
+  /// The Sobol scrambling seed of a pixel under a render seed.
+  static uint32_t pixel_seed(uint64_t render_seed, uint32_t pixel) {
+    return hash32(uint32_t(render_seed * 0x9e3779b9u) ^ hash32(pixel + 0x632be5abu));
   }
   uint32_t dim_seed(uint32_t bounce, uint32_t slot) const { return hash32(seed ^ (bounce * 0x9e3779b9u + slot * 0x85ebca6bu + 1u)); }
   /// The pair's shuffled sample index: i = owen_scramble(sample, ds) (Burley 2020, sec. 4).
@@ -130,6 +134,20 @@ struct PixelSampler {
     v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(T, i), ds * 0x297a2d39u + 3u)));
   }
 };
+
+/// PixelSampler::get2(bounce[i], slot) of n Sobol samplers given by their seed and rev_index
+/// fields (made once for all of a vertex's pairs), in a loop g++ vectorizes.
+inline void sobol_get2_many(const uint32_t* __restrict seed, const uint32_t* __restrict rev_index,
+                            const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u,
+                            float* __restrict v) {
+  const SobolDim1Tables& T = sobol_dim1_tables();
+  for (size_t i = 0; i < n; ++i) {
+    PixelSampler ps;
+    ps.seed = seed[i];
+    ps.rev_index = rev_index[i];
+    ps.sobol_pair(T, bounce[i], slot, u[i], v[i]);
+  }
+}
 
 /// PixelSampler::get2(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
 /// render seed, for the shade and generate stages' batches: the sampler itself (sobol_pair, tables

@@ -1,7 +1,7 @@
 #pragma once
 // BSDFs: diffuse (albedo / pi, cosine-sampled), ideal mirror, smooth dielectric (glass,
 // refraction) and the rough conductor (render/microfacet.hpp). One evaluation and one sampling
-// routine per family; both integrators call them through shade_vertex.
+// routine per family; the shade stage's batches call them (render/stage_shade.cpp).
 #include "core/math.hpp"
 #include "render/microfacet.hpp"
 #include "render/sampling.hpp"

@@ -1,7 +1,7 @@
 #include "render/debug_modes.hpp"
 
 #include "core/log.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 
 #include <algorithm>
 

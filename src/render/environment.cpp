@@ -5,6 +5,36 @@
 
 namespace pt {
 
+namespace {
+/// The cell of u among n cells: the last i with cdf[i] <= u, in [0, n - 1] (std::upper_bound's
+/// answer), searched between guide entries g and g + 1 for g = floor(u G); the whole row when
+/// rounding put u outside them.
+int last_at_most(const float* cdf, int n, const uint32_t* guide, int G, float u) {
+  const int g = std::clamp(int(u * float(G)), 0, G - 1);
+  int lo = int(guide[g]), hi = int(guide[g + 1]) + 1;
+  if (!(cdf[lo] <= u) || (hi <= n && !(cdf[hi] > u))) lo = 0, hi = n;
+  return int(std::upper_bound(cdf + lo, cdf + hi + 1, u) - cdf) - 1;
+}
+
+/// Index i with cdf[i] <= u < cdf[i + 1] among n cells whose width is positive, and u's place in it.
+int find_cell(const float* cdf, int n, const uint32_t* guide, int G, float u, float& t) {
+  int i = std::clamp(last_at_most(cdf, n, guide, G, u), 0, n - 1);
+  while (i > 0 && !(cdf[i + 1] > cdf[i])) --i;  // u on a zero-width cell's edge: take a live one
+  const float width = cdf[i + 1] - cdf[i];
+  t = width > 0.f ? std::clamp((u - cdf[i]) / width, 0.f, 1.f) : 0.5f;
+  return i;
+}
+
+/// guide[g] for g in [0, G]: the last cell i with cdf[i] <= g / G.
+void build_guide(const float* cdf, int n, int G, uint32_t* guide) {
+  for (int g = 0; g <= G; ++g) {
+    const float u = float(g) / float(G);
+    const int i = int(std::upper_bound(cdf, cdf + n + 1, u) - cdf) - 1;
+    guide[g] = uint32_t(std::clamp(i, 0, n));
+  }
+}
+}  // namespace
+
 EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(std::move(image)), sampling_(sampling) {
   const int w = image_.width, h = image_.height;
   func_.assign(size_t(w) * size_t(h), 0.f);
@@ -34,6 +64,10 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
   }
   for (int y = 1; y <= h; ++y) row_cdf_[size_t(y)] = total_ > 0 ? float(row_cdf_[size_t(y)] / total_) : float(y) / float(h);
   row_cdf_[size_t(h)] = 1.f;
+  row_guide_.resize(size_t(h) + 1);
+  build_guide(row_cdf_.data(), h, h, row_guide_.data());
+  col_guide_.resize(size_t(h) * (kGuide + 1));
+  for (int y = 0; y < h; ++y) build_guide(&col_cdf_[size_t(y) * size_t(w + 1)], w, kGuide, &col_guide_[size_t(y) * (kGuide + 1)]);
   mean_ = weight > 0 ? Vec3(mean / weight) : Vec3(0.f);
 }
 
@@ -56,18 +90,6 @@ Vec3 EnvironmentMap::eval_smooth(const Vec3& d) const {
          ty * ((1.f - tx) * image_.at(x0, y1) + tx * image_.at(x1, y1));
 }
 
-namespace {
-/// Index i with cdf[i] <= u < cdf[i + 1] among n cells whose width is positive, and u's place in it.
-int find_cell(const float* cdf, int n, float u, float& t) {
-  int i = int(std::upper_bound(cdf, cdf + n + 1, u) - cdf) - 1;
-  i = std::clamp(i, 0, n - 1);
-  while (i > 0 && !(cdf[i + 1] > cdf[i])) --i;  // u on a zero-width cell's edge: take a live one
-  const float width = cdf[i + 1] - cdf[i];
-  t = width > 0.f ? std::clamp((u - cdf[i]) / width, 0.f, 1.f) : 0.5f;
-  return i;
-}
-}  // namespace
-
 bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& radiance) const {
   if (sampling_ == EnvSampling::Uniform) {
     const float z = 1.f - 2.f * u1, r = std::sqrt(std::max(0.f, 1.f - z * z));
@@ -80,8 +102,8 @@ bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& 
   if (!(total_ > 0)) return false;
   const int w = image_.width, h = image_.height;
   float ty, tx;
-  const int y = find_cell(row_cdf_.data(), h, u1, ty);
-  const int x = find_cell(&col_cdf_[size_t(y) * size_t(w + 1)], w, u2, tx);
+  const int y = find_cell(row_cdf_.data(), h, row_guide_.data(), h, u1, ty);
+  const int x = find_cell(&col_cdf_[size_t(y) * size_t(w + 1)], w, &col_guide_[size_t(y) * (kGuide + 1)], kGuide, u2, tx);
   const float u = (float(x) + tx) / float(w), v = (float(y) + ty) / float(h);
   const float s = std::sin(v * kPi);
   const float f = func_[size_t(y) * size_t(w) + size_t(x)];

@@ -3,7 +3,7 @@
 #include "core/error.hpp"
 #include "core/log.hpp"
 #include "render/debug_modes.hpp"
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -51,8 +51,14 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
     k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
          (settings_.wavefront ? ", incoherent rays: " + incoherent_kernels(*accel_) : "") +
          (cam_only ? " + camera-only emitters" : "") + ")";
-    k += ", shade (";
-    k += scene.features.non_diffuse_materials ? "diffuse+specular" : "diffuse";
+    // The shade stage's batches: one per BSDF kind the scene has, in the batch's order.
+    k += ", shade (batches:";
+    for (MaterialKind kind : {MaterialKind::Diffuse, MaterialKind::Microfacet, MaterialKind::Mirror, MaterialKind::Glass,
+                              MaterialKind::Refraction, MaterialKind::Emission}) {
+      bool used = false;
+      for (const ShadingMaterial& m : ctx_.materials) used = used || m.kind == kind;
+      if (used) k += std::string(" ") + material_kind_name(kind);
+    }
     k += ")";
     if (!ctx_.direct_enabled || settings_.max_depth == 0) k += ", no shadow stage";
     else
@@ -173,7 +179,11 @@ void Renderer::render_tile_targets(const Tile& t, const std::vector<uint32_t>& t
 
 void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
                                 TraceCounters& c, const std::vector<uint32_t>* target, std::vector<uint32_t>* taken) const {
+  // One path at a time through the wavefront's shade stage: a batch of one.
   PathQueue one;
+  RayQueue ray, next;
+  HitQueue hit;
+  ShadowQueue shadows;
   one.reserve_slots(1);
   const uint32_t batch = uint32_t(std::max(1, settings_.batch));
   for (int y = t.y0; y < t.y1; ++y) {
@@ -185,25 +195,25 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
       for (uint32_t s = first; s < last; ++s) {
         one.clear();
         one.start(pixel, s);
-        Ray ray = camera_ray(ctx_, pixel, s);
+        ray.clear();
+        ray.push(camera_ray(ctx_, pixel, s), 0);
         bool camera = true;
         while (true) {
-          const Hit h = trace_closest(ctx_, ray, camera, c);
-          bool has_next = false;
-          Ray next;
-          shade_vertex(
-              ctx_, ray, h, 0, one,
-              [&](const Ray& sr, const Vec3& contrib) {
-                ++c.shadow_rays;
-                const Vec3 add = trace_shadow_entry(ctx_, sr, contrib, c);
-                if (any_positive(add)) one.add_radiance(0, add);
-              },
-              [&](const Ray& nr) {
-                has_next = true;
-                next = nr;
-              });
-          if (!has_next || !roulette_survives(ctx_, 0, one)) break;
-          ray = next;
+          const Hit h = trace_closest(ctx_, ray.ray(0), camera, c);
+          hit.clear();
+          const size_t k = hit.grow_one();
+          hit.t[k] = h.t;
+          hit.prim[k] = h.prim;
+          hit.b1[k] = h.b1;
+          hit.b2[k] = h.b2;
+          shade_stage(ctx_, ray, hit, one, next, shadows);
+          for (size_t i = 0; i < shadows.size(); ++i) {
+            ++c.shadow_rays;
+            const Vec3 add = trace_shadow_entry(ctx_, shadows.ray(i), shadows.contrib(i), c);
+            if (any_positive(add)) one.add_radiance(0, add);
+          }
+          if (next.empty() || !roulette_survives(ctx_, 0, one)) break;
+          std::swap(ray, next);
           camera = false;
         }
         accumulate_sample(film, pixel, one.radiance(0), c);

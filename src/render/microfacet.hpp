@@ -6,7 +6,6 @@
 #include "core/math.hpp"
 
 #include <cmath>
-#include <complex>
 
 namespace pt {
 
@@ -71,17 +70,23 @@ inline float smith_g2(const Vec3& wo, const Vec3& wi, float alpha) {
 }
 
 /// Unpolarized Fresnel reflectance from air onto a conductor of complex index eta + i k, at
-/// cos_i = cos of the angle to the normal (Born and Wolf; pbrt-v4's FrComplex).
+/// cos_i = cos of the angle to the normal: the exact formula in real arithmetic (pbrt-v3, sec.
+/// 8.2.1, FrConductor), branch-free; std::complex's division and sqrt were libgcc/libm calls that
+/// took a tenth of a microfacet scene's render.
 inline float fresnel_conductor(float cos_i, float eta, float k) {
-  using C = std::complex<float>;
-  cos_i = std::fmin(std::fmax(cos_i, 0.f), 1.f);
-  const C n(eta, k);
-  const float sin2_i = 1.f - cos_i * cos_i;
-  const C sin2_t = sin2_i / (n * n);
-  const C cos_t = std::sqrt(C(1.f) - sin2_t);
-  const C r_par = (n * cos_i - cos_t) / (n * cos_i + cos_t);
-  const C r_perp = (cos_i - n * cos_t) / (cos_i + n * cos_t);
-  return 0.5f * (std::norm(r_par) + std::norm(r_perp));
+  cos_i = cos_i < 0.f ? 0.f : (cos_i > 1.f ? 1.f : cos_i);
+  const float cos2 = cos_i * cos_i, sin2 = 1.f - cos2;
+  const float eta2 = eta * eta, k2 = k * k;
+  const float t0 = eta2 - k2 - sin2;
+  const float a2b2 = std::sqrt(t0 * t0 + 4.f * eta2 * k2);
+  const float t1 = a2b2 + cos2;
+  const float a = std::sqrt(0.5f * (a2b2 + t0) > 0.f ? 0.5f * (a2b2 + t0) : 0.f);
+  const float t2 = 2.f * cos_i * a;
+  const float rs = (t1 - t2) / (t1 + t2);
+  const float t3 = cos2 * a2b2 + sin2 * sin2;
+  const float t4 = t2 * sin2;
+  const float rp = rs * (t3 - t4) / (t3 + t4);
+  return 0.5f * (rp + rs);
 }
 inline Vec3 fresnel_conductor(float cos_i, const Vec3& eta, const Vec3& k) {
   return {fresnel_conductor(cos_i, eta.x, k.x), fresnel_conductor(cos_i, eta.y, k.y), fresnel_conductor(cos_i, eta.z, k.z)};

@@ -24,6 +24,10 @@ namespace pt {
     FIELDS(PT_RESIZE_FIELD)                                         \
     capacity_ = n;                                                  \
   }                                                                 \
+  /** Room for k more elements without reallocating (capacity at least doubles). */ \
+  void ensure_room(size_t k) {                                      \
+    if (count + k > capacity_) reserve_slots(count + k > 2 * capacity_ ? count + k : 2 * capacity_); \
+  }                                                                 \
   size_t grow_one() {                                               \
     if (count == capacity_) reserve_slots(capacity_ ? 2 * capacity_ : 256); \
     return count++;                                                 \

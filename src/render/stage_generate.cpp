@@ -1,4 +1,4 @@
-#include "render/shade_vertex.hpp"
+#include "render/vertex_rules.hpp"
 
 #include <algorithm>
 

@@ -1,407 +1,624 @@
-#include "render/shade_vertex.hpp"
+// shade: every vertex of a chunk in SoA batches. The chunk's entries are sorted by what shades them
+// (a miss, or the hit material's BSDF kind) into dense ranges of slots, as pbrt-v4's wavefront
+// keeps one queue per material; each step below is a loop over a range. Both integrators run it:
+// the wavefront over its queues, the per-path loop over a batch of one path.
+#include "render/shade_batch.hpp"
 
 #include <algorithm>
-#include <type_traits>
 
 namespace pt {
 
 namespace {
-/// Entries shaded as one batch: their random numbers drawn together (sobol_get2_many), the common
-/// vertices (below) computed phase by phase in loops over the batch, the rest one by one.
 
-/// SoA rows of one batch, kRayChunk entries each, declared once (STYLE.md's X-macro lists): the
-/// row index kF<name> and, inside FastShade's loops, the row pointer f<name> (PT_ROWS).
-#define PT_FAST_ROWS(X) \
-  /* gathered */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2) X(BetaR) X(BetaG) X(BetaB) \
-  /* triangle corners */ X(Ax) X(Ay) X(Az) X(Bx) X(By) X(Bz) X(Cx) X(Cy) X(Cz) \
-  /* their normals */ X(Nax) X(Nay) X(Naz) X(Nbx) X(Nby) X(Nbz) X(Ncx) X(Ncy) X(Ncz) \
-  /* sphere radius, albedo */ X(Rad) X(AlbR) X(AlbG) X(AlbB) \
-  /* surface point, two-sided normals */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz) \
-  /* shadow-ray origin */ X(Sox) X(Soy) X(Soz) \
-  /* the light's product-sampling corner weights (area_light_weights) */ X(W0) X(W1) X(W2) X(W3) \
-  /* continuation */ X(Nox) X(Noy) X(Noz) X(Nwx) X(Nwy) X(Nwz) X(NbR) X(NbG) X(NbB) X(Npdf)
-#define PT_ROW_ENUM(name) kF##name,
-enum FastRow : uint32_t { PT_FAST_ROWS(PT_ROW_ENUM) kFRows };
-#define PT_ROW_POINTER(name) [[maybe_unused]] float* __restrict f##name = row(kF##name);
-#define PT_ROWS PT_FAST_ROWS(PT_ROW_POINTER)
+/// One chunk of the shade stage's queues, shaded class by class.
+class ShadeBatch {
+ public:
+  ShadeBatch(const StageContext& ctx, ShadeScratch& sc, const std::vector<PairRef>& pairs)
+      : ctx_(ctx), S_(*ctx.settings), lights_(*ctx.lights), sc_(sc), pairs_(pairs) {}
 
-/// Rows of light sample k: direction, tmax, contribution.
-enum LightRow : uint32_t { kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
-
-struct ShadeScratch {
-  std::vector<uint32_t> pixel, sample, bounce;
-  std::vector<uint32_t> at;         ///< the chunk's hits: batch entry j is chunk entry at[j]
-  std::vector<uint32_t> corner[3];  ///< the hit triangles' vertex indices
-  std::vector<float> rows, fast_rows, light_rows;
-  /// fast: the batch shades this entry; light_ok / next_ok: what it queues.
-  std::vector<uint8_t> fast, light_ok, next_ok, sphere, can_light, can_continue, sees;
-  /// The rows of one entry per chunk slot, sized once; reserve sizes those that grow with -l.
-  ShadeScratch() {
-    for (auto* v : {&pixel, &sample, &bounce, &at, &corner[0], &corner[1], &corner[2]}) v->resize(kRayChunk);
-    for (auto* v : {&fast, &next_ok, &sphere, &can_light, &can_continue, &sees}) v->resize(kRayChunk);
-    fast_rows.resize(kFRows * kRayChunk);
+  void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next,
+             ShadowQueue& shadows) {
+    classify(hits, i0, m);
+    gather(rays, hits, paths, i0, m);
+    if (!lights_.area_rects.empty()) lights_in_front(paths, m);
+    misses(paths, begin_[kDiffuse]);
+    const size_t hb = begin_[kDiffuse];
+    if (hb == m) return;
+    surfaces(hb, m);
+    emission(paths);
+    bsdf_samples();
+    continuations(hb, begin_[kEmitterOnly]);
+    if (ctx_.direct_enabled && begin_[kDiffuse] < begin_[kMirror])
+      for (size_t k0 = 0; k0 < pairs_.size(); k0 += kLightBlock) {
+        const size_t k1 = std::min(pairs_.size(), k0 + kLightBlock);
+        light_block(k0, k1);
+        push_shadows(k1 - k0, m, shadows);
+      }
+    push_continuations(paths, m, next);
   }
-  void reserve(size_t light_pairs) {
-    rows.resize((kRowLight + 2 * light_pairs) * kRayChunk);
-    light_rows.resize(kLRows * light_pairs * kRayChunk);
-    light_ok.resize(light_pairs * kRayChunk);
+
+ private:
+  const StageContext& ctx_;
+  const RenderSettings& S_;
+  const LightSet& lights_;
+  ShadeScratch& sc_;
+  const std::vector<PairRef>& pairs_;
+  size_t begin_[kClasses + 1] = {};
+  size_t emitters_ = 0;  ///< sc_.emitters[0, emitters_): the hits on emissive surfaces
+
+  float* row(uint32_t r) { return sc_.rows.data() + size_t(r) * kRayChunk; }
+  float* lrow(size_t k, uint32_t r) { return sc_.light_rows.data() + (k * kLRows + r) * kRayChunk; }
+  /// The output rows of block sample kb: the shadow ray's direction and tmax, the contribution,
+  /// and whether it is queued.
+  struct BlockRows {
+    float *dx, *dy, *dz, *tmax, *cr, *cg, *cb;
+    uint8_t* ok;
+    PT_FORCEINLINE void store(size_t s, bool keep, const Vec3& d, float t, const Vec3& c) const {
+      ok[s] = uint8_t(keep);
+      dx[s] = d.x; dy[s] = d.y; dz[s] = d.z;
+      tmax[s] = t;
+      cr[s] = c.x; cg[s] = c.y; cb[s] = c.z;
+    }
+  };
+  BlockRows block_rows(size_t kb) {
+    return {lrow(kb, kLDx), lrow(kb, kLDy), lrow(kb, kLDz), lrow(kb, kLTmax), lrow(kb, kLCr), lrow(kb, kLCg), lrow(kb, kLCb),
+            sc_.light_ok.data() + kb * kRayChunk};
   }
-};
-
-/// sample_cosine_hemisphere of n pairs, in a loop the compiler vectorizes.
-void cosine_directions(const float* __restrict u1, const float* __restrict u2, size_t n, float* __restrict x,
-                       float* __restrict y, float* __restrict z) {
-  for (size_t i = 0; i < n; ++i) {
-    const Vec3 l = sample_cosine_hemisphere(u1[i], u2[i]);
-    x[i] = l.x;
-    y[i] = l.y;
-    z[i] = l.z;
+  const ShadingMaterial& material(size_t s) const { return ctx_.materials[sc_.Material[s]]; }
+  PixelSampler sampler(size_t s) const {
+    PixelSampler ps;
+    ps.kind = S_.sampler;
+    ps.key = sc_.Key[s];
+    ps.seed = sc_.Seed[s];
+    ps.rev_index = sc_.RevIndex[s];
+    return ps;
   }
-}
 
-/// The vertices the batch shades: a diffuse, non-emissive surface hit by a ray that found no area
-/// light in front of it, in a scene whose lights are all light-list lights (area, point,
-/// directional, ambient; no emissive triangles), with next-event estimation
-/// (not -H). For them the loops below do what shade_vertex does, operation for operation (the same
-/// inline functions), so the film is the same bits as the per-path integrator's.
-struct FastShade {
-  const StageContext& ctx;
-  const RenderSettings& S;
-  const LightSet& lights;
-  ShadeScratch& sc;
-  size_t light_pairs;
-
-  float* row(uint32_t r) { return sc.fast_rows.data() + size_t(r) * kRayChunk; }
-  float* lrow(size_t k, uint32_t r) { return sc.light_rows.data() + (k * kLRows + r) * kRayChunk; }
-
-  /// Gathers the batch's rays, hits, path state, materials and primitives (scalar loads): entry j
-  /// is the queues' i0 + at[j]; marks the entries the batch shades.
-  void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, const uint32_t* at, size_t m) {
-    const Scene& scene = *ctx.scene;
-    const TriangleSoA& T = scene.tris;
-    const SphereSoA& Sp = scene.spheres;
-    const bool smooth = T.has_normals();
-    PT_ROWS
-    float* R[kFRows];
-    for (uint32_t r = 0; r < kFRows; ++r) R[r] = row(r);
-    uint32_t* __restrict vi[3] = {sc.corner[0].data(), sc.corner[1].data(), sc.corner[2].data()};
+  /// Slots by class: a counting sort of the chunk's entries (stable, so a class keeps queue order).
+  void classify(const HitQueue& hits, size_t i0, size_t m) {
+    PT_SLOTS
+    const Scene& scene = *ctx_.scene;
+    size_t count[kClasses] = {};
     for (size_t j = 0; j < m; ++j) {
-      const size_t i = i0 + at[j];
+      const uint32_t prim = hits.prim[i0 + j];
+      ShadeClass c = kMiss;
+      if (prim != kNoHit) {
+        const PrimId id{prim};
+        const uint32_t mat = id.is_sphere() ? scene.spheres.material[id.index()] : scene.tris.material[prim];
+        c = shade_class(ctx_.materials[mat].kind);
+        sc_.entry_material[j] = mat;
+      }
+      sc_.cls[j] = c;
+      ++count[c];
+    }
+    begin_[0] = 0;
+    for (size_t c = 0; c < kClasses; ++c) begin_[c + 1] = begin_[c] + count[c];
+    size_t next[kClasses];
+    std::copy(begin_, begin_ + kClasses, next);
+    for (size_t j = 0; j < m; ++j) {
+      const size_t s = next[sc_.cls[j]]++;
+      sc_.slot_of[j] = uint32_t(s);
+      iEntry[s] = uint32_t(j);
+    }
+  }
+
+  /// Rays, hits, path state and primitives into the slots (scalar loads).
+  void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m) {
+    const Scene& scene = *ctx_.scene;
+    const TriangleSoA& tris = scene.tris;
+    const SphereSoA& spheres = scene.spheres;
+    PT_ROWS
+    PT_SLOTS
+    emitters_ = 0;
+    const size_t hits_begin = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
+    DepthRules rules;
+    for (size_t s = 0; s < m; ++s) {
+      const size_t i = i0 + iEntry[s];
       const uint32_t p = rays.path[i];
-      fOx[j] = rays.ox[i]; fOy[j] = rays.oy[i]; fOz[j] = rays.oz[i];
-      fDx[j] = rays.dx[i]; fDy[j] = rays.dy[i]; fDz[j] = rays.dz[i];
-      fT[j] = hits.t[i]; fB1[j] = hits.b1[i]; fB2[j] = hits.b2[i];
-      fBetaR[j] = paths.beta_r[p]; fBetaG[j] = paths.beta_g[p]; fBetaB[j] = paths.beta_b[p];
+      iPath[s] = p;
+      rOx[s] = rays.ox[i]; rOy[s] = rays.oy[i]; rOz[s] = rays.oz[i];
+      rDx[s] = rays.dx[i]; rDy[s] = rays.dy[i]; rDz[s] = rays.dz[i];
+      rT[s] = hits.t[i]; rB1[s] = hits.b1[i]; rB2[s] = hits.b2[i];
+      rBetaR[s] = paths.beta_r[p]; rBetaG[s] = paths.beta_g[p]; rBetaB[s] = paths.beta_b[p];
+      iPixel[s] = paths.pixel[p];
+      iSample[s] = paths.sample[p];
+      iBounce[s] = paths.depth[p];
       const int depth = paths.depth[p];
-      sc.can_light[j] = samples_lights(ctx, depth);
-      sc.can_continue[j] = continues(S, depth, false);  // the batch shades diffuse surfaces only
+      if (depth != rules.depth) rules = DepthRules(ctx_, depth);
+      const bool spec = paths.specular[p] != 0;
+      iSpecular[s] = spec;
+      iSees[s] = spec ? rules.sees_specular : rules.sees_diffuse;
+      iAlive[s] = 1;
+      // Whether the hit takes light samples (a diffuse or microfacet lobe) and traces a BSDF ray
+      // (mirror, glass and refraction being delta lobes); misses do neither.
+      const bool hit = s >= hits_begin;
+      iCanLight[s] = hit & (s < lights_end) & rules.light;
+      iCanContinue[s] = hit & (s < delta_end) & (s >= lights_end ? rules.continue_delta : rules.continue_diffuse);
       const uint32_t prim = hits.prim[i];
+      iPrim[s] = prim;
       const bool sphere = prim != kNoHit && PrimId{prim}.is_sphere();
-      sc.sphere[j] = sphere;
-      bool fast = prim != kNoHit;
+      iSphere[s] = sphere;
+      iVi0[s] = iVi1[s] = iVi2[s] = 0;
       uint32_t mat = 0;
-      vi[0][j] = vi[1][j] = vi[2][j] = 0;
       if (sphere) {
         const uint32_t k = PrimId{prim}.index();
-        mat = Sp.material[k];
-        fAx[j] = Sp.cx[k]; fAy[j] = Sp.cy[k]; fAz[j] = Sp.cz[k];
-        fRad[j] = Sp.r[k];
-      } else if (fast) {
-        mat = T.material[prim];
-        vi[0][j] = T.i0[prim]; vi[1][j] = T.i1[prim]; vi[2][j] = T.i2[prim];
+        mat = sc_.entry_material[iEntry[s]];
+        rAx[s] = spheres.cx[k]; rAy[s] = spheres.cy[k]; rAz[s] = spheres.cz[k];
+        rRad[s] = spheres.r[k];
+      } else if (prim != kNoHit) {
+        mat = sc_.entry_material[iEntry[s]];
+        iVi0[s] = tris.i0[prim]; iVi1[s] = tris.i1[prim]; iVi2[s] = tris.i2[prim];
       }
-      const ShadingMaterial& M = ctx.materials[mat];
-      fAlbR[j] = M.albedo.x; fAlbG[j] = M.albedo.y; fAlbB[j] = M.albedo.z;
-      fast = fast && M.is_diffuse() && !M.emissive();
-      // A ray that also sees emitters may find an area light in front of the surface: shade_vertex's
-      // case (tested below for the whole batch).
-      sc.sees[j] = sees_emitters(S, depth, paths.specular[p] != 0);
-      sc.fast[j] = fast;
+      iMaterial[s] = mat;
+      const ShadingMaterial& M = ctx_.materials[mat];
+      rAlbR[s] = M.albedo.x; rAlbG[s] = M.albedo.y; rAlbB[s] = M.albedo.z;
+      if (prim != kNoHit && M.emissive()) sc_.emitters[emitters_++] = uint32_t(s);
     }
-    // The corners in a loop of their own: its loads do not wait on one another, so their cache
-    // misses overlap (in the loop above they queued behind the index loads).
-    const uint8_t* __restrict sphere = sc.sphere.data();
-    for (size_t j = 0; j < m; ++j) {
-      if (sphere[j]) continue;
+    gather_corners(begin_[kDiffuse], m);
+    samplers(m);
+  }
+
+  /// PixelSampler::make's fields of each slot, in a loop g++ vectorizes (Sobol) and once for all
+  /// of a vertex's numbers.
+  void samplers(size_t m) {
+    PT_SLOTS
+    const uint64_t render_seed = S_.seed;
+    const uint32_t* __restrict pixel = iPixel;
+    const uint32_t* __restrict sample = iSample;
+    uint32_t* __restrict seed = iSeed;
+    uint32_t* __restrict rev = iRevIndex;
+    for (size_t s = 0; s < m; ++s) {
+      seed[s] = PixelSampler::pixel_seed(render_seed, pixel[s]);
+      rev[s] = reverse_bits32(sample[s]);
+    }
+    if (S_.sampler == SamplerKind::Random)
+      for (size_t s = 0; s < m; ++s) iKey[s] = sample_key(render_seed, pixel[s], sample[s]);
+  }
+
+  /// The hit triangles' corners and vertex normals, in loops of their own: their loads do not wait
+  /// on one another, so their cache misses overlap.
+  void gather_corners(size_t b, size_t e) {
+    PT_SLOTS
+    const TriangleSoA& tris = ctx_.scene->tris;
+    float* R[kFloatRows];
+    for (uint32_t r = 0; r < kFloatRows; ++r) R[r] = row(r);
+    const uint32_t* vi[3] = {iVi0, iVi1, iVi2};
+    const uint8_t* __restrict sphere = iSphere;
+    for (size_t s = b; s < e; ++s) {
+      if (sphere[s]) continue;
       for (int c = 0; c < 3; ++c) {
-        const uint32_t v = vi[c][j];
-        R[kFAx + 3 * c][j] = T.px[v]; R[kFAy + 3 * c][j] = T.py[v]; R[kFAz + 3 * c][j] = T.pz[v];
+        const uint32_t v = vi[c][s];
+        R[kRAx + 3 * c][s] = tris.px[v]; R[kRAy + 3 * c][s] = tris.py[v]; R[kRAz + 3 * c][s] = tris.pz[v];
       }
     }
-    if (smooth)
-      for (size_t j = 0; j < m; ++j) {
-        if (sphere[j]) continue;
+    if (tris.has_normals())
+      for (size_t s = b; s < e; ++s) {
+        if (sphere[s]) continue;
         for (int c = 0; c < 3; ++c) {
-          const uint32_t v = vi[c][j];
-          R[kFNax + 3 * c][j] = T.nx[v]; R[kFNay + 3 * c][j] = T.ny[v]; R[kFNaz + 3 * c][j] = T.nz[v];
+          const uint32_t v = vi[c][s];
+          R[kRNax + 3 * c][s] = tris.nx[v]; R[kRNay + 3 * c][s] = tris.ny[v]; R[kRNaz + 3 * c][s] = tris.nz[v];
         }
       }
     else
-      for (uint32_t r = kFNax; r <= kFNcz; ++r) std::fill(R[r], R[r] + m, 0.f);
-    for (int idx : lights.area_rects) front_light_test(lights.lights[size_t(idx)], m);
+      for (uint32_t r = kRNax; r <= kRNcz; ++r) std::fill(R[r] + b, R[r] + e, 0.f);
   }
 
-  /// Clears `fast` for entries that see emitters and whose ray meets area light L before its hit
-  /// (area_light_hit, branch-free, over the batch).
-  void front_light_test(const Light L, size_t m) {
+  /// The light-list rectangles are not in the BVH: a ray that sees emitters and meets one before
+  /// its hit (LightSet::hit_area_light, rectangle by rectangle over the batch) ends there.
+  void lights_in_front(PathQueue& paths, size_t m) {
     PT_ROWS
-    const uint8_t* __restrict sees = sc.sees.data();
-    uint8_t* __restrict fast = sc.fast.data();
+    PT_SLOTS
+    uint8_t* __restrict lit = iLit;
+    const uint8_t* __restrict sees = iSees;
+    for (size_t s = 0; s < m; ++s) {
+      rLt[s] = iPrim[s] != kNoHit ? rT[s] : kInf;
+      lit[s] = 0;
+    }
+    for (int idx : lights_.area_rects) {
+      const Light L = lights_.lights[size_t(idx)];
 #pragma GCC ivdep
-    for (size_t j = 0; j < m; ++j) {
+      for (size_t s = 0; s < m; ++s) {
+        Ray r;
+        r.o = Vec3(rOx[s], rOy[s], rOz[s]);
+        r.d = Vec3(rDx[s], rDy[s], rDz[s]);
+        float t, denom, su, sv;
+        const bool hit = area_light_hit(L, r, rLt[s], t, denom, su, sv);
+        lit[s] = uint8_t(lit[s] | (hit & (sees[s] != 0)));
+      }
+    }
+    // The few rays that found one: its radiance and MIS weight, one by one.
+    const float n = float(lights_.samples_per_light);
+    for (size_t s = 0; s < m; ++s) {
+      if (!lit[s]) continue;
+      iAlive[s] = iCanLight[s] = iCanContinue[s] = 0;
+      const int depth = int(iBounce[s]);
+      if (!bounce_recorded(S_, depth)) continue;
       Ray r;
-      r.o = Vec3(fOx[j], fOy[j], fOz[j]);
-      r.d = Vec3(fDx[j], fDy[j], fDz[j]);
-      r.tmin = 0.f;
-      float t, denom, su, sv;
-      const bool in_front = area_light_hit(L, r, fT[j], t, denom, su, sv);
-      fast[j] = uint8_t((fast[j] != 0) & !((sees[j] != 0) & in_front));
+      r.o = Vec3(rOx[s], rOy[s], rOz[s]);
+      r.d = Vec3(rDx[s], rDy[s], rDz[s]);
+      float t, lpdf = 0.f;
+      Vec3 Le(0.f);
+      const uint32_t p = iPath[s];
+      lights_.hit_area_light(r, rLt[s], t, Le, &lpdf, paths.from_normal(p));
+      const float w = iSpecular[s] ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * lpdf);
+      paths.add_radiance(p, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * Le * w);
     }
   }
 
-  /// Surface points and two-sided normals of the batch, from the gathered corners (branch-free;
-  /// entries that are not shaded here compute garbage that is never read).
-  void surfaces(size_t m) {
-    const Scene& scene = *ctx.scene;
-    const bool smooth = scene.tris.has_normals();
-    if (scene.spheres.size() > 0) surfaces_of<true>(m, smooth);
-    else surfaces_of<false>(m, smooth);
+  /// Rays that leave the scene: the environment (the background of camera rays, found by BSDF
+  /// rays with MIS against its samples) and the ambient light.
+  void misses(PathQueue& paths, size_t e) {
+    PT_ROWS
+    PT_SLOTS
+    const EnvironmentMap* env = lights_.env;
+    const float n = float(lights_.samples_per_light);
+    for (size_t s = 0; s < e; ++s) {
+      if (!iAlive[s]) continue;
+      iAlive[s] = 0;
+      const int depth = int(iBounce[s]);
+      if (!bounce_recorded(S_, depth)) continue;
+      const bool spec = iSpecular[s] != 0, sees = iSees[s] != 0;
+      const Vec3 beta(rBetaR[s], rBetaG[s], rBetaB[s]), rd(rDx[s], rDy[s], rDz[s]);
+      const uint32_t p = iPath[s];
+      if (env && (depth == 0 || sees)) {
+        const Vec3 d = glm::normalize(rd);
+        const float w = (depth == 0 || spec) ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * env->pdf(d));
+        paths.add_radiance(p, beta * (depth == 0 ? env->eval_smooth(d) : env->eval(d)) * w);
+      }
+      if (sees && lights_.has_ambient && rd.y > 0.f) {
+        const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * lights_.ambient_pdf(glm::normalize(rd)));
+        paths.add_radiance(p, beta * lights_.ambient * w);
+      }
+    }
+  }
+
+  /// Surface points, two-sided normals, wo and the shadow rays' origin of slots [b, e)
+  /// (branch-free; slots that are not alive compute values never read).
+  void surfaces(size_t b, size_t e) {
+    const bool smooth = ctx_.scene->tris.has_normals();
+    if (ctx_.scene->spheres.size() > 0) surfaces_of<true>(b, e, smooth);
+    else surfaces_of<false>(b, e, smooth);
   }
   template <bool AnySphere>
-  void surfaces_of(size_t m, bool smooth) {
+  void surfaces_of(size_t b, size_t e, bool smooth) {
+    const float scale = ctx_.scene->offset_scale;
     PT_ROWS
-    const uint8_t* __restrict sphere = sc.sphere.data();
-    for (size_t j = 0; j < m; ++j) {
-      const Vec3 o(fOx[j], fOy[j], fOz[j]), d(fDx[j], fDy[j], fDz[j]);
-      const Vec3 a(fAx[j], fAy[j], fAz[j]), b(fBx[j], fBy[j], fBz[j]), c(fCx[j], fCy[j], fCz[j]);
-      const Vec3 na(fNax[j], fNay[j], fNaz[j]), nb(fNbx[j], fNby[j], fNbz[j]),
-          nc(fNcx[j], fNcy[j], fNcz[j]);
+    PT_SLOTS
+    const uint8_t* __restrict sphere = iSphere;
+    uint8_t* __restrict front_row = iFront;
+#pragma GCC ivdep
+    for (size_t s = b; s < e; ++s) {
+      const Vec3 o(rOx[s], rOy[s], rOz[s]), d(rDx[s], rDy[s], rDz[s]);
+      const Vec3 a(rAx[s], rAy[s], rAz[s]), bb(rBx[s], rBy[s], rBz[s]), c(rCx[s], rCy[s], rCz[s]);
+      const Vec3 na(rNax[s], rNay[s], rNaz[s]), nb(rNbx[s], rNby[s], rNbz[s]), nc(rNcx[s], rNcy[s], rNcz[s]);
       Vec3 p, ng, ns;
-      triangle_surface(a, b, c, fB1[j], fB2[j], d, smooth, na, nb, nc, p, ng, ns);
+      triangle_surface(a, bb, c, rB1[s], rB2[s], d, smooth, na, nb, nc, p, ng, ns);
       if constexpr (AnySphere) {
         Vec3 sp, sn;
-        sphere_surface(a, fRad[j], o, d, fT[j], sp, sn);
-        const bool s = sphere[j] != 0;
-        p = select3(s, sp, p);
-        ng = select3(s, sn, ng);
-        ns = select3(s, sn, ns);
+        sphere_surface(a, rRad[s], o, d, rT[s], sp, sn);
+        const bool is = sphere[s] != 0;
+        p = select3(is, sp, p);
+        ng = select3(is, sn, ng);
+        ns = select3(is, sn, ns);
       }
       bool front;
       Vec3 g, n;
       two_sided_normals(ng, ns, d, front, g, n);
-      fPx[j] = p.x; fPy[j] = p.y; fPz[j] = p.z;
-      fNgx[j] = g.x; fNgy[j] = g.y; fNgz[j] = g.z;
-      fNsx[j] = n.x; fNsy[j] = n.y; fNsz[j] = n.z;
+      const Vec3 wo = -glm::normalize(d);
+      const Vec3 so = offset_ray_origin(p, g, scale);
+      front_row[s] = front;
+      rPx[s] = p.x; rPy[s] = p.y; rPz[s] = p.z;
+      rNgx[s] = g.x; rNgy[s] = g.y; rNgz[s] = g.z;
+      rNsx[s] = n.x; rNsy[s] = n.y; rNsz[s] = n.z;
+      rWox[s] = wo.x; rWoy[s] = wo.y; rWoz[s] = wo.z;
+      rSox[s] = so.x; rSoy[s] = so.y; rSoz[s] = so.z;
     }
   }
 
-  /// Light samples: shadow rays and their contributions (shade_vertex's next-event loop).
-  void light_samples(size_t m, const float* numbers) {
-    const float scale = ctx.scene->offset_scale;
+  /// What emissive surfaces add: camera rays see either side that emits (and camera-only
+  /// emitters), later rays a lit side with MIS against the mesh light's samples.
+  void emission(PathQueue& paths) {
     PT_ROWS
-    for (size_t j = 0; j < m; ++j) {
-      const Vec3 o = offset_ray_origin(Vec3(fPx[j], fPy[j], fPz[j]), Vec3(fNgx[j], fNgy[j], fNgz[j]), scale);
-      fSox[j] = o.x; fSoy[j] = o.y; fSoz[j] = o.z;
-    }
-    size_t k = 0;
-    for (const LightUnit& u : lights.units) {
-      const Light L = lights.lights[size_t(u.light)];
-      // Product sampling's corner weights depend on the point and the light only: once per point
-      // for all of the light's samples.
-      const bool weighted = L.kind == LightKind::Area && lights.product_area_sampling;
-      if (weighted) area_weights(L, m);
-      for (int s = 0; s < u.samples; ++s, ++k) {
-        // The light's kind is the same for the whole loop: dispatch outside it.
-        switch (L.kind) {
-          case LightKind::Area:
-            if (weighted)
-              light_sample(k, u.samples, m, numbers, [=](size_t j, const Vec3& p, const Vec3&, float a, float b) {
-                const float w[4] = {fW0[j], fW1[j], fW2[j], fW3[j]};
-                return area_light_sample_weighted(L, p, w, a, b, scale);
-              });
-            else
-              light_sample(k, u.samples, m, numbers, [L, scale](size_t, const Vec3& p, const Vec3&, float a, float b) {
-                return area_light_point(L, p, a, b, 1.f, scale);
-              });
-            break;
-          case LightKind::Point:
-            light_sample(k, u.samples, m, numbers, [L](size_t, const Vec3& p, const Vec3&, float, float) { return point_light_sample(L, p); });
-            break;
-          case LightKind::Directional:
-            light_sample(k, u.samples, m, numbers, [L](size_t, const Vec3&, const Vec3&, float, float) { return directional_light_sample(L); });
-            break;
-          case LightKind::Ambient:
-            light_sample(k, u.samples, m, numbers, [L](size_t, const Vec3&, const Vec3&, float a, float b) { return ambient_light_sample(L, a, b); });
-            break;
-          case LightKind::Triangle:
-            break;  // never a light-list unit (fast_path excludes mesh lights)
-        }
+    PT_SLOTS
+    const float n = float(lights_.samples_per_light);
+    for (size_t k = 0; k < emitters_; ++k) {
+      const size_t s = sc_.emitters[k];
+      const ShadingMaterial& mat = material(s);
+      if (!iAlive[s]) continue;
+      const int depth = int(iBounce[s]);
+      const bool front = iFront[s] != 0, spec = iSpecular[s] != 0;
+      const bool lit_side = front || mat.emission_two_sided;
+      const bool seen = depth == 0 ? (lit_side || mat.emission_camera_only) : (iSees[s] && lit_side && !mat.emission_camera_only);
+      if (!seen || !bounce_recorded(S_, depth)) continue;
+      float w = 1.f;
+      if (depth > 0 && !spec && !iSphere[s]) {
+        const Vec3 a(rAx[s], rAy[s], rAz[s]), bb(rBx[s], rBy[s], rBz[s]), c(rCx[s], rCy[s], rCz[s]);
+        const Vec3 d(rDx[s], rDy[s], rDz[s]), g(rNgx[s], rNgy[s], rNgz[s]);
+        const Vec3 ng = select3(front, g, -g);  // the geometric normal by winding
+        const float area = 0.5f * glm::length(glm::cross(bb - a, c - a));
+        const float len = glm::length(d);
+        const float lpdf = lights_.mesh_light_pdf(iPrim[s], area, rT[s] * len, -glm::dot(ng, d) / len);
+        // An emitter next-event estimation never samples has lpdf 0: the weight is then 1.
+        w = power_heuristic(paths.bsdf_pdf[iPath[s]], n * lpdf);
       }
+      paths.add_radiance(iPath[s], Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * mat.emission * w);
     }
   }
 
-  /// area_light_weights of light L at the batch's points, into rows W0..W3.
-  void area_weights(const Light& L, size_t m) {
+  /// PixelSampler::get2(bounce, slot) of slots [b, e) into u, v (Sobol: in vectorized batches).
+  void draw2(uint32_t slot, size_t b, size_t e, float* u, float* v) {
+    PT_SLOTS
+    if (b >= e) return;
+    if (S_.sampler == SamplerKind::Sobol) {
+      sobol_get2_many(iSeed + b, iRevIndex + b, iBounce + b, slot, e - b, u + b, v + b);
+      return;
+    }
+    for (size_t s = b; s < e; ++s) sampler(s).get2(iBounce[s], slot, u[s], v[s]);
+  }
+  void draw1(uint32_t slot, size_t b, size_t e, float* u) {
+    PT_SLOTS
+    for (size_t s = b; s < e; ++s) u[s] = sampler(s).get1(iBounce[s], slot);
+  }
+
+  /// The BSDF samples of the hits that trace a BSDF ray, class by class.
+  void bsdf_samples() {
     PT_ROWS
+    PT_SLOTS
+    const size_t b = begin_[kDiffuse], e = begin_[kEmitterOnly];
+    draw2(kSlotBsdf0, b, e, rU, rV);
+    // The third number chooses reflection or refraction of glass; no other BSDF draws it.
+    draw1(kSlotBsdf2, begin_[kGlass], begin_[kGlass + 1], rU3);
+    uint8_t* __restrict valid = iBsValid;
+    uint8_t* __restrict delta = iBsDelta;
+    auto store = [=](size_t s, const BsdfSample& bs) {
+      rWix[s] = bs.wi.x; rWiy[s] = bs.wi.y; rWiz[s] = bs.wi.z;
+      rWtR[s] = bs.weight.x; rWtG[s] = bs.weight.y; rWtB[s] = bs.weight.z;
+      rBsPdf[s] = bs.pdf;
+      valid[s] = bs.valid;
+      delta[s] = bs.delta;
+    };
+    const size_t de = begin_[kDiffuse + 1];
 #pragma GCC ivdep
-    for (size_t j = 0; j < m; ++j) {
-      float w[4];
-      area_light_weights(L, Vec3(fPx[j], fPy[j], fPz[j]), Vec3(fNsx[j], fNsy[j], fNsz[j]), w);
-      fW0[j] = w[0]; fW1[j] = w[1]; fW2[j] = w[2]; fW3[j] = w[3];
+    for (size_t s = b; s < de; ++s)
+      store(s, diffuse_sample(Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), sample_cosine_hemisphere(rU[s], rV[s]), Vec3(rNsx[s], rNsy[s], rNsz[s])));
+    for (size_t s = de; s < e; ++s) {
+      if (!iCanContinue[s]) continue;
+      const Vec3 wo(rWox[s], rWoy[s], rWoz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
+      store(s, sample_bsdf(material(s), wo, ns, iFront[s] != 0, rU[s], rV[s], rU3[s]));
     }
   }
 
-  /// Light sample k (one of `samples` of its light; sample(j, p, n, u1, u2) draws it for entry j)
-  /// for the batch: light_sample_shadow over the rows.
-  template <class SampleFn>
-  void light_sample(size_t k, int samples, size_t m, const float* numbers, SampleFn sample) {
-    const bool mis = mis_enabled(S);
+  /// The continuation rays of slots [b, e) (bsdf_continuation, branch-free over the batch).
+  void continuations(size_t b, size_t e) {
+    const float scale = ctx_.scene->offset_scale;
     PT_ROWS
-    const float* __restrict u1 = numbers + (kRowLight + 2 * k) * kRayChunk;
-    const float* __restrict u2 = numbers + (kRowLight + 1 + 2 * k) * kRayChunk;
-    const uint8_t* __restrict can_light = sc.can_light.data();
-    const uint8_t* __restrict can_continue = sc.can_continue.data();
-    float* __restrict ldx = lrow(k, kLDx);
-    float* __restrict ldy = lrow(k, kLDy);
-    float* __restrict ldz = lrow(k, kLDz);
-    float* __restrict ltm = lrow(k, kLTmax);
-    float* __restrict lcr = lrow(k, kLCr);
-    float* __restrict lcg = lrow(k, kLCg);
-    float* __restrict lcb = lrow(k, kLCb);
-    uint8_t* __restrict ok = sc.light_ok.data() + k * kRayChunk;
-    // The rows are distinct arrays of one scratch; g++ cannot prove it.
+    PT_SLOTS
+    const uint8_t* __restrict cont = iCanContinue;
+    const uint8_t* __restrict valid = iBsValid;
+    const uint8_t* __restrict delta = iBsDelta;
+    uint8_t* __restrict ok = iNextOk;
 #pragma GCC ivdep
-    for (size_t j = 0; j < m; ++j) {
-      const Vec3 p(fPx[j], fPy[j], fPz[j]), ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
-      const LightShadow sh = light_sample_shadow(sample(j, p, ns, u1[j], u2[j]), Vec3(fSox[j], fSoy[j], fSoz[j]), ng, ns,
-                                                 Vec3(fBetaR[j], fBetaG[j], fBetaB[j]),
-                                                 Vec3(fAlbR[j], fAlbG[j], fAlbB[j]) * kInvPi,  // diffuse_f
-                                                 samples, mis & (can_continue[j] != 0));
-      ok[j] = (can_light[j] != 0) & sh.ok;
-      ldx[j] = sh.ray.d.x; ldy[j] = sh.ray.d.y; ldz[j] = sh.ray.d.z;
-      ltm[j] = sh.ray.tmax;
-      lcr[j] = sh.contrib.x; lcg[j] = sh.contrib.y; lcb[j] = sh.contrib.z;
+    for (size_t s = b; s < e; ++s) {
+      BsdfSample bs;
+      bs.wi = Vec3(rWix[s], rWiy[s], rWiz[s]);
+      bs.weight = Vec3(rWtR[s], rWtG[s], rWtB[s]);
+      bs.pdf = rBsPdf[s];
+      bs.valid = valid[s] != 0;
+      bs.delta = delta[s] != 0;
+      const Continuation c = bsdf_continuation(bs, Vec3(rPx[s], rPy[s], rPz[s]), Vec3(rNgx[s], rNgy[s], rNgz[s]),
+                                               Vec3(rNsx[s], rNsy[s], rNsz[s]), Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), scale);
+      ok[s] = uint8_t((cont[s] != 0) & c.ok);
+      rNox[s] = c.ray.o.x; rNoy[s] = c.ray.o.y; rNoz[s] = c.ray.o.z;
+      rNbR[s] = c.beta.x; rNbG[s] = c.beta.y; rNbB[s] = c.beta.z;
+      rNpdf[s] = c.pdf;
     }
   }
 
-  /// The cosine-sampled continuation (shade_vertex's diffuse_sample and bsdf_continuation).
-  void continuations(size_t m, const float* numbers) {
-    const float scale = ctx.scene->offset_scale;
-    const float* __restrict lx = numbers + kRowCosX * kRayChunk;
-    const float* __restrict ly = numbers + kRowCosY * kRayChunk;
-    const float* __restrict lz = numbers + kRowCosZ * kRayChunk;
-    PT_ROWS
-    const uint8_t* __restrict cont = sc.can_continue.data();
-    uint8_t* __restrict ok = sc.next_ok.data();
-#pragma GCC ivdep
-    for (size_t j = 0; j < m; ++j) {
-      const Vec3 ng(fNgx[j], fNgy[j], fNgz[j]), ns(fNsx[j], fNsy[j], fNsz[j]);
-      const BsdfSample bs = diffuse_sample(Vec3(fAlbR[j], fAlbG[j], fAlbB[j]), Vec3(lx[j], ly[j], lz[j]), ns);
-      const Continuation c = bsdf_continuation(bs, Vec3(fPx[j], fPy[j], fPz[j]), ng, ns, Vec3(fBetaR[j], fBetaG[j], fBetaB[j]), scale);
-      ok[j] = (cont[j] != 0) & c.ok;
-      fNox[j] = c.ray.o.x; fNoy[j] = c.ray.o.y; fNoz[j] = c.ray.o.z;
-      fNwx[j] = c.ray.d.x; fNwy[j] = c.ray.d.y; fNwz[j] = c.ray.d.z;
-      fNbR[j] = c.beta.x; fNbG[j] = c.beta.y; fNbB[j] = c.beta.z;
-      fNpdf[j] = c.pdf;
-    }
-  }
-};
-}  // namespace
-
-void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths,
-                 RayQueue& next, ShadowQueue& shadows) {
-  next.clear();
-  shadows.clear();
-  const RenderSettings& S = *ctx.settings;
-  const LightSet& lights = *ctx.lights;
-  const size_t n = rays.size();
-  // Sobol numbers of light sampling (not -H) and the BSDF, drawn in vectorized batches.
-  size_t light_pairs = 0;
-  for (const LightUnit& u : lights.units) light_pairs += size_t(u.samples);
-  // Up to kMaxBatchPairs light samples per vertex the batch's rows stay within a few MiB per
-  // thread; more (-l up to 65536) go one vertex at a time.
-  constexpr size_t kMaxBatchPairs = 256;
-  const bool batch = S.sampler == SamplerKind::Sobol && !S.hemisphere && light_pairs <= kMaxBatchPairs;
-  // The batched vertex samples light-list lights (area, point, directional, ambient); emissive
-  // triangles (the mesh light, picked by a third number) go one vertex at a time.
-  bool list_lights = !lights.units.empty();
-  for (const LightUnit& u : lights.units)
-    list_lights = list_lights && u.kind == LightUnit::Kind::list && lights.lights[size_t(u.light)].kind != LightKind::Triangle;
-  const bool fast_path = batch && list_lights && ctx.direct_enabled && S.mode == RenderMode::Path;
-  thread_local ShadeScratch scratch;
-  if (batch) scratch.reserve(light_pairs);
-  FastShade fs{ctx, S, lights, scratch, light_pairs};
-  // Entry i by shade_vertex's rules (numbers: its batch row of Sobol numbers, or none).
-  auto shade_one = [&](size_t i, const float* numbers) {
-    const uint32_t p = rays.path[i];
-    shade_vertex(
-        ctx, rays.ray(i), Hit{hits.t[i], hits.prim[i], hits.b1[i], hits.b2[i]}, p, paths,
-        [&](const Ray& sr, const Vec3& c) { shadows.push(sr, p, c); }, [&](const Ray& nr) { next.push(nr, p); }, numbers,
-        kRayChunk);
-  };
-  for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
-    const size_t m = std::min(kRayChunk, n - i0);
-    float* rows = scratch.rows.data();
-    // Misses (camera rays past the scene's edge, bounce rays that leave it) need none of the
-    // batch's numbers or rows: shade_vertex's rules for a miss draw no random number and queue no
-    // ray, so they are shaded first and the batch takes the chunk's hits, in order (at[j]).
-    uint32_t* __restrict at = scratch.at.data();
-    size_t mh = 0;
-    for (size_t j = 0; j < m; ++j) {
-      const size_t i = i0 + j;
-      if (hits.prim[i] != kNoHit) at[mh++] = uint32_t(j);
-      else shade_one(i, nullptr);
-    }
-    if (mh == 0) continue;
-    if (batch) {
-      for (size_t j = 0; j < mh; ++j) {
-        const uint32_t p = rays.path[i0 + at[j]];
-        scratch.pixel[j] = paths.pixel[p];
-        scratch.sample[j] = paths.sample[p];
-        scratch.bounce[j] = paths.depth[p];
-      }
-      sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(), kSlotBsdf0, mh, rows,
-                      rows + kRayChunk);
-      cosine_directions(rows + kRowBsdfU * kRayChunk, rows + kRowBsdfV * kRayChunk, mh, rows + kRowCosX * kRayChunk,
-                        rows + kRowCosY * kRayChunk, rows + kRowCosZ * kRayChunk);
-      for (size_t k = 0; k < light_pairs; ++k)
-        sobol_get2_many(S.seed, scratch.pixel.data(), scratch.sample.data(), scratch.bounce.data(),
-                        uint32_t(kSlotLightBase + 3 * k), mh, rows + (kRowLight + 2 * k) * kRayChunk,
-                        rows + (kRowLight + 1 + 2 * k) * kRayChunk);
-    }
-    if (fast_path) {
-      fs.gather(rays, hits, paths, i0, at, mh);
-      fs.surfaces(mh);
-      fs.light_samples(mh, rows);
-      fs.continuations(mh, rows);
-    }
-    for (size_t j = 0; j < mh; ++j) {
-      const size_t i = i0 + at[j];
-      const uint32_t p = rays.path[i];
-      if (fast_path && scratch.fast[j]) {
-        // In shade_vertex's order: the light samples, then the continuation.
-        const int depth = paths.depth[p];
-        if (depth + 1 > S.max_depth) continue;
-        Ray sr;
-        sr.o = Vec3(fs.row(kFSox)[j], fs.row(kFSoy)[j], fs.row(kFSoz)[j]);
-        for (size_t k = 0; k < light_pairs; ++k) {
-          if (!scratch.light_ok[k * kRayChunk + j]) continue;
-          sr.d = Vec3(fs.lrow(k, kLDx)[j], fs.lrow(k, kLDy)[j], fs.lrow(k, kLDz)[j]);
-          sr.tmax = fs.lrow(k, kLTmax)[j];
-          shadows.push(sr, p, Vec3(fs.lrow(k, kLCr)[j], fs.lrow(k, kLCg)[j], fs.lrow(k, kLCb)[j]));
-        }
-        if (!scratch.next_ok[j]) continue;
-        Ray nr;
-        nr.o = Vec3(fs.row(kFNox)[j], fs.row(kFNoy)[j], fs.row(kFNoz)[j]);
-        nr.d = Vec3(fs.row(kFNwx)[j], fs.row(kFNwy)[j], fs.row(kFNwz)[j]);
-        paths.advance(p, Vec3(fs.row(kFNbR)[j], fs.row(kFNbG)[j], fs.row(kFNbB)[j]), fs.row(kFNpdf)[j], false,
-                      Vec3(fs.row(kFNsx)[j], fs.row(kFNsy)[j], fs.row(kFNsz)[j]));
-        next.push(nr, p);
+  /// Light samples [k0, k1) of every light-sampling slot (or -H probes), into the block's rows.
+  void light_block(size_t k0, size_t k1) {
+    const size_t b = begin_[kDiffuse], e = begin_[kMirror];
+    for (size_t k = k0; k < k1; ++k) {
+      const size_t kb = k - k0;
+      // Light sample k draws the pair at slot kSlotLightBase + 3k and, for the mesh light, a third
+      // number picking the triangle; -H probe k the pair at kSlotLightBase + 2k.
+      const uint32_t slot = uint32_t(kSlotLightBase + (S_.hemisphere ? 2 : 3) * k);
+      draw2(slot, b, e, lrow(kb, kLU1), lrow(kb, kLU2));
+      if (S_.hemisphere) {
+        probes(kb, b, e);
         continue;
       }
-      shade_one(i, batch ? rows + j : nullptr);
+      const LightUnit& u = lights_.units[pairs_[k].unit];
+      if (u.kind == LightUnit::Kind::mesh) draw1(slot + 2, b, e, lrow(kb, kLU3));
+      if (u.kind == LightUnit::Kind::list && (k == k0 || pairs_[k].index == 0)) {
+        const Light& L = lights_.lights[u.light];
+        // Product sampling's corner weights depend on the point and the light only: once per
+        // point for all of the light's samples in the block.
+        if (L.kind == LightKind::Area && lights_.product_area_sampling) area_weights(L, b, e);
+      }
+      light_sample(u, kb, b, e);
     }
   }
+
+  /// area_light_weights of light L at the points of slots [b, e), into rows W0..W3.
+  void area_weights(const Light& L, size_t b, size_t e) {
+    PT_ROWS
+    PT_SLOTS
+#pragma GCC ivdep
+    for (size_t s = b; s < e; ++s) {
+      float w[4];
+      area_light_weights(L, Vec3(rPx[s], rPy[s], rPz[s]), Vec3(rNsx[s], rNsy[s], rNsz[s]), w);
+      rW0[s] = w[0]; rW1[s] = w[1]; rW2[s] = w[2]; rW3[s] = w[3];
+    }
+  }
+
+  /// Block sample kb of unit u at slots [b, e): the light's kind is the same for the whole loop,
+  /// so the dispatch is outside it; each class's BSDF is evaluated over its own range.
+  void light_sample(const LightUnit& u, size_t kb, size_t b, size_t e) {
+    const float scale = ctx_.scene->offset_scale;
+    const float* __restrict u1 = lrow(kb, kLU1);
+    const float* __restrict u2 = lrow(kb, kLU2);
+    const float* __restrict u3 = lrow(kb, kLU3);
+    PT_ROWS
+    PT_SLOTS
+    auto each = [&](auto sample) { shadows_of(u.samples, kb, b, e, sample); };
+    if (u.kind != LightUnit::Kind::list) {
+      const Scene& scene = *ctx_.scene;
+      const LightSet* lights = &lights_;
+      const LightUnit unit = u;
+      each([=, &scene](size_t s, const Vec3& p, const Vec3& n) { return lights->sample(scene, unit, p, n, u1[s], u2[s], u3[s]); });
+      return;
+    }
+    const Light L = lights_.lights[u.light];
+    switch (L.kind) {
+      case LightKind::Area:
+        if (lights_.product_area_sampling)
+          each([=](size_t s, const Vec3& p, const Vec3&) {
+            const float w[4] = {rW0[s], rW1[s], rW2[s], rW3[s]};
+            return area_light_sample_weighted(L, p, w, u1[s], u2[s], scale);
+          });
+        else
+          each([=](size_t s, const Vec3& p, const Vec3&) { return area_light_point(L, p, u1[s], u2[s], 1.f, scale); });
+        break;
+      case LightKind::Point: each([=](size_t, const Vec3& p, const Vec3&) { return point_light_sample(L, p); }); break;
+      case LightKind::Directional: each([=](size_t, const Vec3&, const Vec3&) { return directional_light_sample(L); }); break;
+      case LightKind::Ambient: each([=](size_t s, const Vec3&, const Vec3&) { return ambient_light_sample(L, u1[s], u2[s]); }); break;
+      case LightKind::Triangle: break;  // never a light-list unit: emissive triangles are the mesh light
+    }
+  }
+
+  /// light_sample_shadow of each slot's light sample (sample(s, p, ns)) into the block's rows:
+  /// the diffuse range with f = albedo / pi (vectorized), the microfacet range with eval_bsdf.
+  template <class SampleFn>
+  void shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn&& sample) {
+    const bool mis = mis_enabled(S_);
+    PT_ROWS
+    PT_SLOTS
+    const BlockRows out = block_rows(kb);
+    const uint8_t* __restrict can_light = iCanLight;
+    const uint8_t* __restrict cont = iCanContinue;
+    auto store = [=](size_t s, const LightShadow& sh) { out.store(s, (can_light[s] != 0) & sh.ok, sh.ray.d, sh.ray.tmax, sh.contrib); };
+    const size_t md = std::min(e, begin_[kMicrofacet]);
+    // The rows are distinct arrays of one scratch; g++ cannot prove it.
+#pragma GCC ivdep
+    for (size_t s = b; s < md; ++s) {
+      const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
+      const LightShadow sh = light_sample_shadow(sample(s, p, ns), Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns,
+                                                 Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
+                                                 Vec3(rAlbR[s], rAlbG[s], rAlbB[s]) * kInvPi,  // diffuse_f
+                                                 samples, mis & (cont[s] != 0));
+      store(s, sh);
+    }
+    for (size_t s = md; s < e; ++s) {
+      if (!can_light[s]) {
+        out.ok[s] = 0;
+        continue;
+      }
+      const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
+      const LightSample ls = sample(s, p, ns);
+      const BsdfEval ev = eval_bsdf(material(s), Vec3(rWox[s], rWoy[s], rWoz[s]), ls.wi, ns);
+      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), ev.f,
+                                   ev.pdf, samples, mis & (cont[s] != 0)));
+    }
+  }
+
+  /// -H probe kb of slots [b, e): a uniform hemisphere direction around the shading normal and
+  /// the contribution beta f cos / pdf over the probe count (the shadow stage multiplies it by the
+  /// emitted radiance the probe finds).
+  void probes(size_t kb, size_t b, size_t e) {
+    const float inv_n = 1.f / float(ctx_.probe_count);
+    PT_ROWS
+    PT_SLOTS
+    const float* __restrict u1 = lrow(kb, kLU1);
+    const float* __restrict u2 = lrow(kb, kLU2);
+    const BlockRows out = block_rows(kb);
+    const uint8_t* __restrict can_light = iCanLight;
+    const size_t md = std::min(e, begin_[kMicrofacet]);
+    for (size_t s = b; s < e; ++s) {
+      const Vec3 ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
+      const Vec3 l = sample_uniform_hemisphere(u1[s], u2[s]);
+      const Vec3 wi = to_world(l, ns);
+      const bool ok = (can_light[s] != 0) & (glm::dot(wi, ng) > 0.f) & (l.z > 0.f);
+      Vec3 f = Vec3(rAlbR[s], rAlbG[s], rAlbB[s]) * kInvPi;  // diffuse_f
+      if (s >= md && ok) f = eval_bsdf(material(s), Vec3(rWox[s], rWoy[s], rWoz[s]), wi, ns).f;
+      out.store(s, ok, wi, kInf, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * f * (l.z / kUniformHemispherePdf * inv_n));
+    }
+  }
+
+  /// The block's shadow rays, entry by entry in queue order, each entry's in sample order.
+  void push_shadows(size_t nk, size_t m, ShadowQueue& q) {
+    PT_ROWS
+    PT_SLOTS
+    q.ensure_room(m * nk);
+    size_t n = q.count;
+    float *ox = q.ox.data(), *oy = q.oy.data(), *oz = q.oz.data(), *dx = q.dx.data(), *dy = q.dy.data(), *dz = q.dz.data();
+    float *tmax = q.tmax.data(), *cr = q.cr.data(), *cg = q.cg.data(), *cb = q.cb.data();
+    uint32_t* path = q.path.data();
+    // Branch-free appends (every entry written, the count advanced by whether it is kept): which
+    // light samples pass is not predictable.
+    for (size_t j = 0; j < m; ++j) {
+      const size_t s = sc_.slot_of[j];
+      if (!iCanLight[s]) continue;
+      for (size_t kb = 0; kb < nk; ++kb) {
+        const float* l = sc_.light_rows.data() + kb * kLRows * kRayChunk + s;
+        ox[n] = rSox[s]; oy[n] = rSoy[s]; oz[n] = rSoz[s];
+        dx[n] = l[kLDx * kRayChunk]; dy[n] = l[kLDy * kRayChunk]; dz[n] = l[kLDz * kRayChunk];
+        tmax[n] = l[kLTmax * kRayChunk];
+        cr[n] = l[kLCr * kRayChunk]; cg[n] = l[kLCg * kRayChunk]; cb[n] = l[kLCb * kRayChunk];
+        path[n] = iPath[s];
+        n += sc_.light_ok[kb * kRayChunk + s];
+      }
+    }
+    q.count = n;
+  }
+
+  /// The continuations in queue order: each path advanced, its ray queued.
+  void push_continuations(PathQueue& paths, size_t m, RayQueue& q) {
+    PT_ROWS
+    PT_SLOTS
+    q.ensure_room(m);
+    size_t n = q.count;
+    float *ox = q.ox.data(), *oy = q.oy.data(), *oz = q.oz.data(), *dx = q.dx.data(), *dy = q.dy.data(), *dz = q.dz.data();
+    float* tmax = q.tmax.data();
+    uint32_t* path = q.path.data();
+    const size_t b = begin_[kDiffuse], e = begin_[kEmitterOnly];
+    for (size_t j = 0; j < m; ++j) {
+      const size_t s = sc_.slot_of[j];
+      if (s < b || s >= e || !iNextOk[s]) continue;
+      const uint32_t p = iPath[s];
+      paths.advance(p, Vec3(rNbR[s], rNbG[s], rNbB[s]), rNpdf[s], iBsDelta[s] != 0, Vec3(rNsx[s], rNsy[s], rNsz[s]));
+      ox[n] = rNox[s]; oy[n] = rNoy[s]; oz[n] = rNoz[s];
+      dx[n] = rWix[s]; dy[n] = rWiy[s]; dz[n] = rWiz[s];
+      tmax[n] = kInf;
+      path[n] = p;
+      ++n;
+    }
+    q.count = n;
+  }
+};
+
+/// Light sample k of a vertex for k in [0, pairs): next-event samples unit by unit, or -H probes.
+void light_pairs(const StageContext& ctx, std::vector<PairRef>& pairs) {
+  pairs.clear();
+  if (ctx.settings->hemisphere) {
+    pairs.resize(size_t(ctx.probe_count));
+    return;
+  }
+  const std::vector<LightUnit>& units = ctx.lights->units;
+  for (size_t u = 0; u < units.size(); ++u)
+    for (int j = 0; j < units[u].samples; ++j) pairs.push_back(PairRef{uint32_t(u), j});
+}
+}  // namespace
+
+void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths, RayQueue& next,
+                 ShadowQueue& shadows) {
+  next.clear();
+  shadows.clear();
+  thread_local ShadeScratch scratch;
+  thread_local std::vector<PairRef> pairs;
+  light_pairs(ctx, pairs);
+  ShadeBatch batch(ctx, scratch, pairs);
+  const size_t n = rays.size();
+  for (size_t i0 = 0; i0 < n; i0 += kRayChunk) batch.shade(rays, hits, paths, i0, std::min(kRayChunk, n - i0), next, shadows);
 }
 
 }  // namespace pt

@@ -1,6 +1,7 @@
 #pragma once
-// Shading of one path vertex, shared by the wavefront shade stage and the per-path baseline so
-// both integrators run the same kernels and draw the same random numbers.
+// The rules of a path vertex (which bounces are recorded, who samples lights, MIS, roulette) and
+// the branch-free pieces the shade stage's batches are made of (render/stage_shade.cpp), with the
+// camera ray and the shadow-queue entry the other stages take from them.
 #include "core/rng.hpp"
 #include "render/stages.hpp"
 
@@ -24,7 +25,6 @@ inline float survival_probability(const RenderSettings& s, int depth, const Vec3
   return 1.f;
 }
 
-/// The rules of one path vertex, written once for shade_vertex and the shade stage's batches.
 
 /// MIS: light samples and BSDF samples are combined (power heuristic); not with -H, whose
 /// hemisphere probes are the only estimator of direct light.
@@ -62,8 +62,8 @@ inline float power_heuristic(float a, float b) {
 
 /// What one light sample at a surface point queues: the shadow ray from `origin` and its
 /// contribution beta * f * cos * w / n * value (w: the MIS weight when `mis`, the BSDF ray being
-/// able to find the light too); ok false when it queues nothing. Branch-free: shade_vertex and the
-/// shade stage's batches (which vectorize it) share it, so both give the same bits.
+/// able to find the light too); ok false when it queues nothing. Branch-free, so that the shade
+/// stage's loops over a batch vectorize it.
 struct LightShadow {
   Ray ray;
   Vec3 contrib{0.f};
@@ -111,145 +111,6 @@ inline Continuation bsdf_continuation(const BsdfSample& bs, const Vec3& p, const
   c.pdf = bs.delta ? 0.f : bs.pdf;
   c.ok = bs.valid & (bs.delta | (cos_g > 0.f)) & any_positive(c.beta);
   return c;
-}
-
-/// Rows of a shade batch (shade_stage): the BSDF pair, the cosine-weighted direction it maps to in
-/// the local frame, then light sample k's pair at kRowLight + 2k, + 2k + 1.
-enum ShadeRow : uint32_t { kRowBsdfU = 0, kRowBsdfV, kRowCosX, kRowCosY, kRowCosZ, kRowLight };
-
-/// numbers: this vertex's ShadeRow values when the caller computed them in a batch (shade_stage,
-/// sobol_get2_many and sample_cosine_hemisphere in vectorized loops), row r at numbers[r * stride];
-/// null: computed here. The same values either way.
-template <class ShadowSink, class NextSink>
-inline void shade_vertex(const StageContext& ctx, const Ray& ray, const Hit& hit, uint32_t p, PathQueue& paths,
-                         ShadowSink&& shadow, NextSink&& next, const float* numbers = nullptr,
-                         size_t stride = 0) {
-  const RenderSettings& S = *ctx.settings;
-  const LightSet& lights = *ctx.lights;
-  const int depth = paths.depth[p];
-  const bool spec = paths.specular[p] != 0;
-  const Vec3 beta = paths.beta(p);
-  const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, paths.pixel[p], paths.sample[p]);
-  const bool mis = mis_enabled(S);
-  const bool sees = sees_emitters(S, depth, spec);
-  const float bsdf_pdf = paths.bsdf_pdf[p];
-
-  // The light-list rectangles are not in the BVH: test them along the ray.
-  if (sees && !lights.area_rects.empty()) {
-    float tl, lpdf = 0.f;
-    Vec3 Le;
-    if (lights.hit_area_light(ray, hit.valid() ? hit.t : kInf, tl, Le, &lpdf, paths.from_normal(p))) {
-      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lpdf);
-      if (bounce_recorded(S, depth)) paths.add_radiance(p, beta * Le * w);
-      return;
-    }
-  }
-  if (!hit.valid()) {
-    // The environment: the background of camera rays, found by BSDF rays (MIS against its samples).
-    if (lights.env && (depth == 0 || sees) && bounce_recorded(S, depth)) {
-      const Vec3 d = glm::normalize(ray.d);
-      const float w = (depth == 0 || spec) ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.env->pdf(d));
-      paths.add_radiance(p, beta * (depth == 0 ? lights.env->eval_smooth(d) : lights.env->eval(d)) * w);
-    }
-    if (sees && lights.has_ambient && ray.d.y > 0.f && bounce_recorded(S, depth)) {
-      const float w = spec ? 1.f : power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lights.ambient_pdf(glm::normalize(ray.d)));
-      paths.add_radiance(p, beta * lights.ambient * w);
-    }
-    return;
-  }
-  const SurfacePoint sp = surface_point(*ctx.scene, ray, hit);
-  const ShadingMaterial& mat = ctx.materials[sp.material];
-  bool front;
-  Vec3 ng, ns;
-  two_sided_normals(sp.ng, sp.ns, ray.d, front, ng, ns);
-
-  if (mat.emissive()) {
-    const bool lit_side = front || mat.emission_two_sided;
-    const bool seen = depth == 0 ? (lit_side || mat.emission_camera_only) : (sees && lit_side && !mat.emission_camera_only);
-    if (seen && bounce_recorded(S, depth)) {
-      float w = 1.f;
-      if (depth > 0 && !spec && !PrimId{hit.prim}.is_sphere()) {
-        Vec3 a, b, c;
-        ctx.scene->tris.corners(hit.prim, a, b, c);
-        const float area = 0.5f * glm::length(glm::cross(b - a, c - a));
-        const float len = glm::length(ray.d);
-        const float lpdf = lights.mesh_light_pdf(hit.prim, area, hit.t * len, -glm::dot(sp.ng, ray.d) / len);
-        // An emitter next-event estimation never samples has lpdf 0: the weight is then 1.
-        w = power_heuristic(bsdf_pdf, float(lights.samples_per_light) * lpdf);
-      }
-      paths.add_radiance(p, beta * mat.emission * w);
-    }
-  }
-  if (depth + 1 > S.max_depth) return;
-  const Vec3 wo = -glm::normalize(ray.d);
-  const bool can_continue = continues(S, depth, mat.is_delta());
-
-  if (mat.samples_lights() && samples_lights(ctx, depth)) {
-    const bool diffuse = mat.is_diffuse();
-    const Vec3 f = diffuse_f(mat);
-    const Vec3 origin = offset_ray_origin(sp.p, ng, ctx.scene->offset_scale);
-    if (!S.hemisphere) {
-      uint32_t slot = kSlotLightBase, k = 0;
-      for (const LightUnit& u : lights.units) {
-        for (int j = 0; j < u.samples; ++j, slot += 3, ++k) {
-          float u1, u2;
-          if (numbers) {
-            u1 = numbers[(kRowLight + 2 * k) * stride];
-            u2 = numbers[(kRowLight + 1 + 2 * k) * stride];
-          } else {
-            rng.get2(uint32_t(depth), slot, u1, u2);
-          }
-          // The third number picks a triangle of the mesh light; the other lights do not draw it.
-          const float u3 = u.kind == LightUnit::Kind::mesh ? rng.get1(uint32_t(depth), slot + 2) : 0.f;
-          const LightSample ls = lights.sample(*ctx.scene, u, sp.p, ns, u1, u2, u3);
-          LightShadow sh;
-          if (diffuse) {
-            sh = light_sample_shadow(ls, origin, ng, ns, beta, f, u.samples, mis && can_continue);
-          } else {
-            const BsdfEval e = eval_bsdf(mat, wo, ls.wi, ns);
-            sh = light_sample_shadow(ls, origin, ng, ns, beta, e.f, e.pdf, u.samples, mis && can_continue);
-          }
-          if (sh.ok) shadow(sh.ray, sh.contrib);
-        }
-      }
-    } else {
-      const float inv_n = 1.f / float(ctx.probe_count);
-      for (int j = 0; j < ctx.probe_count; ++j) {
-        uint32_t slot = kSlotLightBase + 2 * uint32_t(j);
-        float u1, u2;
-        rng.get2(uint32_t(depth), slot, u1, u2);
-        Vec3 l = sample_uniform_hemisphere(u1, u2);
-        Vec3 wi = to_world(l, ns);
-        if (!(glm::dot(wi, ng) > 0.f) || !(l.z > 0.f)) continue;
-        Ray pr;
-        pr.o = origin;
-        pr.d = wi;
-        const Vec3 fw = diffuse ? f : eval_bsdf(mat, wo, wi, ns).f;
-        shadow(pr, beta * fw * (l.z / kUniformHemispherePdf * inv_n));
-      }
-    }
-  }
-
-  if (!can_continue) return;
-  BsdfSample bs;
-  if (numbers && mat.is_diffuse()) {
-    bs = diffuse_sample(mat.albedo, Vec3(numbers[kRowCosX * stride], numbers[kRowCosY * stride], numbers[kRowCosZ * stride]), ns);
-  } else {
-    float b0, b1;
-    if (numbers) {
-      b0 = numbers[kRowBsdfU * stride];
-      b1 = numbers[kRowBsdfV * stride];
-    } else {
-      rng.get2(uint32_t(depth), kSlotBsdf0, b0, b1);
-    }
-    // The third number chooses reflection or refraction of glass; no other BSDF draws it.
-    const float b2 = mat.kind == MaterialKind::Glass ? rng.get1(uint32_t(depth), kSlotBsdf2) : 0.f;
-    bs = sample_bsdf(mat, wo, ns, front, b0, b1, b2);
-  }
-  const Continuation c = bsdf_continuation(bs, sp.p, ng, ns, beta, ctx.scene->offset_scale);
-  if (!c.ok) return;
-  paths.advance(p, c.beta, c.pdf, bs.delta, ns);
-  next(c.ray);
 }
 
 /// The -H probe: what a hemisphere sample sees (area rectangle, front of an emitter, or sky).

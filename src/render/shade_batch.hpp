@@ -1,0 +1,101 @@
+#pragma once
+// The layout of the shade stage's batches (render/stage_shade.cpp): the classes a chunk's entries
+// are sorted into, the SoA rows of a batch and the scratch that holds them, and the vertex rules
+// of one depth.
+#include "render/vertex_rules.hpp"
+
+#include <cstdint>
+#include <vector>
+
+namespace pt {
+
+/// What shades an entry; the batch keeps each class's slots together, in this order. The light
+/// samplers (diffuse, microfacet) come first among the hits, so that their slots are one range.
+enum ShadeClass : uint8_t { kMiss, kDiffuse, kMicrofacet, kMirror, kGlass, kRefraction, kEmitterOnly, kClasses };
+
+inline ShadeClass shade_class(MaterialKind k) {
+  switch (k) {
+    case MaterialKind::Diffuse: return kDiffuse;
+    case MaterialKind::Microfacet: return kMicrofacet;
+    case MaterialKind::Mirror: return kMirror;
+    case MaterialKind::Glass: return kGlass;
+    case MaterialKind::Refraction: return kRefraction;
+    case MaterialKind::Emission: return kEmitterOnly;
+  }
+  return kEmitterOnly;
+}
+
+/// Float rows of one batch, kRayChunk slots each, declared once (STYLE.md's X-macro lists): the
+/// row index kR<name> and, inside the steps' loops, the row pointer r<name> (PT_ROWS).
+#define PT_SHADE_FLOAT_ROWS(X)                                                                                   \
+  /* ray, hit, path */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2) X(BetaR) X(BetaG) X(BetaB)            \
+  /* triangle corners, or the sphere's centre in A */ X(Ax) X(Ay) X(Az) X(Bx) X(By) X(Bz)     \
+  X(Cx) X(Cy) X(Cz) /* vertex normals */ X(Nax) X(Nay) X(Naz) X(Nbx) X(Nby) X(Nbz) X(Ncx) X(Ncy) X(Ncz)          \
+  /* sphere radius, albedo */ X(Rad) X(AlbR) X(AlbG) X(AlbB)                                                       \
+  /* surface point, two-sided normals, wo */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz)           \
+  X(Wox) X(Woy) X(Woz) /* shadow-ray origin */ X(Sox) X(Soy) X(Soz)                                               \
+  /* an area light's product-sampling corner weights */ X(W0) X(W1) X(W2) X(W3)                                 \
+  /* the area light in front */ X(Lt) X(LeR) X(LeG) X(LeB) X(Lpdf)                                                \
+  /* the BSDF's numbers and sample */ X(U) X(V) X(U3) X(Wix) X(Wiy) X(Wiz) X(WtR) X(WtG) X(WtB) X(BsPdf)          \
+  /* continuation */ X(Nox) X(Noy) X(Noz) X(NbR) X(NbG) X(NbB) X(Npdf)
+#define PT_ROW_ENUM(name) kR##name,
+enum FloatRow : uint32_t { PT_SHADE_FLOAT_ROWS(PT_ROW_ENUM) kFloatRows };
+#define PT_ROW_POINTER(name) [[maybe_unused]] float* __restrict r##name = row(kR##name);
+#define PT_ROWS PT_SHADE_FLOAT_ROWS(PT_ROW_POINTER)
+
+/// Per-slot integer rows: where the entry came from, what it hit, and what it does.
+#define PT_SHADE_SLOT_ROWS(X)                                                                                     \
+  X(uint32_t, Entry) X(uint32_t, Path) X(uint32_t, Pixel) X(uint32_t, Sample) X(uint32_t, Bounce)                  \
+  /* the PixelSampler's fields */ X(uint64_t, Key) X(uint32_t, Seed) X(uint32_t, RevIndex)                          \
+  X(uint32_t, Material) X(uint32_t, Prim) X(uint32_t, Vi0) X(uint32_t, Vi1) X(uint32_t, Vi2) X(uint8_t, Specular) \
+  X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) X(uint8_t, Lit) X(uint8_t, CanLight)    \
+  X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk)
+#define PT_SLOT_POINTER(type, name) [[maybe_unused]] type* __restrict i##name = sc_.name.data();
+#define PT_SLOTS PT_SHADE_SLOT_ROWS(PT_SLOT_POINTER)
+
+/// Light samples (or -H probes) are taken this many at a time per vertex, so a batch's rows stay
+/// within a few hundred KiB whatever -l is.
+inline constexpr size_t kLightBlock = 16;
+/// Rows of one light sample of a block: its numbers, the shadow ray's direction and tmax, the
+/// contribution.
+enum LightRow : uint32_t { kLU1, kLU2, kLU3, kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
+
+struct ShadeScratch {
+#define PT_SLOT_VECTOR(type, name) std::vector<type> name = std::vector<type>(kRayChunk);
+  PT_SHADE_SLOT_ROWS(PT_SLOT_VECTOR)
+#undef PT_SLOT_VECTOR
+  std::vector<uint32_t> slot_of = std::vector<uint32_t>(kRayChunk);  ///< chunk entry -> slot
+  std::vector<uint8_t> cls = std::vector<uint8_t>(kRayChunk);
+  std::vector<uint32_t> entry_material = std::vector<uint32_t>(kRayChunk);  ///< chunk entry -> its hit's material
+  std::vector<uint32_t> emitters = std::vector<uint32_t>(kRayChunk);
+  std::vector<float> rows = std::vector<float>(size_t(kFloatRows) * kRayChunk);
+  std::vector<float> light_rows = std::vector<float>(kLightBlock * kLRows * kRayChunk);
+  std::vector<uint8_t> light_ok = std::vector<uint8_t>(kLightBlock * kRayChunk);
+};
+
+/// Light sample k of a vertex: its unit and which of the unit's samples it is.
+struct PairRef {
+  uint32_t unit = 0;
+  int index = 0;
+};
+
+/// The vertex rules (render/vertex_rules.hpp) of one depth, which the batch looks up per slot:
+/// a wavefront queue holds one depth, so they are worked out again only where the depth changes.
+struct DepthRules {
+  int depth = -1;
+  bool sees_diffuse = false, sees_specular = false;  ///< sees_emitters after either kind of bounce
+  bool light = false;                                ///< a non-delta hit takes light samples (and the depth cut)
+  bool continue_diffuse = false, continue_delta = false;  ///< continues (and the depth cut)
+  DepthRules() = default;
+  DepthRules(const StageContext& ctx, int d) : depth(d) {
+    const RenderSettings& s = *ctx.settings;
+    const bool cut = d + 1 <= s.max_depth;
+    sees_diffuse = sees_emitters(s, d, false);
+    sees_specular = sees_emitters(s, d, true);
+    light = cut && samples_lights(ctx, d);
+    continue_diffuse = cut && continues(s, d, false);
+    continue_delta = cut && continues(s, d, true);
+  }
+};
+
+}  // namespace pt
