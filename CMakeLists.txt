@@ -13,6 +13,13 @@ option(PT_BUILD_TESTS "Build the doctest suite" ON)
 option(PT_BUILD_PERF "Build the benchmarks in perf/" ON)
 option(PT_FUZZ "Build the libFuzzer targets (clang) instead of tests and benchmarks" OFF)
 option(PT_WERROR "Treat the enabled warnings as errors (.ci/run builds with it)" OFF)
+set(PT_NODE_WIDTH "" CACHE STRING "BVH children per node, 4 or 8 (empty: 8 where the build targets AVX, else 4)")
+if(PT_NODE_WIDTH)
+  if(NOT PT_NODE_WIDTH MATCHES "^(4|8)$")
+    message(FATAL_ERROR "PT_NODE_WIDTH is 4 or 8, not '${PT_NODE_WIDTH}'")
+  endif()
+  add_compile_definitions(PT_NODE_WIDTH=${PT_NODE_WIDTH})
+endif()
 
 set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 # No FMA contraction anywhere: the watertight edge functions and the RAYS.md generator rely on

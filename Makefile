@@ -44,7 +44,7 @@ bench: build
 test-asan: deps
 	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPT_SANITIZE=ON -DPT_BUILD_PERF=OFF -DPT_NATIVE=$(NATIVE) $(CMAKE_FLAGS) > build-asan.configure.log 2>&1 || (cat build-asan.configure.log; exit 1)
 	cmake --build build-asan -j $(JOBS)
-	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) -E 'robust_test_memory|^test_bvh$$'
+	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) -E 'robust_test_memory|^test_bvh$$|^test_bvh_build$$|^test_bvh_kernels$$'
 
 # libFuzzer (clang) on the COLLADA loader, the OBJ loader and the camera-settings parser, each for
 # FUZZ_SECONDS; seeds are the CS184 scenes and tests/fuzz/regressions. Crashes land in build-fuzz/.

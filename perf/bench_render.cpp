@@ -11,7 +11,7 @@
 #include "render/integrator.hpp"
 
 #include "accel/accel.hpp"
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 
 #include <CLI/CLI.hpp>
 #include <tbb/blocked_range.h>
@@ -55,7 +55,7 @@ struct Raw {
 };
 class RawTraversal {
  public:
-  explicit RawTraversal(const Scene& scene) : bvh_(build_bvh4(scene)), accel_(scene, bvh_) {
+  explicit RawTraversal(const Scene& scene) : bvh_(build_bvh(scene)), accel_(scene, bvh_) {
     if (scene.tris.size() == 0) return;
     const std::vector<RayRecord> d = make_diffuse(scene, 1000000);
     diffuse_ = to_rays(d);
@@ -82,7 +82,7 @@ class RawTraversal {
     });
     return double(rays.size()) / t / 1e6;
   }
-  Bvh4 bvh_;
+  Bvh bvh_;
   Accel accel_;
   std::vector<Ray> diffuse_, shadow_;
   std::vector<Hit> hits_;

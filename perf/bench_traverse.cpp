@@ -1,10 +1,10 @@
-// bench_traverse: the RAYS.md ray sets (primary, diffuse, shadow) through our BVH4 and, when
+// bench_traverse: the RAYS.md ray sets (primary, diffuse, shadow) through our BVH and, when
 // libembree-dev is installed, Embree 3 (rtcIntersect1 / rtcOccluded1, build quality high), in the
 // same run: build time, bytes per triangle, Mrays/s with 1 and 2 threads (median of 5 after a
 // warm-up) for each of our ways to trace a set (one ray per call, many rays per call, packets,
 // streams) and for the renderer's choice among them, our/Embree ratios, and a ray-by-ray agreement
 // check against Embree.
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "accel/accel.hpp"
 #include "accel/huge_pages.hpp"
 #include "bench_common.hpp"
@@ -67,13 +67,13 @@ double mrays(size_t n, int reps, F&& trace_all) {
 void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& cam, const Options& opt, Summary& sum) {
   std::printf("\n== %s: %zu triangles\n", name.c_str(), mesh.tris.size());
   std::vector<double> builds;
-  Bvh4 bvh;
+  Bvh bvh;
   {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
     BuildOptions bo;
     if (opt.split >= 0) bo.split_budget = opt.split;
     if (opt.alpha >= 0) bo.spatial_alpha = opt.alpha;
-    for (int i = 0; i < opt.reps; ++i) builds.push_back(bench::time_seconds([&] { bvh = build_bvh4(mesh, bo); }));
+    for (int i = 0; i < opt.reps; ++i) builds.push_back(bench::time_seconds([&] { bvh = build_bvh(mesh, bo); }));
   }
   double our_build = bench::median(builds);
   double bpt = double(bvh.stats.bytes()) / double(mesh.tris.size());
@@ -279,7 +279,7 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   if (!size.empty()) opt.w = size[0], opt.h = size[1];
-  bench::print_banner("bench_traverse: RAYS.md ray sets, BVH4 vs Embree");
+  bench::print_banner("bench_traverse: RAYS.md ray sets, BVH vs Embree");
 #ifdef PT_HAVE_EMBREE
   std::printf("baseline: Embree %d.%d.%d\n", RTC_VERSION_MAJOR, RTC_VERSION_MINOR, RTC_VERSION_PATCH);
 #else

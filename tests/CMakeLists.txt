@@ -46,11 +46,12 @@ foreach(src ${PT_ROBUST_SOURCES})
   pt_add_test(robust_${name} ${src})
 endforeach()
 
-# The sanitizer build skips the full test_bvh (1e5 rays per CS184 scene take too long there) but
-# runs its spatial-split, packet, stream and degenerate-input cases.
+# The sanitizer build skips test_bvh's sweep over the CS184 scenes and generated meshes (1e5 rays
+# per scene take too long there), test_bvh_build and the kernel-choice cases of test_bvh_kernels,
+# and runs the rest of test_bvh and its packet and stream cases.
 if(PT_SANITIZE)
-  add_test(NAME test_bvh_sanitized_subset
-           COMMAND test_bvh "-tc=spatial*,packet*,stream*,degenerate*,counters*,rays with*")
+  add_test(NAME test_bvh_sanitized_subset COMMAND test_bvh "-tce=BVH equals brute force*")
+  add_test(NAME test_bvh_kernels_sanitized_subset COMMAND test_bvh_kernels "-tc=packet*,stream*")
 endif()
 
 # Layering: every include in src/ stays within its layer's allowed set; the same check must refuse

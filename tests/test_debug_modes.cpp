@@ -50,7 +50,7 @@ bool inside(const Bounds3& a, const Bounds3& b) {  // a within b
 
 TEST_CASE("bvh-boxes: depth 0 is the tree's box, each level's boxes nest in the level above, past the depth nothing") {
   const Scene scene = load_dae(test::shared_scene("meshedit/cow.dae"));
-  const Bvh4 bvh = build_bvh4(scene);
+  const Bvh bvh = build_bvh(scene);
   const BoxOverlay root = boxes_at_depth(bvh, 0);
   REQUIRE(root.boxes.size() == 1);
   CHECK(root.boxes[0].lo == bvh.bounds.lo);

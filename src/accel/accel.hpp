@@ -25,19 +25,19 @@ inline constexpr int kAccelPacketGroups = 4, kAccelStreamSlots = 16;
 /// speed depends by up to 8% (perf/README.md), no longer varies with the translation unit that
 /// builds an Accel (bench_traverse's kernels differed from trace_rays' and the renderer's).
 #define PT_ACCEL_KERNELS(X, T, S)                                                                                 \
-  X Hit closest_hit<T, S, true>(const Bvh4&, const Scene&, const Ray&, TraceCounters&);                         \
-  X bool any_hit<T, S, true>(const Bvh4&, const Scene&, const Ray&, TraceCounters&);                            \
-  X void trace_packet<T, S, false, kAccelPacketGroups>(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, \
+  X Hit closest_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                         \
+  X bool any_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                            \
+  X void trace_packet<T, S, false, kAccelPacketGroups>(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*, \
                                                        TraceCounters&);                                          \
-  X void trace_packet<T, S, true, kAccelPacketGroups>(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*,  \
+  X void trace_packet<T, S, true, kAccelPacketGroups>(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*,  \
                                                       TraceCounters&);                                           \
-  X void trace_stream<T, S, false, kAccelStreamSlots>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*,       \
+  X void trace_stream<T, S, false, kAccelStreamSlots>(const Bvh&, const Scene&, const Ray*, size_t, Hit*,       \
                                                       uint8_t*, TraceCounters&);                                 \
-  X void trace_stream<T, S, true, kAccelStreamSlots>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*,        \
+  X void trace_stream<T, S, true, kAccelStreamSlots>(const Bvh&, const Scene&, const Ray*, size_t, Hit*,        \
                                                      uint8_t*, TraceCounters&);                                  \
-  X void trace_single<T, S, false>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&); \
-  X void trace_single<T, S, true>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);  \
-  X void trace_single<T, S, true, false>(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+  X void trace_single<T, S, false>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&); \
+  X void trace_single<T, S, true>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);  \
+  X void trace_single<T, S, true, false>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
 #define PT_ACCEL_ALL_KERNELS(X) \
   PT_ACCEL_KERNELS(X, true, false) PT_ACCEL_KERNELS(X, false, true) PT_ACCEL_KERNELS(X, true, true)
 #ifndef PT_ACCEL_KERNELS_HERE
@@ -77,11 +77,11 @@ class Accel {
   /// How a ray finds its primitives: the tree walk, or every ray against every primitive (--accel
   /// none; brute.hpp).
   enum class Search { tree, brute_force };
-  Accel(const Scene& scene, const Bvh4& bvh, Kernels kernels = Kernels::specialized, Search search = Search::tree)
+  Accel(const Scene& scene, const Bvh& bvh, Kernels kernels = Kernels::specialized, Search search = Search::tree)
       : scene_(&scene), bvh_(&bvh), brute_(search == Search::brute_force) {
     const bool generic = kernels == Kernels::generic;
     if (bvh.leaves_are_packs() && bvh.stats.leaves < bvh.tri_packs().size())
-      throw std::logic_error("triangle-only BVH4 must hold each leaf in one pack");
+      throw std::logic_error("triangle-only BVH must hold each leaf in one pack");
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
     if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();
     else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
@@ -231,11 +231,11 @@ class Accel {
     return closest_ == &closest_hit<true, true, true> ? names[0] : bvh_->has_tris ? names[1] : names[2];
   }
   const Scene& scene() const { return *scene_; }
-  const Bvh4& bvh() const { return *bvh_; }
+  const Bvh& bvh() const { return *bvh_; }
 
  private:
   const Scene* scene_;
-  const Bvh4* bvh_;
+  const Bvh* bvh_;
   bool brute_ = false;
   RayLog* log_ = nullptr;
   StreamMode mode_ = StreamMode::rule;
@@ -262,11 +262,11 @@ class Accel {
     return 2 * occluded <= m ? Kernel::lanes : Kernel::loop;
   }
   KernelTuner closest_tuner_, any_tuner_;
-  Hit (*closest_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
-  bool (*any_)(const Bvh4&, const Scene&, const Ray&, TraceCounters&) = nullptr;
-  using PacketFn = void (*)(const Bvh4&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
+  Hit (*closest_)(const Bvh&, const Scene&, const Ray&, TraceCounters&) = nullptr;
+  bool (*any_)(const Bvh&, const Scene&, const Ray&, TraceCounters&) = nullptr;
+  using PacketFn = void (*)(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);
   PacketFn closest_packet_ = nullptr, any_packet_ = nullptr;
-  using StreamFn = void (*)(const Bvh4&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+  using StreamFn = void (*)(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
   StreamFn any_lanes_ = nullptr;  ///< any hit one ray at a time, children in lane order
   template <class F>

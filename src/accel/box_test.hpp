@@ -1,7 +1,7 @@
 #pragma once
 // One ray against the child boxes of a BVH node: the conservative slab test (Ize 2013,
 // JCGT 2(2)) with near/far planes chosen by the ray's octant.
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "core/math.hpp"
 #include "core/simd.hpp"
 
@@ -9,7 +9,7 @@ namespace pt {
 
 /// Ize 2013's scale of far distances (DESIGN.md): 1 + 2 * gamma(3).
 inline constexpr float kFarScale = 1.0f + 2.0f * gamma(3);
-/// Bytes per row of Node4::bounds: the far row of an axis is its near row's offset ^ kRowBytes.
+/// Bytes per row of WideNode::bounds: the far row of an axis is its near row's offset ^ kRowBytes.
 inline constexpr uint32_t kRowBytes = uint32_t(sizeof(float)) * kNodeWidth;
 static_assert((kRowBytes & (kRowBytes - 1)) == 0, "rows of a power-of-two size: near ^ kRowBytes is far");
 
@@ -34,7 +34,7 @@ struct BoxRay {
   alignas(16) float org_far[4];
   alignas(16) float near_inv[4];  ///< -inv, inv the direction's reciprocal (safe_inverse)
   alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
-  alignas(16) uint32_t near_off[4];  ///< byte offset of the near planes' row in Node4::bounds, per axis (the far row: ^ kRowBytes)
+  alignas(16) uint32_t near_off[4];  ///< byte offset of the near planes' row in WideNode::bounds, per axis (the far row: ^ kRowBytes)
   BoxRay() = default;
   /// The reciprocal of d = (d.xyz, scratch) with a huge finite stand-in for (nearly) zero
   /// components, which are marked in flat: (bound - org) * inv is then huge or 0, never the NaN of
@@ -65,7 +65,7 @@ struct BoxRay {
 /// Distances to a node's kNodeWidth child boxes; returns the mask of boxes the ray overlaps in
 /// [tmin, tmax].
 /// tnear holds the entry distances of those boxes and +inf in the other lanes.
-PT_FORCEINLINE uint32_t intersect_node(const Node4& n, const BoxRay& br, float tmin, float tmax, vfloatN& tnear) {
+PT_FORCEINLINE uint32_t intersect_node(const WideNode& n, const BoxRay& br, float tmin, float tmax, vfloatN& tnear) {
   const vfloatN ox(br.org[0]), oy(br.org[1]), oz(br.org[2]);
   const vfloatN nx(br.near_inv[0]), ny(br.near_inv[1]), nz(br.near_inv[2]);
   const vfloatN fx(br.far_inv[0]), fy(br.far_inv[1]), fz(br.far_inv[2]);

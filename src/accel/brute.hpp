@@ -8,7 +8,7 @@
 namespace pt {
 
 template <bool Tris, bool Spheres, bool Any>
-PT_FORCEINLINE Hit brute_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c, bool& hit) {
+PT_FORCEINLINE Hit brute_ray(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& c, bool& hit) {
   hit = false;
   if (!ray_is_valid(ray)) {
     ++c.rejected_rays;
@@ -62,19 +62,19 @@ PT_FORCEINLINE Hit brute_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray
 }
 
 template <bool Tris, bool Spheres>
-Hit brute_closest(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
+Hit brute_closest(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
   bool unused;
   return brute_ray<Tris, Spheres, false>(bvh, scene, ray, c, unused);
 }
 template <bool Tris, bool Spheres>
-bool brute_any(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
+bool brute_any(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
   bool hit;
   brute_ray<Tris, Spheres, true>(bvh, scene, ray, c, hit);
   return hit;
 }
 /// n rays one by one, with the signatures of the stream and packet kernels.
 template <bool Tris, bool Spheres, bool Any>
-void brute_many(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
+void brute_many(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   for (size_t i = 0; i < n; ++i) {
     bool hit;
     const Hit h = brute_ray<Tris, Spheres, Any>(bvh, scene, rays[i], c, hit);
@@ -83,7 +83,7 @@ void brute_many(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, 
   }
 }
 template <bool Tris, bool Spheres, bool Any>
-void brute_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
+void brute_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   brute_many<Tris, Spheres, Any>(bvh, scene, rays, size_t(n), hits, occluded, c);
 }
 

@@ -1,7 +1,7 @@
 #pragma once
 // The order in which a walk visits a node's hit children: nearest first, the others pushed on
 // the stack (sorted for closest hit, in lane order for any hit), and prefetched.
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "core/simd.hpp"
 
 #include <cstring>
@@ -11,10 +11,10 @@ namespace pt {
 
 /// Starts loading a child's first cache lines (node, or the leaf's pack in triangle-only trees).
 template <bool TrisOnly>
-PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
+PT_FORCEINLINE void prefetch_child(const Bvh& bvh, ChildRef c) {
   if (!ref::is_leaf(c)) {
     const char* p = reinterpret_cast<const char*>(&bvh.node(c));
-    for (size_t off = 0; off < sizeof(Node4); off += 64) __builtin_prefetch(p + off);
+    for (size_t off = 0; off < sizeof(WideNode); off += 64) __builtin_prefetch(p + off);
   } else if constexpr (TrisOnly) {
     const char* p = reinterpret_cast<const char*>(&bvh.pack(ref::pack(c)));
     __builtin_prefetch(p);
@@ -29,7 +29,7 @@ PT_FORCEINLINE void prefetch_child(const Bvh4& bvh, ChildRef c) {
 /// behind the other rays' steps: they prefetch the pushed children only, and the next one after
 /// the order (walk_step's PrefetchNext). Any-hit walks measured slower with it in bench_traverse.
 template <bool TrisOnly>
-PT_FORCEINLINE void prefetch_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask) {
+PT_FORCEINLINE void prefetch_hit_children(const Bvh& bvh, const WideNode& n, uint32_t mask) {
   for (uint32_t m = mask; m; m &= m - 1) prefetch_child<TrisOnly>(bvh, n.child[__builtin_ctz(m)]);
 }
 
@@ -40,7 +40,7 @@ PT_FORCEINLINE void prefetch_hit_children(const Bvh4& bvh, const Node4& n, uint3
 /// order. EarlyPrefetch: every hit child starts loading first (prefetch_hit_children); otherwise
 /// the pushed ones as they are pushed (prefetch_child).
 template <bool TrisOnly, bool EarlyPrefetch>
-PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
+PT_FORCEINLINE ChildRef push_hit_children(const Bvh& bvh, const WideNode& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                           float* dist_stack, int& sp) {
   if constexpr (EarlyPrefetch) prefetch_hit_children<TrisOnly>(bvh, n, mask);
   alignas(32) float df[kNodeWidth];
@@ -86,7 +86,7 @@ PT_FORCEINLINE ChildRef push_hit_children(const Bvh4& bvh, const Node4& n, uint3
 /// the first in lane order instead: no horizontal minimum on the walk's dependent chain, for
 /// calls of rays that mostly pass unoccluded (Accel's order probe).
 template <bool TrisOnly, bool Nearest = true>
-PT_FORCEINLINE ChildRef push_nearest_first(const Bvh4& bvh, const Node4& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
+PT_FORCEINLINE ChildRef push_nearest_first(const Bvh& bvh, const WideNode& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                            int& sp) {
   int first;
   if constexpr (Nearest) first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane

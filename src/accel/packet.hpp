@@ -20,7 +20,7 @@ struct PacketStack {
 };
 
 template <bool Tris, bool Spheres, bool Any, int K>
-void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
+void trace_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   constexpr int N = 4 * K;
   alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
   WatertightRay wr[N];
@@ -94,7 +94,7 @@ void trace_packet(const Bvh4& bvh, const Scene& scene, const Ray* rays, int n, H
     uint32_t cur_mask = alive;
     while (true) {
       if (!ref::is_leaf(cur)) {
-        const Node4& nd = bvh.node(cur);
+        const WideNode& nd = bvh.node(cur);
         nodes += uint64_t(__builtin_popcount(cur_mask));
         ChildRef cref[kNodeWidth];
         uint32_t cmask[kNodeWidth];

@@ -1,7 +1,7 @@
 #pragma once
 // One ray against a Tri4 pack: the watertight test (Woop et al. 2013) in SIMD, bit-identical to
 // intersect_triangle.
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "accel/intersect.hpp"
 #include "core/simd.hpp"
 

@@ -9,7 +9,7 @@ namespace pt {
 namespace {
 /// f(id) for each triangle a leaf reference holds: its lanes of its packs, padding left out.
 template <class F>
-void each_leaf_triangle(const Bvh4& bvh, ChildRef leaf, F&& f) {
+void each_leaf_triangle(const Bvh& bvh, ChildRef leaf, F&& f) {
   const LeafRecord L = bvh.leaf(leaf);
   for (uint32_t k = 0; k < L.tri_count; ++k) {
     const Tri4& p = bvh.pack(L.first_pack + k * kPackUnits);
@@ -19,7 +19,7 @@ void each_leaf_triangle(const Bvh4& bvh, ChildRef leaf, F&& f) {
 }
 }  // namespace
 
-void measure_tree(Bvh4& bvh) {
+void measure_tree(Bvh& bvh) {
   BuildStats& st = bvh.stats;
   st.nodes = bvh.nodes().size();
   st.leaves = 0;
@@ -46,7 +46,7 @@ void measure_tree(Bvh4& bvh) {
       return;
     }
     st.sah_cost += rel;
-    const Node4& n = bvh.node(c);
+    const WideNode& n = bvh.node(c);
     for (int i = 0; i < kNodeWidth; ++i)
       if (n.child[i] != kEmptyChild) walk(n.child[i], child_box(n, i), d + 1);
   };
@@ -54,13 +54,13 @@ void measure_tree(Bvh4& bvh) {
   st.avg_leaf_prims = st.leaves ? double(leaf_prims) / double(st.leaves) : 0.0;
 }
 
-std::vector<uint32_t> leaf_triangles(const Bvh4& bvh, ChildRef leaf) {
+std::vector<uint32_t> leaf_triangles(const Bvh& bvh, ChildRef leaf) {
   std::vector<uint32_t> ids;
   each_leaf_triangle(bvh, leaf, [&](uint32_t id) { ids.push_back(id); });
   return ids;
 }
 
-std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh4& bvh) {
+std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh& bvh) {
   std::vector<std::vector<uint32_t>> out;
   if (ref::is_empty(bvh.root)) return out;
   std::vector<ChildRef> stack{bvh.root};  // at most kStackEntries entries, as in the walk
@@ -71,14 +71,14 @@ std::vector<std::vector<uint32_t>> leaf_triangles(const Bvh4& bvh) {
       out.push_back(leaf_triangles(bvh, c));
       continue;
     }
-    const Node4& n = bvh.node(c);
+    const WideNode& n = bvh.node(c);
     for (int i = kNodeWidth - 1; i >= 0; --i)  // child 0 on top: depth first, in child order
       if (n.child[i] != kEmptyChild) stack.push_back(n.child[i]);
   }
   return out;
 }
 
-std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
+std::string validate_bvh(const Bvh& bvh, const Scene& scene, const std::vector<uint8_t>* tri_mask) {
   const size_t nt = scene.tris.size(), ns = bvh.has_spheres ? scene.spheres.size() : 0;
   std::vector<int> seen_t(nt, 0), seen_s(ns, 0);
   // Spatial splits: a triangle may sit in several leaves, each box holding a part of it; every
@@ -133,7 +133,7 @@ std::string validate_bvh4(const Bvh4& bvh, const Scene& scene, const std::vector
       }
       return;
     }
-    const Node4& n = bvh.node(c);
+    const WideNode& n = bvh.node(c);
     for (int i = 0; i < kNodeWidth; ++i) {
       for (int k = 0; k < 6; ++k)
         if (std::isnan(n.bounds[k][i])) { err = "NaN in a node box"; return; }

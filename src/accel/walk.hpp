@@ -24,7 +24,7 @@ struct TraversalStack {
 /// One leaf against one ray; counts primitive tests. Closest hit (Any = false): updates best and
 /// tmax, returns false. Any hit (Any = true): returns true at the first hit in [tmin, tmax].
 template <bool Tris, bool Spheres, bool Any>
-PT_FORCEINLINE bool leaf_test(const Bvh4& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
+PT_FORCEINLINE bool leaf_test(const Bvh& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
                               float& tmax, Hit& best, uint64_t& tests) {
   // Triangle-only trees hold each leaf in a run of lanes of one Tri4 pack, which the leaf's
   // reference addresses and delimits.
@@ -90,11 +90,11 @@ struct RayWalk {
 /// costs instructions). Nearest = false: any-hit walks take the hit children in lane order instead
 /// of nearest first (push_nearest_first).
 template <bool Tris, bool Spheres, bool Any, bool PrefetchNext, bool Nearest = true>
-PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
+PT_FORCEINLINE bool walk_step(const Bvh& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
                               uint64_t& tests, bool& hit) {
   constexpr bool kTrisOnly = Tris && !Spheres;
   if (!ref::is_leaf(w.cur)) {
-    const Node4& n = bvh.node(w.cur);
+    const WideNode& n = bvh.node(w.cur);
     ++nodes;
     vfloatN tn;
     const uint32_t mask = intersect_node(n, w.br, w.ray->tmin, w.tmax, tn);
@@ -124,7 +124,7 @@ PT_FORCEINLINE bool walk_step(const Bvh4& bvh, const Scene& scene, RayWalk& w, T
 
 /// One ray's whole walk: the closest hit (Any = false) or whether any hit lies in [tmin, tmax].
 template <bool Tris, bool Spheres, bool Any, bool Stats, bool Nearest = true>
-PT_FORCEINLINE Hit walk_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c, bool& hit) {
+PT_FORCEINLINE Hit walk_ray(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& c, bool& hit) {
   hit = false;
   if (bvh.root == kEmptyChild) return Hit{};
   if (!ray_is_valid(ray)) {
@@ -146,14 +146,14 @@ PT_FORCEINLINE Hit walk_ray(const Bvh4& bvh, const Scene& scene, const Ray& ray,
 /// Closest hit. Tris/Spheres compile the primitive kinds the scene has; Stats counts node visits
 /// and primitive tests into c.
 template <bool Tris, bool Spheres, bool Stats>
-Hit closest_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
+Hit closest_hit(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
   bool unused;
   return walk_ray<Tris, Spheres, false, Stats>(bvh, scene, ray, c, unused);
 }
 
 /// Any hit in [tmin, tmax] (shadow rays).
 template <bool Tris, bool Spheres, bool Stats>
-bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
+bool any_hit(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& c) {
   bool hit;
   walk_ray<Tris, Spheres, true, Stats>(bvh, scene, ray, c, hit);
   return hit;
@@ -162,7 +162,7 @@ bool any_hit(const Bvh4& bvh, const Scene& scene, const Ray& ray, TraceCounters&
 /// n rays one at a time (the incoherent-ray kernel of trees that streams do not pay for), with
 /// trace_stream's signature so that Accel picks either by one pointer. Nearest: as walk_step's.
 template <bool Tris, bool Spheres, bool Any, bool Nearest = true>
-void trace_single(const Bvh4& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
+void trace_single(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
                   TraceCounters& c) {
   for (size_t i = 0; i < n; ++i) {
     bool hit;

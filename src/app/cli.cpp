@@ -195,7 +195,7 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_flag("--one-sided-emitters", s.one_sided_emitters, "OBJ Ke surfaces emit from their front (counter-clockwise) "
                                                             "side only (default: both sides, as Blender and Cycles do)")
       ->group(lng);
-  app.add_option("--accel", r.accel, "the ray queries' structure: a BVH4 split by SAH (default), at the object median, "
+  app.add_option("--accel", r.accel, "the ray queries' structure: a BVH split by SAH (default), at the object median, "
                                      "at the centroids' mean along their axis of greatest variance, or none (every ray "
                                      "against every primitive)")
       ->check(one_of({"sah", "median", "mean", "none"}))->type_name("sah|median|mean|none")->group(lng);

@@ -1,6 +1,6 @@
 // trace_rays MESH.obj RAYS.bin OUT.bin [--occluded] [-t N] [--streams rule|tuned|on|off] (--help): trace a ray file in the layout of
-// RAYS.md through the BVH4 and write the same layout with this tracer's hit t and primitive id.
-#include "accel/bvh4.hpp"
+// RAYS.md through the BVH and write the same layout with this tracer's hit t and primitive id.
+#include "accel/bvh.hpp"
 #include "accel/accel.hpp"
 #include "accel/huge_pages.hpp"
 #include "core/error.hpp"
@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
     std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (bytes.size() % 40 != 0) throw InputError(FileLoc{pos[1], 0, ""}, "size is not a multiple of 40 bytes");
     const size_t n = bytes.size() / 40;
-    Bvh4 bvh = build_bvh4(scene);
+    Bvh bvh = build_bvh(scene);
     Accel accel(scene, bvh);
     accel.set_stream_mode(streams);
     std::vector<Ray> rays(n);

@@ -14,11 +14,15 @@ namespace pt {
 using vfloat4 = xsimd::make_sized_batch_t<float, 4>;
 using vbool4 = xsimd::batch_bool<float, vfloat4::arch_type>;
 using vuint4 = xsimd::batch<uint32_t, vfloat4::arch_type>;  ///< 4 lanes of bits (offsets, swizzle indices)
-static_assert(vfloat4::size == 4, "the BVH4 needs 4-lane float batches");
+static_assert(vfloat4::size == 4, "triangle packs and rays need 4-lane float batches");
 
 /// The BVH's node width: children per node, their boxes tested as one batch of kNodeWidth floats:
-/// 8 (one AVX register) where the build targets AVX, else 4 (the same code on vfloat4).
-#if defined(__AVX__)
+/// 8 (one AVX register) where the build targets AVX, else 4 (the same code on vfloat4). The CMake
+/// option PT_NODE_WIDTH=4|8 overrides it (perf/README.md compares the two).
+#if defined(PT_NODE_WIDTH)
+static_assert(PT_NODE_WIDTH == 4 || PT_NODE_WIDTH == 8, "PT_NODE_WIDTH is 4 or 8");
+inline constexpr int kNodeWidth = PT_NODE_WIDTH;
+#elif defined(__AVX__)
 inline constexpr int kNodeWidth = 8;
 #else
 inline constexpr int kNodeWidth = 4;

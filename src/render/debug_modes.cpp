@@ -7,7 +7,7 @@
 
 namespace pt {
 
-BoxOverlay boxes_at_depth(const Bvh4& bvh, int level) {
+BoxOverlay boxes_at_depth(const Bvh& bvh, int level) {
   BoxOverlay out;
   if (ref::is_empty(bvh.root)) return out;
   if (level == 0) {
@@ -17,7 +17,7 @@ BoxOverlay boxes_at_depth(const Bvh4& bvh, int level) {
     for (int d = 1; d <= level && !nodes.empty(); ++d) {
       std::vector<ChildRef> next;
       for (ChildRef n : nodes) {
-        const Node4& node = bvh.node(n);
+        const WideNode& node = bvh.node(n);
         for (int k = 0; k < kNodeWidth; ++k) {
           const ChildRef c = node.child[k];
           if (ref::is_empty(c)) continue;

@@ -1,6 +1,6 @@
 #pragma once
 // The debug modes (--mode normals | bvh-cost | bvh-boxes): camera rays only, no light transport.
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "core/counters.hpp"
 #include "core/image.hpp"
 #include "render/schedule.hpp"
@@ -17,7 +17,7 @@ struct BoxOverlay {
 };
 /// The children's boxes of the nodes at depth level - 1 (level 0: the whole tree's box), the
 /// course program's view of a BVH level by level; leaves above that depth are not drawn there.
-BoxOverlay boxes_at_depth(const Bvh4& bvh, int level);
+BoxOverlay boxes_at_depth(const Bvh& bvh, int level);
 
 /// One tile: the mean shading normal (n * 0.5 + 0.5) of each pixel's -s camera rays into img, and
 /// their mean cost (node visits + primitive tests per ray) into cost (row-major, one per pixel).

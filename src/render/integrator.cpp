@@ -31,7 +31,7 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
     : res_(scene, settings), scene_(scene), settings_(res_.settings()), ctx_(res_.context()), accel_(&res_.accel()) {
   stats_.collect_seconds = res_.collect_seconds();
   stats_.build_seconds = res_.build_seconds();
-  const Bvh4& bvh = res_.bvh();
+  const Bvh& bvh = res_.bvh();
   stats_.bvh = bvh.stats;
   const size_t cam_only = res_.camera_only_triangles();
   const size_t nprims = scene.primitive_count() - cam_only;

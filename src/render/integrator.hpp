@@ -1,7 +1,7 @@
 #pragma once
 // The render driver: builds what the scene needs, then runs the wavefront stage loop per tile of
 // pixels (TBB parallel_for), or the per-path baseline, or a debug mode.
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "accel/accel.hpp"
 #include "core/image.hpp"
 #include "render/checkpoint.hpp"
@@ -92,7 +92,7 @@ class Renderer {
   /// Records the next renders' queries on the scene's tree into log (null: stops); see RayLog.
   void record_rays(RayLog* log) { res_.record_rays(log); }
   const Camera& camera() const { return res_.camera(); }
-  const Bvh4& bvh() const { return res_.bvh(); }
+  const Bvh& bvh() const { return res_.bvh(); }
   const RenderStats& build_stats() const { return stats_; }
   const StageResources& resources() const { return res_; }
 

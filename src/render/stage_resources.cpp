@@ -34,11 +34,11 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   opt.method = settings_.accel == AccelChoice::Mean ? SplitMethod::Mean
              : settings_.accel == AccelChoice::Sah  ? SplitMethod::Sah
                                                     : SplitMethod::Median;
-  bvh_ = build_bvh4(scene, opt, camera_only_ ? &main_mask : nullptr);
+  bvh_ = build_bvh(scene, opt, camera_only_ ? &main_mask : nullptr);
   if (camera_only_) {
     BuildOptions camera_opt = opt;
     camera_opt.spheres = false;
-    camera_bvh_ = build_bvh4(scene, camera_opt, &cam_mask);
+    camera_bvh_ = build_bvh(scene, camera_opt, &cam_mask);
   }
   build_seconds_ = seconds_since(t1);
 

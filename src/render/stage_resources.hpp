@@ -4,7 +4,7 @@
 // StageContext every stage takes; the Renderer holds one of these, and a stage test builds one
 // alone.
 #include "accel/accel.hpp"
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "render/stages.hpp"
 
 #include <memory>
@@ -24,7 +24,7 @@ class StageResources {
   const RenderSettings& settings() const { return settings_; }
   const Scene& scene() const { return scene_; }
   const Camera& camera() const { return camera_; }
-  const Bvh4& bvh() const { return bvh_; }
+  const Bvh& bvh() const { return bvh_; }
   const Accel& accel() const { return *accel_; }
   const LightSet& lights() const { return lights_; }
   /// Triangles of camera-only emitters (CS184 light quads), in a tree of their own.
@@ -45,7 +45,7 @@ class StageResources {
   const Scene& scene_;
   RenderSettings settings_;
   Camera camera_;
-  Bvh4 bvh_, camera_bvh_;
+  Bvh bvh_, camera_bvh_;
   std::unique_ptr<Accel> accel_, camera_accel_;
   LightSet lights_;
   StageContext ctx_;

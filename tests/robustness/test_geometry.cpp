@@ -1,7 +1,7 @@
 // Robustness, geometric cases: watertightness, self-intersection, sphere precision, degenerate BVH
 // input, awkward rays. Each case prints the figure it measured (doctest MESSAGE).
 #include "accel/validate.hpp"
-#include "accel/bvh4.hpp"
+#include "accel/bvh.hpp"
 #include "accel/accel.hpp"
 #include "brute_force_oracle.hpp"
 #include "test_util.hpp"
@@ -27,7 +27,7 @@ struct Misses {
   size_t bvh = 0, brute = 0;
 };
 Misses count_misses(const Scene& s, const std::vector<Ray>& rays) {
-  Bvh4 bvh = build_bvh4(s);
+  Bvh bvh = build_bvh(s);
   Accel acc(s, bvh);
   TraceCounters c;
   Misses m;
@@ -145,7 +145,7 @@ TEST_CASE("self-intersection: triangles at 10^U(-8,8) and spheres at 10^U(-4,4) 
     SurfacePoint sp = surface_point(s, in, h);
     Vec3 side = glm::dot(sp.ng, in.d) < 0 ? sp.ng : -sp.ng;
     Vec3 o = offset_ray_origin(sp.p, side, s.offset_scale);
-    Bvh4 bvh = build_bvh4(s);
+    Bvh bvh = build_bvh(s);
     Accel acc(s, bvh);
     TraceCounters tc;
     for (int j = 0; j < 1000; ++j) {
@@ -172,7 +172,7 @@ TEST_CASE("self-intersection: triangles at 10^U(-8,8) and spheres at 10^U(-4,4) 
     uint32_t m = s.add_material(Material{});
     s.spheres.add(t * Vec3(uni(-1, 1), uni(-1, 1), uni(-1, 1)), r, m);
     s.finalize();
-    Bvh4 bvh = build_bvh4(s);
+    Bvh bvh = build_bvh(s);
     Accel acc(s, bvh);
     TraceCounters tc;
     Ray in;
@@ -222,8 +222,8 @@ TEST_CASE("sphere precision: radius 0.1 seen from 1e7 away") {
 
 TEST_CASE("BVH build: copies of one triangle, zero-area triangles, flat mesh, 1e30 coordinates") {
   auto check = [](const Scene& s, const char* what) {
-    Bvh4 bvh = build_bvh4(s);
-    std::string err = validate_bvh4(bvh, s);
+    Bvh bvh = build_bvh(s);
+    std::string err = validate_bvh(bvh, s);
     MESSAGE(std::string(what) << ": " << bvh.stats.nodes << " nodes, depth " << bvh.stats.depth << ", valid: " << (err.empty() ? "yes" : err));
     CHECK(err == "");
     CHECK(bvh.stats.depth < 64);
@@ -236,7 +236,7 @@ TEST_CASE("BVH build: copies of one triangle, zero-area triangles, flat mesh, 1e
   copies.tris.add_vertex(Vec3(0, 1, 0));
   for (int i = 0; i < 100000; ++i) copies.tris.add_triangle(0, 1, 2, m);
   copies.finalize();
-  Bvh4 b1 = check(copies, "1e5 copies");
+  Bvh b1 = check(copies, "1e5 copies");
   Accel acc(copies, b1);
   TraceCounters tc;
   Ray r;
@@ -250,7 +250,7 @@ TEST_CASE("BVH build: copies of one triangle, zero-area triangles, flat mesh, 1e
     zero.tris.add_triangle(a, a, a, 0);
   }
   zero.finalize();
-  Bvh4 b2 = check(zero, "zero-area triangles");
+  Bvh b2 = check(zero, "zero-area triangles");
   Accel acc2(zero, b2);
   r.o = Vec3(3.f, 0.f, 1.f);
   CHECK_FALSE(acc2.closest(r, tc).valid());
@@ -263,7 +263,7 @@ TEST_CASE("BVH build: copies of one triangle, zero-area triangles, flat mesh, 1e
       flat.tris.add_triangle(a, b, c, 0);
     }
   flat.finalize();
-  Bvh4 b3 = check(flat, "flat axis-aligned mesh");
+  Bvh b3 = check(flat, "flat axis-aligned mesh");
   Accel acc3(flat, b3);
   r.o = Vec3(10.2f, 20.3f, 5.f);
   Hit h = acc3.closest(r, tc);
@@ -289,7 +289,7 @@ TEST_CASE("rays: zero direction components, origins on a box face, NaN direction
     s.tris.add_triangle(a, b, d, 0);
   }
   s.finalize();
-  Bvh4 bvh = build_bvh4(s);
+  Bvh bvh = build_bvh(s);
   Accel acc(s, bvh);
   TraceCounters tc;
   size_t differ = 0, n = 0;
@@ -390,7 +390,7 @@ TEST_CASE("ray/box: the node test never misses a box the exact segment touches (
       ++skipped;  // touching a corner or edge only: too close to call in long double
       continue;
     }
-    Node4 n;
+    WideNode n;
     for (int lane = 0; lane < kNodeWidth; ++lane)
       for (int a = 0; a < 3; ++a) {
         // Lane 0 is the box; the others are empty (lo > hi).

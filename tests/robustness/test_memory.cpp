@@ -1,5 +1,5 @@
 // Robustness, memory: a generated 1e7-triangle mesh builds and renders; bytes per triangle stay
-// within the budget perf/README.md states (BVH4 <= 80 bytes per triangle, scene + BVH <= 120).
+// within the budget perf/README.md states (BVH <= 80 bytes per triangle, scene + BVH <= 120).
 #include "accel/validate.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
@@ -48,9 +48,9 @@ TEST_CASE("a 1e7-triangle mesh builds and renders within the memory budget") {
   RenderOutput out = r.render();
   const double bvh_bytes = double(r.bvh().stats.bytes()) / double(s.tris.size());
   const double scene_bytes = double(s.tris.vertex_count() * 12 + s.tris.size() * 16) / double(s.tris.size());
-  MESSAGE(s.tris.size() << " triangles: build " << r.build_stats().build_seconds << " s, BVH4 " << bvh_bytes << " bytes/triangle, scene "
+  MESSAGE(s.tris.size() << " triangles: build " << r.build_stats().build_seconds << " s, BVH " << bvh_bytes << " bytes/triangle, scene "
                         << scene_bytes << " bytes/triangle, render " << out.stats.render_seconds << " s, mean " << test::image_mean(out.image).mean);
-  CHECK(validate_bvh4(r.bvh(), s).empty());
+  CHECK(validate_bvh(r.bvh(), s).empty());
   CHECK(bvh_bytes <= 80.0);
   CHECK(bvh_bytes + scene_bytes <= 120.0);
   CHECK(test::image_mean(out.image).mean > 0.05);

@@ -1,6 +1,6 @@
 #pragma once
-// The BVH (kNodeWidth children per node, 8 here; the names keep the 4 of its first width): node
-// layout, leaf packs and the build entry point.
+// The BVH, kNodeWidth children per node (core/simd.hpp: 8 with AVX, else 4; -DPT_NODE_WIDTH picks):
+// node layout, leaf packs and the build entry point.
 #include "accel/huge_pages.hpp"
 #include "accel/intersect.hpp"
 #include "core/macros.hpp"
@@ -18,8 +18,8 @@ namespace pt {
 /// Offsets in the tree's storage are counted in units of this many bytes.
 inline constexpr size_t kRefUnit = 8;
 
-/// The deepest a built tree goes, counting its root and leaf levels: build_bvh4 guarantees it and
-/// validate_bvh4 checks it, and the traversal stacks are sized from it.
+/// The deepest a built tree goes, counting its root and leaf levels: build_bvh guarantees it and
+/// validate_bvh checks it, and the traversal stacks are sized from it.
 inline constexpr int kMaxDepth = 64;
 /// Entries a traversal stack needs: a walk pushes at most kNodeWidth - 1 children per interior level, and a
 /// tree has at most kMaxDepth - 1 interior levels.
@@ -28,12 +28,12 @@ inline constexpr int kStackEntries = (kNodeWidth - 1) * kMaxDepth;
 /// A child reference (madmann91/bvh's packed index): an interior node, a leaf, or nothing. Nodes
 /// are addressed by their offset in the tree's storage in kRefUnit units: the walk adds a reference
 /// to one base pointer, scaled by the addressing mode, where indices took a multiply and a second
-/// base register per step (perf/README.md). Leaves come in one of two encodings, fixed per tree (Bvh4::
+/// base register per step (perf/README.md). Leaves come in one of two encodings, fixed per tree (Bvh::
 /// leaves_are_packs): in triangle-only trees a leaf is its one Tri4 pack's offset with the pack's
 /// primitive count in the 2 low bits (packs start at multiples of 32 bytes), so a visit counts its
 /// tests without reading the pack, and the first of its lanes in bits 29-30: sibling leaves share
 /// packs, each leaf a run of lanes of one; in trees with spheres a leaf is the index of its
-/// LeafRecord. During the build, nodes are numbered by index; Bvh4::set_nodes turns them into offsets.
+/// LeafRecord. During the build, nodes are numbered by index; Bvh::set_nodes turns them into offsets.
 enum class ChildRef : uint32_t {};
 /// The empty reference (no child): all ones.
 inline constexpr ChildRef kEmptyChild = ChildRef(0xffffffffu);
@@ -70,11 +70,11 @@ constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }           
 /// (kNodeWidth lanes each), so a ray picks its near/far planes by octant with an index (near x =
 /// bounds[sign_x]). 28 bytes per child, 32-byte aligned (the rows' batch loads): 224 bytes at
 /// width 8, 128 at width 4.
-struct alignas(32) Node4 {
+struct alignas(32) WideNode {
   float bounds[6][kNodeWidth];
   ChildRef child[kNodeWidth];
 };
-static_assert(sizeof(Node4) == (28 * kNodeWidth + 31) / 32 * 32, "28 bytes per child, rounded up to 32");
+static_assert(sizeof(WideNode) == (28 * kNodeWidth + 31) / 32 * 32, "28 bytes per child, rounded up to 32");
 
 /// Half the surface area of a box in double (0 for an empty box): the SAH's measure.
 inline double half_area(const Bounds3& b) {
@@ -84,7 +84,7 @@ inline double half_area(const Bounds3& b) {
 }
 
 /// Child i's box.
-inline Bounds3 child_box(const Node4& n, int i) {
+inline Bounds3 child_box(const WideNode& n, int i) {
   Bounds3 b;
   b.lo = Vec3(n.bounds[0][i], n.bounds[2][i], n.bounds[4][i]);
   b.hi = Vec3(n.bounds[1][i], n.bounds[3][i], n.bounds[5][i]);
@@ -104,9 +104,9 @@ struct alignas(16) Tri4 {
     return n;
   }
 };
-inline constexpr uint32_t kNodeUnits = sizeof(Node4) / kRefUnit;  ///< a node's size in ChildRef units
+inline constexpr uint32_t kNodeUnits = sizeof(WideNode) / kRefUnit;  ///< a node's size in ChildRef units
 inline constexpr uint32_t kPackUnits = sizeof(Tri4) / kRefUnit;   ///< a pack's size in ChildRef units
-static_assert(sizeof(Node4) % kRefUnit == 0 && sizeof(Tri4) % kRefUnit == 0, "references address whole nodes and packs");
+static_assert(sizeof(WideNode) % kRefUnit == 0 && sizeof(Tri4) % kRefUnit == 0, "references address whole nodes and packs");
 
 /// A view of n consecutive T (the tree's nodes or packs).
 template <class T>
@@ -121,7 +121,7 @@ struct Span {
 };
 
 struct LeafRecord {
-  uint32_t first_pack = 0;  ///< the first Tri4 pack, as a reference (Bvh4::pack); the others follow it
+  uint32_t first_pack = 0;  ///< the first Tri4 pack, as a reference (Bvh::pack); the others follow it
   uint16_t tri_count = 0;  ///< number of Tri4 packs
   uint16_t sph_count = 0;  ///< number of spheres
   uint32_t sph_first = 0;  ///< first entry of sphere_order
@@ -172,7 +172,7 @@ struct BuildOptions {
   bool size_splits = true;
 };
 
-struct Bvh4 {
+struct Bvh {
   /// Leaf records, by ChildRef::record: trees with spheres only (a triangle-only tree's leaf
   /// reference addresses its one pack, and leaf() makes its record from it).
   std::vector<LeafRecord> leaves;
@@ -183,10 +183,10 @@ struct Bvh4 {
   bool has_tris = false, has_spheres = false;
 
   /// The node a reference addresses, and the pack at an offset (ref::pack, LeafRecord::first_pack).
-  const Node4& node(ChildRef c) const { return *reinterpret_cast<const Node4*>(base() + size_t(ref::node(c)) * kRefUnit); }
+  const WideNode& node(ChildRef c) const { return *reinterpret_cast<const WideNode*>(base() + size_t(ref::node(c)) * kRefUnit); }
   const Tri4& pack(uint32_t ref) const { return *reinterpret_cast<const Tri4*>(base() + size_t(ref) * kRefUnit); }
   /// Nodes and packs by index (node 0 is the root when the tree has nodes), for checks and statistics.
-  Span<const Node4> nodes() const { return {reinterpret_cast<const Node4*>(base()), node_count_}; }
+  Span<const WideNode> nodes() const { return {reinterpret_cast<const WideNode*>(base()), node_count_}; }
   Span<const Tri4> tri_packs() const { return {reinterpret_cast<const Tri4*>(base() + pack_offset()), pack_count_}; }
   Span<Tri4> tri_packs() { return {reinterpret_cast<Tri4*>(const_cast<unsigned char*>(base()) + pack_offset()), pack_count_}; }
   /// References of node i and pack j.
@@ -210,7 +210,7 @@ struct Bvh4 {
   /// allocate throws std::length_error beyond what the references address (16 GiB; 4 GiB in
   /// triangle-only trees).
   Span<Tri4> allocate(size_t nodes, size_t packs);
-  void set_nodes(Span<const Node4> nodes, const std::vector<uint32_t>& leaf_packs, const std::vector<ChildRef>& pack_leaves = {});
+  void set_nodes(Span<const WideNode> nodes, const std::vector<uint32_t>& leaf_packs, const std::vector<ChildRef>& pack_leaves = {});
 
  private:
   struct alignas(64) Line {
@@ -218,15 +218,15 @@ struct Bvh4 {
   };
   /// Leaves new lines uninitialized (the build writes every byte the walk reads); trees of 2 MiB and
   /// more on 2 MiB pages.
-  std::vector<Line, PageAllocator<Line>> storage_;  ///< nodes (sizeof(Node4) each), then packs (160 bytes each)
+  std::vector<Line, PageAllocator<Line>> storage_;  ///< nodes (sizeof(WideNode) each), then packs (160 bytes each)
   size_t node_count_ = 0, pack_count_ = 0;
   /// The block's start (data(): no branch on emptiness in the walk; an empty tree reads nothing).
   const unsigned char* base() const { return reinterpret_cast<const unsigned char*>(storage_.data()); }
-  size_t pack_offset() const { return node_count_ * sizeof(Node4); }
+  size_t pack_offset() const { return node_count_ * sizeof(WideNode); }
 };
 
 /// Build over the scene's triangles and spheres; with tri_mask, only triangles whose entry is
 /// non-zero (the renderer keeps camera-only emitters in a tree of their own).
-Bvh4 build_bvh4(const Scene& scene, const BuildOptions& opt = {}, const std::vector<uint8_t>* tri_mask = nullptr);
+Bvh build_bvh(const Scene& scene, const BuildOptions& opt = {}, const std::vector<uint8_t>* tri_mask = nullptr);
 
 }  // namespace pt
