@@ -67,6 +67,22 @@ TEST_CASE("a bad value is reported under the flag as typed") {
   refused(c2, c2.run("--spp 0 " + kScene), {"--spp: 0 is out of range"});
 }
 
+TEST_CASE("a choice takes its names only, not the numbers its enum holds, and the log shows the name typed") {
+  for (const char* v : {"1", "nromals", "Path"}) {
+    CAPTURE(v);
+    Case c;
+    refused(c, c.run(std::string("--mode ") + v + " " + kScene),
+            {"--mode: expected path, normals, bvh-cost or bvh-boxes, got '" + std::string(v) + "'"});
+  }
+  Case c;
+  refused(c, c.run("--filter 0 " + kScene), {"--filter: expected box or bh, got '0'"});
+  Case ok;
+  // The Settings line (logged without --quiet; the log stops at the first line).
+  auto r = test::run_cli("-r 16 12 -f " + ok.out + " --filter blackman-harris --packets camera+shadow --mis off " + kScene);
+  CHECK(r.exit_code == 0);
+  CHECK(r.output.find("mis=\"off\" filter=\"blackman-harris\" packets=\"camera+shadow\"") != std::string::npos);
+}
+
 TEST_CASE("-o takes 0 or 1 only") {
   for (const char* v : {"2", "7", "-1"}) {
     CAPTURE(v);

@@ -149,11 +149,11 @@ class Accel {
   /// interleaved: trace_stream) or one ray at a time; the same answers as closest() / occluded().
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
     if (log_) log_->add(RayLog::Query::ClosestMany, r, n);
-    many(false, closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
+    trace_incoherent(false, closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
   }
   void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
     if (log_) log_->add(RayLog::Query::OccludedMany, r, n);
-    many(true, any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
+    trace_incoherent(true, any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
   }
   /// Records every query from now on into log (null: stops); see RayLog.
   void record_rays(RayLog* log) { log_ = log; }
@@ -270,7 +270,7 @@ class Accel {
   StreamFn closest_stream_ = nullptr, any_stream_ = nullptr, closest_single_ = nullptr, any_single_ = nullptr;
   StreamFn any_lanes_ = nullptr;  ///< any hit one ray at a time, children in lane order
   template <class F>
-  void many(bool any, const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ,
+  void trace_incoherent(bool any, const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ,
             TraceCounters& c) const {
     if (mode_ == StreamMode::rule) {
       const Rule rule = rule_for(r, n, any);

@@ -169,22 +169,22 @@ inline void sphere_surface(const Vec3& c, float r, const Vec3& o, const Vec3& d,
   p = c + n * r;
 }
 
-inline SurfacePoint surface_point_triangle(const TriangleSoA& T, const Ray& r, const Hit& h) {
+inline SurfacePoint surface_point_triangle(const TriangleSoA& tris, const Ray& r, const Hit& h) {
   SurfacePoint sp;
-  const uint32_t i0 = T.i0[h.prim], i1 = T.i1[h.prim], i2 = T.i2[h.prim];
-  const bool smooth = T.has_normals();
-  const Vec3 na = smooth ? T.normal(i0) : Vec3(0.f), nb = smooth ? T.normal(i1) : Vec3(0.f), nc = smooth ? T.normal(i2) : Vec3(0.f);
-  triangle_surface(T.vertex(i0), T.vertex(i1), T.vertex(i2), h.b1, h.b2, r.d, smooth, na, nb, nc, sp.p, sp.ng, sp.ns);
-  sp.material = T.material[h.prim];
+  const uint32_t i0 = tris.i0[h.prim], i1 = tris.i1[h.prim], i2 = tris.i2[h.prim];
+  const bool smooth = tris.has_normals();
+  const Vec3 na = smooth ? tris.normal(i0) : Vec3(0.f), nb = smooth ? tris.normal(i1) : Vec3(0.f), nc = smooth ? tris.normal(i2) : Vec3(0.f);
+  triangle_surface(tris.vertex(i0), tris.vertex(i1), tris.vertex(i2), h.b1, h.b2, r.d, smooth, na, nb, nc, sp.p, sp.ng, sp.ns);
+  sp.material = tris.material[h.prim];
   return sp;
 }
 
-inline SurfacePoint surface_point_sphere(const SphereSoA& S, const Ray& r, const Hit& h) {
+inline SurfacePoint surface_point_sphere(const SphereSoA& spheres, const Ray& r, const Hit& h) {
   SurfacePoint sp;
   const uint32_t i = PrimId{h.prim}.index();
-  sphere_surface(S.center(i), S.r[i], r.o, r.d, h.t, sp.p, sp.ng);
+  sphere_surface(spheres.center(i), spheres.r[i], r.o, r.d, h.t, sp.p, sp.ng);
   sp.ns = sp.ng;
-  sp.material = S.material[i];
+  sp.material = spheres.material[i];
   return sp;
 }
 

@@ -59,29 +59,66 @@ CLI::Validator real_in(double lo, double hi) {
       "");
 }
 
-/// A choice among names; a name may carry aliases after '|' ("bh|blackman-harris"). The value is
-/// rewritten to the first name of its entry, so the caller compares against those alone.
-CLI::Validator one_of(std::vector<std::string> names) {
-  return CLI::Validator(
-      [names](std::string& v) -> std::string {
-        std::string listed;
-        for (size_t i = 0; i < names.size(); ++i) {
-          const std::string& entry = names[i];
-          const std::string first = entry.substr(0, entry.find('|'));
-          size_t pos = 0;
-          while (pos <= entry.size()) {
-            const size_t bar = std::min(entry.find('|', pos), entry.size());
-            if (entry.compare(pos, bar - pos, v) == 0 && bar - pos == v.size()) {
-              v = first;
-              return "";
-            }
-            pos = bar + 1;
+/// The names a choice flag takes and the value each binds; a value may have several names (the
+/// first is the one error messages list).
+template <class E>
+using Choices = std::vector<std::pair<std::string, E>>;
+
+/// "a, b or c": the first name of each value of a choice.
+template <class E>
+std::string listed_names(const Choices<E>& names) {
+  std::vector<std::string> firsts;
+  for (size_t i = 0; i < names.size(); ++i) {
+    bool seen = false;
+    for (size_t j = 0; j < i; ++j) seen = seen || names[j].second == names[i].second;
+    if (!seen) firsts.push_back(names[i].first);
+  }
+  std::string out;
+  for (size_t i = 0; i < firsts.size(); ++i) out += (i == 0 ? "" : i + 1 == firsts.size() ? " or " : ", ") + firsts[i];
+  return out;
+}
+
+/// Binds a choice flag to its variable through CLI11's CheckedTransformer over `names`. A check
+/// before it refuses anything not named, listing the names (CLI11's own message reads "{a->0,b->1}
+/// OR {0,1}", and it would take the numbers too), and keeps the name as typed in `typed` under the
+/// option's configuration key: the transformer stores the number, and the Settings line and
+/// pt:settings show the name (typed_config).
+template <class E>
+CLI::Option* add_choice(CLI::App& app, const std::string& flag, E& target, const Choices<E>& names, const std::string& help,
+                        std::map<std::string, std::string>& typed) {
+  CLI::Option* opt = app.add_option(flag, target, help);
+  const std::string key = opt->get_single_name();
+  std::map<std::string, E> map(names.begin(), names.end());
+  opt->transform(CLI::CheckedTransformer(map).description(""));
+  // transform() puts a validator first: this check runs before the transformer.
+  opt->transform(CLI::Validator(
+      [names, key, &typed](std::string& v) -> std::string {
+        for (const auto& n : names)
+          if (n.first == v) {
+            typed[key] = v;
+            return "";
           }
-          listed += i == 0 ? first : (i + 1 == names.size() ? " or " : ", ") + first;
-        }
-        return "expected " + listed + ", got '" + v + "'";
+        return "expected " + listed_names(names) + ", got '" + v + "'";
       },
-      "");
+      ""));
+  return opt;
+}
+
+/// app.config_to_str's lines with each choice's value as typed (the transformer left a number).
+std::string typed_config(const std::string& config, const std::map<std::string, std::string>& typed) {
+  std::string out, line;
+  for (char ch : config + "\n") {
+    if (ch != '\n') {
+      line += ch;
+      continue;
+    }
+    const size_t eq = line.find('=');
+    const auto it = eq == std::string::npos ? typed.end() : typed.find(line.substr(0, eq));
+    if (it != typed.end()) line = it->first + "=\"" + it->second + "\"";
+    if (!line.empty()) out += line + "\n";
+    line.clear();
+  }
+  return out;
 }
 
 /// Help lines as "-s, --spp INT", descriptions wrapped to fit 110 columns.
@@ -119,22 +156,25 @@ class HelpFormatter : public CLI::Formatter {
 };
 
 /// Values as parsed, before they are turned into RenderSettings.
-struct Raw {
+struct FlagValues {
   long long bvh_level = 0, spp = 1, light_samples = 1, threads = 0, max_depth = 1, min_depth = 0, accumulate = 1, rr_depth = 4, seed = 0;
   double lens_radius = 0, focal_distance = 4.7, time_budget = 0, target_error = 0, vfov = 0, exposure = 0;
   std::string serve, serve_maps;
   std::vector<long long> size, cell;
   std::vector<std::string> adaptive;  // N TOL, checked as a pair
   std::vector<double> look_from, look_at, up;
-  std::string mode = "path", integrator = "wavefront", rr = "auto", tonemap = "srgb", packets = "on", streams = "rule",
-              mis = "on", area = "product", allocate = "uniform", filter = "box", sampler = "sobol", falloff = "file",
-              microfacet = "visible", env_sampling = "importance", exr_pixel = "float", accel = "sah";
+  std::string rr = "auto";
+  /// --packets: camera rays only, the light samples of camera hits too, or none.
+  enum class Packets { camera, camera_shadow, off } packets = Packets::camera;
+  Tonemap tonemap = Tonemap::Srgb;
+  ExrPixel exr_pixel = ExrPixel::Float;
+  std::map<std::string, std::string> typed_choices;  ///< add_choice: each choice's value as typed
   bool hemisphere = false, file_camera = false, quiet = false, no_progress = false, generic = false, help = false;
   std::string config;
 };
 
 /// Declares every option on app, bound to raw and to the settings' strings.
-void declare(CLI::App& app, Raw& r, RenderSettings& s) {
+void declare(CLI::App& app, FlagValues& r, RenderSettings& s) {
   app.set_help_flag();  // -h is handled below, so that it needs no scene file
   app.formatter(std::make_shared<HelpFormatter>());
   app.option_defaults()->always_capture_default(false)->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // a repeated flag: the last wins
@@ -164,13 +204,19 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_flag("-h,--help", r.help, "this text")->group(course);
 
   const char* lng = "Long options";
-  app.add_option("--mode", r.mode, "what to render: path (default), normals, bvh-cost, or bvh-boxes (the boxes of the BVH's "
-                                   "nodes at --bvh-level over the normals)")
-      ->check(one_of({"path", "normals", "bvh-cost", "bvh-boxes"}))->type_name("MODE")->group(lng);
+  auto& typed = r.typed_choices;
+  add_choice(app, "--mode", s.mode,
+             Choices<RenderMode>{{"path", RenderMode::Path}, {"normals", RenderMode::Normals}, {"bvh-cost", RenderMode::BvhCost},
+                                 {"bvh-boxes", RenderMode::BvhBoxes}},
+             "what to render: path (default), normals, bvh-cost, or bvh-boxes (the boxes of the BVH's nodes at --bvh-level "
+             "over the normals)",
+             typed)
+      ->type_name("MODE")->group(lng);
   app.add_option("--bvh-level", r.bvh_level, "the tree depth --mode bvh-boxes draws (default 0: the root's box)")
       ->check(integer_in(0, 64))->type_name("K")->group(lng);
-  app.add_option("--integrator", r.integrator, "wavefront stages (default) or the per-path baseline loop")
-      ->check(one_of({"wavefront", "path"}))->type_name("wavefront|path")->group(lng);
+  add_choice(app, "--integrator", s.wavefront, Choices<bool>{{"wavefront", true}, {"path", false}},
+             "wavefront stages (default) or the per-path baseline loop", typed)
+      ->type_name("wavefront|path")->group(lng);
   app.add_option("--min-depth", r.min_depth, "record bounces N to -m only (with -o 1): 1 leaves out the emission seen "
                                               "directly, 2 gives indirect light only")
       ->check(integer_in(0, 1 << 20))->type_name("N")->group(lng);
@@ -180,32 +226,50 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("--rr-depth", r.rr_depth, "bounces before throughput roulette starts (default 4)")
       ->check(integer_in(1, 1 << 20))->group(lng);
   app.add_option("--seed", r.seed, "random seed (default 0)")->check(integer_in(0, std::numeric_limits<long long>::max()))->group(lng);
-  app.add_option("--mis", r.mis, "combine light and BSDF sampling by the power heuristic (default on; with -H there is no MIS)")
-      ->check(one_of({"on", "off"}))->type_name("on|off")->group(lng);
-  app.add_option("--filter", r.filter, "pixel filter: box (the course's, default) or Blackman-Harris 1.5 px")
-      ->check(one_of({"box", "bh|blackman-harris"}))->type_name("box|bh")->group(lng);
-  app.add_option("--sampler", r.sampler, "Owen-scrambled Sobol per pixel (default) or independent numbers")
-      ->check(one_of({"sobol", "random"}))->type_name("sobol|random")->group(lng);
-  app.add_option("--area-sampling", r.area, "points on area lights: by a bilinear density fitted to the light's cosines and "
-                                            "distances at its corners (default), or uniform in area (the course's)")
-      ->check(one_of({"product", "uniform"}))->type_name("product|uniform")->group(lng);
-  app.add_option("--point-falloff", r.falloff, "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 "
-                                               "where it gives none), over d^2, or no falloff (the course's renderer)")
-      ->check(one_of({"file", "inverse-square", "none"}))->type_name("file|inverse-square|none")->group(lng);
+  const Choices<bool> on_off{{"on", true}, {"off", false}};
+  add_choice(app, "--mis", s.mis, on_off, "combine light and BSDF sampling by the power heuristic (default on; with -H there is no MIS)",
+             typed)
+      ->type_name("on|off")->group(lng);
+  add_choice(app, "--filter", s.filter,
+             Choices<PixelFilter>{{"box", PixelFilter::Box}, {"bh", PixelFilter::BlackmanHarris},
+                                  {"blackman-harris", PixelFilter::BlackmanHarris}},
+             "pixel filter: box (the course's, default) or Blackman-Harris 1.5 px", typed)
+      ->type_name("box|bh")->group(lng);
+  add_choice(app, "--sampler", s.sampler, Choices<SamplerKind>{{"sobol", SamplerKind::Sobol}, {"random", SamplerKind::Random}},
+             "Owen-scrambled Sobol per pixel (default) or independent numbers", typed)
+      ->type_name("sobol|random")->group(lng);
+  add_choice(app, "--area-sampling", s.area_product, Choices<bool>{{"product", true}, {"uniform", false}},
+             "points on area lights: by a bilinear density fitted to the light's cosines and distances at its corners "
+             "(default), or uniform in area (the course's)",
+             typed)
+      ->type_name("product|uniform")->group(lng);
+  add_choice(app, "--point-falloff", s.point_falloff,
+             Choices<PointFalloff>{{"file", PointFalloff::File}, {"inverse-square", PointFalloff::InverseSquare},
+                                   {"none", PointFalloff::None}},
+             "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 where it gives none), over d^2, "
+             "or no falloff (the course's renderer)",
+             typed)
+      ->type_name("file|inverse-square|none")->group(lng);
   app.add_flag("--one-sided-emitters", s.one_sided_emitters, "OBJ Ke surfaces emit from their front (counter-clockwise) "
                                                             "side only (default: both sides, as Blender and Cycles do)")
       ->group(lng);
-  app.add_option("--accel", r.accel, "the ray queries' structure: a BVH split by SAH (default), at the object median, "
-                                     "at the centroids' mean along their axis of greatest variance, or none (every ray "
-                                     "against every primitive)")
-      ->check(one_of({"sah", "median", "mean", "none"}))->type_name("sah|median|mean|none")->group(lng);
-  app.add_option("--microfacet-sampling", r.microfacet, "conductor normals drawn from those visible from the viewer "
-                                                      "(default) or from D(m) cos(theta_m) (the course's)")
-      ->check(one_of({"visible", "normals"}))->type_name("visible|normals")->group(lng);
-  app.add_option("--allocate", r.allocate, "where the samples go: -s in every pixel (default), or -s per pixel on average, "
-                                           "placed in rounds of doubling budgets by each pixel's estimated relative error "
-                                           "(writes the _rate.png sample-rate image)")
-      ->check(one_of({"uniform", "error"}))->type_name("uniform|error")->group(lng);
+  add_choice(app, "--accel", s.accel,
+             Choices<AccelChoice>{{"sah", AccelChoice::Sah}, {"median", AccelChoice::Median}, {"mean", AccelChoice::Mean},
+                                  {"none", AccelChoice::None}},
+             "the ray queries' structure: a BVH split by SAH (default), at the object median, at the centroids' mean along "
+             "their axis of greatest variance, or none (every ray against every primitive)",
+             typed)
+      ->type_name("sah|median|mean|none")->group(lng);
+  add_choice(app, "--microfacet-sampling", s.microfacet_sampling,
+             Choices<MicrofacetSampling>{{"visible", MicrofacetSampling::Visible}, {"normals", MicrofacetSampling::Normals}},
+             "conductor normals drawn from those visible from the viewer (default) or from D(m) cos(theta_m) (the course's)",
+             typed)
+      ->type_name("visible|normals")->group(lng);
+  add_choice(app, "--allocate", s.allocate_error, Choices<bool>{{"uniform", false}, {"error", true}},
+             "where the samples go: -s in every pixel (default), or -s per pixel on average, placed in rounds of doubling "
+             "budgets by each pixel's estimated relative error (writes the _rate.png sample-rate image)",
+             typed)
+      ->type_name("uniform|error")->group(lng);
   app.add_option("--exposure", r.exposure, "PNG and JPEG outputs: radiance times 2^STOPS before the tone map (default 0)")
       ->check(real_in(-64, 64))->type_name("STOPS")->group(lng);
   app.add_option("--serve", r.serve, "a live viewer in the browser on [HOST:]PORT (HOST 127.0.0.1 unless given; PORT 0: any "
@@ -213,14 +277,19 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
       ->type_name("[HOST:]PORT")->group(lng);
   app.add_option("--serve-maps", r.serve_maps, "environment maps the viewer offers besides -e, separated by commas")
       ->type_name("MAP,MAP")->group(lng);
-  app.add_option("--tonemap", r.tonemap, "PNG tone map (default srgb)")->check(one_of({"srgb", "cs184"}))->type_name("srgb|cs184")->group(lng);
+  add_choice(app, "--tonemap", r.tonemap, Choices<Tonemap>{{"srgb", Tonemap::Srgb}, {"cs184", Tonemap::Cs184}}, "PNG tone map (default srgb)",
+             typed)
+      ->type_name("srgb|cs184")->group(lng);
   app.add_option("--hdr", s.hdr_output, "also write the linear radiance, as OpenEXR (.exr) or else PFM")
       ->type_name("FILE.pfm|FILE.exr")->group(lng);
-  app.add_option("--exr-pixel", r.exr_pixel, "what .exr outputs store: 32-bit float (default) or half")
-      ->check(one_of({"float", "half"}))->type_name("float|half")->group(lng);
-  app.add_option("--env-sampling", r.env_sampling, "environment light samples: by the map's luminance times sin(theta) "
-                                                   "(default), or uniform over the sphere (the course's first step)")
-      ->check(one_of({"importance", "uniform"}))->type_name("importance|uniform")->group(lng);
+  add_choice(app, "--exr-pixel", r.exr_pixel, Choices<ExrPixel>{{"float", ExrPixel::Float}, {"half", ExrPixel::Half}},
+             "what .exr outputs store: 32-bit float (default) or half", typed)
+      ->type_name("float|half")->group(lng);
+  add_choice(app, "--env-sampling", s.env_sampling, Choices<EnvSampling>{{"importance", EnvSampling::Importance}, {"uniform", EnvSampling::Uniform}},
+             "environment light samples: by the map's luminance times sin(theta) (default), or uniform over the sphere (the "
+             "course's first step)",
+             typed)
+      ->type_name("importance|uniform")->group(lng);
   app.add_option("--checkpoint", s.checkpoint, "write the completed work to FILE (atomically) every --checkpoint-every "
                                               "seconds and on SIGINT/SIGTERM, for --resume")
       ->type_name("FILE")->group(lng);
@@ -237,15 +306,20 @@ void declare(CLI::App& app, Raw& r, RenderSettings& s) {
   app.add_option("--up", r.up, "camera up direction (default 0 1 0)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")->check(real_in(-1e30, 1e30))->group(lng);
   app.add_option("--vfov", r.vfov, "vertical field of view in degrees")->check(real_in(1e-3, 179.9))->type_name("DEG")->group(lng);
   app.add_flag("--generic-kernels", r.generic, "no kernel specialization (benchmarks what it saves)")->group(lng);
-  app.add_option("--packets", r.packets, "coherent 16-ray packets for camera rays (on = camera, default) and, with "
-                                         "camera+shadow, the light samples of camera hits")
-      ->check(one_of({"on|camera", "camera+shadow", "off"}))->type_name("on|camera+shadow|off")->group(lng);
-  app.add_option("--streams", r.streams, "incoherent rays traced 16 at a time, interleaved (on), one at a time (off), by "
+  using Packets = FlagValues::Packets;
+  add_choice(app, "--packets", r.packets,
+             Choices<Packets>{{"on", Packets::camera}, {"camera", Packets::camera}, {"camera+shadow", Packets::camera_shadow},
+                              {"off", Packets::off}},
+             "coherent 16-ray packets for camera rays (on = camera, default) and, with camera+shadow, the light samples of "
+             "camera hits",
+             typed)
+      ->type_name("on|camera+shadow|off")->group(lng);
+  add_choice(app, "--streams", s.streams, Choices<StreamMode>(stream_mode_names().begin(), stream_mode_names().end()), "incoherent rays traced 16 at a time, interleaved (on), one at a time (off), by "
                                          "rule (rule, default: by the tree's size, how far apart the rays start and how deep the "
                                          "first walks go), or by timing both "
                                          "during the render (tuned); "
-                                         "the answers are the same")
-      ->check(one_of({"rule|auto", "tuned", "on", "off"}))->type_name("rule|tuned|on|off")->group(lng);
+                                         "the answers are the same", typed)
+      ->type_name("rule|tuned|on|off")->group(lng);
   app.add_option("--reference", s.reference, "reference image: report error after each pass")->type_name("REF.pfm")->group(lng);
   app.add_option("--error-log", s.error_log, "rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction")
       ->type_name("FILE.csv")->group(lng);
@@ -384,7 +458,7 @@ std::vector<std::string> config_args(const std::string& path) {
     const std::string where = path + ":" + std::to_string(e.line) + ": ";
     const std::string flag = (e.key.size() == 1 ? "-" : "--") + e.key;
     CLI::App app("pathtracer", "pathtracer");
-    Raw r;
+    FlagValues r;
     RenderSettings s;
     declare(app, r, s);
     const CLI::Option* o = find_option(app, flag);
@@ -449,7 +523,7 @@ Vec3 vec3_of(const std::vector<double>& v) { return Vec3(float(v[0]), float(v[1]
 
 std::vector<std::vector<std::string>> option_groups(const std::vector<std::string>& args) {
   CLI::App app("pathtracer", "pathtracer");
-  Raw r;
+  FlagValues r;
   RenderSettings s;
   declare(app, r, s);
   TypedNames typed;
@@ -474,7 +548,7 @@ std::vector<std::vector<std::string>> option_groups(const std::vector<std::strin
 
 std::string usage_text() {
   CLI::App app("pathtracer: a CPU path tracer for the UC Berkeley CS184 scenes (COLLADA) and OBJ/MTL", "pathtracer");
-  Raw r;
+  FlagValues r;
   RenderSettings s;
   declare(app, r, s);
   return app.help();
@@ -483,7 +557,7 @@ std::string usage_text() {
 CliResult parse_cli(const std::vector<std::string>& args) {
   CliResult res;
   RenderSettings& s = res.settings;
-  Raw r;
+  FlagValues r;
   CLI::App app("pathtracer", "pathtracer");
   declare(app, r, s);
   for (const std::string& a : args)
@@ -543,13 +617,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     s.cell_w = int(r.cell[2]);
     s.cell_h = int(r.cell[3]);
   }
-  s.mode = r.mode == "path" ? RenderMode::Path : r.mode == "normals" ? RenderMode::Normals
-         : r.mode == "bvh-cost" ? RenderMode::BvhCost : RenderMode::BvhBoxes;
   s.bvh_level = int(r.bvh_level);
   if (given("--bvh-level") && s.mode != RenderMode::BvhBoxes) warn("--bvh-level does nothing without --mode bvh-boxes");
-  if (s.mode == RenderMode::BvhBoxes && r.accel == "none")
+  if (s.mode == RenderMode::BvhBoxes && s.accel == AccelChoice::None)
     throw InputError("--mode bvh-boxes draws the BVH's boxes, and --accel none builds none: use sah, median or mean");
-  s.wavefront = r.integrator == "wavefront";
   if (r.rr == "auto" || r.rr == "throughput") s.rr = RouletteMode::Throughput;
   else if (r.rr == "off") s.rr = RouletteMode::Off;
   else {
@@ -562,17 +633,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   }
   s.rr_min_depth = int(r.rr_depth);
   s.seed = uint64_t(r.seed);
-  s.mis = r.mis == "on";
-  s.filter = r.filter == "box" ? PixelFilter::Box : PixelFilter::BlackmanHarris;
-  s.sampler = r.sampler == "sobol" ? SamplerKind::Sobol : SamplerKind::Random;
-  s.area_product = r.area == "product";
-  s.accel = r.accel == "none" ? AccelChoice::None : r.accel == "median" ? AccelChoice::Median : r.accel == "mean" ? AccelChoice::Mean : AccelChoice::Sah;
-  s.env_sampling = r.env_sampling == "uniform" ? EnvSampling::Uniform : EnvSampling::Importance;
-  s.microfacet_sampling = r.microfacet == "normals" ? MicrofacetSampling::Normals : MicrofacetSampling::Visible;
-  s.point_falloff = r.falloff == "file" ? PointFalloff::File : r.falloff == "none" ? PointFalloff::None : PointFalloff::InverseSquare;
-  s.allocate_error = r.allocate == "error";
-  res.tonemap = r.tonemap == "srgb" ? Tonemap::Srgb : Tonemap::Cs184;
-  res.exr_pixel = r.exr_pixel == "half" ? ExrPixel::Half : ExrPixel::Float;
+  res.tonemap = r.tonemap;
+  res.exr_pixel = r.exr_pixel;
   res.exposure = float(r.exposure);
   res.serve = r.serve;
   for (size_t at = 0; !r.serve_maps.empty() && at <= r.serve_maps.size();) {
@@ -585,10 +647,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   if (!r.up.empty()) s.camera.up = vec3_of(r.up);
   s.camera.vfov = float(r.vfov);
   s.generic_kernels = r.generic;
-  s.packets = r.packets != "off";
-  s.shadow_packets = r.packets == "camera+shadow";
-  for (const auto& [name, mode] : stream_mode_names())
-    if (r.streams == name) s.streams = mode;
+  s.packets = r.packets != FlagValues::Packets::off;
+  s.shadow_packets = r.packets == FlagValues::Packets::camera_shadow;
   s.time_budget = r.time_budget;
   s.target_error = r.target_error;
   s.quiet = r.quiet;
@@ -617,7 +677,7 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     warn("-H samples the hemisphere uniformly and takes no light samples, so --mis on has nothing to combine; it is ignored");
   if (given("--checkpoint-every") && s.checkpoint.empty()) warn("--checkpoint-every does nothing without --checkpoint FILE");
   if (given("--env-sampling") && s.env_map.empty()) warn("--env-sampling does nothing without -e MAP");
-  res.effective = join_config(app.config_to_str(false, false));
+  res.effective = join_config(typed_config(app.config_to_str(false, false), r.typed_choices));
   return res;
 }
 

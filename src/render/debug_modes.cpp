@@ -86,15 +86,15 @@ bool box_edge(const BoxOverlay& o, const Ray& r, float t_max, float width_per_t,
 
 void debug_tile(const StageContext& ctx, const Tile& t, RgbImage& img, std::vector<float>& cost, TraceCounters& c,
                 const BoxOverlay* boxes) {
-  const RenderSettings& S = *ctx.settings;
+  const RenderSettings& settings = *ctx.settings;
   // A pixel's width at distance 1 along a ray (|d| = 1): the lines are about 1.5 pixels wide.
-  const float width_per_t = 1.5f * 2.f * ctx.camera->tan_half_v / float(S.height) * 0.5f;
+  const float width_per_t = 1.5f * 2.f * ctx.camera->tan_half_v / float(settings.height) * 0.5f;
   for (int y = t.y0; y < t.y1; ++y)
     for (int x = t.x0; x < t.x1; ++x) {
-      const uint32_t pixel = uint32_t(y) * uint32_t(S.width) + uint32_t(x);
+      const uint32_t pixel = uint32_t(y) * uint32_t(settings.width) + uint32_t(x);
       Vec3 sum(0.f);
       float csum = 0.f;
-      for (int s = 0; s < S.spp; ++s) {
+      for (int s = 0; s < settings.spp; ++s) {
         const Ray r = camera_ray(ctx, pixel, uint32_t(s));
         const uint64_t before = c.nodes_visited + c.prim_tests;
         const Hit h = ctx.accel->closest(r, c);
@@ -104,8 +104,8 @@ void debug_tile(const StageContext& ctx, const Tile& t, RgbImage& img, std::vect
         if (boxes && box_edge(*boxes, r, h.valid() ? h.t : kInf, width_per_t * glm::length(r.d), edge)) sum += edge;
         else if (h.valid()) sum += surface_point(*ctx.scene, r, h).ns * 0.5f + Vec3(0.5f);
       }
-      img.at(x, y) = sum / float(S.spp);
-      cost[pixel] = csum / float(S.spp);
+      img.at(x, y) = sum / float(settings.spp);
+      cost[pixel] = csum / float(settings.spp);
     }
 }
 

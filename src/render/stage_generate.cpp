@@ -39,26 +39,26 @@ size_t start_paths(const std::vector<uint32_t>& pixels, First first, Count count
 
 /// The camera rays of the started paths.
 void camera_rays(const StageContext& ctx, const PathQueue& paths, size_t total, RayQueue& rays) {
-  const RenderSettings& S = *ctx.settings;
-  if (S.sampler != SamplerKind::Sobol || S.lens_radius > 0.f) {
+  const RenderSettings& settings = *ctx.settings;
+  if (settings.sampler != SamplerKind::Sobol || settings.lens_radius > 0.f) {
     for (size_t i = 0; i < total; ++i) rays.push(camera_ray(ctx, paths.pixel[i], paths.sample[i]), uint32_t(i));
     return;
   }
   rays.count = total;
   alignas(64) float jx[kRayChunk], jy[kRayChunk], fx[kRayChunk], fy[kRayChunk];
   alignas(64) uint32_t bounce[kRayChunk] = {};
-  const uint32_t W = uint32_t(S.width);
+  const uint32_t W = uint32_t(settings.width);
   for (size_t i0 = 0; i0 < total; i0 += kRayChunk) {
     const size_t m = std::min(kRayChunk, total - i0);
-    sobol_get2_many(S.seed, paths.pixel.data() + i0, paths.sample.data() + i0, bounce, kSlotPixelX, m, jx, jy);
+    sobol_get2_many(settings.seed, paths.pixel.data() + i0, paths.sample.data() + i0, bounce, kSlotPixelX, m, jx, jy);
     for (size_t j = 0; j < m; ++j) {
       const uint32_t p = paths.pixel[i0 + j];
       fx[j] = float(int(p % W));
       fy[j] = float(int(p / W));
       rays.path[i0 + j] = uint32_t(i0 + j);
     }
-    auto* f = S.filter == PixelFilter::BlackmanHarris ? &pinhole_rays<true> : &pinhole_rays<false>;
-    f(*ctx.camera, fx, fy, jx, jy, m, S.width, S.height, rays.ox.data() + i0, rays.oy.data() + i0,
+    auto* f = settings.filter == PixelFilter::BlackmanHarris ? &pinhole_rays<true> : &pinhole_rays<false>;
+    f(*ctx.camera, fx, fy, jx, jy, m, settings.width, settings.height, rays.ox.data() + i0, rays.oy.data() + i0,
       rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, rays.tmax.data() + i0);
   }
 }

@@ -149,12 +149,12 @@ inline Vec3 trace_shadow_entry(const StageContext& ctx, const Ray& r, const Vec3
 
 /// Russian roulette for path p about to trace its continuation; false: the path ends here.
 inline bool roulette_survives(const StageContext& ctx, uint32_t p, PathQueue& paths) {
-  const RenderSettings& S = *ctx.settings;
+  const RenderSettings& settings = *ctx.settings;
   const int depth = paths.depth[p];
   const Vec3 beta = paths.beta(p);
-  const float q = survival_probability(S, depth, beta);
+  const float q = survival_probability(settings, depth, beta);
   if (q >= 1.f) return true;
-  const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, paths.pixel[p], paths.sample[p]);
+  const PixelSampler rng = PixelSampler::make(settings.sampler, settings.seed, paths.pixel[p], paths.sample[p]);
   if (rng.get1(uint32_t(depth), kSlotRoulette) >= q) return false;
   paths.set_beta(p, beta / q);
   return true;
@@ -177,20 +177,20 @@ inline Ray pinhole_camera_ray(const Camera& cam, int width, int height, bool bh,
 
 /// Camera ray of (pixel, sample): offset inside the pixel (pixel filter), optional thin lens.
 inline Ray camera_ray(const StageContext& ctx, uint32_t pixel, uint32_t sample) {
-  const RenderSettings& S = *ctx.settings;
-  const PixelSampler rng = PixelSampler::make(S.sampler, S.seed, pixel, sample);
-  const int x = int(pixel % uint32_t(S.width)), y = int(pixel / uint32_t(S.width));
+  const RenderSettings& settings = *ctx.settings;
+  const PixelSampler rng = PixelSampler::make(settings.sampler, settings.seed, pixel, sample);
+  const int x = int(pixel % uint32_t(settings.width)), y = int(pixel / uint32_t(settings.width));
   float jx, jy;
   rng.get2(0, kSlotPixelX, jx, jy);
-  Ray r = pinhole_camera_ray(*ctx.camera, S.width, S.height, S.filter == PixelFilter::BlackmanHarris, float(x), float(y), jx, jy);
-  if (S.lens_radius > 0.f) {
+  Ray r = pinhole_camera_ray(*ctx.camera, settings.width, settings.height, settings.filter == PixelFilter::BlackmanHarris, float(x), float(y), jx, jy);
+  if (settings.lens_radius > 0.f) {
     // Thin lens: focus plane at focal_distance along the view axis.
     const Vec3 view = -ctx.camera->c2w[2];
-    const float ft = S.focal_distance / glm::dot(r.d, view);
+    const float ft = settings.focal_distance / glm::dot(r.d, view);
     const Vec3 focus = r.o + ft * r.d;
     float lu, lv;
     rng.get2(0, kSlotLensU, lu, lv);
-    const Vec2 d = sample_concentric_disk(lu, lv) * S.lens_radius;
+    const Vec2 d = sample_concentric_disk(lu, lv) * settings.lens_radius;
     r.o = r.o + d.x * ctx.camera->c2w[0] + d.y * ctx.camera->c2w[1];
     r.d = glm::normalize(focus - r.o);
   }

@@ -119,10 +119,10 @@ Scene load_obj_from_memory(const std::string& text, const std::string& name, con
   for (auto& sh : shapes)
     for (auto& idx : sh.mesh.indices)
       if (idx.normal_index >= 0) any_normals = true;
-  TriangleSoA& T = scene.tris;
+  TriangleSoA& tris = scene.tris;
   std::unordered_map<uint64_t, uint32_t> vmap;
   if (!any_normals) {
-    for (size_t i = 0; i < nv; ++i) T.add_vertex(Vec3(attrib.vertices[3 * i], attrib.vertices[3 * i + 1], attrib.vertices[3 * i + 2]));
+    for (size_t i = 0; i < nv; ++i) tris.add_vertex(Vec3(attrib.vertices[3 * i], attrib.vertices[3 * i + 1], attrib.vertices[3 * i + 2]));
   }
   size_t face_no = 0;
   for (auto& sh : shapes) {
@@ -150,7 +150,7 @@ Scene load_obj_from_memory(const std::string& text, const std::string& name, con
           continue;
         }
         size_t vi = size_t(idx.vertex_index);
-        uint32_t v = T.add_vertex(Vec3(attrib.vertices[3 * vi], attrib.vertices[3 * vi + 1], attrib.vertices[3 * vi + 2]));
+        uint32_t v = tris.add_vertex(Vec3(attrib.vertices[3 * vi], attrib.vertices[3 * vi + 1], attrib.vertices[3 * vi + 2]));
         Vec3 n(0.f);
         if (idx.normal_index >= 0) {
           size_t ni = size_t(idx.normal_index);
@@ -158,19 +158,19 @@ Scene load_obj_from_memory(const std::string& text, const std::string& name, con
           float len = glm::length(n);
           n = len > 0.f ? n / len : Vec3(0.f);
         }
-        T.nx.push_back(n.x);
-        T.ny.push_back(n.y);
-        T.nz.push_back(n.z);
+        tris.nx.push_back(n.x);
+        tris.ny.push_back(n.y);
+        tris.nz.push_back(n.z);
         vmap.emplace(key, v);
         vs[j] = v;
       }
       int mid = f < sh.mesh.material_ids.size() ? sh.mesh.material_ids[f] : -1;
       uint32_t m = (mid >= 0 && size_t(mid) < mats.size()) ? uint32_t(mid) : get_default();
-      for (size_t j = 1; j + 1 < k; ++j) T.add_triangle(vs[0], vs[j], vs[j + 1], m);
+      for (size_t j = 1; j + 1 < k; ++j) tris.add_triangle(vs[0], vs[j], vs[j + 1], m);
       base += k;
     }
   }
-  if (T.size() == 0) throw InputError(FileLoc{name, 0, ""}, "the OBJ file has no faces");
+  if (tris.size() == 0) throw InputError(FileLoc{name, 0, ""}, "the OBJ file has no faces");
   scene.finalize();
   return scene;
 }
