@@ -29,7 +29,7 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O3")
 # No floating-point traps (nothing enables them): g++ may then compute both arms of a select that
 # divides, so the shade stage's loops with a guarded division (the MIS weight, the surface points,
 # the ray offsets) vectorize too. Every operation still rounds as IEEE 754 says: films are
-# bit-identical with and without it, and CBspheres_lambertian renders in 0.71x the time.
+# bit-identical with and without it (what it saves: perf/README.md).
 set(PT_FP_FLAGS -ffp-contract=off -fno-math-errno -fno-trapping-math)
 add_compile_options(${PT_FP_FLAGS} -Wall -Wextra -Wno-unused-parameter)
 if(PT_WERROR)

@@ -153,10 +153,10 @@ class RenderRays {
         Hit* h = hits_.data() + call.first;
         uint8_t* o = occ_.data() + call.first;
         switch (q) {
-          case RayLog::Query::ClosestPacket: ctx.accel->closest_packet(r, call.count, h, c); break;
-          case RayLog::Query::ClosestMany: ctx.accel->closest_many(r, call.count, h, c); break;
-          case RayLog::Query::OccludedPacket: ctx.accel->occluded_packet(r, call.count, o, c); break;
-          case RayLog::Query::OccludedMany: ctx.accel->occluded_many(r, call.count, o, c); break;
+          case RayLog::Query::ClosestPacket: ctx.tree.accel().closest_packet(r, call.count, h, c); break;
+          case RayLog::Query::ClosestMany: ctx.tree.accel().closest_many(r, call.count, h, c); break;
+          case RayLog::Query::OccludedPacket: ctx.tree.accel().occluded_packet(r, call.count, o, c); break;
+          case RayLog::Query::OccludedMany: ctx.tree.accel().occluded_many(r, call.count, o, c); break;
         }
       });
       out.ours[k] = double(n) / to / 1e6;

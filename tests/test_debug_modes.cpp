@@ -26,7 +26,7 @@ TEST_CASE("normal-mode render of the default scene: sphere normals face the came
     for (int x = 0; x < s.width; ++x) {
       // The pixel centre's ray (normal mode uses one jittered sample; interior pixels agree).
       Ray ray = r.camera().generate_ray((x + 0.5f) / s.width, 1.f - (y + 0.5f) / s.height);
-      Hit h = r.context().accel->closest(ray, c);
+      Hit h = r.context().tree.closest(ray, c);
       Vec3 col = out.image.at(x, y);
       sum += col.x + col.y + col.z;
       sum2 += double(col.x) * col.x + double(col.y) * col.y + double(col.z) * col.z;

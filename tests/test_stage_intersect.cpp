@@ -31,7 +31,7 @@ TEST_CASE("intersect stage agrees with BVH queries and counts rays by kind") {
   TraceCounters c2;
   size_t hit_count = 0;
   for (size_t i = 0; i < rays.size(); ++i) {
-    Hit h = r.context().accel->closest(rays.ray(i), c2);
+    Hit h = r.context().tree.closest(rays.ray(i), c2);
     CHECK(h.prim == hits.prim[i]);
     if (h.valid()) {
       ++hit_count;

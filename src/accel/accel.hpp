@@ -22,8 +22,8 @@ inline constexpr int kAccelPacketGroups = 4, kAccelStreamSlots = 16;
 /// The kernels Accel binds, for one kind of tree (Tris, Spheres), compiled once in
 /// accel/kernels.cpp (X = template) and declared everywhere else (X = extern template): every
 /// program runs the same machine code, and the register allocation of a walk's loop, on which its
-/// speed depends by up to 8% (perf/README.md), no longer varies with the translation unit that
-/// builds an Accel (bench_traverse's kernels differed from trace_rays' and the renderer's).
+/// speed depends (perf/README.md), no longer varies with the translation unit that builds an
+/// Accel.
 #define PT_ACCEL_KERNELS(X, T, S)                                                                                 \
   X Hit closest_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                         \
   X bool any_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                            \
@@ -43,30 +43,6 @@ inline constexpr int kAccelPacketGroups = 4, kAccelStreamSlots = 16;
 #ifndef PT_ACCEL_KERNELS_HERE
 PT_ACCEL_ALL_KERNELS(extern template)
 #endif
-
-/// An Accel's ray queries, call by call, with the kernel each went to (Accel::record_rays):
-/// bench_render replays a render's queries on the kernels alone and on Embree, which separates
-/// traversal from the rest of the render on the render's own rays. Benchmarks only: a recording
-/// Accel takes a lock per call and keeps every ray.
-struct RayLog {
-  /// closest_packet, closest_many (and closest, one ray per call), occluded_packet, occluded_many
-  /// (and occluded).
-  enum class Query : uint8_t { ClosestPacket, ClosestMany, OccludedPacket, OccludedMany };
-  struct Call {
-    Query query;
-    size_t first, count;  ///< rays[first, first + count)
-  };
-  std::vector<Ray> rays;
-  std::vector<Call> calls;
-  void add(Query q, const Ray* r, size_t n) {
-    std::lock_guard<std::mutex> lock(mutex_);
-    calls.push_back(Call{q, rays.size(), n});
-    rays.insert(rays.end(), r, r + n);
-  }
-
- private:
-  std::mutex mutex_;
-};
 
 /// The scene's ray queries with kernels chosen once from what the BVH holds.
 class Accel {
@@ -115,19 +91,16 @@ class Accel {
   /// Between kProbeTreeBytes and kStreamTreeBytes, a call spread at least kIncoherentSpread traces
   /// its first kProbeRays one at a time and counts their node visits: walks of kDeepWalk(any) nodes
   /// or more on average (rays in random order going deep into a tree past the L2) take streams for
-  /// the rest of the call; shorter walks stay one at a time. With 8-wide nodes, closest-hit streams
-  /// pay from about 6 nodes per ray (the RAYS.md diffuse sets of maxplanck, 7.4, and bunny, 6.0,
-  /// trace 1.06x / 1.03x as fast with streams as one at a time) but lose on building's 3.1; any-hit
-  /// streams lose up to 6.3 (bunny's shadow set, 5.6: 0.94x; maxplanck's, 6.3: even; building's,
-  /// 4.1: 0.89x). A Cornell box's render rays (spread as far, most ending at a wall) walk under 4.
-  /// Node counts, not timings: the same rays take the same kernel on every run.
+  /// the rest of the call; shorter walks stay one at a time. Closest-hit streams pay on deeper
+  /// walks than a Cornell box's render rays make (spread as far, most ending at a wall), any-hit
+  /// streams on deeper ones still; the thresholds' figures are in perf/README.md. Node counts, not
+  /// timings: the same rays take the same kernel on every run.
   ///
   /// An any-hit call's probe (kAnyProbeRays, nearest child first) also picks the order of the
   /// rest: when at most half of its rays are occluded, lane order (push_nearest_first's Nearest =
   /// false). Nearest first saves work only on rays that end at an occluder; an unoccluded ray
   /// visits every node its segment overlaps in any order, and there the horizontal minimum only
-  /// lengthens each node's dependent chain. On the RAYS.md shadow sets, lane order against nearest first, one thread
-  /// (trace_rays): building (40% occluded) 1.08x, CBbunny (79%) 0.69x, bunny (96%) 0.77x.
+  /// lengthens each node's dependent chain (perf/README.md measures both orders).
   static constexpr size_t kProbeTreeBytes = size_t(1) << 20;
   static constexpr size_t kProbeRays = 16, kAnyProbeRays = 32;
   static constexpr size_t probe_rays(bool any) { return any ? kAnyProbeRays : kProbeRays; }
@@ -136,27 +109,21 @@ class Accel {
   /// n coherent rays (neighbouring camera rays, shadow rays toward one light) in packets of
   /// kPacketRays; the same answers as closest() / occluded() ray by ray.
   void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
-    if (log_) log_->add(RayLog::Query::ClosestPacket, r, n);
     for (size_t i = 0; i < n; i += kPacketRays)
       closest_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), out + i, nullptr, c);
   }
   void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
-    if (log_) log_->add(RayLog::Query::OccludedPacket, r, n);
     for (size_t i = 0; i < n; i += kPacketRays)
       any_packet_(*bvh_, *scene_, r + i, int(std::min<size_t>(kPacketRays, n - i)), nullptr, out + i, c);
   }
   /// n incoherent rays with the kernel of the stream mode: streams (kStreamSlots at a time,
   /// interleaved: trace_stream) or one ray at a time; the same answers as closest() / occluded().
   void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
-    if (log_) log_->add(RayLog::Query::ClosestMany, r, n);
     trace_incoherent(false, closest_tuner_, closest_single_, closest_stream_, r, n, out, nullptr, c);
   }
   void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
-    if (log_) log_->add(RayLog::Query::OccludedMany, r, n);
     trace_incoherent(true, any_tuner_, any_single_, any_stream_, r, n, nullptr, out, c);
   }
-  /// Records every query from now on into log (null: stops); see RayLog.
-  void record_rays(RayLog* log) { log_ = log; }
   StreamMode stream_mode() const { return mode_; }
   void set_stream_mode(StreamMode m) { mode_ = m; }
   /// Whether the rule picks streams for this tree whatever the rays.
@@ -215,11 +182,9 @@ class Accel {
     return !k ? "tuning" : *k == KernelTuner::Candidate::other ? "tuned: streams" : "tuned: loop";
   }
   Hit closest(const Ray& r, TraceCounters& c) const {
-    if (log_) log_->add(RayLog::Query::ClosestMany, &r, 1);
     return closest_(*bvh_, *scene_, r, c);
   }
   bool occluded(const Ray& r, TraceCounters& c) const {
-    if (log_) log_->add(RayLog::Query::OccludedMany, &r, 1);
     return any_(*bvh_, *scene_, r, c);
   }
   const char* kernel_name() const {
@@ -237,7 +202,6 @@ class Accel {
   const Scene* scene_;
   const Bvh* bvh_;
   bool brute_ = false;
-  RayLog* log_ = nullptr;
   StreamMode mode_ = StreamMode::rule;
   bool rule_streams_ = false, rule_probe_ = false;
   /// The rule's choice for a call before any ray is traced: streams, one at a time, or the probe.

@@ -1,7 +1,7 @@
 #pragma once
 // Large build and tree arrays on 2 MiB pages where the system grants them on request (Linux's
-// transparent huge pages in madvise mode): one page fault per 2 MiB instead of per 4 KiB. On this
-// machine's VM the fault path was 13-17% of a 1M-triangle build (perf/README.md).
+// transparent huge pages in madvise mode): one page fault per 2 MiB instead of per 4 KiB, where
+// page faults are dear (perf/README.md).
 #include <cstddef>
 #include <cstdlib>
 #include <new>
@@ -40,9 +40,7 @@ inline void free_pages(void* p, size_t bytes, size_t align = alignof(std::max_al
 /// allocation. A build allocates and frees arrays of 128 KiB to a few MiB (a node's children's
 /// references); glibc maps each one afresh and unmaps it when freed until its adaptive mmap
 /// threshold has grown past them, so a process's first builds fault the same pages in again and
-/// again. On this project's VM, where a fault costs microseconds, building's first build took
-/// 0.026-0.030 s with glibc's defaults and 0.021-0.024 s with this, its third 0.018 s either way
-/// (perf/README.md). Blocks under 32 MiB (glibc's largest threshold) then come from the heap,
+/// again (what that costs: perf/README.md). Blocks under 32 MiB (glibc's largest threshold) then come from the heap,
 /// which is trimmed only past 256 MiB free.
 inline void keep_freed_memory() {
 #if defined(__GLIBC__)

@@ -7,9 +7,8 @@
 
 namespace pt::bvh_build {
 
-/// How far back a leaf looks for a pack with room: building 66.9 bytes per triangle with packs
-/// shared only within a node, 64.5 / 64.0 / 63.8 looking back 4 / 16 / 64 packs, at the same rates
-/// (perf/README.md).
+/// How far back a leaf looks for a pack with room (perf/README.md: the bytes per triangle of
+/// windows of 4, 16 and 64 packs).
 constexpr size_t kPackWindow = 64;
 
 /// Packs for a triangle-only tree's leaves (each 1 to 4 triangles): node by node in depth-first

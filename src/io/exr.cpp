@@ -53,7 +53,7 @@ std::string lower_extension(const std::string& path) {
 
 /// A negative texel is a lossy codec's ringing (DWA's 8x8 blocks ring a few 1e-3 below zero next
 /// to a bright sun) when it is within this fraction of the brightest value of any channel within
-/// kRingReach pixels; the shipped maps' worst is 0.0102 (perf/README.md). It becomes 0. Any other
+/// kRingReach pixels (the shipped maps' worst fraction: perf/README.md). It becomes 0. Any other
 /// negative is refused.
 constexpr float kRingFraction = 0.05f;
 constexpr int kRingReach = 8;

@@ -97,7 +97,7 @@ void debug_tile(const StageContext& ctx, const Tile& t, RgbImage& img, std::vect
       for (int s = 0; s < settings.spp; ++s) {
         const Ray r = camera_ray(ctx, pixel, uint32_t(s));
         const uint64_t before = c.nodes_visited + c.prim_tests;
-        const Hit h = ctx.accel->closest(r, c);
+        const Hit h = ctx.tree.closest(r, c);
         ++c.camera_rays;
         csum += float(c.nodes_visited + c.prim_tests - before);
         Vec3 edge;

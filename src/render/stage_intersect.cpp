@@ -11,7 +11,7 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
   for_each_ray_chunk(rays, [&](size_t, size_t m, const Ray* r) {
     Hit h[kRayChunk];
     if (!camera_rays) {
-      ctx.accel->closest_many(r, m, h, c);
+      ctx.tree.closest_many(r, m, h, c);
       c.bounce_rays += m;
     } else if (ctx.settings->packets) {
       trace_closest_camera_packet(ctx, r, m, h, c);

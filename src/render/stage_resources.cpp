@@ -47,7 +47,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   accel_->set_stream_mode(settings_.streams);
   if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_, Accel::Kernels::specialized, search);
   ctx_.scene = &scene_;
-  ctx_.accel = accel_.get();
+  ctx_.tree = TreeQueries(accel_.get());
   ctx_.camera_only = camera_accel_.get();
   ctx_.lights = &lights_;
   ctx_.camera = &camera_;

@@ -20,7 +20,7 @@ class StageResources {
   const StageContext& context() const { return ctx_; }
   /// Records the queries on the scene's tree (not the camera-only one) into log (null: stops
   /// recording); see RayLog.
-  void record_rays(RayLog* log) { accel_->record_rays(log); }
+  void record_rays(RayLog* log) { ctx_.tree.record(log); }
   const RenderSettings& settings() const { return settings_; }
   const Scene& scene() const { return scene_; }
   const Camera& camera() const { return camera_; }

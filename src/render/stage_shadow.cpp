@@ -27,13 +27,13 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
   for_each_ray_chunk(shadows, [&](size_t i, size_t m, const Ray* r) {
     if (ctx.settings->hemisphere) {
       Hit h[kRayChunk];
-      ctx.accel->closest_many(r, m, h, c);
+      ctx.tree.closest_many(r, m, h, c);
       add(i, m, [&](size_t j) { return probe_contribution(ctx, r[j], h[j], shadows.contrib(i + j)); });
       return;
     }
     uint8_t occ[kRayChunk];
-    if (packets) ctx.accel->occluded_packet(r, m, occ, c);
-    else ctx.accel->occluded_many(r, m, occ, c);
+    if (packets) ctx.tree.occluded_packet(r, m, occ, c);
+    else ctx.tree.occluded_many(r, m, occ, c);
     add(i, m, [&](size_t j) { return occ[j] ? Vec3(0.f) : shadows.contrib(i + j); });
   });
   c.shadow_rays += shadows.size();

@@ -12,14 +12,70 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <mutex>
 #include <vector>
 
 namespace pt {
 
+/// A render's queries on the scene's tree, call by call (TreeQueries::record): bench_render
+/// replays them on the kernels alone and on Embree, which separates traversal from the rest of
+/// the render on the render's own rays. Benchmarks only: recording takes a lock per call and
+/// keeps every ray.
+struct RayLog {
+  /// closest_packet, closest_many (and closest, one ray per call), occluded_packet, occluded_many
+  /// (and occluded).
+  enum class Query : uint8_t { ClosestPacket, ClosestMany, OccludedPacket, OccludedMany };
+  struct Call {
+    Query query;
+    size_t first, count;  ///< rays[first, first + count)
+  };
+  std::vector<Ray> rays;
+  std::vector<Call> calls;
+  void add(Query q, const Ray* r, size_t n) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    calls.push_back(Call{q, rays.size(), n});
+    rays.insert(rays.end(), r, r + n);
+  }
+
+ private:
+  std::mutex mutex_;
+};
+
+/// The stages' queries on the scene's tree: the Accel's, each call first recorded into a RayLog
+/// while a benchmark asks (Renderer::record_rays). A decorator over the Accel, so that the
+/// Accel's query path holds no recording branch; the stages pay one null test per call.
+class TreeQueries {
+ public:
+  TreeQueries() = default;
+  explicit TreeQueries(const Accel* accel) : accel_(accel) {}
+  /// Records every call from now on into log (null: stops).
+  void record(RayLog* log) { log_ = log; }
+  const Accel& accel() const { return *accel_; }
+  Hit closest(const Ray& r, TraceCounters& c) const {
+    note(RayLog::Query::ClosestMany, &r, 1);
+    return accel_->closest(r, c);
+  }
+  bool occluded(const Ray& r, TraceCounters& c) const {
+    note(RayLog::Query::OccludedMany, &r, 1);
+    return accel_->occluded(r, c);
+  }
+  void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { note(RayLog::Query::ClosestPacket, r, n); accel_->closest_packet(r, n, out, c); }
+  void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { note(RayLog::Query::OccludedPacket, r, n); accel_->occluded_packet(r, n, out, c); }
+  void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { note(RayLog::Query::ClosestMany, r, n); accel_->closest_many(r, n, out, c); }
+  void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { note(RayLog::Query::OccludedMany, r, n); accel_->occluded_many(r, n, out, c); }
+
+ private:
+  void note(RayLog::Query q, const Ray* r, size_t n) const {
+    if (log_) log_->add(q, r, n);
+  }
+  const Accel* accel_ = nullptr;
+  RayLog* log_ = nullptr;
+};
+
 /// Read-only state shared by the stages of one render.
 struct StageContext {
   const Scene* scene = nullptr;
-  const Accel* accel = nullptr;         ///< everything secondary rays can hit
+  TreeQueries tree;                     ///< everything secondary rays can hit
   const Accel* camera_only = nullptr;   ///< camera-only emitters (CS184 light quads); may be null
   const LightSet* lights = nullptr;
   const Camera* camera = nullptr;
@@ -60,7 +116,7 @@ inline void add_camera_only_hit(const StageContext& ctx, const Ray& r, Hit& h, T
 
 /// Closest hit of one ray; camera rays also see the camera-only emitters. Counts the ray.
 inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray, TraceCounters& c) {
-  Hit h = ctx.accel->closest(r, c);
+  Hit h = ctx.tree.closest(r, c);
   if (camera_ray) add_camera_only_hit(ctx, r, h, c);
   if (camera_ray) ++c.camera_rays;
   else ++c.bounce_rays;
@@ -118,7 +174,7 @@ void for_each_ray_chunk(const Queue& q, F&& f) {
 /// Closest hits of n camera rays at once (a coherent packet: Accel::closest_packet), the same
 /// answers as trace_closest ray by ray. Counts the rays.
 inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, size_t n, Hit* h, TraceCounters& c) {
-  ctx.accel->closest_packet(r, n, h, c);
+  ctx.tree.closest_packet(r, n, h, c);
   if (ctx.camera_only) {
     // The camera-only emitters in front of each hit, as packets too (add_camera_only_hit's answers).
     constexpr size_t P = Accel::kPacketRays;

@@ -143,8 +143,8 @@ inline Vec3 probe_contribution(const StageContext& ctx, const Ray& r, const Hit&
 /// What one shadow-queue entry adds: the contribution when the light sample is unoccluded, or,
 /// with -H, the contribution times what the hemisphere probe finds.
 inline Vec3 trace_shadow_entry(const StageContext& ctx, const Ray& r, const Vec3& contrib, TraceCounters& c) {
-  if (ctx.settings->hemisphere) return probe_contribution(ctx, r, ctx.accel->closest(r, c), contrib);
-  return ctx.accel->occluded(r, c) ? Vec3(0.f) : contrib;
+  if (ctx.settings->hemisphere) return probe_contribution(ctx, r, ctx.tree.closest(r, c), contrib);
+  return ctx.tree.occluded(r, c) ? Vec3(0.f) : contrib;
 }
 
 /// Russian roulette for path p about to trace its continuation; false: the path ends here.
