@@ -123,7 +123,7 @@ target_link_libraries(pt_io PUBLIC pt_core PRIVATE pt_deps_stb OpenEXR::OpenEXR)
 file(READ ${CMAKE_SOURCE_DIR}/src/app/web/index.html PT_VIEWER_PAGE)
 configure_file(${CMAKE_SOURCE_DIR}/src/app/web/viewer_page.cpp.in ${CMAKE_BINARY_DIR}/generated/viewer_page.cpp @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/app/web/index.html)
-add_library(pt_app STATIC src/app/cli.cpp src/app/config_file.cpp src/app/viewer.cpp ${CMAKE_BINARY_DIR}/generated/viewer_page.cpp)
+add_library(pt_app STATIC src/app/cli.cpp src/app/cli_flags.cpp src/app/config_file.cpp src/app/viewer.cpp ${CMAKE_BINARY_DIR}/generated/viewer_page.cpp)
 target_link_libraries(pt_app PUBLIC pt_render pt_io PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json PkgConfig::HTTPLIB)
 # Everything, for tests and benchmarks.
 add_library(pt_all INTERFACE)
