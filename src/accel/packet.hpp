@@ -19,47 +19,84 @@ struct PacketStack {
   alignas(16) float tnear[kSize][4 * K];
 };
 
+/// A packet's rays in lanes: origins, reciprocal directions, [tmin, tmax]; which lanes hold a
+/// valid ray, which a ray with a zero direction component (flat: its far planes need
+/// BoxRay::org_far), and per axis which point its negative way (lanes past n repeat ray 0).
+template <int K>
+struct PacketLanes {
+  static constexpr int N = 4 * K;
+  alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
+  uint32_t alive = 0, flat = 0;
+  uint32_t negative[3] = {0, 0, 0};
+  /// Four rays at a time, their 8 floats (o, d, tmin, tmax) transposed into lanes: one reciprocal
+  /// per axis and group (safe_inverse lane by lane, so the same bits as per ray).
+  PT_FORCEINLINE void load(const Ray* rays, int n) {
+    const uint32_t in_packet = n >= N ? (1u << N) - 1u : (1u << n) - 1u;  // lanes that hold one of the n rays
+    for (int g = 0; g < K; ++g) {
+      vfloat4 v[8];
+      for (int k = 0; k < 4; ++k) {
+        const int l = 4 * g + k;
+        const float* f = &rays[l < n ? l : 0].o.x;
+        v[k] = vfloat4::load_unaligned(f);          // o.x o.y o.z d.x
+        v[4 + k] = vfloat4::load_unaligned(f + 4);  // d.y d.z tmin tmax
+        alive |= uint32_t(ray_is_valid(v[k], v[4 + k])) << l;
+      }
+      transpose4(v[0], v[1], v[2], v[3]);  // ox, oy, oz, dx
+      transpose4(v[4], v[5], v[6], v[7]);  // dy, dz, tmin, tmax
+      const vfloat4 d[3] = {v[3], v[4], v[5]};
+      float* inv_row[3] = {ix + 4 * g, iy + 4 * g, iz + 4 * g};
+      for (int a = 0; a < 3; ++a) {
+        vbool4 fl;
+        const vfloat4 iv = BoxRay::safe_inverse(d[a], fl);
+        iv.store_aligned(inv_row[a]);
+        flat |= (lane_mask(fl) << (4 * g)) & in_packet;
+        negative[a] |= lane_mask(iv < vfloat4(0.f)) << (4 * g);
+      }
+      v[0].store_aligned(ox + 4 * g);
+      v[1].store_aligned(oy + 4 * g);
+      v[2].store_aligned(oz + 4 * g);
+      v[6].store_aligned(tmin + 4 * g);
+      v[7].store_aligned(tmax + 4 * g);
+    }
+    alive &= in_packet;
+  }
+  /// The lanes of cur_mask whose rays enter child i of nd, their entry distances into tn.
+  PT_FORCEINLINE uint32_t enter(const WideNode& nd, int i, const int near_idx[3], const int far_idx[3], uint32_t cur_mask,
+                                float* tn_out) const {
+    const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]),
+        fy(nd.bounds[far_idx[1]][i]), nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
+    uint32_t m = 0;
+    for (int g = 0; g < K; ++g) {
+      const uint32_t gmask = cur_mask >> (4 * g) & 0xfu;
+      if (!gmask) continue;
+      const vfloat4 gox = vfloat4::load_aligned(ox + 4 * g), goy = vfloat4::load_aligned(oy + 4 * g),
+                    goz = vfloat4::load_aligned(oz + 4 * g);
+      const vfloat4 gix = vfloat4::load_aligned(ix + 4 * g), giy = vfloat4::load_aligned(iy + 4 * g),
+                    giz = vfloat4::load_aligned(iz + 4 * g);
+      const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
+                                    xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
+      const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
+                                    xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
+                         vfloat4(kFarScale);
+      m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
+      tn.store_aligned(tn_out + 4 * g);
+    }
+    return m;
+  }
+};
+
 template <bool Tris, bool Spheres, bool Any, int K>
 void trace_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   constexpr int N = 4 * K;
-  alignas(16) float ox[N], oy[N], oz[N], ix[N], iy[N], iz[N], tmin[N], tmax[N];
+  PacketLanes<K> lanes;
+  lanes.load(rays, n);
+  float* const tmax = lanes.tmax;
+  uint32_t alive = lanes.alive;
+  const uint32_t flat = lanes.flat;
+  const uint32_t* negative = lanes.negative;
   WatertightRay wr[N];
   bool wr_ready = false;
   Hit best[N];
-  uint32_t alive = 0;
-  uint32_t flat = 0;  // rays with a zero direction component: their far planes need BoxRay::org_far
-  // negative[a]: the rays whose direction's reciprocal is negative on axis a (lanes past n repeat ray 0).
-  uint32_t negative[3] = {0, 0, 0};
-  const uint32_t in_packet = n >= N ? (1u << N) - 1u : (1u << n) - 1u;  // lanes that hold one of the n rays
-  // Four rays at a time, their 8 floats (o, d, tmin, tmax) transposed into lanes: one reciprocal
-  // per axis and group (safe_inverse lane by lane, so the same bits as per ray).
-  for (int g = 0; g < K; ++g) {
-    vfloat4 v[8];
-    for (int k = 0; k < 4; ++k) {
-      const int l = 4 * g + k;
-      const float* f = &rays[l < n ? l : 0].o.x;
-      v[k] = vfloat4::load_unaligned(f);          // o.x o.y o.z d.x
-      v[4 + k] = vfloat4::load_unaligned(f + 4);  // d.y d.z tmin tmax
-      alive |= uint32_t(ray_is_valid(v[k], v[4 + k])) << l;
-    }
-    transpose4(v[0], v[1], v[2], v[3]);  // ox, oy, oz, dx
-    transpose4(v[4], v[5], v[6], v[7]);  // dy, dz, tmin, tmax
-    const vfloat4 d[3] = {v[3], v[4], v[5]};
-    float* inv_row[3] = {ix + 4 * g, iy + 4 * g, iz + 4 * g};
-    for (int a = 0; a < 3; ++a) {
-      vbool4 fl;
-      const vfloat4 iv = BoxRay::safe_inverse(d[a], fl);
-      iv.store_aligned(inv_row[a]);
-      flat |= (lane_mask(fl) << (4 * g)) & in_packet;
-      negative[a] |= lane_mask(iv < vfloat4(0.f)) << (4 * g);
-    }
-    v[0].store_aligned(ox + 4 * g);
-    v[1].store_aligned(oy + 4 * g);
-    v[2].store_aligned(oz + 4 * g);
-    v[6].store_aligned(tmin + 4 * g);
-    v[7].store_aligned(tmax + 4 * g);
-  }
-  alive &= in_packet;
   // Packets share near/far planes: one octant for all their rays (coherent rays); a packet whose
   // rays point into different octants, or that holds a ray with a zero direction component (whose
   // far planes are measured from BoxRay::org_far), is traced ray by ray.
@@ -103,24 +140,7 @@ void trace_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hi
         int k = 0;
         for (int i = 0; i < kNodeWidth; ++i) {
           if (nd.child[i] == kEmptyChild) continue;
-          const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]),
-              fy(nd.bounds[far_idx[1]][i]), nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
-          uint32_t m = 0;
-          for (int g = 0; g < K; ++g) {
-            const uint32_t gmask = cur_mask >> (4 * g) & 0xfu;
-            if (!gmask) continue;
-            const vfloat4 gox = vfloat4::load_aligned(ox + 4 * g), goy = vfloat4::load_aligned(oy + 4 * g),
-                          goz = vfloat4::load_aligned(oz + 4 * g);
-            const vfloat4 gix = vfloat4::load_aligned(ix + 4 * g), giy = vfloat4::load_aligned(iy + 4 * g),
-                          giz = vfloat4::load_aligned(iz + 4 * g);
-            const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
-                                          xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
-            const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
-                                          xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
-                               vfloat4(kFarScale);
-            m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
-            tn.store_aligned(ctn[k] + 4 * g);
-          }
+          const uint32_t m = lanes.enter(nd, i, near_idx, far_idx, cur_mask, ctn[k]);
           if (!m) continue;
           // Order by the entry distance of the first ray that hits the child.
           cref[k] = nd.child[i];
