@@ -11,7 +11,7 @@ DEBS := cmake g++ make libxsimd-dev libtbb-dev libglm-dev libtinyobjloader-dev l
 PUPPETEER := puppeteer-core@22.15.0
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: deps configure build render test bench test-asan fuzz clean
+.PHONY: deps configure build render test bench test-asan fuzz format-deps format format-check clean
 
 deps:
 	@missing=""; for p in $(DEBS); do dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; done; \
@@ -45,6 +45,18 @@ test-asan: deps
 	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPT_SANITIZE=ON -DPT_BUILD_PERF=OFF -DPT_NATIVE=$(NATIVE) $(CMAKE_FLAGS) > build-asan.configure.log 2>&1 || (cat build-asan.configure.log; exit 1)
 	cmake --build build-asan -j $(JOBS)
 	cd build-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j $(JOBS) -E 'robust_test_memory|^test_bvh$$|^test_bvh_build$$|^test_bvh_kernels$$'
+
+# .clang-format over the C++ sources: `make format` rewrites them, `make format-check` lists
+# the files that differ and fails (.ci/run calls it).
+FORMAT_FILES = $(shell git ls-files 'src/*.cpp' 'src/*.hpp' 'tests/*.cpp' 'tests/*.hpp' 'perf/*.cpp' 'perf/*.hpp')
+format-deps:
+	@dpkg-query -W -f='$${Status}' clang-format 2>/dev/null | grep -q "install ok installed" || { echo "Installing clang-format"; $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq clang-format; }
+format: format-deps
+	clang-format -i $(FORMAT_FILES)
+format-check: format-deps
+	@bad=$$(for f in $(FORMAT_FILES); do clang-format --dry-run --Werror $$f > /dev/null 2>&1 || echo "  $$f"; done); \
+	if [ -n "$$bad" ]; then echo "Not formatted as .clang-format says (make format):"; echo "$$bad"; exit 1; fi; \
+	echo "format-check: every C++ source follows .clang-format"
 
 # libFuzzer (clang) on the COLLADA loader, the OBJ loader and the camera-settings parser, each for
 # FUZZ_SECONDS; seeds are the CS184 scenes and tests/fuzz/regressions. Crashes land in build-fuzz/.

@@ -76,8 +76,10 @@ class RawTraversal {
   double rate(const std::vector<Ray>& rays, bool any) {
     const double t = bench::time_seconds([&] {
       tbb::parallel_for(tbb::blocked_range<size_t>(0, rays.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
-        if (any) accel_.occluded_many(rays.data() + r.begin(), r.size(), occ_.data() + r.begin(), tc_.local());
-        else accel_.closest_many(rays.data() + r.begin(), r.size(), hits_.data() + r.begin(), tc_.local());
+        if (any)
+          accel_.occluded_many(rays.data() + r.begin(), r.size(), occ_.data() + r.begin(), tc_.local());
+        else
+          accel_.closest_many(rays.data() + r.begin(), r.size(), hits_.data() + r.begin(), tc_.local());
       });
     });
     return double(rays.size()) / t / 1e6;
@@ -167,8 +169,10 @@ class RenderRays {
       const bool any = q == RayLog::Query::OccludedPacket || q == RayLog::Query::OccludedMany;
       const double te = over_calls(k, [&](const RayLog::Call& call, TraceCounters&) {
         for (size_t j = call.first; j < call.first + call.count; ++j) {
-          if (any) occ_[j] = embree_.occluded(log_.rays[j]);
-          else hits_[j] = embree_.closest(log_.rays[j]);
+          if (any)
+            occ_[j] = embree_.occluded(log_.rays[j]);
+          else
+            hits_[j] = embree_.closest(log_.rays[j]);
         }
       });
       out.embree[k] = double(n) / te / 1e6;
@@ -236,10 +240,11 @@ int main(int argc, char** argv) {
   set_log_quiet(true);
   tbb::global_control gc(tbb::global_control::max_allowed_parallelism, 2);
   bench::print_banner("bench_render: wavefront vs per-path loop, 2 threads");
-  std::printf("settings: %dx%d -s %d -l 4 -m 5, median of %d repetitions after a warm-up; each repetition renders\n"
-              "          wavefront, per-path loop and generic kernels, then traces the raw sets; ratios are medians of\n"
-              "          the repetitions' ratios\n",
-              w, h, spp, reps);
+  std::printf(
+      "settings: %dx%d -s %d -l 4 -m 5, median of %d repetitions after a warm-up; each repetition renders\n"
+      "          wavefront, per-path loop and generic kernels, then traces the raw sets; ratios are medians of\n"
+      "          the repetitions' ratios\n",
+      w, h, spp, reps);
   auto want = [&](const std::string& n) { return only.empty() || std::find(only.begin(), only.end(), n) != only.end(); };
   struct Entry {
     const char* name;
@@ -308,12 +313,14 @@ int main(int argc, char** argv) {
     std::printf("generic kernels: %7.3f s  (specialized kernels save %.1f%%)\n", gk.seconds, 100.0 * bench::median(save));
     print_stages("wavefront", wf.counters);
     print_stages("per-path loop", pp.counters);
-    std::printf("raw traversal  : diffuse %.2f, shadow %.2f Mrays/s; the render's mix (%.0f%% closest hit) %.2f Mrays/s -> "
-                "the render runs at %.2fx raw traversal (%.2fx the diffuse rate)\n",
-                raw_d, raw_s, 100.0 * closest_share, mix_rate(raw_d, raw_s), bench::median(vs_raw), bench::median(vs_diffuse));
+    std::printf(
+        "raw traversal  : diffuse %.2f, shadow %.2f Mrays/s; the render's mix (%.0f%% closest hit) %.2f Mrays/s -> "
+        "the render runs at %.2fx raw traversal (%.2fx the diffuse rate)\n",
+        raw_d, raw_s, 100.0 * closest_share, mix_rate(raw_d, raw_s), bench::median(vs_raw), bench::median(vs_diffuse));
     std::printf("the render's own rays, replayed (Mrays/s, ours / Embree):");
     for (int k = 0; k < Replay::kKinds; ++k)
-      if (own.rays(k)) std::printf(" %s %.2f / %.2f (%zu rays);", query_name(k), bench::median(kind_ours[k]), bench::median(kind_embree[k]), own.rays(k));
+      if (own.rays(k))
+        std::printf(" %s %.2f / %.2f (%zu rays);", query_name(k), bench::median(kind_ours[k]), bench::median(kind_embree[k]), own.rays(k));
     std::printf(" all %.2f / %.2f; %zu rays' answers differ (hit/miss, occlusion)\n", bench::median(own_ours), bench::median(own_embree),
                 own.embree_differences());
     std::printf("                 -> the render runs at %.2fx its own rays' traversal on our kernels, %.2fx on Embree's\n",

@@ -33,8 +33,8 @@ struct Options {
   size_t gen_tris = 1000000;
   std::vector<std::string> only;
   std::string embree_quality = "high";
-  double split = -1;  ///< spatial-split budget (0: no spatial splits); < 0: the BuildOptions default
-  double alpha = -1;  ///< spatial-split overlap threshold; < 0: the BuildOptions default
+  double split = -1;         ///< spatial-split budget (0: no spatial splits); < 0: the BuildOptions default
+  double alpha = -1;         ///< spatial-split overlap threshold; < 0: the BuildOptions default
   std::string embree_accel;  ///< Embree device config tri_accel (e.g. bvh4.triangle4); empty: its default
 };
 
@@ -54,7 +54,6 @@ struct Summary {
   std::vector<Cell> cells;  ///< per mesh and set: 1 thread, then 2
   std::vector<BuildRow> builds;
 };
-
 
 template <class F>
 double mrays(size_t n, int reps, F&& trace_all) {
@@ -77,19 +76,22 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
   }
   double our_build = bench::median(builds);
   double bpt = double(bvh.stats.bytes()) / double(mesh.tris.size());
-  std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n", opt.reps,
-              our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
+  std::printf("build (2 threads, median of %d): ours %.3f s, %.1f bytes/triangle, %zu nodes, depth %d, SAH %.2f, %zu split references\n",
+              opt.reps, our_build, bpt, bvh.stats.nodes, bvh.stats.depth, bvh.stats.sah_cost, bvh.stats.split_refs);
   Accel accel(mesh, bvh);
   std::printf("tree %.1f MiB; the renderer's kernel for incoherent rays: %s\n", double(bvh.stats.bytes()) / double(1 << 20),
               accel.incoherent_kernel(false));
 #ifdef PT_HAVE_EMBREE
   bench::EmbreeScene es;
   es.accel = opt.embree_accel;
-  es.quality = opt.embree_quality == "medium" ? RTC_BUILD_QUALITY_MEDIUM : opt.embree_quality == "low" ? RTC_BUILD_QUALITY_LOW : RTC_BUILD_QUALITY_HIGH;
+  es.quality = opt.embree_quality == "medium" ? RTC_BUILD_QUALITY_MEDIUM
+               : opt.embree_quality == "low"  ? RTC_BUILD_QUALITY_LOW
+                                              : RTC_BUILD_QUALITY_HIGH;
   std::vector<double> eb;
   for (int i = 0; i < opt.reps; ++i) eb.push_back(bench::time_seconds([&] { es.build(mesh, 2); }));
   double emb_build = bench::median(eb);
-  std::printf("build (2 threads, median of %d): Embree %.3f s -> ours/Embree build time %.2fx\n", opt.reps, emb_build, our_build / emb_build);
+  std::printf("build (2 threads, median of %d): Embree %.3f s -> ours/Embree build time %.2fx\n", opt.reps, emb_build,
+              our_build / emb_build);
   sum.builds.push_back({name, our_build, emb_build, bpt});
 #else
   sum.builds.push_back({name, our_build, std::nan(""), bpt});
@@ -120,8 +122,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
           TraceCounters& c = tc.local();
           for (size_t i = r.begin(); i != r.end(); ++i) {
-            if (set.occ) occ[i] = accel.occluded(set.rays[i], c);
-            else hits[i] = accel.closest(set.rays[i], c);
+            if (set.occ)
+              occ[i] = accel.occluded(set.rays[i], c);
+            else
+              hits[i] = accel.closest(set.rays[i], c);
           }
         });
       };
@@ -153,11 +157,15 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
             TraceCounters& c = tc.local();
             const Ray* rr = set.rays.data() + r.begin();
             if (set.occ) {
-              if (kind == Kind::packet) accel.occluded_packet(rr, r.size(), bo.data() + r.begin(), c);
-              else accel.occluded_many(rr, r.size(), bo.data() + r.begin(), c);
+              if (kind == Kind::packet)
+                accel.occluded_packet(rr, r.size(), bo.data() + r.begin(), c);
+              else
+                accel.occluded_many(rr, r.size(), bo.data() + r.begin(), c);
             } else {
-              if (kind == Kind::packet) accel.closest_packet(rr, r.size(), bh.data() + r.begin(), c);
-              else accel.closest_many(rr, r.size(), bh.data() + r.begin(), c);
+              if (kind == Kind::packet)
+                accel.closest_packet(rr, r.size(), bh.data() + r.begin(), c);
+              else
+                accel.closest_many(rr, r.size(), bh.data() + r.begin(), c);
             }
           });
         };
@@ -176,7 +184,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       const BatchRun rule = primary ? packet : batched(Kind::rule);
       for (const BatchRun* b : {&loop, &stream, &tuned})
         if (b->nodes_per_ray != nodes / traced && !(primary && b == &tuned))  // primary: tuned is the packet run
-          std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n", b == &loop ? "loop" : b == &stream ? "stream" : "tuned",
+          std::printf("         %s node count differs from one ray per call: %.4f vs %.4f\n",
+                      b == &loop     ? "loop"
+                      : b == &stream ? "stream"
+                                     : "tuned",
                       b->nodes_per_ray, nodes / traced);
       double emb_rate = 0;
 #ifdef PT_HAVE_EMBREE
@@ -185,8 +196,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       auto emb = [&] {
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1024), [&](const tbb::blocked_range<size_t>& r) {
           for (size_t i = r.begin(); i != r.end(); ++i) {
-            if (set.occ) eo[i] = es.occluded(set.rays[i]);
-            else eh[i] = es.closest(set.rays[i]);
+            if (set.occ)
+              eo[i] = es.occluded(set.rays[i]);
+            else
+              eh[i] = es.closest(set.rays[i]);
           }
         });
       };
@@ -205,8 +218,9 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
             max_rel = std::max(max_rel, double(std::fabs(hits[i].t - eh[i].t) / std::max(1e-30f, eh[i].t)));
           }
         }
-        std::printf("         check vs Embree: %zu hit/miss differences, %zu different primitives, max relative t difference %.2e (of %zu rays)\n",
-                    hit_diff, prim_diff, max_rel, n);
+        std::printf(
+            "         check vs Embree: %zu hit/miss differences, %zu different primitives, max relative t difference %.2e (of %zu rays)\n",
+            hit_diff, prim_diff, max_rel, n);
       }
 #endif
       const double e = emb_rate > 0 ? emb_rate : std::nan("");
@@ -214,11 +228,10 @@ void run_mesh(const std::string& name, const Scene& mesh, const PrimaryCamera& c
       const std::string tuned_name = primary ? "packets" : tuned_kernel.substr(tuned_kernel.find(' ') + 1);
       // The rule's choice for the set's first range of 1024 rays (the RAYS.md sets are uniform).
       static constexpr const char* kKernelNames[] = {"loop", "lanes", "streams"};  // Accel::Kernel's order
-      const char* kernel =
-          primary ? "packets" : kKernelNames[int(accel.rule_kernel(set.rays.data(), std::min<size_t>(1024, n), set.occ))];
-      std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name, threads,
-                  emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate, stream.rate / e,
-                  kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,
+      const char* kernel = primary ? "packets" : kKernelNames[int(accel.rule_kernel(set.rays.data(), std::min<size_t>(1024, n), set.occ))];
+      std::printf("%-8s %7d %9.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %9.2f %6.2f %-8s %6.2f %-8s %6.2f %9.2f %9.2f %6zu\n", set.name,
+                  threads, emb_rate, call_rate, call_rate / e, loop.rate, loop.rate / e, packet.rate, packet.rate / e, stream.rate,
+                  stream.rate / e, kernel, rule.rate / e, tuned_name.c_str(), tuned.rate / e, nodes / traced, tests / traced,
                   loop.differ + packet.differ + stream.differ + (primary ? 0 : tuned.differ + rule.differ));
       sum.cells.push_back({name, set.name, threads, rule.rate, e});
       tc.clear();
@@ -238,8 +251,8 @@ void print_summary(const Summary& sum) {
   for (size_t i = 0; i + 1 < cells.size(); i += 2) {
     const Cell& a = cells[i];
     const Cell& b = cells[i + 1];
-    std::printf("%-10s %-8s %7.2f / %6.2f = %5.2f %7.2f / %6.2f = %5.2f\n", a.mesh.c_str(), a.set.c_str(), a.ours, a.embree, a.ours / a.embree, b.ours,
-                b.embree, b.ours / b.embree);
+    std::printf("%-10s %-8s %7.2f / %6.2f = %5.2f %7.2f / %6.2f = %5.2f\n", a.mesh.c_str(), a.set.c_str(), a.ours, a.embree,
+                a.ours / a.embree, b.ours, b.embree, b.ours / b.embree);
     if (a.mesh == "generated") continue;
     for (const Cell* c : {&a, &b}) {
       if (!(c->embree > 0)) continue;

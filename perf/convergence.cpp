@@ -142,8 +142,16 @@ int main(int argc, char** argv) {
     const std::vector<Strategy> env_strategies = {
         {"env importance -l 1", env_with(EnvSampling::Importance)},
         {"env uniform -l 1", env_with(EnvSampling::Uniform)},
-        {"env importance -l 4", [&](RenderSettings& s) { env_with(EnvSampling::Importance)(s); s.light_samples = 4; }},
-        {"env uniform -l 4", [&](RenderSettings& s) { env_with(EnvSampling::Uniform)(s); s.light_samples = 4; }},
+        {"env importance -l 4",
+         [&](RenderSettings& s) {
+           env_with(EnvSampling::Importance)(s);
+           s.light_samples = 4;
+         }},
+        {"env uniform -l 4",
+         [&](RenderSettings& s) {
+           env_with(EnvSampling::Uniform)(s);
+           s.light_samples = 4;
+         }},
     };
     const std::vector<Strategy> microfacet_strategies = {
         {"microfacet visible normals", [](RenderSettings& s) { s.microfacet_sampling = MicrofacetSampling::Visible; }},
@@ -162,12 +170,20 @@ int main(int argc, char** argv) {
         {"rr throughput from bounce 3", [](RenderSettings& s) { s.rr_min_depth = 3; }},
         {"rr fixed 0.35", [](RenderSettings& s) { s.rr = RouletteMode::Fixed; }},
         {"rr off", [](RenderSettings& s) { s.rr = RouletteMode::Off; }},
-        {"adaptive 32 0.05", [](RenderSettings& s) { s.adaptive = true; s.batch = 32; s.tolerance = 0.05f; }},
+        {"adaptive 32 0.05",
+         [](RenderSettings& s) {
+           s.adaptive = true;
+           s.batch = 32;
+           s.tolerance = 0.05f;
+         }},
         {"allocate error", [](RenderSettings& s) { s.allocate_error = true; }},
     };
-    if (set == "env") strategies = env_strategies;
-    else if (set == "microfacet") strategies = microfacet_strategies;
-    else if (set != "lights") throw InputError("--set: expected lights, env or microfacet, got '" + set + "'");
+    if (set == "env")
+      strategies = env_strategies;
+    else if (set == "microfacet")
+      strategies = microfacet_strategies;
+    else if (set != "lights")
+      throw InputError("--set: expected lights, env or microfacet, got '" + set + "'");
     std::vector<Curve> curves;
     std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
     name = name.substr(0, name.find_last_of('.'));
@@ -195,7 +211,8 @@ int main(int argc, char** argv) {
       for (size_t i = 0; i < c.passes.size(); ++i)
         csv << strat.name << "," << c.passes[i].seconds << "," << c.passes[i].spp << "," << c.passes[i].rays << "," << c.relmse[i] << ","
             << c.passes[i].converged << "\n";
-      std::printf("%-18s %6u spp in %5.2f s, relMSE %.3e\n", strat.name.c_str(), c.passes.back().spp, c.passes.back().seconds, c.relmse.back());
+      std::printf("%-18s %6u spp in %5.2f s, relMSE %.3e\n", strat.name.c_str(), c.passes.back().spp, c.passes.back().seconds,
+                  c.relmse.back());
       curves.push_back(std::move(c));
     }
     if (pairs) {

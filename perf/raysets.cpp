@@ -72,8 +72,12 @@ void surface_sample(const Scene& s, const Mesh& m, Pcg32& rng, D3& P, D3& N) {
 
 RayRecord record(D3 o, D3 d, float tnear, float tfar) {
   RayRecord r;
-  r.org[0] = float(o.x); r.org[1] = float(o.y); r.org[2] = float(o.z);
-  r.dir[0] = float(d.x); r.dir[1] = float(d.y); r.dir[2] = float(d.z);
+  r.org[0] = float(o.x);
+  r.org[1] = float(o.y);
+  r.org[2] = float(o.z);
+  r.dir[0] = float(d.x);
+  r.dir[1] = float(d.y);
+  r.dir[2] = float(d.z);
   r.tnear = tnear;
   r.tfar = tfar;
   r.hit_t = kInf;
@@ -104,9 +108,12 @@ bool read_cam_file(const std::string& path, PrimaryCamera& c) {
     if (tag != "cs184app") continue;
     std::string opt;
     while (ss >> opt) {
-      if (opt == "--eye") ss >> c.eye.x >> c.eye.y >> c.eye.z;
-      else if (opt == "--target") ss >> c.target.x >> c.target.y >> c.target.z;
-      else if (opt == "--up") ss >> c.up.x >> c.up.y >> c.up.z;
+      if (opt == "--eye")
+        ss >> c.eye.x >> c.eye.y >> c.eye.z;
+      else if (opt == "--target")
+        ss >> c.target.x >> c.target.y >> c.target.z;
+      else if (opt == "--up")
+        ss >> c.up.x >> c.up.y >> c.up.z;
       else if (opt == "--fov-cs184") {
         ss >> c.cs184_h >> c.cs184_v;
         c.mode = PrimaryCamera::Cs184;
@@ -134,8 +141,10 @@ std::vector<RayRecord> make_primary(const Scene& mesh, const PrimaryCamera& cam,
   } else {
     double h = cam.cs184_h, v = cam.cs184_v;
     double ar1 = std::tan(((h * kPiD) / 180) / 2) / std::tan(((v * kPiD) / 180) / 2);
-    if (ar1 < aspect) h = 2 * std::atan(std::tan(((v * kPiD) / 180) / 2) * aspect) * 180 / kPiD;
-    else if (ar1 > aspect) v = 2 * std::atan(std::tan(((h * kPiD) / 180) / 2) / aspect) * 180 / kPiD;
+    if (ar1 < aspect)
+      h = 2 * std::atan(std::tan(((v * kPiD) / 180) / 2) * aspect) * 180 / kPiD;
+    else if (ar1 > aspect)
+      v = 2 * std::atan(std::tan(((h * kPiD) / 180) / 2) / aspect) * 180 / kPiD;
     th = std::tan(((h * kPiD) / 180) / 2);
     tv = std::tan(((v * kPiD) / 180) / 2);
   }

@@ -58,13 +58,18 @@ bool brute_force_any(const Scene& s, const Ray& r) {
 BruteForceOracle::BruteForceOracle(const Scene& s) : scene_(s) {
   const size_t n = s.tris.size();
   v_.resize(3 * n);
-  cx_.resize(n); cy_.resize(n); cz_.resize(n); rad_.resize(n);
+  cx_.resize(n);
+  cy_.resize(n);
+  cz_.resize(n);
+  rad_.resize(n);
   for (size_t i = 0; i < n; ++i) {
     s.tris.corners(i, v_[3 * i], v_[3 * i + 1], v_[3 * i + 2]);
     glm::dvec3 a(v_[3 * i]), b(v_[3 * i + 1]), c(v_[3 * i + 2]);
     glm::dvec3 m = (a + b + c) / 3.0;
     double r = std::sqrt(std::max({glm::dot(a - m, a - m), glm::dot(b - m, b - m), glm::dot(c - m, c - m)}));
-    cx_[i] = m.x; cy_[i] = m.y; cz_[i] = m.z;
+    cx_[i] = m.x;
+    cy_[i] = m.y;
+    cz_[i] = m.z;
     rad_[i] = r * (1 + 1e-6) + 1e-30 + 1e-7 * glm::length(m);  // generous: rounding of the float test
   }
 }

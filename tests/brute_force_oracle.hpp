@@ -24,7 +24,7 @@ class BruteForceOracle {
  private:
   bool may_hit(size_t i, const Ray& r, double inv_len2) const;
   const Scene& scene_;
-  std::vector<Vec3> v_;               ///< 3 corners per triangle
+  std::vector<Vec3> v_;  ///< 3 corners per triangle
   std::vector<double> cx_, cy_, cz_, rad_;
 };
 

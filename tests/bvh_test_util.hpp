@@ -51,7 +51,10 @@ inline std::vector<Ray> random_rays(const Scene& s, size_t n, uint64_t seed) {
       Vec3 a, bb, c;
       s.tris.corners(t, a, bb, c);
       float u = U(rng), v = U(rng);
-      if (u + v > 1) { u = 1 - u; v = 1 - v; }
+      if (u + v > 1) {
+        u = 1 - u;
+        v = 1 - v;
+      }
       n = glm::cross(bb - a, c - a);
       float l = glm::length(n);
       n = l > 0 ? n / l : Vec3(0, 0, 1);
@@ -116,8 +119,9 @@ inline Compare compare_with_oracle(const Scene& s, const Bvh& bvh, const std::ve
             continue;
           }
           if (differ) {
-            if (!c.mismatches) c.first = "ray " + std::to_string(i) + ": oracle prim " + std::to_string(want.prim) + " t " +
-                                         std::to_string(want.t) + ", bvh prim " + std::to_string(got.prim) + " t " + std::to_string(got.t);
+            if (!c.mismatches)
+              c.first = "ray " + std::to_string(i) + ": oracle prim " + std::to_string(want.prim) + " t " + std::to_string(want.t) +
+                        ", bvh prim " + std::to_string(got.prim) + " t " + std::to_string(got.t);
             ++c.mismatches;
           }
           // Any-hit inside [tmin, tmax] agrees with the closest hit, for a tmax below and above it
@@ -165,8 +169,8 @@ inline void check_scene(const Scene& s, size_t nrays, uint64_t seed, const Build
     differ += a.prim != b.prim || a.t != b.t;
   }
   CHECK(differ == 0);
-  MESSAGE(s.source << ": " << nrays << " rays, " << c.hits << " hits, " << c.mismatches << " mismatches vs brute force, "
-                     << c.near_ties << " near-ties at sliver triangles");
+  MESSAGE(s.source << ": " << nrays << " rays, " << c.hits << " hits, " << c.mismatches << " mismatches vs brute force, " << c.near_ties
+                   << " near-ties at sliver triangles");
 }
 
 inline uint64_t geometry_hash(const Scene& s) {
@@ -175,9 +179,16 @@ inline uint64_t geometry_hash(const Scene& s) {
   for (size_t t = 0; t < s.tris.size(); ++t) {
     Vec3 a, b, c;
     s.tris.corners(t, a, b, c);
-    for (Vec3 v : {a, b, c}) { mixf(v.x); mixf(v.y); mixf(v.z); }
+    for (Vec3 v : {a, b, c}) {
+      mixf(v.x);
+      mixf(v.y);
+      mixf(v.z);
+    }
   }
-  for (size_t i = 0; i < s.spheres.size(); ++i) { mixf(s.spheres.cx[i]); mixf(s.spheres.r[i]); }
+  for (size_t i = 0; i < s.spheres.size(); ++i) {
+    mixf(s.spheres.cx[i]);
+    mixf(s.spheres.r[i]);
+  }
   return h;
 }
 

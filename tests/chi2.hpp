@@ -66,8 +66,8 @@ inline Vec3 grid_direction(double z, double phi) {
 }
 
 /// sample(u1, u2, wi) -> valid; pdf(wi) in solid angle.
-inline Chi2Result chi2_test(const std::function<bool(float, float, Vec3&)>& sample, const std::function<double(const Vec3&)>& pdf,
-                     int n, uint32_t seed) {
+inline Chi2Result chi2_test(const std::function<bool(float, float, Vec3&)>& sample, const std::function<double(const Vec3&)>& pdf, int n,
+                            uint32_t seed) {
   std::vector<double> expected(kTheta * kPhi, 0.0), observed(kTheta * kPhi, 0.0);
   const double dt = kPi / kTheta, dphi = 2 * kPi / kPhi;
   for (int it = 0; it < kTheta; ++it)

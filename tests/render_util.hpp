@@ -61,8 +61,8 @@ inline ImageMean image_mean(const RgbImage& img) {
 /// Image mean, its standard error and the worst pixel against an expected value, from the film's
 /// illuminance moments (pixels are independent; the per-pixel variances are pooled).
 struct PixelStats {
-  double mean = 0, se = 0;   ///< image mean and its standard error
-  double worst_z = 0;        ///< largest |pixel - expected| / pooled pixel standard error
+  double mean = 0, se = 0;  ///< image mean and its standard error
+  double worst_z = 0;       ///< largest |pixel - expected| / pooled pixel standard error
 };
 
 inline PixelStats stats_against(const RenderOutput& out, double expected) {

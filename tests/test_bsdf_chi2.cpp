@@ -78,9 +78,9 @@ TEST_CASE("chi-square: microfacet sampling matches its pdf, both samplers, alpha
               return bs.valid;
             },
             [&](const Vec3& wi) { return double(eval_bsdf(m, wo, wi, kN).pdf); }, 300000, uint32_t(++seed));
-        INFO((s == MicrofacetSampling::Visible ? "visible" : "normals") << " alpha " << alpha << " at " << deg << " deg: chi2 "
-                                                                        << r.chi2 << " dof " << r.dof << " p " << r.p
-                                                                        << " integral " << r.pdf_integral);
+        INFO((s == MicrofacetSampling::Visible ? "visible" : "normals")
+             << " alpha " << alpha << " at " << deg << " deg: chi2 " << r.chi2 << " dof " << r.dof << " p " << r.p << " integral "
+             << r.pdf_integral);
         CHECK(r.p > kAlpha);
         CHECK(r.outside == 0);
         CHECK(r.pdf_integral <= 1.0 + 3e-3);
@@ -115,7 +115,8 @@ TEST_CASE("microfacet: a white conductor keeps at most the energy it receives; a
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> U(0.f, 1.f);
   // Each quadrature is 2M evaluations: the sanitizer build checks the ends only.
-  const std::vector<float> angles = test::kSanitizerSlowdown > 1 ? std::vector<float>{0.f, 85.f} : std::vector<float>{0.f, 45.f, 70.f, 85.f};
+  const std::vector<float> angles =
+      test::kSanitizerSlowdown > 1 ? std::vector<float>{0.f, 85.f} : std::vector<float>{0.f, 45.f, 70.f, 85.f};
   for (float alpha : {0.05f, 0.25f, 0.5f})
     for (float deg : angles) {
       // k = 1e3: the Fresnel term is 1 to within 1e-5 at every angle.

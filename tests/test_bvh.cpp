@@ -15,11 +15,29 @@ using namespace pt;
 using namespace pt::test;
 
 TEST_CASE("BVH equals brute force on every CS184 scene (1e5 rays each, 2e4 or more on the large ones)") {
-  const char* files[] = {"simple/cube.dae", "simple/plane.dae", "sky/CBempty.dae", "sky/CBspheres_lambertian.dae", "sky/CBspheres.dae",
-                         "sky/CBspheres_tex.dae", "sky/CBspheres_refract.dae", "sky/CBspheres_microfacet_al_ag.dae", "sky/CBgems.dae",
-                         "sky/CBcoil.dae", "sky/CBbunny.dae", "sky/CBbunny_microfacet_cu.dae", "sky/bunny.dae", "sky/bunny_unlit.dae",
-                         "sky/bunny_microfacet_cu.dae", "sky/bunny_microfacet_cu_unlit.dae", "keenan/banana.dae", "keenan/building.dae",
-                         "meshedit/cow.dae", "meshedit/teapot.dae", "meshedit/beetle.dae", "meshedit/peter.dae", "meshedit/maxplanck.dae"};
+  const char* files[] = {"simple/cube.dae",
+                         "simple/plane.dae",
+                         "sky/CBempty.dae",
+                         "sky/CBspheres_lambertian.dae",
+                         "sky/CBspheres.dae",
+                         "sky/CBspheres_tex.dae",
+                         "sky/CBspheres_refract.dae",
+                         "sky/CBspheres_microfacet_al_ag.dae",
+                         "sky/CBgems.dae",
+                         "sky/CBcoil.dae",
+                         "sky/CBbunny.dae",
+                         "sky/CBbunny_microfacet_cu.dae",
+                         "sky/bunny.dae",
+                         "sky/bunny_unlit.dae",
+                         "sky/bunny_microfacet_cu.dae",
+                         "sky/bunny_microfacet_cu_unlit.dae",
+                         "keenan/banana.dae",
+                         "keenan/building.dae",
+                         "meshedit/cow.dae",
+                         "meshedit/teapot.dae",
+                         "meshedit/beetle.dae",
+                         "meshedit/peter.dae",
+                         "meshedit/maxplanck.dae"};
   // Files that share their geometry bit for bit (the bunny and Cornell variants differ only in
   // materials) are traced once: the BVH sees geometry only.
   std::set<uint64_t> done;
@@ -217,7 +235,7 @@ TEST_CASE("spatial splits: within budget, valid, equal to brute force; off gives
     check_scene(s, 30000 / test::kSanitizerSlowdown, 17, off);
   }
   BuildOptions tight;
-  tight.spatial_alpha = 0;  // split wherever it lowers the cost
+  tight.spatial_alpha = 0;                                                            // split wherever it lowers the cost
   check_scene(soup(5000, 2, 1.f, 2.f), 30000 / test::kSanitizerSlowdown, 18, tight);  // heavy overlap, long triangles
   // A broken split tree is caught: a triangle dropped from every leaf.
   Scene s = soup(5000, 2, 1.f, 2.f);

@@ -63,7 +63,7 @@ TEST_CASE("sibling leaves share Tri4 packs: disjoint lanes, padding only where n
     }
     CHECK(leaves == bvh.stats.leaves);
     CHECK(overlaps == 0);
-    CHECK(shared > 0);  // some pack holds two leaves or more
+    CHECK(shared > 0);                                // some pack holds two leaves or more
     CHECK(claimed.size() == bvh.tri_packs().size());  // every pack is some leaf's
     CHECK(bvh.tri_packs().size() < leaves);
     for (const auto& [pr, lanes] : claimed)
@@ -84,16 +84,15 @@ TEST_CASE("interior leaf splits: the walls of a box get leaves of their own") {
   const uint32_t m = 0;
   const uint32_t first_wall = uint32_t(s.tris.size());
   auto quad = [&](Vec3 a, Vec3 b, Vec3 c, Vec3 d) {
-    const uint32_t ia = s.tris.add_vertex(a), ib = s.tris.add_vertex(b), ic = s.tris.add_vertex(c),
-                   id = s.tris.add_vertex(d);
+    const uint32_t ia = s.tris.add_vertex(a), ib = s.tris.add_vertex(b), ic = s.tris.add_vertex(c), id = s.tris.add_vertex(d);
     s.tris.add_triangle(ia, ib, ic, m);
     s.tris.add_triangle(ia, ic, id, m);
   };
-  quad({-1, 0, -1}, {1, 0, -1}, {1, 0, 1}, {-1, 0, 1});          // floor
+  quad({-1, 0, -1}, {1, 0, -1}, {1, 0, 1}, {-1, 0, 1});              // floor
   quad({-1, 1.5f, -1}, {-1, 1.5f, 1}, {1, 1.5f, 1}, {1, 1.5f, -1});  // ceiling
-  quad({-1, 0, -1}, {-1, 0, 1}, {-1, 1.5f, 1}, {-1, 1.5f, -1});  // left
-  quad({1, 0, -1}, {1, 1.5f, -1}, {1, 1.5f, 1}, {1, 0, 1});      // right
-  quad({-1, 0, -1}, {-1, 1.5f, -1}, {1, 1.5f, -1}, {1, 0, -1});  // back
+  quad({-1, 0, -1}, {-1, 0, 1}, {-1, 1.5f, 1}, {-1, 1.5f, -1});      // left
+  quad({1, 0, -1}, {1, 1.5f, -1}, {1, 1.5f, 1}, {1, 0, 1});          // right
+  quad({-1, 0, -1}, {-1, 1.5f, -1}, {1, 1.5f, -1}, {1, 0, -1});      // back
   s.finalize();
   auto mixed_leaves = [&](const Bvh& bvh) {
     int mixed = 0;

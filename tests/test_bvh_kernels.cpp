@@ -80,7 +80,7 @@ TEST_CASE("stream traversal gives every ray the single-ray answer, with the same
   auto check = [](const Scene& s, std::vector<Ray> rays) {
     const Bvh bvh = build_bvh(s);
     Accel acc(s, bvh);
-    rays[rays.size() / 3].d = Vec3(0.f);          // rejected: zero direction
+    rays[rays.size() / 3].d = Vec3(0.f);            // rejected: zero direction
     rays[rays.size() / 2].o = Vec3(NAN, 0.f, 0.f);  // rejected: NaN origin
     TraceCounters single, stream;
     std::vector<Hit> sh(rays.size());
@@ -371,8 +371,10 @@ TEST_CASE("any-hit calls whose probe rays mostly pass go on in lane order, with 
     const size_t m = Accel::kAnyProbeRays;
     std::vector<uint8_t> ro(rs->size() - m);
     for (size_t i = 0; i < m; ++i) a.occluded((*rs)[i], rest);
-    if (lanes) trace_single<true, false, true, false>(bvh, building, rs->data() + m, rs->size() - m, nullptr, ro.data(), rest);
-    else trace_single<true, false, true>(bvh, building, rs->data() + m, rs->size() - m, nullptr, ro.data(), rest);
+    if (lanes)
+      trace_single<true, false, true, false>(bvh, building, rs->data() + m, rs->size() - m, nullptr, ro.data(), rest);
+    else
+      trace_single<true, false, true>(bvh, building, rs->data() + m, rs->size() - m, nullptr, ro.data(), rest);
     CHECK(many.nodes_visited == rest.nodes_visited);
     CHECK(many.prim_tests == rest.prim_tests);
   }

@@ -11,7 +11,9 @@ TEST_CASE("pixel corners map to the sensor corners, directions are unit") {
   Camera c;  // identity camera-to-world: looks down -Z
   c.tan_half_h = std::tan(0.5f * 60.f * kPi / 180.f);
   c.tan_half_v = std::tan(0.5f * 40.f * kPi / 180.f);
-  struct Corner { float sx, sy, x, y; };
+  struct Corner {
+    float sx, sy, x, y;
+  };
   for (Corner k : {Corner{0, 0, -1, -1}, Corner{1, 1, 1, 1}, Corner{0, 1, -1, 1}, Corner{1, 0, 1, -1}}) {
     Ray r = c.generate_ray(k.sx, k.sy);
     CHECK(glm::length(r.d) == doctest::Approx(1).epsilon(1e-6));

@@ -23,11 +23,8 @@ struct Mode {
   std::string flags;
 };
 const std::vector<Mode> kModes = {
-    {"uniform", spp(192) + "-m 4"},
-    {"-a", spp(256) + "-m 4 -a 16 0.05"},
-    {"--allocate error", spp(64) + "-m 4 --allocate error"},
-    {"-H", spp(128) + "-m 3 -H"},
-    {"-p", spp(256) + "-m 4 -p 10 8 30 20"},
+    {"uniform", spp(192) + "-m 4"}, {"-a", spp(256) + "-m 4 -a 16 0.05"},    {"--allocate error", spp(64) + "-m 4 --allocate error"},
+    {"-H", spp(128) + "-m 3 -H"},   {"-p", spp(256) + "-m 4 -p 10 8 30 20"},
 };
 
 /// Runs `flags` to completion, killing it with SIGKILL after `delays` seconds each time and
@@ -82,8 +79,8 @@ TEST_CASE("checkpoint: SIGTERM writes the checkpoint and an image of what is don
   CHECK(test::file_exists(dir + "/ck.bin"));
   CHECK(test::file_exists(dir + "/part.png"));
   CHECK(test::read_text(dir + "/part.pfm") != test::read_text(dir + "/ref.pfm"));
-  auto done = test::run_cli("--quiet -t 1 -r 64 48 " + spp(4096) + "-m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir + "/out.pfm -f " +
-                            dir + "/out.png");
+  auto done = test::run_cli("--quiet -t 1 -r 64 48 " + spp(4096) + "-m 4 " + kScene + " --resume " + dir + "/ck.bin --hdr " + dir +
+                            "/out.pfm -f " + dir + "/out.png");
   CAPTURE(done.output);
   REQUIRE(done.exit_code == 0);
   CHECK(test::read_text(dir + "/out.pfm") == test::read_text(dir + "/ref.pfm"));
@@ -119,7 +116,8 @@ TEST_CASE("checkpoint: corrupted, cut, foreign and mismatched checkpoints are re
   refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -p 0 0 8 8 " + kScene, "-p: checkpoint whole image, this command 0 0 8 8");
   refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -a 8 0.05 " + kScene, "-a: checkpoint off, this command 8 0.05");
   refused(ck, "--quiet -t 2 -r 40 24 -s 16 -m 2 " + kScene, "-r: checkpoint 32 24, this command 40 24");
-  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 3 --seed 5 " + kScene, "-m: checkpoint 2, this command 3; --seed: checkpoint 0, this command 5");
+  refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 3 --seed 5 " + kScene,
+          "-m: checkpoint 2, this command 3; --seed: checkpoint 0, this command 5");
   refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 -e " + test::shared_path("envmaps/courtyard.exr") + " " + kScene,
           "-e: checkpoint none, this command");
   refused(ck, "--quiet -t 2 -r 32 24 -s 16 -m 2 " + test::shared_scene("sky/CBspheres_lambertian.dae"), "the scene file's bytes differ");
@@ -127,7 +125,8 @@ TEST_CASE("checkpoint: corrupted, cut, foreign and mismatched checkpoints are re
   const std::string edited = dir + "/edited.dae";
   test::write_text(edited, test::read_text(kScene));
   const std::string ck2 = dir + "/ck2.bin";
-  REQUIRE(test::run_cli(common.substr(0, common.size() - kScene.size()) + edited + " --checkpoint " + ck2 + " -f " + dir + "/b.png").exit_code == 0);
+  REQUIRE(test::run_cli(common.substr(0, common.size() - kScene.size()) + edited + " --checkpoint " + ck2 + " -f " + dir + "/b.png")
+              .exit_code == 0);
   test::write_text(edited, test::read_text(kScene) + "<!-- edited -->\n");
   refused(ck2, "--quiet -t 2 -r 32 24 -s 16 -m 2 " + edited, "the scene file " + edited + " has other bytes");
   // Another build: the key's build id differs (a checkpoint of this one, its id changed).

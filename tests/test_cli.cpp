@@ -14,9 +14,7 @@ namespace {
 struct Case {
   std::string dir, out;
   Case() : dir(test::temp_dir()), out(dir + "/out.png") {}
-  test::RunResult run(const std::string& scene_and_flags) {
-    return test::run_cli("--quiet -r 16 12 -f " + out + " " + scene_and_flags);
-  }
+  test::RunResult run(const std::string& scene_and_flags) { return test::run_cli("--quiet -r 16 12 -f " + out + " " + scene_and_flags); }
   std::string write(const std::string& name, const std::string& text) {
     test::write_text(dir + "/" + name, text);
     return dir + "/" + name;
@@ -38,9 +36,9 @@ void expect_failure(Case& c, const test::RunResult& r, const std::vector<std::st
 TEST_CASE("-h prints usage listing every flag and exits 0") {
   auto r = test::run_cli("-h");
   CHECK(r.exit_code == 0);
-  for (const char* f : {"-s ", "-l ", "-t ", "-m ", "-o ", "-e ", "-b ", "-d ", "-f ", "-r ", "-c ", "-a ", "-H ", "-p ", "-h",
-                        "--mode", "--hdr", "--stats-json", "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet", "--allocate",
-                        "--config"}) {
+  for (const char* f : {"-s ",  "-l ",       "-t ",         "-m ",           "-o ",     "-e ",        "-b ",     "-d ",   "-f ",
+                        "-r ",  "-c ",       "-a ",         "-H ",           "-p ",     "-h",         "--mode",  "--hdr", "--stats-json",
+                        "--rr", "--tonemap", "--look-from", "--file-camera", "--quiet", "--allocate", "--config"}) {
     // A flag is listed as "-s INT" or, with a long name beside it, "-s, --spp INT".
     std::string flag = f;
     if (flag.back() == ' ') flag.pop_back();
@@ -54,10 +52,16 @@ TEST_CASE("a normal render prints the course's log lines in order") {
   auto r = test::run_cli("--no-progress -t 2 -r 32 24 -s 2 -f " + c.out + " " + test::source_path("scenes/cornell_spheres.dae"));
   CAPTURE(r.output);
   REQUIRE(r.exit_code == 0);
-  const char* lines[] = {"[PathTracer] Input scene file: ", "[PathTracer] Rendering using 2 threads",
-                         "[PathTracer] Collecting primitives... Done! (", "[PathTracer] Building BVH from ",
-                         "[PathTracer] Rendering... 100%! (", "[PathTracer] BVH traced ", "[PathTracer] Average speed ",
-                         "[PathTracer] Averaged ", "[PathTracer] Saving to file: ", "[PathTracer] Job completed."};
+  const char* lines[] = {"[PathTracer] Input scene file: ",
+                         "[PathTracer] Rendering using 2 threads",
+                         "[PathTracer] Collecting primitives... Done! (",
+                         "[PathTracer] Building BVH from ",
+                         "[PathTracer] Rendering... 100%! (",
+                         "[PathTracer] BVH traced ",
+                         "[PathTracer] Average speed ",
+                         "[PathTracer] Averaged ",
+                         "[PathTracer] Saving to file: ",
+                         "[PathTracer] Job completed."};
   size_t at = 0;
   for (const char* l : lines) {
     CAPTURE(l);
@@ -154,7 +158,8 @@ TEST_CASE("bad input: an output path that cannot be written is refused before re
   CHECK(r.output.find("/nonexistent-dir/out.png") != std::string::npos);
   CHECK(r.output.find("cannot write output") != std::string::npos);
   CHECK(r.output.find("Rendering...") == std::string::npos);
-  auto r2 = test::run_cli("--quiet -r 16 12 -f " + c.out + " --hdr /nonexistent-dir/x.pfm " + test::source_path("scenes/cornell_spheres.dae"));
+  auto r2 =
+      test::run_cli("--quiet -r 16 12 -f " + c.out + " --hdr /nonexistent-dir/x.pfm " + test::source_path("scenes/cornell_spheres.dae"));
   CHECK(r2.exit_code != 0);
   CHECK_FALSE(test::file_exists(c.out));
 }
@@ -172,8 +177,8 @@ TEST_CASE("bad input: resolution or sample count too large") {
 }
 
 TEST_CASE("bad usage: unknown flag, missing value, bad number") {
-  for (const char* a : {"--frobnicate x.dae", "-s", "-s abc x.dae", "-r 10 x.dae", "--mode fancy x.dae", "",
-                        "--allocate sometimes x.dae", "--allocate error -a 8 0.05 x.dae"}) {
+  for (const char* a : {"--frobnicate x.dae", "-s", "-s abc x.dae", "-r 10 x.dae", "--mode fancy x.dae", "", "--allocate sometimes x.dae",
+                        "--allocate error -a 8 0.05 x.dae"}) {
     CAPTURE(a);
     auto r = test::run_cli(a);
     CHECK(r.exit_code != 0);
@@ -203,7 +208,8 @@ TEST_CASE("--config reads the same options from a TOML file; the command line wi
   expect_failure(c2, test::run_cli("--config " + bad + " -f " + c2.out + " " + test::source_path("scenes/cornell_spheres.dae")),
                  {"bad.toml:1", "s: expected an integer, got 'many'"});
   Case c3;
-  expect_failure(c3, test::run_cli("--config " + c3.dir + "/none.toml -f " + c3.out + " " + test::source_path("scenes/cornell_spheres.dae")),
+  expect_failure(c3,
+                 test::run_cli("--config " + c3.dir + "/none.toml -f " + c3.out + " " + test::source_path("scenes/cornell_spheres.dae")),
                  {"none.toml"});
 }
 
@@ -233,8 +239,9 @@ TEST_CASE("bad usage: -p outside the image is refused") {
 TEST_CASE("bad input: a point light whose attenuation is negative or all zero is refused with its place") {
   Case c;
   test::DaeParts d;
-  d.light = "<point><color>1 1 1</color><constant_attenuation>0</constant_attenuation><linear_attenuation>0</linear_attenuation>"
-            "<quadratic_attenuation>0</quadratic_attenuation></point>";
+  d.light =
+      "<point><color>1 1 1</color><constant_attenuation>0</constant_attenuation><linear_attenuation>0</linear_attenuation>"
+      "<quadratic_attenuation>0</quadratic_attenuation></point>";
   expect_failure(c, c.run(c.write("atten.dae", test::make_dae(d))), {"atten.dae:", "attenuation"});
   Case ok;
   auto r = ok.run("--point-falloff none " + test::source_path("scenes/cornell_spheres.dae"));
@@ -264,7 +271,8 @@ TEST_CASE("bad input: values past single precision are refused with their line; 
   const std::string sphere =
       "<geometry id=\"ball\"><extra><technique profile=\"CGL\"><sphere><radius>1e38</radius></sphere></technique></extra></geometry>\n";
   dae.insert(dae.find("  </library_geometries>"), "    " + sphere);
-  dae.insert(dae.find("    <node id=\"cam\">"), "    <node id=\"b\"><matrix>1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1</matrix><instance_geometry url=\"#ball\"/></node>\n");
+  dae.insert(dae.find("    <node id=\"cam\">"),
+             "    <node id=\"b\"><matrix>1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1</matrix><instance_geometry url=\"#ball\"/></node>\n");
   expect_failure(c2, c2.run(c2.write("huge.dae", dae)), {"huge.dae", "framing", "overflows"});
 }
 

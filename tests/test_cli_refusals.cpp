@@ -163,7 +163,8 @@ TEST_CASE("--config: unknown keys and sections are errors with the file and line
 
 TEST_CASE("scene files of another format than their extension, or empty, are named as such") {
   Case c;
-  refused(c, c.run(c.write("mesh.dae", "# an OBJ\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")), {"mesh.dae: the file holds OBJ text, not COLLADA"});
+  refused(c, c.run(c.write("mesh.dae", "# an OBJ\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")),
+          {"mesh.dae: the file holds OBJ text, not COLLADA"});
   Case c2;
   refused(c2, c2.run(c2.write("empty.dae", "")), {"empty.dae: the file is empty"});
   Case c3;
@@ -188,7 +189,8 @@ TEST_CASE("input files are opened and checked before the scene is parsed") {
   Case c4;
   refused(c4, c4.run("-c " + c4.write("cam.txt", "") + " " + broken), {"cam.txt: the file is empty"});
   Case c5;
-  refused(c5, c5.run("--reference " + c5.write("ref.pfm", "P6\n1 1\n255\nabc") + " " + broken), {"ref.pfm: the file holds text, not a PFM image"});
+  refused(c5, c5.run("--reference " + c5.write("ref.pfm", "P6\n1 1\n255\nabc") + " " + broken),
+          {"ref.pfm: the file holds text, not a PFM image"});
 }
 
 TEST_CASE("a camera file whose matrix is not a rotation is refused with its line") {
@@ -255,7 +257,8 @@ TEST_CASE("-a and --allocate error log the mean samples per pixel") {
 
 TEST_CASE("a closed pipe on the log ends the log, not the render") {
   Case c;
-  const std::string cmd = std::string("set -o pipefail; ") + PT_PATHTRACER_BIN + " -t 2 -r 40 30 -s 32 -f " + c.out + " " + kScene + " | head -1";
+  const std::string cmd =
+      std::string("set -o pipefail; ") + PT_PATHTRACER_BIN + " -t 2 -r 40 30 -s 32 -f " + c.out + " " + kScene + " | head -1";
   auto r = test::run_cli("", ("bash -c " + test::shell_quote(cmd)).c_str());
   CAPTURE(r.output);
   CHECK(r.exit_code == 0);  // pipefail: the renderer's own status

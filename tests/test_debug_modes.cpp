@@ -80,14 +80,16 @@ TEST_CASE("bvh-boxes: the CLI draws box edges over the normals; the split rule c
   const std::string view = " --quiet -t 2 -r 96 72 -s 2 --look-from 2.6 1.0 3.0 --look-at 0 -0.05 0 --vfov 30 ";
   REQUIRE(test::run_cli(view + "--mode normals --hdr " + dir + "/n.pfm -f " + dir + "/n.png " + cow).exit_code == 0);
   REQUIRE(test::run_cli(view + "--mode bvh-boxes --bvh-level 1 --hdr " + dir + "/b.pfm -f " + dir + "/b.png " + cow).exit_code == 0);
-  REQUIRE(test::run_cli(view + "--mode bvh-boxes --bvh-level 1 --accel median --hdr " + dir + "/m.pfm -f " + dir + "/m.png " + cow).exit_code == 0);
+  REQUIRE(
+      test::run_cli(view + "--mode bvh-boxes --bvh-level 1 --accel median --hdr " + dir + "/m.pfm -f " + dir + "/m.png " + cow).exit_code ==
+      0);
   const RgbImage n = read_pfm(dir + "/n.pfm"), b = read_pfm(dir + "/b.pfm"), m = read_pfm(dir + "/m.pfm");
   size_t edges = 0, split_differs = 0;
   for (size_t i = 0; i < n.px.size(); ++i) {
     edges += b.px[i] != n.px[i];
     split_differs += b.px[i] != m.px[i];
   }
-  CHECK(edges > 100);          // lines over the background and the mesh
+  CHECK(edges > 100);              // lines over the background and the mesh
   CHECK(edges < n.px.size() / 2);  // lines, not fills
   CHECK(split_differs > 20);
   auto none = test::run_cli("--quiet -r 16 12 --mode bvh-boxes --accel none -f " + dir + "/x.png " + cow);

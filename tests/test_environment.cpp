@@ -107,8 +107,8 @@ TEST_CASE("chi-square: environment importance and uniform sampling match their p
           return true;
         },
         [&](const Vec3& w) { return double(env.pdf(Vec3(w.x, w.z, -w.y))); }, 300000, mode == EnvSampling::Uniform ? 21u : 22u);
-    INFO((mode == EnvSampling::Uniform ? "uniform" : "importance") << ": chi2 " << r.chi2 << " dof " << r.dof << " p " << r.p
-                                                                   << " integral " << r.pdf_integral);
+    INFO((mode == EnvSampling::Uniform ? "uniform" : "importance")
+         << ": chi2 " << r.chi2 << " dof " << r.dof << " p " << r.p << " integral " << r.pdf_integral);
     CHECK(mismatched < 300);
     CHECK(r.p > test::sidak_alpha(2));
     CHECK(r.outside == 0);
@@ -161,7 +161,8 @@ TEST_CASE("environment importance and uniform sampling converge to the same imag
   MESSAGE("importance " << a.mean << ", uniform " << b.mean);
   CHECK(a.mean == doctest::Approx(b.mean).epsilon(0.01));
   double err = 0;
-  for (size_t i = 0; i < imgs[0].px.size(); ++i) err = std::max(err, double(std::fabs(luminance(imgs[0].px[i]) - luminance(imgs[1].px[i]))));
+  for (size_t i = 0; i < imgs[0].px.size(); ++i)
+    err = std::max(err, double(std::fabs(luminance(imgs[0].px[i]) - luminance(imgs[1].px[i]))));
   CHECK(err < 0.05 * a.mean);
 }
 
@@ -203,7 +204,8 @@ TEST_CASE("a conductor sphere under a constant map: each pixel is L times the di
       for (float cx : {0.f, 1.f})
         for (float cy : {0.f, 1.f}) {
           Vec3 p;
-          inside = inside && unit_sphere_hit(cam.generate_ray((float(x) + cx) / float(s.width), 1.f - (float(y) + cy) / float(s.height)), p);
+          inside =
+              inside && unit_sphere_hit(cam.generate_ray((float(x) + cx) / float(s.width), 1.f - (float(y) + cy) / float(s.height)), p);
         }
       Vec3 p;
       const Ray c = cam.generate_ray((float(x) + 0.5f) / float(s.width), 1.f - (float(y) + 0.5f) / float(s.height));

@@ -84,8 +84,8 @@ TEST_CASE("--time and --target-error stop with a complete image") {
   CHECK(t.exit_code == 0);
   CHECK(t.output.find("samples per pixel reached") != std::string::npos);
   CHECK(test::file_exists(dir + "/t.png"));
-  auto e = test::run_cli("--no-progress -r 40 30 --target-error 0.01 -m 3 --file-camera --seed 3 --reference " + dir + "/ref.pfm --error-log " +
-                         dir + "/err.csv -f " + dir + "/e.png " + scene);
+  auto e = test::run_cli("--no-progress -r 40 30 --target-error 0.01 -m 3 --file-camera --seed 3 --reference " + dir +
+                         "/ref.pfm --error-log " + dir + "/err.csv -f " + dir + "/e.png " + scene);
   CAPTURE(e.output);
   CHECK(e.exit_code == 0);
   std::ifstream csv(dir + "/err.csv");

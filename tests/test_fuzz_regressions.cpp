@@ -41,9 +41,12 @@ TEST_CASE("fuzz regression inputs load or fail cleanly") {
       ++n;
       const std::string text = slurp(f);
       try {
-        if (std::string(kind) == "dae") load_dae_from_memory(text, f);
-        else if (std::string(kind) == "obj") load_obj_from_memory(text, f, "/nonexistent");
-        else parse_camera_settings(text, f, 64, 48);
+        if (std::string(kind) == "dae")
+          load_dae_from_memory(text, f);
+        else if (std::string(kind) == "obj")
+          load_obj_from_memory(text, f, "/nonexistent");
+        else
+          parse_camera_settings(text, f, 64, 48);
         ++loaded;
       } catch (const InputError& e) {
         CHECK(std::string(e.what()).find(f) != std::string::npos);  // the message names the input

@@ -147,9 +147,8 @@ TEST_CASE("shading normals interpolate barycentrically") {
 TEST_CASE("ray_is_valid: every field's NaN and infinity, zero and tiny directions") {
   // The 4-lane version against the definition written out field by field.
   auto reference = [](const Ray& r) {
-    return std::isfinite(r.o.x) && std::isfinite(r.o.y) && std::isfinite(r.o.z) && std::isfinite(r.d.x) &&
-           std::isfinite(r.d.y) && std::isfinite(r.d.z) && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f) &&
-           !std::isnan(r.tmin) && !std::isnan(r.tmax);
+    return std::isfinite(r.o.x) && std::isfinite(r.o.y) && std::isfinite(r.o.z) && std::isfinite(r.d.x) && std::isfinite(r.d.y) &&
+           std::isfinite(r.d.z) && (r.d.x != 0.f || r.d.y != 0.f || r.d.z != 0.f) && !std::isnan(r.tmin) && !std::isnan(r.tmax);
   };
   const float specials[] = {0.f, -0.f, 1.f, -2.5f, 1e-38f, 1e-45f, 3e38f, kInf, -kInf, std::nanf("")};
   Ray base;

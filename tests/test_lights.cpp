@@ -29,8 +29,7 @@ static Scene square_light_scene(float a, float h, float L) {
 
 /// Mean and standard error of the next-event estimate of irradiance at p (normal n) from the
 /// scene's one light, n samples.
-static double light_irradiance(const Scene& s, const LightSet& ls, const Vec3& p, const Vec3& n, int count, unsigned seed,
-                               double& se) {
+static double light_irradiance(const Scene& s, const LightSet& ls, const Vec3& p, const Vec3& n, int count, unsigned seed, double& se) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> U(0.f, 1.f);
   double sum = 0, sum2 = 0;
@@ -78,7 +77,8 @@ TEST_CASE("product area-light sampling: unbiased where the light is near, grazin
     double sum = 0;
     for (int i = 0; i < k; ++i)
       for (int j = 0; j < k; ++j) {
-        const glm::dvec3 q = glm::dvec3(light.position) + ((i + 0.5) / k - 0.5) * glm::dvec3(light.edge_u) + ((j + 0.5) / k - 0.5) * glm::dvec3(light.edge_v);
+        const glm::dvec3 q = glm::dvec3(light.position) + ((i + 0.5) / k - 0.5) * glm::dvec3(light.edge_u) +
+                             ((j + 0.5) / k - 0.5) * glm::dvec3(light.edge_v);
         const glm::dvec3 d = q - glm::dvec3(p);
         const double d2 = glm::dot(d, d), len = std::sqrt(d2);
         const double cs = glm::dot(glm::dvec3(n), d) / len, cl = -glm::dot(glm::dvec3(light.direction), d) / len;

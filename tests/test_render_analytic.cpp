@@ -22,8 +22,8 @@ TEST_CASE("furnace: inside a closed diffuse sphere emitting Le, every pixel conv
     const double expected = 1.0 / (1.0 - albedo);
     test::PixelStats st = test::stats_against(out, expected);
     const double rays_per_path = double(out.stats.counters.rays()) / double(out.stats.samples);
-    MESSAGE("albedo " << albedo << ": mean " << st.mean << " +- " << st.se << " (expected " << expected << "), worst pixel z "
-                      << st.worst_z << ", " << rays_per_path << " rays per path");
+    MESSAGE("albedo " << albedo << ": mean " << st.mean << " +- " << st.se << " (expected " << expected << "), worst pixel z " << st.worst_z
+                      << ", " << rays_per_path << " rays per path");
     CHECK(std::fabs(st.mean - expected) < 5 * st.se);
     CHECK(st.worst_z < 6.0);
     CHECK(out.stats.counters.nonfinite_samples == 0);

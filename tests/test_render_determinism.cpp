@@ -66,9 +66,10 @@ TEST_CASE("wavefront and per-path integrators produce the same film, across scen
   };
   const std::string dir = test::temp_dir();
   test::write_text(dir + "/lamp.mtl", "newmtl white\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0.2 0.2 0.2\nKe 6 5 4\n");
-  test::write_text(dir + "/lamp.obj",
-            "mtllib lamp.mtl\nv -2 0 -2\nv 2 0 -2\nv 2 0 2\nv -2 0 2\nv -0.5 1.5 -0.5\nv 0.5 1.5 -0.5\nv 0.5 1.5 0.5\nv -0.5 1.5 0.5\n"
-            "v -2 0 -2\nv 2 0 -2\nv 2 3 -2\nv -2 3 -2\nusemtl white\nf 1 3 2\nf 1 4 3\nf 9 10 11\nf 9 11 12\nusemtl lamp\nf 5 6 7\nf 5 7 8\n");
+  test::write_text(
+      dir + "/lamp.obj",
+      "mtllib lamp.mtl\nv -2 0 -2\nv 2 0 -2\nv 2 0 2\nv -2 0 2\nv -0.5 1.5 -0.5\nv 0.5 1.5 -0.5\nv 0.5 1.5 0.5\nv -0.5 1.5 0.5\n"
+      "v -2 0 -2\nv 2 0 -2\nv 2 3 -2\nv -2 3 -2\nusemtl white\nf 1 3 2\nf 1 4 3\nf 9 10 11\nf 9 11 12\nusemtl lamp\nf 5 6 7\nf 5 7 8\n");
   const std::string courtyard = test::shared_path("envmaps/courtyard.exr");
   for (const Case& k : {Case{"sky/CBspheres_lambertian.dae", true, 5, 2, true, true}, Case{"sky/CBbunny.dae", false, 5, 1, false, true},
                         Case{"sky/CBspheres_microfacet_al_ag.dae", false, 4, 2, true, true},
@@ -77,16 +78,16 @@ TEST_CASE("wavefront and per-path integrators produce the same film, across scen
                         Case{"sky/bunny_microfacet_cu_unlit.dae", false, 4, 2, true, true, courtyard.c_str()},
                         Case{"sky/bunny_unlit.dae", false, 3, 1, true, true, courtyard.c_str(), true},
                         Case{"sky/CBspheres.dae", false, 4, 2, true, true, nullptr, false, true},
-                        Case{"sky/CBbunny.dae", false, 3, 2, true, true, nullptr, true},
-                        Case{"sky/bunny.dae", false, 4, 2, true, true}, Case{"simple/cube.dae", false, 3, 1, true, true},
-                        Case{"meshedit/cow.dae", false, 3, 1, false, true}, Case{"lamp.obj", false, 4, 2, true, true},
-                        Case{"lamp.obj", false, 3, 1, true, true, nullptr, true, true}}) {
+                        Case{"sky/CBbunny.dae", false, 3, 2, true, true, nullptr, true}, Case{"sky/bunny.dae", false, 4, 2, true, true},
+                        Case{"simple/cube.dae", false, 3, 1, true, true}, Case{"meshedit/cow.dae", false, 3, 1, false, true},
+                        Case{"lamp.obj", false, 4, 2, true, true}, Case{"lamp.obj", false, 3, 1, true, true, nullptr, true, true}}) {
     CAPTURE(k.file);
     CAPTURE(k.max_depth);
     CAPTURE(k.hemisphere);
     CAPTURE(k.random);
     const std::string file = k.file;
-    Scene scene = file.size() > 4 && file.substr(file.size() - 4) == ".obj" ? load_obj(dir + "/" + file) : load_dae(test::shared_scene(file));
+    Scene scene =
+        file.size() > 4 && file.substr(file.size() - 4) == ".obj" ? load_obj(dir + "/" + file) : load_dae(test::shared_scene(file));
     RenderSettings s = test::small_settings(24, 18, 8);
     s.camera.file_camera = k.file_camera;
     s.max_depth = k.max_depth;

@@ -36,13 +36,15 @@ TEST_CASE("render key: each image setting is named with both values; files compa
   };
   CHECK(diff([](RenderSettings& t) { t.spp = 256; }) == "-s: checkpoint 1, this command 256|");
   CHECK(diff([](RenderSettings& t) { t.width = 640, t.height = 480; }) == "-r: checkpoint 800 600, this command 640 480|");
-  CHECK(diff([](RenderSettings& t) { t.seed = 3, t.max_depth = 5; }) == "-m: checkpoint 1, this command 5|--seed: checkpoint 0, this command 3|");
+  CHECK(diff([](RenderSettings& t) { t.seed = 3, t.max_depth = 5; }) ==
+        "-m: checkpoint 1, this command 5|--seed: checkpoint 0, this command 3|");
   CHECK(diff([](RenderSettings& t) { t.hemisphere = true; }) == "-H: checkpoint off, this command on|");
   CHECK(diff([](RenderSettings& t) { t.mode = RenderMode::Normals; }) == "--mode: checkpoint path, this command normals|");
   // Settings that leave the image as it is are not part of it.
   CHECK(diff([](RenderSettings& t) { t.threads = 7, t.output = "x.png", t.wavefront = false, t.accel = AccelChoice::Median; }).empty());
   CHECK(diff([](RenderSettings&) {}, "other bytes") == "the scene file box.dae has other bytes|");
-  CHECK(diff([](RenderSettings& t) { t.scene_file = "b.dae"; }, "other bytes") == "the scene file's bytes differ: checkpoint box.dae, this command b.dae|");
+  CHECK(diff([](RenderSettings& t) { t.scene_file = "b.dae"; }, "other bytes") ==
+        "the scene file's bytes differ: checkpoint box.dae, this command b.dae|");
   // A map under another name with the same bytes is the same map; with other bytes it is named.
   RenderSettings m = s;
   m.env_map = "sky.exr";

@@ -220,13 +220,14 @@ TEST_CASE("unknown light and material kinds warn and fall back") {
 
 TEST_CASE("deeply nested nodes load without recursion; nesting past the limit and instance_node cycles are refused") {
   auto nested = [](size_t depth) {
-    std::string s = "<?xml version=\"1.0\"?>\n<COLLADA xmlns=\"http://www.collada.org/2005/11/COLLADASchema\" version=\"1.4.1\">\n"
-                    "<asset><up_axis>Y_UP</up_axis></asset>\n<library_geometries><geometry id=\"g\"><mesh>"
-                    "<source id=\"p\"><float_array id=\"pa\" count=\"9\">0 0 0 1 0 0 0 1 0</float_array><technique_common>"
-                    "<accessor source=\"#pa\" count=\"3\" stride=\"3\"/></technique_common></source>"
-                    "<vertices id=\"v\"><input semantic=\"POSITION\" source=\"#p\"/></vertices>"
-                    "<triangles count=\"1\"><input semantic=\"VERTEX\" source=\"#v\" offset=\"0\"/><p>0 1 2</p></triangles>"
-                    "</mesh></geometry></library_geometries>\n<library_visual_scenes><visual_scene id=\"S\">\n";
+    std::string s =
+        "<?xml version=\"1.0\"?>\n<COLLADA xmlns=\"http://www.collada.org/2005/11/COLLADASchema\" version=\"1.4.1\">\n"
+        "<asset><up_axis>Y_UP</up_axis></asset>\n<library_geometries><geometry id=\"g\"><mesh>"
+        "<source id=\"p\"><float_array id=\"pa\" count=\"9\">0 0 0 1 0 0 0 1 0</float_array><technique_common>"
+        "<accessor source=\"#pa\" count=\"3\" stride=\"3\"/></technique_common></source>"
+        "<vertices id=\"v\"><input semantic=\"POSITION\" source=\"#p\"/></vertices>"
+        "<triangles count=\"1\"><input semantic=\"VERTEX\" source=\"#v\" offset=\"0\"/><p>0 1 2</p></triangles>"
+        "</mesh></geometry></library_geometries>\n<library_visual_scenes><visual_scene id=\"S\">\n";
     for (size_t i = 0; i < depth; ++i) s += "<node>";
     s += "<instance_geometry url=\"#g\"/>";
     for (size_t i = 0; i < depth; ++i) s += "</node>";

@@ -42,7 +42,8 @@ TEST_CASE("roulette keeps the expected throughput over 1e6 paths (throughput and
     const double mean = sum / n;
     // Each path contributes beta/p with probability p: variance beta^2 (1 - p) / p.
     const double se = beta * std::sqrt((1 - p) / p / n);
-    MESSAGE("mode " << int(mode) << ": kept " << rays.size() << " of " << n << ", mean throughput " << mean << " (expected " << beta << " +- " << se << ")");
+    MESSAGE("mode " << int(mode) << ": kept " << rays.size() << " of " << n << ", mean throughput " << mean << " (expected " << beta
+                    << " +- " << se << ")");
     CHECK(std::fabs(mean - beta) < 5 * se);
     CHECK(std::fabs(double(rays.size()) / n - p) < 5 * std::sqrt(p * (1 - p) / n));
   }

@@ -34,7 +34,7 @@ TEST_CASE("shade stage: emission at the camera hit, l shadow rays per light, one
   shade_stage(r.context(), rays, hits, paths, next, shadows);
   CHECK(paths.radiance(0).x == 0.f);
   CHECK(paths.radiance(1).x == doctest::Approx(12.f));  // the quad's radiance, seen by a camera ray
-  CHECK(shadows.size() == 3);  // the floor: 3 samples of the one area light; the quad: no BSDF
+  CHECK(shadows.size() == 3);                           // the floor: 3 samples of the one area light; the quad: no BSDF
   for (size_t i = 0; i < shadows.size(); ++i) CHECK(shadows.path[i] == 0u);
   REQUIRE(next.size() == 1);
   CHECK(next.path[0] == 0u);

@@ -18,7 +18,7 @@ TEST_CASE("shadow stage adds the contribution only when unoccluded") {
   }
   ShadowQueue q;
   Ray free_ray, blocked;
-  free_ray.o = Vec3(0.f, 1.f, 0.f);   // box centre, straight up toward the light: nothing between
+  free_ray.o = Vec3(0.f, 1.f, 0.f);  // box centre, straight up toward the light: nothing between
   free_ray.d = Vec3(0, 1, 0);
   free_ray.tmax = 0.98f;
   blocked.o = Vec3(-0.45f, 1.2f, -0.3f);  // above sphere A, looking down through it
@@ -55,9 +55,12 @@ TEST_CASE("shadow stage: a path's run of samples adds up in queue order, as one 
   // Path 0: three free samples, one blocked, then path 1, then path 0 again (a second run); values
   // whose sum depends on the order of the additions.
   ShadowQueue q;
-  const struct { uint32_t path; bool free; Vec3 c; } rows[] = {
-      {0, true, Vec3(1e8f, 1.f, 3.f)}, {0, false, Vec3(7.f)}, {0, true, Vec3(1.f, 1e-8f, 1.f)}, {0, true, Vec3(-1e8f, 2.f, 0.f)},
-      {1, true, Vec3(0.5f)},           {1, true, Vec3(0.f)},  {0, true, Vec3(0.25f)},          {2, false, Vec3(9.f)}};
+  const struct {
+    uint32_t path;
+    bool free;
+    Vec3 c;
+  } rows[] = {{0, true, Vec3(1e8f, 1.f, 3.f)}, {0, false, Vec3(7.f)}, {0, true, Vec3(1.f, 1e-8f, 1.f)}, {0, true, Vec3(-1e8f, 2.f, 0.f)},
+              {1, true, Vec3(0.5f)},           {1, true, Vec3(0.f)},  {0, true, Vec3(0.25f)},           {2, false, Vec3(9.f)}};
   for (const auto& row : rows) {
     q.push(row.free ? free_ray : blocked, row.path, row.c);
     if (row.free && any_positive(row.c)) reference.add_radiance(row.path, row.c);
@@ -112,5 +115,5 @@ TEST_CASE("hemisphere probes: the area light's radiance when the probe reaches i
   TraceCounters c;
   shadow_stage(r.context(), q, paths, c);
   CHECK(paths.radiance(0).x == doctest::Approx(6.f));  // 0.5 x radiance 12 (the rectangle, not the quad)
-  CHECK(paths.radiance(1).x == 0.f);                    // a wall
+  CHECK(paths.radiance(1).x == 0.f);                   // a wall
 }

@@ -77,7 +77,9 @@ inline std::string read_text(const std::string& path) {
 inline bool png_size(const std::string& path, int& w, int& h) {
   const std::string b = read_text(path);
   if (b.size() < 24 || b.compare(1, 3, "PNG") != 0) return false;
-  auto be32 = [&](size_t i) { return int(uint32_t(uint8_t(b[i])) << 24 | uint32_t(uint8_t(b[i + 1])) << 16 | uint32_t(uint8_t(b[i + 2])) << 8 | uint8_t(b[i + 3])); };
+  auto be32 = [&](size_t i) {
+    return int(uint32_t(uint8_t(b[i])) << 24 | uint32_t(uint8_t(b[i + 1])) << 16 | uint32_t(uint8_t(b[i + 2])) << 8 | uint8_t(b[i + 3]));
+  };
   w = be32(16);
   h = be32(20);
   return true;
@@ -140,17 +142,20 @@ inline std::string make_dae(const DaeParts& d = {}) {
   s += "  <library_cameras><camera id=\"C\"><optics><technique_common><perspective><xfov>50</xfov><aspect_ratio>1.333</aspect_ratio>"
        "<znear>0.1</znear><zfar>100</zfar></perspective></technique_common></optics></camera></library_cameras>\n";
   s += "  <library_effects><effect id=\"E\"><profile_COMMON><technique sid=\"common\"><lambert><diffuse><color>0.5 0.5 0.5 1</color>"
-       "</diffuse></lambert></technique></profile_COMMON>" + d.effect_extra + "</effect></library_effects>\n";
+       "</diffuse></lambert></technique></profile_COMMON>" +
+       d.effect_extra + "</effect></library_effects>\n";
   s += "  <library_materials><material id=\"M\"><instance_effect url=\"#E\"/></material></library_materials>\n";
   s += "  <library_geometries>\n    <geometry id=\"quad-mesh\"><mesh>\n";
-  s += "      <source id=\"quad-pos\"><float_array id=\"quad-pos-array\" count=\"" + d.positions_count + "\">" + d.positions + "</float_array>\n";
+  s += "      <source id=\"quad-pos\"><float_array id=\"quad-pos-array\" count=\"" + d.positions_count + "\">" + d.positions +
+       "</float_array>\n";
   s += "        <technique_common><accessor source=\"#quad-pos-array\" count=\"4\" stride=\"3\"/></technique_common></source>\n";
   s += "      <vertices id=\"quad-vtx\"><input semantic=\"POSITION\" source=\"#quad-pos\"/></vertices>\n";
   s += "      <polylist material=\"m\" count=\"" + d.count + "\"><input semantic=\"VERTEX\" source=\"#quad-vtx\" offset=\"0\"/>\n";
   s += "        <vcount>" + d.vcount + "</vcount>\n        <p>" + d.p + "</p>\n      </polylist>\n";
   s += "    </mesh></geometry>\n  </library_geometries>\n";
   s += "  <library_visual_scenes><visual_scene id=\"S\">\n";
-  s += "    <node id=\"quad\"><matrix>" + d.matrix + "</matrix><instance_geometry url=\"#quad-mesh\"><bind_material><technique_common>"
+  s += "    <node id=\"quad\"><matrix>" + d.matrix +
+       "</matrix><instance_geometry url=\"#quad-mesh\"><bind_material><technique_common>"
        "<instance_material symbol=\"m\" target=\"#M\"/></technique_common></bind_material></instance_geometry></node>\n";
   s += "    <node id=\"cam\"><matrix>" + d.camera_matrix + "</matrix><instance_camera url=\"#C\"/></node>\n";
   s += "    <node id=\"light\"><matrix>1 0 0 0 0 1 0 0 0 0 1 2 0 0 0 1</matrix><instance_light url=\"#L\"/></node>\n";

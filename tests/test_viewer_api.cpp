@@ -165,9 +165,11 @@ TEST_CASE("viewer: a malformed or out-of-range value is 400 naming the field; no
       {"/api/settings", "{\"cell\": [0, 0, 0, 4]}", "field 'cell[2]': 0 is out of range"},
       {"/api/settings", "{\"cell\": [70, 0, 4, 4]}", "field 'cell': -p 70 0 4 4: the cell starts outside"},
       {"/api/settings", "{\"exposure\": 1e9}", "field 'exposure'"},
-      {"/api/view", "{\"view\": {\"look_from\": [0, 1], \"look_at\": [0, 0, 0]}}", "field 'view.look_from': expected an array of 3 numbers"},
+      {"/api/view", "{\"view\": {\"look_from\": [0, 1], \"look_at\": [0, 0, 0]}}",
+       "field 'view.look_from': expected an array of 3 numbers"},
       {"/api/view", "{\"view\": {\"look_from\": [0, 1, 5], \"look_at\": [0, 1, 5]}}", "--look-from and --look-at must differ"},
-      {"/api/view", "{\"view\": {\"look_from\": [0, 1, 5], \"look_at\": [0, 0, 0], \"vfov\": 500}}", "field 'view.vfov': 500 is out of range"},
+      {"/api/view", "{\"view\": {\"look_from\": [0, 1, 5], \"look_at\": [0, 0, 0], \"vfov\": 500}}",
+       "field 'view.vfov': 500 is out of range"},
       {"/api/view", "{\"view\": {\"look_from\": [0, 1, 5], \"look_at\": [0, 0, 0], \"fov\": 5}}", "field 'view.fov': unknown"},
       {"/api/view", "{}", "field 'view': expected an object"},
   };
@@ -205,7 +207,8 @@ TEST_CASE("viewer: the state's command, given -f, writes the PNG bytes the API s
   CHECK(post_status(s, "/api/view", "{\"view\": {\"look_from\": [1, 1.3, 4.2], \"look_at\": [0, 0.9, 0], \"vfov\": 45}}") == 200);
   const json moved = same_as_cli("a new view");
   CHECK(moved["view"]["vfov"].get<double>() == doctest::Approx(45.0).epsilon(1e-5));
-  CHECK(post_status(s, "/api/settings", "{\"spp\": 12, \"light-samples\": 2, \"env\": 1, \"exposure\": -0.5, \"cell\": [10, 8, 40, 30]}") == 200);
+  CHECK(post_status(s, "/api/settings", "{\"spp\": 12, \"light-samples\": 2, \"env\": 1, \"exposure\": -0.5, \"cell\": [10, 8, 40, 30]}") ==
+        200);
   const json changed = same_as_cli("new settings");
   CHECK(changed["command"].get<std::string>().find("--env " + test::shared_path("envmaps/courtyard.exr")) != std::string::npos);
   CHECK(post_status(s, "/api/settings", "{\"mode\": \"bvh-boxes\", \"bvh-level\": 1, \"accel\": \"median\", \"cell\": null}") == 200);

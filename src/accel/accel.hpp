@@ -24,22 +24,20 @@ inline constexpr int kAccelPacketGroups = 4, kAccelStreamSlots = 16;
 /// program runs the same machine code, and the register allocation of a walk's loop, on which its
 /// speed depends (perf/README.md), no longer varies with the translation unit that builds an
 /// Accel.
-#define PT_ACCEL_KERNELS(X, T, S)                                                                                 \
-  X Hit closest_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                         \
-  X bool any_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                            \
-  X void trace_packet<T, S, false, kAccelPacketGroups>(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*, \
-                                                       TraceCounters&);                                          \
-  X void trace_packet<T, S, true, kAccelPacketGroups>(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*,  \
-                                                      TraceCounters&);                                           \
-  X void trace_stream<T, S, false, kAccelStreamSlots>(const Bvh&, const Scene&, const Ray*, size_t, Hit*,       \
-                                                      uint8_t*, TraceCounters&);                                 \
-  X void trace_stream<T, S, true, kAccelStreamSlots>(const Bvh&, const Scene&, const Ray*, size_t, Hit*,        \
-                                                     uint8_t*, TraceCounters&);                                  \
-  X void trace_single<T, S, false>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&); \
-  X void trace_single<T, S, true>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);  \
+#define PT_ACCEL_KERNELS(X, T, S)                                                                                                    \
+  X Hit closest_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                                               \
+  X bool any_hit<T, S, true>(const Bvh&, const Scene&, const Ray&, TraceCounters&);                                                  \
+  X void trace_packet<T, S, false, kAccelPacketGroups>(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);   \
+  X void trace_packet<T, S, true, kAccelPacketGroups>(const Bvh&, const Scene&, const Ray*, int, Hit*, uint8_t*, TraceCounters&);    \
+  X void trace_stream<T, S, false, kAccelStreamSlots>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&); \
+  X void trace_stream<T, S, true, kAccelStreamSlots>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);  \
+  X void trace_single<T, S, false>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);                    \
+  X void trace_single<T, S, true>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);                     \
   X void trace_single<T, S, true, false>(const Bvh&, const Scene&, const Ray*, size_t, Hit*, uint8_t*, TraceCounters&);
+// clang-format off
 #define PT_ACCEL_ALL_KERNELS(X) \
   PT_ACCEL_KERNELS(X, true, false) PT_ACCEL_KERNELS(X, false, true) PT_ACCEL_KERNELS(X, true, true)
+// clang-format on
 #ifndef PT_ACCEL_KERNELS_HERE
 PT_ACCEL_ALL_KERNELS(extern template)
 #endif
@@ -59,9 +57,12 @@ class Accel {
     if (bvh.leaves_are_packs() && bvh.stats.leaves < bvh.tri_packs().size())
       throw std::logic_error("triangle-only BVH must hold each leaf in one pack");
     // Kernels compiled for the one primitive kind a tree holds; both kinds otherwise (and generic).
-    if (!generic && bvh.has_tris && !bvh.has_spheres) bind<true, false>();
-    else if (!generic && bvh.has_spheres && !bvh.has_tris) bind<false, true>();
-    else bind<true, true>();
+    if (!generic && bvh.has_tris && !bvh.has_spheres)
+      bind<true, false>();
+    else if (!generic && bvh.has_spheres && !bvh.has_tris)
+      bind<false, true>();
+    else
+      bind<true, true>();
     rule_streams_ = bvh.stats.bytes() > kStreamTreeBytes;
     rule_probe_ = bvh.stats.bytes() > kProbeTreeBytes;
   }
@@ -181,17 +182,13 @@ class Accel {
     const auto k = (any ? any_tuner_ : closest_tuner_).choice();
     return !k ? "tuning" : *k == KernelTuner::Candidate::other ? "tuned: streams" : "tuned: loop";
   }
-  Hit closest(const Ray& r, TraceCounters& c) const {
-    return closest_(*bvh_, *scene_, r, c);
-  }
-  bool occluded(const Ray& r, TraceCounters& c) const {
-    return any_(*bvh_, *scene_, r, c);
-  }
+  Hit closest(const Ray& r, TraceCounters& c) const { return closest_(*bvh_, *scene_, r, c); }
+  bool occluded(const Ray& r, TraceCounters& c) const { return any_(*bvh_, *scene_, r, c); }
   const char* kernel_name() const {
     if (brute_) return "none: every primitive";
     static_assert(kNodeWidth == 4 || kNodeWidth == 8, "kernel names for widths 4 and 8");
     static constexpr const char* kNames[2][3] = {{"bvh4 tri4+sphere", "bvh4 tri4", "bvh4 sphere"},
-                                                  {"bvh8 tri4+sphere", "bvh8 tri4", "bvh8 sphere"}};
+                                                 {"bvh8 tri4+sphere", "bvh8 tri4", "bvh8 sphere"}};
     const char* const* names = kNames[kNodeWidth == 8];
     return closest_ == &closest_hit<true, true, true> ? names[0] : bvh_->has_tris ? names[1] : names[2];
   }
@@ -235,7 +232,7 @@ class Accel {
   StreamFn any_lanes_ = nullptr;  ///< any hit one ray at a time, children in lane order
   template <class F>
   void trace_incoherent(bool any, const KernelTuner& tuner, F single, F stream, const Ray* r, size_t n, Hit* hits, uint8_t* occ,
-            TraceCounters& c) const {
+                        TraceCounters& c) const {
     if (mode_ == StreamMode::rule) {
       const Rule rule = rule_for(r, n, any);
       if (rule != Rule::probe) {

@@ -32,8 +32,8 @@ struct BoxRay {
   /// the exact test says, instead of leaving it at t = 0 ((hi - o) * inv = 0 with the finite
   /// reciprocal); far planes within that distance of the origin count as touched (conservative).
   alignas(16) float org_far[4];
-  alignas(16) float near_inv[4];  ///< -inv, inv the direction's reciprocal (safe_inverse)
-  alignas(16) float far_inv[4];   ///< -inv * kFarInvScale
+  alignas(16) float near_inv[4];     ///< -inv, inv the direction's reciprocal (safe_inverse)
+  alignas(16) float far_inv[4];      ///< -inv * kFarInvScale
   alignas(16) uint32_t near_off[4];  ///< byte offset of the near planes' row in WideNode::bounds, per axis (the far row: ^ kRowBytes)
   BoxRay() = default;
   /// The reciprocal of d = (d.xyz, scratch) with a huge finite stand-in for (nearly) zero

@@ -78,8 +78,10 @@ void brute_many(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, H
   for (size_t i = 0; i < n; ++i) {
     bool hit;
     const Hit h = brute_ray<Tris, Spheres, Any>(bvh, scene, rays[i], c, hit);
-    if constexpr (Any) occluded[i] = hit;
-    else hits[i] = h;
+    if constexpr (Any)
+      occluded[i] = hit;
+    else
+      hits[i] = h;
   }
 }
 template <bool Tris, bool Spheres, bool Any>

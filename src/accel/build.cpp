@@ -36,8 +36,7 @@ using namespace bvh_build;
 
 class Builder {
  public:
-  Builder(const Scene& scene, const BuildOptions& opt, const Bounds3& root)
-      : scene_(scene), opt_(opt), root_area_(half_area(root)) {
+  Builder(const Scene& scene, const BuildOptions& opt, const Bounds3& root) : scene_(scene), opt_(opt), root_area_(half_area(root)) {
     const double v = volume_d(root);
     chord_ = root_area_ > 0 && v > 0 ? 2.0 * v / root_area_ : 0.0;  // 4V / S, S = 2 * half area
     root_cost_ = interior_cost(root);
@@ -46,9 +45,7 @@ class Builder {
   /// The chance that an interior ray segment overlaps box b, up to a common factor (see
   /// BuildOptions::interior_leaf_splits); a flat box (one wall) costs its area, a box around
   /// several walls also its volume.
-  double interior_cost(const Bounds3& b) const {
-    return half_area(b) + (chord_ > 0 ? 2.0 * volume_d(b) / chord_ : 0.0);
-  }
+  double interior_cost(const Bounds3& b) const { return half_area(b) + (chord_ > 0 ? 2.0 * volume_d(b) / chord_ : 0.0); }
 
   /// The cheapest grouping of a small range (2..4 references) into 2..max_groups leaves, over every
   /// set partition (restricted growth strings: 15 for 4 references), by interior_cost; returns the
@@ -209,19 +206,20 @@ class Builder {
         if (!live[axis]) continue;
         Bounds3 boxes[64];
         for (int b = 0; b < nb; ++b) boxes[b] = bins.box(axis, b);
-        sah_sweep(nb, boxes, bins.count[axis], bins.count[axis], [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
-          // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
-          // degenerate input still gets a shallow tree.
-          const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
-          if (cost < best_cost || (cost == best_cost && imbalance < best_imbalance)) {
-            best_imbalance = imbalance;
-            best_cost = cost;
-            best_axis = axis;
-            best_bin = b;
-            best_lbox = lbox;
-            best_rbox = rbox;
-          }
-        });
+        sah_sweep(nb, boxes, bins.count[axis], bins.count[axis],
+                  [&](int b, double cost, uint32_t nl, uint32_t nr, const Bounds3& lbox, const Bounds3& rbox) {
+                    // Equal costs (zero-area boxes make every split cost 0): take the most balanced one, so
+                    // degenerate input still gets a shallow tree.
+                    const uint32_t imbalance = nl > nr ? nl - nr : nr - nl;
+                    if (cost < best_cost || (cost == best_cost && imbalance < best_imbalance)) {
+                      best_imbalance = imbalance;
+                      best_cost = cost;
+                      best_axis = axis;
+                      best_bin = b;
+                      best_lbox = lbox;
+                      best_rbox = rbox;
+                    }
+                  });
       }
     }
     // Spatial split when the object split's children overlap by more than alpha of the root's
@@ -311,11 +309,14 @@ class Builder {
       int group[4];
       const double leaf = interior_cost(r.box);
       nk = best_grouping(r, 4, leaf - opt_.node_cost * leaf - opt_.min_group_gain * root_cost_, group);
-      if (nk > 0) take_groups(r, group, nk, kids);
-      else if (depth > 0) return make_leaf(r, out);
+      if (nk > 0)
+        take_groups(r, group, nk, kids);
+      else if (depth > 0)
+        return make_leaf(r, out);
       // The root is a node even over one leaf: its box test is what turns away the rays that miss
       // the whole tree (camera rays past a camera-only light quad), which a leaf root would test.
-      else kids[nk++] = std::move(r);
+      else
+        kids[nk++] = std::move(r);
     } else {
       kids[0] = std::move(r);
     }
@@ -370,8 +371,7 @@ class Builder {
 
   /// Append a subtree built on its own, shifting its local references.
   static ChildRef append(Subtree& out, Subtree&& sub, ChildRef root) {
-    const uint32_t noff = uint32_t(out.nodes.size()), loff = uint32_t(out.leaf_spans.size()),
-                   ioff = uint32_t(out.leaf_ids.size());
+    const uint32_t noff = uint32_t(out.nodes.size()), loff = uint32_t(out.leaf_spans.size()), ioff = uint32_t(out.leaf_ids.size());
     auto shift = [&](ChildRef c) {
       if (c == kEmptyChild) return c;
       return ref::is_leaf(c) ? ref::make_leaf(ref::record(c) + loff) : ref::make_node(ref::node(c) + noff);
@@ -460,8 +460,14 @@ class Builder {
     right.refs.clear();
     size_t added = 0;
     for (const PrimRef& p : refs) {
-      if (p.hi[axis] <= plane) { left.refs.push_back(p); continue; }
-      if (p.lo[axis] >= plane) { right.refs.push_back(p); continue; }
+      if (p.hi[axis] <= plane) {
+        left.refs.push_back(p);
+        continue;
+      }
+      if (p.lo[axis] >= plane) {
+        right.refs.push_back(p);
+        continue;
+      }
       if (PrimId{p.id}.is_sphere()) {
         (p.c[axis] < plane ? left : right).refs.push_back(p);
         continue;
@@ -494,7 +500,7 @@ class Builder {
   const Scene& scene_;
   BuildOptions opt_;
   double root_area_;
-  double chord_ = 0.0;  ///< the root box's mean chord length (interior_cost)
+  double chord_ = 0.0;      ///< the root box's mean chord length (interior_cost)
   double root_cost_ = 0.0;  ///< interior_cost of the root box
 };
 
@@ -530,10 +536,9 @@ Bvh build_bvh(const Scene& scene, const BuildOptions& opt_in, const std::vector<
     Vec3 c = scene.spheres.center(i);
     float rad = scene.spheres.r[i];
     // Conservative: the float sums may round inward.
-    PrimRef& r = refs[nt + i] = make_ref(
-        Bounds3{Vec3(next_float_down(c.x - rad), next_float_down(c.y - rad), next_float_down(c.z - rad)),
-                Vec3(next_float_up(c.x + rad), next_float_up(c.y + rad), next_float_up(c.z + rad))},
-        PrimId::sphere(uint32_t(i)).bits);
+    PrimRef& r = refs[nt + i] = make_ref(Bounds3{Vec3(next_float_down(c.x - rad), next_float_down(c.y - rad), next_float_down(c.z - rad)),
+                                                 Vec3(next_float_up(c.x + rad), next_float_up(c.y + rad), next_float_up(c.z + rad))},
+                                         PrimId::sphere(uint32_t(i)).bits);
     r.c = c;
   }
   bvh.stats.primitives = refs.size();
@@ -562,8 +567,10 @@ Bvh build_bvh(const Scene& scene, const BuildOptions& opt_in, const std::vector<
     uint32_t end = span.first;
     for (uint32_t i = span.first; i < span.second; ++i) {
       const uint32_t id = ids[i];
-      if (PrimId{id}.is_sphere()) bvh.sphere_order.push_back(PrimId{id}.index());
-      else ids[end++] = id;
+      if (PrimId{id}.is_sphere())
+        bvh.sphere_order.push_back(PrimId{id}.index());
+      else
+        ids[end++] = id;
     }
     std::sort(ids + span.first, ids + end);
     span.second = uint32_t(std::unique(ids + span.first, ids + end) - ids);
@@ -611,8 +618,7 @@ Bvh build_bvh(const Scene& scene, const BuildOptions& opt_in, const std::vector<
     });
     pack_leaves.resize(tree.leaf_spans.size());
     for (size_t l = 0; l < pack_leaves.size(); ++l)
-      pack_leaves[l] = ref::make_pack_leaf(bvh.pack_ref(leaf_pack[l]), leaf_lane[l],
-                                           tree.leaf_spans[l].second - tree.leaf_spans[l].first);
+      pack_leaves[l] = ref::make_pack_leaf(bvh.pack_ref(leaf_pack[l]), leaf_lane[l], tree.leaf_spans[l].second - tree.leaf_spans[l].first);
   }
   bvh.set_nodes(Span<const WideNode>{tree.nodes.data(), tree.nodes.size()}, leaf_pack, pack_leaves);
 

@@ -55,7 +55,7 @@ struct Range {
 
 struct Subtree {
   std::vector<WideNode, PageAllocator<WideNode>> nodes;
-  std::vector<uint32_t, PageAllocator<uint32_t>> leaf_ids;  ///< primitive ids, leaf after leaf
+  std::vector<uint32_t, PageAllocator<uint32_t>> leaf_ids;                                              ///< primitive ids, leaf after leaf
   std::vector<std::pair<uint32_t, uint32_t>, PageAllocator<std::pair<uint32_t, uint32_t>>> leaf_spans;  ///< [first, end) into leaf_ids
   /// Room for the tree of n references (nodes of 2 or more children: under n / 2 + 1 of them; at
   /// most n leaves), so that appending subtrees does not grow the arrays by copies; pages of it left
@@ -197,8 +197,7 @@ void sah_sweep(int nb, const Bounds3* bb, const uint32_t* lc, const uint32_t* rc
     acc.grow(bb[b]);
     n += lc[b];
     if (n == 0 || right_cnt[b + 1] == 0) continue;
-    f(b, half_area(acc) * packs(n) + half_area(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc,
-      right_box[b + 1]);
+    f(b, half_area(acc) * packs(n) + half_area(right_box[b + 1]) * packs(right_cnt[b + 1]), n, right_cnt[b + 1], acc, right_box[b + 1]);
   }
 }
 
@@ -223,8 +222,10 @@ inline void split_triangle_ref(const Vec3 v[3], const PrimRef& ref, int axis, fl
         hi[k] = next_float_up(float(x));
       }
       lo[axis] = hi[axis] = plane;
-      l.grow(lo); l.grow(hi);
-      r.grow(lo); r.grow(hi);
+      l.grow(lo);
+      l.grow(hi);
+      r.grow(lo);
+      r.grow(hi);
     }
   }
   Bounds3 box;
@@ -244,8 +245,8 @@ inline void split_triangle_ref(const Vec3 v[3], const PrimRef& ref, int axis, fl
 /// itself is made by split_triangle_ref (conservative rounding). frag: scratch of empty boxes, left
 /// empty.
 template <class BinOf>
-void bin_fragments(const Vec3 v[3], const PrimRef& ref, int axis, const float* planes, int b0, int b1, BinOf&& bin_of,
-                   Bounds3* bb, Bounds3* frag) {
+void bin_fragments(const Vec3 v[3], const PrimRef& ref, int axis, const float* planes, int b0, int b1, BinOf&& bin_of, Bounds3* bb,
+                   Bounds3* frag) {
   auto bin_in = [&](float x) { return std::clamp(bin_of(x), b0, b1); };  // vertices outside a clipped reference
   for (int i = 0; i < 3; ++i) frag[bin_in(v[i][axis])].grow(v[i]);
   for (int i = 0; i < 3; ++i) {
@@ -301,7 +302,6 @@ const std::vector<SetPartition>& set_partitions(int n);
 /// kPackWindow (first-fit decreasing), so siblings and near cousins, tested after one another, are
 /// in the same cache lines. Sets each leaf's pack index (leaf_pack[l]) and first lane, and each
 /// pack's used lanes; returns the pack count.
-size_t share_packs(const Subtree& tree, std::vector<uint32_t>& leaf_pack, std::vector<uint8_t>& leaf_lane,
-                   std::vector<uint8_t>& pack_fill);
+size_t share_packs(const Subtree& tree, std::vector<uint32_t>& leaf_pack, std::vector<uint8_t>& leaf_lane, std::vector<uint8_t>& pack_fill);
 
 }  // namespace pt::bvh_build

@@ -61,8 +61,6 @@ void Bvh::set_nodes(Span<const WideNode> nodes, const std::vector<uint32_t>& lea
   for (size_t r = 0; r < leaves.size(); ++r) leaves[r].first_pack = pack_ref(leaf_packs[r]);
 }
 
-size_t BuildStats::bytes() const {
-  return nodes * sizeof(WideNode) + leaf_records * sizeof(LeafRecord) + tri_packs * sizeof(Tri4);
-}
+size_t BuildStats::bytes() const { return nodes * sizeof(WideNode) + leaf_records * sizeof(LeafRecord) + tri_packs * sizeof(Tri4); }
 
 }  // namespace pt

@@ -57,13 +57,13 @@ constexpr ChildRef make_pack_leaf(uint32_t pack, uint32_t lane, uint32_t prims) 
 constexpr ChildRef make_leaf(uint32_t record) { return ChildRef(kLeafBit | record); }
 constexpr bool is_empty(ChildRef c) { return c == kEmptyChild; }
 constexpr bool is_leaf(ChildRef c) { return (bits(c) & kLeafBit) != 0; }  ///< a leaf (the empty reference counts as one)
-constexpr uint32_t node(ChildRef c) { return bits(c); }  ///< an interior node's offset (or index, during the build)
+constexpr uint32_t node(ChildRef c) { return bits(c); }                   ///< an interior node's offset (or index, during the build)
 constexpr uint32_t pack(ChildRef c) { return bits(c) & ~(kLeafBit | kLaneMask | kCountMask); }  ///< a pack leaf's pack offset
-constexpr uint32_t prims(ChildRef c) { return (bits(c) & kCountMask) + 1; }  ///< a pack leaf's primitive count
-constexpr uint32_t lane(ChildRef c) { return (bits(c) & kLaneMask) >> kLaneShift; }  ///< a pack leaf's first lane
+constexpr uint32_t prims(ChildRef c) { return (bits(c) & kCountMask) + 1; }                     ///< a pack leaf's primitive count
+constexpr uint32_t lane(ChildRef c) { return (bits(c) & kLaneMask) >> kLaneShift; }             ///< a pack leaf's first lane
 /// A pack leaf's lanes as a mask: prims(c) lanes from lane(c).
 constexpr uint32_t lanes(ChildRef c) { return ((2u << (bits(c) & kCountMask)) - 1u) << lane(c); }
-constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }                ///< a record leaf's index
+constexpr uint32_t record(ChildRef c) { return bits(c) & ~kLeafBit; }  ///< a record leaf's index
 }  // namespace ref
 
 /// kNodeWidth children's boxes in SoA: bounds[0..5] = lo_x, hi_x, lo_y, hi_y, lo_z, hi_z
@@ -105,7 +105,7 @@ struct alignas(16) Tri4 {
   }
 };
 inline constexpr uint32_t kNodeUnits = sizeof(WideNode) / kRefUnit;  ///< a node's size in ChildRef units
-inline constexpr uint32_t kPackUnits = sizeof(Tri4) / kRefUnit;   ///< a pack's size in ChildRef units
+inline constexpr uint32_t kPackUnits = sizeof(Tri4) / kRefUnit;      ///< a pack's size in ChildRef units
 static_assert(sizeof(WideNode) % kRefUnit == 0 && sizeof(Tri4) % kRefUnit == 0, "references address whole nodes and packs");
 
 /// A view of n consecutive T (the tree's nodes or packs).
@@ -122,16 +122,16 @@ struct Span {
 
 struct LeafRecord {
   uint32_t first_pack = 0;  ///< the first Tri4 pack, as a reference (Bvh::pack); the others follow it
-  uint16_t tri_count = 0;  ///< number of Tri4 packs
-  uint16_t sph_count = 0;  ///< number of spheres
-  uint32_t sph_first = 0;  ///< first entry of sphere_order
+  uint16_t tri_count = 0;   ///< number of Tri4 packs
+  uint16_t sph_count = 0;   ///< number of spheres
+  uint32_t sph_first = 0;   ///< first entry of sphere_order
 };
 
 struct BuildStats {
   double seconds = 0;
   size_t primitives = 0, nodes = 0, leaves = 0, tri_packs = 0;
   size_t leaf_records = 0;  ///< LeafRecords stored (none in triangle-only trees, whose leaves are their packs)
-  size_t split_refs = 0;  ///< triangles in more than one leaf (spatial splits): leaf references beyond one each
+  size_t split_refs = 0;    ///< triangles in more than one leaf (spatial splits): leaf references beyond one each
   int depth = 0;
   double sah_cost = 0;
   double avg_leaf_prims = 0;
@@ -146,14 +146,14 @@ enum class SplitMethod { Sah, Median, Mean };
 
 struct BuildOptions {
   SplitMethod method = SplitMethod::Sah;  ///< Median and Mean turn the SAH's refinements off
-  bool spheres = true;             ///< the scene's spheres too (the camera-only emitters' tree has none)
+  bool spheres = true;                    ///< the scene's spheres too (the camera-only emitters' tree has none)
   int bins = 32;
-  int max_leaf = 4;                ///< a leaf holds at most this many primitives (one Tri4 pack)
-  size_t parallel_threshold = 1024; ///< subtrees larger than this are built as parallel tasks
-  bool spatial_splits = true;       ///< SBVH (Stich et al. 2009): split references at planes where that lowers the SAH
-  double split_budget = 0.5;        ///< extra references spatial splits may add, as a fraction of the triangles
-  double spatial_alpha = 1e-2;      ///< try a spatial split when the object split's children overlap by this much of the root area
-  int spatial_bins = 16;            ///< bins per axis of the spatial-split search
+  int max_leaf = 4;                  ///< a leaf holds at most this many primitives (one Tri4 pack)
+  size_t parallel_threshold = 1024;  ///< subtrees larger than this are built as parallel tasks
+  bool spatial_splits = true;        ///< SBVH (Stich et al. 2009): split references at planes where that lowers the SAH
+  double split_budget = 0.5;         ///< extra references spatial splits may add, as a fraction of the triangles
+  double spatial_alpha = 1e-2;       ///< try a spatial split when the object split's children overlap by this much of the root area
+  int spatial_bins = 16;             ///< bins per axis of the spatial-split search
   /// Ranges of up to max_leaf references are split further when that lowers their cost for rays
   /// that start inside the scene (bounce and shadow rays): a box's cost is its half area plus
   /// 2 * volume / chord (a segment of length chord from a random interior origin overlaps a
@@ -161,7 +161,7 @@ struct BuildOptions {
   /// the root box's mean chord length 4V/S. The plain SAH, which assumes rays from outside, keeps
   /// big triangles of different walls in one leaf whose box every interior ray enters.
   bool interior_leaf_splits = true;
-  double node_cost = 0.25;          ///< a node test's cost against one Tri4 pack test's (leaf-split decisions)
+  double node_cost = 0.25;  ///< a node test's cost against one Tri4 pack test's (leaf-split decisions)
   /// A leaf becomes a node of smaller leaves only where that saves at least this fraction of the
   /// root's interior cost besides the node's test: a room's walls, not the slivers deep in a mesh,
   /// whose nodes cost bytes and no measured speed (perf/README.md).

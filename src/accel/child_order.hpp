@@ -89,8 +89,10 @@ template <bool TrisOnly, bool Nearest = true>
 PT_FORCEINLINE ChildRef push_nearest_first(const Bvh& bvh, const WideNode& n, uint32_t mask, const vfloatN& tn, ChildRef* ref_stack,
                                            int& sp) {
   int first;
-  if constexpr (Nearest) first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
-  else first = __builtin_ctz(mask);
+  if constexpr (Nearest)
+    first = __builtin_ctz(min_lanes(tn) & mask);  // tn is +inf in missed lanes; ties: the lower lane
+  else
+    first = __builtin_ctz(mask);
   for (uint32_t m = mask & ~(1u << first); m; m &= m - 1) {
     const int i = __builtin_ctz(m);
     PT_DEBUG_ASSERT(sp < kStackEntries);

@@ -32,8 +32,10 @@ inline void* alloc_pages(size_t bytes, size_t align = alignof(std::max_align_t))
 }
 
 inline void free_pages(void* p, size_t bytes, size_t align = alignof(std::max_align_t)) noexcept {
-  if (bytes < kHugePageBytes) ::operator delete(p, std::align_val_t(align));
-  else std::free(p);
+  if (bytes < kHugePageBytes)
+    ::operator delete(p, std::align_val_t(align));
+  else
+    std::free(p);
 }
 
 /// A process policy for the programs' main(): freed blocks stay in the process for the next
@@ -73,7 +75,9 @@ struct PageAllocator {
     ::new (static_cast<void*>(p)) U(static_cast<A&&>(a)...);
   }
   template <class U>
-  bool operator==(const PageAllocator<U>&) const noexcept { return true; }
+  bool operator==(const PageAllocator<U>&) const noexcept {
+    return true;
+  }
 };
 
 }  // namespace pt

@@ -32,9 +32,7 @@ struct Hit {
 };
 
 /// Closest-hit tie rule shared by every kernel: smaller t wins, equal t goes to the smaller id.
-inline bool closer(float t, uint32_t prim, const Hit& h) {
-  return t < h.t || (t == h.t && prim < h.prim);
-}
+inline bool closer(float t, uint32_t prim, const Hit& h) { return t < h.t || (t == h.t && prim < h.prim); }
 
 /// Per-ray constants of the watertight test (Woop, Benthin, Wald 2013, JCGT 2(1)).
 struct WatertightRay {
@@ -60,16 +58,15 @@ struct WatertightRay {
 };
 
 /// Edge functions redone in double when a float one is exactly zero (the paper's fallback).
-inline void watertight_edges_double(float ax, float ay, float bx, float by, float cx, float cy,
-                                    float& u, float& v, float& w) {
+inline void watertight_edges_double(float ax, float ay, float bx, float by, float cx, float cy, float& u, float& v, float& w) {
   u = float(double(cx) * double(by) - double(cy) * double(bx));
   v = float(double(ax) * double(cy) - double(ay) * double(cx));
   w = float(double(bx) * double(ay) - double(by) * double(ax));
 }
 
 /// Returns true and fills t, b1, b2 when the ray hits triangle (v0, v1, v2) with tmin <= t <= tmax.
-inline bool intersect_triangle(const Ray& r, const WatertightRay& w, const Vec3& v0, const Vec3& v1,
-                               const Vec3& v2, float& t_out, float& b1_out, float& b2_out) {
+inline bool intersect_triangle(const Ray& r, const WatertightRay& w, const Vec3& v0, const Vec3& v1, const Vec3& v2, float& t_out,
+                               float& b1_out, float& b2_out) {
   const Vec3 Av = v0 - r.o, Bv = v1 - r.o, Cv = v2 - r.o;
   const float *A = &Av.x, *B = &Bv.x, *C = &Cv.x;  // arrays: Vec3::operator[] is a switch
   const float ax = A[w.kx] - w.sx * A[w.kz], ay = A[w.ky] - w.sy * A[w.kz];
@@ -117,8 +114,14 @@ inline bool intersect_sphere(const Ray& r, const Vec3& c, float radius, float& t
   float t0 = cc / q, t1 = q / a;
   if (q == 0.f) t0 = t1;
   if (t0 > t1) std::swap(t0, t1);
-  if (t0 >= r.tmin && t0 <= r.tmax) { t_out = t0; return true; }
-  if (t1 >= r.tmin && t1 <= r.tmax) { t_out = t1; return true; }
+  if (t0 >= r.tmin && t0 <= r.tmax) {
+    t_out = t0;
+    return true;
+  }
+  if (t1 >= r.tmin && t1 <= r.tmax) {
+    t_out = t1;
+    return true;
+  }
   return false;
 }
 
@@ -149,8 +152,8 @@ struct SurfacePoint {
 /// Position, geometric and shading normal of a hit of triangle (a, b, c) at barycentrics (b1, b2),
 /// with vertex normals na, nb, nc when `smooth`; pure arithmetic and branch-free, so the shade
 /// stage's batches vectorize it (on gathered corners).
-inline void triangle_surface(const Vec3& a, const Vec3& b, const Vec3& c, float b1, float b2, const Vec3& rd, bool smooth,
-                             const Vec3& na, const Vec3& nb, const Vec3& nc, Vec3& p, Vec3& ng, Vec3& ns) {
+inline void triangle_surface(const Vec3& a, const Vec3& b, const Vec3& c, float b1, float b2, const Vec3& rd, bool smooth, const Vec3& na,
+                             const Vec3& nb, const Vec3& nc, Vec3& p, Vec3& ng, Vec3& ns) {
   const float b0 = 1.f - b1 - b2;
   p = b0 * a + b1 * b + b2 * c;
   const Vec3 n = glm::cross(b - a, c - a);
@@ -173,7 +176,8 @@ inline SurfacePoint surface_point_triangle(const TriangleSoA& tris, const Ray& r
   SurfacePoint sp;
   const uint32_t i0 = tris.i0[h.prim], i1 = tris.i1[h.prim], i2 = tris.i2[h.prim];
   const bool smooth = tris.has_normals();
-  const Vec3 na = smooth ? tris.normal(i0) : Vec3(0.f), nb = smooth ? tris.normal(i1) : Vec3(0.f), nc = smooth ? tris.normal(i2) : Vec3(0.f);
+  const Vec3 na = smooth ? tris.normal(i0) : Vec3(0.f), nb = smooth ? tris.normal(i1) : Vec3(0.f),
+             nc = smooth ? tris.normal(i2) : Vec3(0.f);
   triangle_surface(tris.vertex(i0), tris.vertex(i1), tris.vertex(i2), h.b1, h.b2, r.d, smooth, na, nb, nc, sp.p, sp.ng, sp.ns);
   sp.material = tris.material[h.prim];
   return sp;

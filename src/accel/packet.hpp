@@ -63,8 +63,8 @@ struct PacketLanes {
   /// The lanes of cur_mask whose rays enter child i of nd, their entry distances into tn.
   PT_FORCEINLINE uint32_t enter(const WideNode& nd, int i, const int near_idx[3], const int far_idx[3], uint32_t cur_mask,
                                 float* tn_out) const {
-    const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]),
-        fy(nd.bounds[far_idx[1]][i]), nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
+    const vfloat4 nx(nd.bounds[near_idx[0]][i]), fx(nd.bounds[far_idx[0]][i]), ny(nd.bounds[near_idx[1]][i]), fy(nd.bounds[far_idx[1]][i]),
+        nz(nd.bounds[near_idx[2]][i]), fz(nd.bounds[far_idx[2]][i]);
     uint32_t m = 0;
     for (int g = 0; g < K; ++g) {
       const uint32_t gmask = cur_mask >> (4 * g) & 0xfu;
@@ -73,11 +73,11 @@ struct PacketLanes {
                     goz = vfloat4::load_aligned(oz + 4 * g);
       const vfloat4 gix = vfloat4::load_aligned(ix + 4 * g), giy = vfloat4::load_aligned(iy + 4 * g),
                     giz = vfloat4::load_aligned(iz + 4 * g);
-      const vfloat4 tn = xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy),
-                                    xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
-      const vfloat4 tf = xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy),
-                                    xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
-                         vfloat4(kFarScale);
+      const vfloat4 tn =
+          xsimd::max(xsimd::max((nx - gox) * gix, (ny - goy) * giy), xsimd::max((nz - goz) * giz, vfloat4::load_aligned(tmin + 4 * g)));
+      const vfloat4 tf =
+          xsimd::min(xsimd::min((fx - gox) * gix, (fy - goy) * giy), xsimd::min((fz - goz) * giz, vfloat4::load_aligned(tmax + 4 * g))) *
+          vfloat4(kFarScale);
       m |= (lane_mask(tn <= tf) & gmask) << (4 * g);
       tn.store_aligned(tn_out + 4 * g);
     }
@@ -102,8 +102,10 @@ void trace_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hi
   // far planes are measured from BoxRay::org_far), is traced ray by ray.
   auto ray_by_ray = [&] {
     for (int l = 0; l < n; ++l) {
-      if constexpr (Any) occluded[l] = any_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
-      else hits[l] = closest_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+      if constexpr (Any)
+        occluded[l] = any_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
+      else
+        hits[l] = closest_hit<Tris, Spheres, true>(bvh, scene, rays[l], c);
     }
   };
   if (flat) {
@@ -189,7 +191,8 @@ void trace_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hi
           uint32_t keep = 0;
           for (int g = 0; g < K; ++g) {
             if (!(m >> (4 * g) & 0xfu)) continue;
-            const vbool4 in_front = vfloat4::load_aligned(st.tnear[sp] + 4 * g) <= vfloat4::load_aligned(tmax + 4 * g) * vfloat4(kCullScale);
+            const vbool4 in_front =
+                vfloat4::load_aligned(st.tnear[sp] + 4 * g) <= vfloat4::load_aligned(tmax + 4 * g) * vfloat4(kCullScale);
             keep |= lane_mask(in_front) << (4 * g);
           }
           m &= keep;
@@ -207,8 +210,10 @@ void trace_packet(const Bvh& bvh, const Scene& scene, const Ray* rays, int n, Hi
   c.nodes_visited += nodes;
   c.prim_tests += tests;
   for (int l = 0; l < n; ++l) {
-    if constexpr (Any) occluded[l] = ((alive >> l & 1u) == 0) && ray_is_valid(rays[l]);
-    else hits[l] = best[l];
+    if constexpr (Any)
+      occluded[l] = ((alive >> l & 1u) == 0) && ray_is_valid(rays[l]);
+    else
+      hits[l] = best[l];
   }
 }
 

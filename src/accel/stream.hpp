@@ -10,11 +10,12 @@ namespace pt {
 /// Kocberber et al. 2015, VLDB 9(4)). Each ray takes closest_hit's / any_hit's steps, so the
 /// answers and counters are theirs; only the interleaving differs.
 template <bool Tris, bool Spheres, bool Any, int L>
-void trace_stream(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
-                  TraceCounters& c) {
+void trace_stream(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   auto finish = [&](size_t i, bool occ, const Hit& h) {
-    if constexpr (Any) occluded[i] = occ;
-    else hits[i] = h;
+    if constexpr (Any)
+      occluded[i] = occ;
+    else
+      hits[i] = h;
   };
   if (bvh.root == kEmptyChild) {
     for (size_t i = 0; i < n; ++i) finish(i, false, Hit{});

@@ -10,9 +10,9 @@ namespace pt {
 /// Watertight test of one ray against a Tri4 pack's lanes in `lanes`: mask of hits in [tmin, tmax],
 /// with t and barycentrics per lane. Lanes whose float edge function is exactly 0 are redone by the
 /// scalar reference (its double fallback), so answers match intersect_triangle bit for bit.
-PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay& w, float tmax,
-                               float* t_out, float* b1_out, float* b2_out,  // 16-byte aligned arrays of 4
-                               uint32_t lanes = 0xfu) {
+PT_FORCEINLINE uint32_t intersect_tri4(const Tri4& p, const Ray& r, const WatertightRay& w, float tmax, float* t_out, float* b1_out,
+                                       float* b2_out,  // 16-byte aligned arrays of 4
+                                       uint32_t lanes = 0xfu) {
   const float* o = &r.o.x;  // indexed as an array: glm's operator[] is a switch (branches on kx)
   const vfloat4 ox(o[w.kx]), oy(o[w.ky]), oz(o[w.kz]);
   const vfloat4 sx(w.sx), sy(w.sy), sz(w.sz);

@@ -87,30 +87,44 @@ std::string validate_bvh(const Bvh& bvh, const Scene& scene, const std::vector<u
   std::vector<uint8_t> covered(split ? nt : 0, 0);
   std::string err;
   auto inside = [](const Bounds3& outer, const Vec3& lo, const Vec3& hi) {
-    return outer.lo.x <= lo.x && outer.lo.y <= lo.y && outer.lo.z <= lo.z && outer.hi.x >= hi.x &&
-           outer.hi.y >= hi.y && outer.hi.z >= hi.z;
+    return outer.lo.x <= lo.x && outer.lo.y <= lo.y && outer.lo.z <= lo.z && outer.hi.x >= hi.x && outer.hi.y >= hi.y && outer.hi.z >= hi.z;
   };
   std::function<void(ChildRef, const Bounds3&, int)> walk = [&](ChildRef c, const Bounds3& b, int d) {
     if (!err.empty()) return;
-    if (d > kMaxDepth) { err = "depth above kMaxDepth (" + std::to_string(kMaxDepth) + ")"; return; }
-    if (!bvh.valid_ref(c)) { err = ref::is_leaf(c) ? "leaf reference out of range" : "node reference out of range"; return; }
+    if (d > kMaxDepth) {
+      err = "depth above kMaxDepth (" + std::to_string(kMaxDepth) + ")";
+      return;
+    }
+    if (!bvh.valid_ref(c)) {
+      err = ref::is_leaf(c) ? "leaf reference out of range" : "node reference out of range";
+      return;
+    }
     if (ref::is_leaf(c)) {
       const LeafRecord L = bvh.leaf(c);
       for (uint32_t k = 0; k < L.tri_count; ++k) {
         const uint32_t pr = L.first_pack + k * kPackUnits;
-        if (!bvh.valid_pack(pr)) { err = "pack reference out of range"; return; }
+        if (!bvh.valid_pack(pr)) {
+          err = "pack reference out of range";
+          return;
+        }
         const Tri4& p = bvh.pack(pr);
         for (uint32_t m = bvh.leaf_lanes(c); m; m &= m - 1) {
           uint32_t t = p.prim[__builtin_ctz(m)];
           if (t == kNoHit) continue;
-          if (t >= nt) { err = "triangle id out of range"; return; }
+          if (t >= nt) {
+            err = "triangle id out of range";
+            return;
+          }
           ++seen_t[t];
           Vec3 v0, v1, v2;
           scene.tris.corners(t, v0, v1, v2);
           Vec3 lo = glm::min(v0, glm::min(v1, v2)), hi = glm::max(v0, glm::max(v1, v2));
           if (split) {
             const bool overlaps = b.lo.x <= hi.x && b.lo.y <= hi.y && b.lo.z <= hi.z && b.hi.x >= lo.x && b.hi.y >= lo.y && b.hi.z >= lo.z;
-            if (!overlaps) { err = "a box holds triangle " + std::to_string(t) + " but misses it"; return; }
+            if (!overlaps) {
+              err = "a box holds triangle " + std::to_string(t) + " but misses it";
+              return;
+            }
             const Vec3 v[3] = {v0, v1, v2};
             for (int k = 0; k < 3; ++k)
               if (inside(b, v[k], v[k])) covered[t] |= uint8_t(1u << k);
@@ -122,7 +136,10 @@ std::string validate_bvh(const Bvh& bvh, const Scene& scene, const std::vector<u
       }
       for (uint32_t k = 0; k < L.sph_count; ++k) {
         uint32_t s = bvh.sphere_order[L.sph_first + k];
-        if (s >= ns) { err = "sphere id out of range"; return; }
+        if (s >= ns) {
+          err = "sphere id out of range";
+          return;
+        }
         ++seen_s[s];
         Vec3 c0 = scene.spheres.center(s);
         float r = scene.spheres.r[s];
@@ -136,10 +153,16 @@ std::string validate_bvh(const Bvh& bvh, const Scene& scene, const std::vector<u
     const WideNode& n = bvh.node(c);
     for (int i = 0; i < kNodeWidth; ++i) {
       for (int k = 0; k < 6; ++k)
-        if (std::isnan(n.bounds[k][i])) { err = "NaN in a node box"; return; }
+        if (std::isnan(n.bounds[k][i])) {
+          err = "NaN in a node box";
+          return;
+        }
       if (n.child[i] == kEmptyChild) continue;
       const Bounds3 cb = child_box(n, i);
-      if (!inside(b, cb.lo, cb.hi)) { err = "a child box pokes out of its parent"; return; }
+      if (!inside(b, cb.lo, cb.hi)) {
+        err = "a child box pokes out of its parent";
+        return;
+      }
       walk(n.child[i], cb, d + 1);
     }
   };
@@ -156,6 +179,5 @@ std::string validate_bvh(const Bvh& bvh, const Scene& scene, const std::vector<u
     if (seen_s[s] != 1) return "sphere " + std::to_string(s) + " appears " + std::to_string(seen_s[s]) + " times";
   return "";
 }
-
 
 }  // namespace pt

@@ -24,8 +24,8 @@ struct TraversalStack {
 /// One leaf against one ray; counts primitive tests. Closest hit (Any = false): updates best and
 /// tmax, returns false. Any hit (Any = true): returns true at the first hit in [tmin, tmax].
 template <bool Tris, bool Spheres, bool Any>
-PT_FORCEINLINE bool leaf_test(const Bvh& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr,
-                              float& tmax, Hit& best, uint64_t& tests) {
+PT_FORCEINLINE bool leaf_test(const Bvh& bvh, const Scene& scene, ChildRef leaf, const Ray& ray, const WatertightRay& wr, float& tmax,
+                              Hit& best, uint64_t& tests) {
   // Triangle-only trees hold each leaf in a run of lanes of one Tri4 pack, which the leaf's
   // reference addresses and delimits.
   constexpr bool kPackLeaf = Tris && !Spheres;
@@ -90,8 +90,8 @@ struct RayWalk {
 /// costs instructions). Nearest = false: any-hit walks take the hit children in lane order instead
 /// of nearest first (push_nearest_first).
 template <bool Tris, bool Spheres, bool Any, bool PrefetchNext, bool Nearest = true>
-PT_FORCEINLINE bool walk_step(const Bvh& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes,
-                              uint64_t& tests, bool& hit) {
+PT_FORCEINLINE bool walk_step(const Bvh& bvh, const Scene& scene, RayWalk& w, TraversalStack& st, uint64_t& nodes, uint64_t& tests,
+                              bool& hit) {
   constexpr bool kTrisOnly = Tris && !Spheres;
   if (!ref::is_leaf(w.cur)) {
     const WideNode& n = bvh.node(w.cur);
@@ -99,9 +99,12 @@ PT_FORCEINLINE bool walk_step(const Bvh& bvh, const Scene& scene, RayWalk& w, Tr
     vfloatN tn;
     const uint32_t mask = intersect_node(n, w.br, w.ray->tmin, w.tmax, tn);
     if (mask) {
-      if (!(mask & (mask - 1))) w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
-      else if constexpr (Any) w.cur = push_nearest_first<kTrisOnly, Nearest>(bvh, n, mask, tn, st.ref, w.sp);
-      else w.cur = push_hit_children<kTrisOnly, !PrefetchNext>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
+      if (!(mask & (mask - 1)))
+        w.cur = n.child[__builtin_ctz(mask)];  // one child: no ordering, no push
+      else if constexpr (Any)
+        w.cur = push_nearest_first<kTrisOnly, Nearest>(bvh, n, mask, tn, st.ref, w.sp);
+      else
+        w.cur = push_hit_children<kTrisOnly, !PrefetchNext>(bvh, n, mask, tn, st.ref, st.tnear, w.sp);
       if constexpr (PrefetchNext) prefetch_child<kTrisOnly>(bvh, w.cur);
       return false;
     }
@@ -134,8 +137,7 @@ PT_FORCEINLINE Hit walk_ray(const Bvh& bvh, const Scene& scene, const Ray& ray, 
   RayWalk w(ray, bvh.root);
   TraversalStack st;
   uint64_t nodes = 0, tests = 0;
-  while (!walk_step<Tris, Spheres, Any, false, Nearest>(bvh, scene, w, st, nodes, tests, hit)) {
-  }
+  while (!walk_step<Tris, Spheres, Any, false, Nearest>(bvh, scene, w, st, nodes, tests, hit)) {}
   if constexpr (Stats) {
     c.nodes_visited += nodes;
     c.prim_tests += tests;
@@ -162,13 +164,14 @@ bool any_hit(const Bvh& bvh, const Scene& scene, const Ray& ray, TraceCounters& 
 /// n rays one at a time (the incoherent-ray kernel of trees that streams do not pay for), with
 /// trace_stream's signature so that Accel picks either by one pointer. Nearest: as walk_step's.
 template <bool Tris, bool Spheres, bool Any, bool Nearest = true>
-void trace_single(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded,
-                  TraceCounters& c) {
+void trace_single(const Bvh& bvh, const Scene& scene, const Ray* rays, size_t n, Hit* hits, uint8_t* occluded, TraceCounters& c) {
   for (size_t i = 0; i < n; ++i) {
     bool hit;
     const Hit h = walk_ray<Tris, Spheres, Any, true, Nearest>(bvh, scene, rays[i], c, hit);
-    if constexpr (Any) occluded[i] = hit;
-    else hits[i] = h;
+    if constexpr (Any)
+      occluded[i] = hit;
+    else
+      hits[i] = h;
   }
 }
 

@@ -21,8 +21,6 @@ namespace pt {
 namespace {
 using namespace cli;
 
-
-
 /// A number such as -1 or -2.5e3 is a value, not an option.
 bool is_number(const std::string& t) {
   if (t.empty()) return false;
@@ -99,7 +97,8 @@ void scan_args(const CLI::App& app, const std::vector<std::string>& args, TypedN
     typed.emplace_back(o, name);
     const size_t want = size_t(std::max(0, o->get_items_expected_max()));
     size_t got = 0;
-    if (lng && t.find('=') != std::string::npos) got = 1;
+    if (lng && t.find('=') != std::string::npos)
+      got = 1;
     else if (!lng && t.size() > 2) {
       if (want == 0) throw InputError(where + "unknown option '" + t + "'" + suggestion(app, t, "--", "-") + " (see --help)");
       got = 1;  // -s4
@@ -150,7 +149,8 @@ std::vector<std::string> config_args(const std::string& path) {
     declare(app, r, s);
     const CLI::Option* o = find_option(app, flag);
     if (!o || e.key == "config" || e.key == "scene")
-      throw InputError(where + "unknown key '" + e.key + "'" + (e.key == "scene" ? " (the scene is given on the command line)" : suggestion(app, e.key, "", "")));
+      throw InputError(where + "unknown key '" + e.key + "'" +
+                       (e.key == "scene" ? " (the scene is given on the command line)" : suggestion(app, e.key, "", "")));
     std::vector<std::string> line;
     if (o->get_items_expected_max() == 0) {
       if (!e.is_bool) throw InputError(where + e.key + " is a switch: true or false, got '" + e.values[0] + "'");
@@ -258,8 +258,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   // wins) override them.
   std::vector<std::string> all;
   for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--config" && i + 1 < args.size()) all = config_args(args[i + 1]);
-    else if (args[i].compare(0, 9, "--config=") == 0) all = config_args(args[i].substr(9));
+    if (args[i] == "--config" && i + 1 < args.size())
+      all = config_args(args[i + 1]);
+    else if (args[i].compare(0, 9, "--config=") == 0)
+      all = config_args(args[i].substr(9));
   }
   all.insert(all.end(), args.begin(), args.end());
   std::vector<std::string> rev(all.rbegin(), all.rend());  // CLI11 takes its arguments back to front
@@ -278,7 +280,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   s.max_depth = int(r.max_depth);
   s.min_depth = int(r.min_depth);
   if (s.min_depth > s.max_depth)
-    throw InputError("--min-depth " + std::to_string(s.min_depth) + " is above -m " + std::to_string(s.max_depth) + ": nothing would be recorded");
+    throw InputError("--min-depth " + std::to_string(s.min_depth) + " is above -m " + std::to_string(s.max_depth) +
+                     ": nothing would be recorded");
   s.accumulate_bounces = r.accumulate > 0;
   s.lens_radius = float(r.lens_radius);
   s.focal_distance = float(r.focal_distance);
@@ -308,8 +311,10 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   if (given("--bvh-level") && s.mode != RenderMode::BvhBoxes) warn("--bvh-level does nothing without --mode bvh-boxes");
   if (s.mode == RenderMode::BvhBoxes && s.accel == AccelChoice::None)
     throw InputError("--mode bvh-boxes draws the BVH's boxes, and --accel none builds none: use sah, median or mean");
-  if (r.rr == "auto" || r.rr == "throughput") s.rr = RouletteMode::Throughput;
-  else if (r.rr == "off") s.rr = RouletteMode::Off;
+  if (r.rr == "auto" || r.rr == "throughput")
+    s.rr = RouletteMode::Throughput;
+  else if (r.rr == "off")
+    s.rr = RouletteMode::Off;
   else {
     char* end = nullptr;
     const double p = std::strtod(r.rr.c_str(), &end);
@@ -329,7 +334,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
     if (comma > at) res.serve_maps.push_back(r.serve_maps.substr(at, comma - at));
     at = comma + 1;
   }
-  for (const std::string& m : res.serve_maps) require_extension("--serve-maps", m, {"exr", "hdr"}, "environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
+  for (const std::string& m : res.serve_maps)
+    require_extension("--serve-maps", m, {"exr", "hdr"}, "environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
   s.camera.file_camera = r.file_camera;
   if (!r.up.empty()) s.camera.up = vec3_of(r.up);
   s.camera.vfov = float(r.vfov);
@@ -356,7 +362,8 @@ CliResult parse_cli(const std::vector<std::string>& args) {
   if (s.threads == 0) s.threads = int(std::max(1u, std::thread::hardware_concurrency()));
   if (s.adaptive && s.batch > s.spp) s.batch = s.spp;
   if (s.adaptive && s.allocate_error) throw InputError("-a and --allocate error are two ways of placing samples: choose one");
-  require_extension("-f", s.output, {"png", "jpg", "jpeg", "exr"}, "the image is written as PNG (.png), JPEG (.jpg, .jpeg) or OpenEXR (.exr)");
+  require_extension("-f", s.output, {"png", "jpg", "jpeg", "exr"},
+                    "the image is written as PNG (.png), JPEG (.jpg, .jpeg) or OpenEXR (.exr)");
   require_extension("--hdr", s.hdr_output, {"pfm", "exr"}, "linear radiance is written as PFM (.pfm) or OpenEXR (.exr)");
   require_extension("-e", s.env_map, {"exr", "hdr"}, "environment maps are OpenEXR (.exr) or Radiance (.hdr) files");
   // Legal, but one of the two does nothing: said, not refused.

@@ -12,12 +12,12 @@ namespace pt {
 struct CliResult {
   RenderSettings settings;
   bool help = false;
-  Tonemap tonemap = Tonemap::Srgb;  ///< --tonemap: the PNG's transfer curve
+  Tonemap tonemap = Tonemap::Srgb;       ///< --tonemap: the PNG's transfer curve
   ExrPixel exr_pixel = ExrPixel::Float;  ///< --exr-pixel: what -f/--hdr NAME.exr store
-  std::string effective;  ///< the options given (command line and --config), as "key=value" pairs
-  float exposure = 0.f;   ///< --exposure: PNG/JPEG radiance times 2^exposure
-  std::string serve;      ///< --serve [HOST:]PORT: run the live viewer (app/viewer)
-  std::vector<std::string> serve_maps;  ///< --serve-maps: the viewer's other -e choices
+  std::string effective;                 ///< the options given (command line and --config), as "key=value" pairs
+  float exposure = 0.f;                  ///< --exposure: PNG/JPEG radiance times 2^exposure
+  std::string serve;                     ///< --serve [HOST:]PORT: run the live viewer (app/viewer)
+  std::vector<std::string> serve_maps;   ///< --serve-maps: the viewer's other -e choices
 };
 
 /// CLI11 over the course's flags and the long options; --config FILE reads the same options from a

@@ -154,26 +154,41 @@ class HelpFormatter : public CLI::Formatter {
 void declare_course_flags(CLI::App& app, FlagValues& r, RenderSettings& s) {
   const char* course = "Course flags (UC Berkeley CS184 PathTracer)";
   app.add_option("-s,--spp", r.spp, "camera rays per pixel (default 1; the maximum with -a; the mean with --allocate error)")
-      ->check(integer_in(1, kMaxSpp))->group(course);
+      ->check(integer_in(1, kMaxSpp))
+      ->group(course);
   app.add_option("-l,--light-samples", r.light_samples, "samples per area light (default 1)")->check(integer_in(1, 1 << 16))->group(course);
   app.add_option("-t", r.threads, "render threads (default: all hardware threads)")->check(integer_in(1, 4096))->group(course);
   app.add_option("-m,--max-depth", r.max_depth, "maximum ray depth (default 1)")->check(integer_in(0, 1 << 20))->group(course);
   app.add_option("-o", r.accumulate, "1: accumulate every bounce up to -m (default); 0: only the m-th bounce")
-      ->check(integer_in(0, 1))->group(course);
+      ->check(integer_in(0, 1))
+      ->group(course);
   app.add_option("-e,--env", s.env_map, "environment light: a latitude-longitude map, OpenEXR (.exr) or Radiance (.hdr)")
-      ->type_name("PATH")->group(course);
+      ->type_name("PATH")
+      ->group(course);
   app.add_option("-b", r.lens_radius, "lens radius (default 0: pinhole)")->check(real_in(0, 1e30))->group(course);
   app.add_option("-d", r.focal_distance, "focal distance (default 4.7)")->check(real_in(1e-30, 1e30))->group(course);
   app.add_option("-f", s.output, "output file: PNG, or .jpg (tone-mapped), or .exr (linear radiance); renders without a window")
-      ->type_name("FILE")->group(course);
-  app.add_option("-r", r.size, "output size (default 800 600)")->expected(2)->allow_extra_args(false)->type_name("W H")
-      ->check(integer_in(1, kMaxSize))->group(course);
+      ->type_name("FILE")
+      ->group(course);
+  app.add_option("-r", r.size, "output size (default 800 600)")
+      ->expected(2)
+      ->allow_extra_args(false)
+      ->type_name("W H")
+      ->check(integer_in(1, kMaxSize))
+      ->group(course);
   app.add_option("-c", s.camera.settings_file, "camera settings file (the course's six-line format)")->type_name("FILE")->group(course);
   app.add_option("-a", r.adaptive, "adaptive sampling: batches of N samples, stop when 1.96 sigma/sqrt(n) <= TOL mean")
-      ->expected(2)->allow_extra_args(false)->type_name("N TOL")->group(course);
+      ->expected(2)
+      ->allow_extra_args(false)
+      ->type_name("N TOL")
+      ->group(course);
   app.add_flag("-H", r.hemisphere, "direct light by uniform hemisphere sampling (default: light importance sampling)")->group(course);
-  app.add_option("-p,--cell", r.cell, "render only that cell of the image")->expected(4)->allow_extra_args(false)->type_name("X Y DX DY")
-      ->check(integer_in(0, kMaxSize))->group(course);
+  app.add_option("-p,--cell", r.cell, "render only that cell of the image")
+      ->expected(4)
+      ->allow_extra_args(false)
+      ->type_name("X Y DX DY")
+      ->check(integer_in(0, kMaxSize))
+      ->group(course);
   app.add_flag("-h,--help", r.help, "this text")->group(course);
 }
 
@@ -181,144 +196,205 @@ void declare_course_flags(CLI::App& app, FlagValues& r, RenderSettings& s) {
 void declare_transport_options(CLI::App& app, FlagValues& r, RenderSettings& s, const char* lng) {
   auto& typed = r.typed_choices;
   add_choice(app, "--mode", s.mode,
-             Choices<RenderMode>{{"path", RenderMode::Path}, {"normals", RenderMode::Normals}, {"bvh-cost", RenderMode::BvhCost},
+             Choices<RenderMode>{{"path", RenderMode::Path},
+                                 {"normals", RenderMode::Normals},
+                                 {"bvh-cost", RenderMode::BvhCost},
                                  {"bvh-boxes", RenderMode::BvhBoxes}},
              "what to render: path (default), normals, bvh-cost, or bvh-boxes (the boxes of the BVH's nodes at --bvh-level "
              "over the normals)",
              typed)
-      ->type_name("MODE")->group(lng);
+      ->type_name("MODE")
+      ->group(lng);
   app.add_option("--bvh-level", r.bvh_level, "the tree depth --mode bvh-boxes draws (default 0: the root's box)")
-      ->check(integer_in(0, 64))->type_name("K")->group(lng);
+      ->check(integer_in(0, 64))
+      ->type_name("K")
+      ->group(lng);
   add_choice(app, "--integrator", s.wavefront, Choices<bool>{{"wavefront", true}, {"path", false}},
              "wavefront stages (default) or the per-path baseline loop", typed)
-      ->type_name("wavefront|path")->group(lng);
-  app.add_option("--min-depth", r.min_depth, "record bounces N to -m only (with -o 1): 1 leaves out the emission seen "
-                                              "directly, 2 gives indirect light only")
-      ->check(integer_in(0, 1 << 20))->type_name("N")->group(lng);
-  app.add_option("--rr", r.rr, "Russian roulette: by the square root of the path throughput (auto, default), off, or a fixed "
-                               "termination probability P in [0, 1) (the course used 0.35)")
-      ->type_name("auto|off|P")->group(lng);
+      ->type_name("wavefront|path")
+      ->group(lng);
+  app.add_option("--min-depth", r.min_depth,
+                 "record bounces N to -m only (with -o 1): 1 leaves out the emission seen "
+                 "directly, 2 gives indirect light only")
+      ->check(integer_in(0, 1 << 20))
+      ->type_name("N")
+      ->group(lng);
+  app.add_option("--rr", r.rr,
+                 "Russian roulette: by the square root of the path throughput (auto, default), off, or a fixed "
+                 "termination probability P in [0, 1) (the course used 0.35)")
+      ->type_name("auto|off|P")
+      ->group(lng);
   app.add_option("--rr-depth", r.rr_depth, "bounces before throughput roulette starts (default 4)")
-      ->check(integer_in(1, 1 << 20))->group(lng);
+      ->check(integer_in(1, 1 << 20))
+      ->group(lng);
   app.add_option("--seed", r.seed, "random seed (default 0)")->check(integer_in(0, std::numeric_limits<long long>::max()))->group(lng);
   const Choices<bool> on_off{{"on", true}, {"off", false}};
   add_choice(app, "--mis", s.mis, on_off, "combine light and BSDF sampling by the power heuristic (default on; with -H there is no MIS)",
              typed)
-      ->type_name("on|off")->group(lng);
+      ->type_name("on|off")
+      ->group(lng);
   add_choice(app, "--filter", s.filter,
-             Choices<PixelFilter>{{"box", PixelFilter::Box}, {"bh", PixelFilter::BlackmanHarris},
-                                  {"blackman-harris", PixelFilter::BlackmanHarris}},
+             Choices<PixelFilter>{
+                 {"box", PixelFilter::Box}, {"bh", PixelFilter::BlackmanHarris}, {"blackman-harris", PixelFilter::BlackmanHarris}},
              "pixel filter: box (the course's, default) or Blackman-Harris 1.5 px", typed)
-      ->type_name("box|bh")->group(lng);
+      ->type_name("box|bh")
+      ->group(lng);
   add_choice(app, "--sampler", s.sampler, Choices<SamplerKind>{{"sobol", SamplerKind::Sobol}, {"random", SamplerKind::Random}},
              "Owen-scrambled Sobol per pixel (default) or independent numbers", typed)
-      ->type_name("sobol|random")->group(lng);
+      ->type_name("sobol|random")
+      ->group(lng);
   add_choice(app, "--area-sampling", s.area_product, Choices<bool>{{"product", true}, {"uniform", false}},
              "points on area lights: by a bilinear density fitted to the light's cosines and distances at its corners "
              "(default), or uniform in area (the course's)",
              typed)
-      ->type_name("product|uniform")->group(lng);
-  add_choice(app, "--point-falloff", s.point_falloff,
-             Choices<PointFalloff>{{"file", PointFalloff::File}, {"inverse-square", PointFalloff::InverseSquare},
-                                   {"none", PointFalloff::None}},
-             "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 where it gives none), over d^2, "
-             "or no falloff (the course's renderer)",
-             typed)
-      ->type_name("file|inverse-square|none")->group(lng);
-  app.add_flag("--one-sided-emitters", s.one_sided_emitters, "OBJ Ke surfaces emit from their front (counter-clockwise) "
-                                                            "side only (default: both sides, as Blender and Cycles do)")
+      ->type_name("product|uniform")
+      ->group(lng);
+  add_choice(
+      app, "--point-falloff", s.point_falloff,
+      Choices<PointFalloff>{{"file", PointFalloff::File}, {"inverse-square", PointFalloff::InverseSquare}, {"none", PointFalloff::None}},
+      "point lights: intensity over the file's COLLADA attenuation (default; 1/d^2 where it gives none), over d^2, "
+      "or no falloff (the course's renderer)",
+      typed)
+      ->type_name("file|inverse-square|none")
+      ->group(lng);
+  app.add_flag("--one-sided-emitters", s.one_sided_emitters,
+               "OBJ Ke surfaces emit from their front (counter-clockwise) "
+               "side only (default: both sides, as Blender and Cycles do)")
       ->group(lng);
   add_choice(app, "--accel", s.accel,
-             Choices<AccelChoice>{{"sah", AccelChoice::Sah}, {"median", AccelChoice::Median}, {"mean", AccelChoice::Mean},
-                                  {"none", AccelChoice::None}},
+             Choices<AccelChoice>{
+                 {"sah", AccelChoice::Sah}, {"median", AccelChoice::Median}, {"mean", AccelChoice::Mean}, {"none", AccelChoice::None}},
              "the ray queries' structure: a BVH split by SAH (default), at the object median, at the centroids' mean along "
              "their axis of greatest variance, or none (every ray against every primitive)",
              typed)
-      ->type_name("sah|median|mean|none")->group(lng);
+      ->type_name("sah|median|mean|none")
+      ->group(lng);
   add_choice(app, "--microfacet-sampling", s.microfacet_sampling,
              Choices<MicrofacetSampling>{{"visible", MicrofacetSampling::Visible}, {"normals", MicrofacetSampling::Normals}},
-             "conductor normals drawn from those visible from the viewer (default) or from D(m) cos(theta_m) (the course's)",
-             typed)
-      ->type_name("visible|normals")->group(lng);
+             "conductor normals drawn from those visible from the viewer (default) or from D(m) cos(theta_m) (the course's)", typed)
+      ->type_name("visible|normals")
+      ->group(lng);
   add_choice(app, "--allocate", s.allocate_error, Choices<bool>{{"uniform", false}, {"error", true}},
              "where the samples go: -s in every pixel (default), or -s per pixel on average, placed in rounds of doubling "
              "budgets by each pixel's estimated relative error (writes the _rate.png sample-rate image)",
              typed)
-      ->type_name("uniform|error")->group(lng);
+      ->type_name("uniform|error")
+      ->group(lng);
 }
 
 /// Long options: outputs, checkpoints, the camera, the kernels, stopping rules.
 void declare_output_options(CLI::App& app, FlagValues& r, RenderSettings& s, const char* lng) {
   auto& typed = r.typed_choices;
   app.add_option("--exposure", r.exposure, "PNG and JPEG outputs: radiance times 2^STOPS before the tone map (default 0)")
-      ->check(real_in(-64, 64))->type_name("STOPS")->group(lng);
-  app.add_option("--serve", r.serve, "a live viewer in the browser on [HOST:]PORT (HOST 127.0.0.1 unless given; PORT 0: any "
-                                     "free port): the URL with its token is printed")
-      ->type_name("[HOST:]PORT")->group(lng);
+      ->check(real_in(-64, 64))
+      ->type_name("STOPS")
+      ->group(lng);
+  app.add_option("--serve", r.serve,
+                 "a live viewer in the browser on [HOST:]PORT (HOST 127.0.0.1 unless given; PORT 0: any "
+                 "free port): the URL with its token is printed")
+      ->type_name("[HOST:]PORT")
+      ->group(lng);
   app.add_option("--serve-maps", r.serve_maps, "environment maps the viewer offers besides -e, separated by commas")
-      ->type_name("MAP,MAP")->group(lng);
-  add_choice(app, "--tonemap", r.tonemap, Choices<Tonemap>{{"srgb", Tonemap::Srgb}, {"cs184", Tonemap::Cs184}}, "PNG tone map (default srgb)",
-             typed)
-      ->type_name("srgb|cs184")->group(lng);
+      ->type_name("MAP,MAP")
+      ->group(lng);
+  add_choice(app, "--tonemap", r.tonemap, Choices<Tonemap>{{"srgb", Tonemap::Srgb}, {"cs184", Tonemap::Cs184}},
+             "PNG tone map (default srgb)", typed)
+      ->type_name("srgb|cs184")
+      ->group(lng);
   app.add_option("--hdr", s.hdr_output, "also write the linear radiance, as OpenEXR (.exr) or else PFM")
-      ->type_name("FILE.pfm|FILE.exr")->group(lng);
+      ->type_name("FILE.pfm|FILE.exr")
+      ->group(lng);
   add_choice(app, "--exr-pixel", r.exr_pixel, Choices<ExrPixel>{{"float", ExrPixel::Float}, {"half", ExrPixel::Half}},
              "what .exr outputs store: 32-bit float (default) or half", typed)
-      ->type_name("float|half")->group(lng);
-  add_choice(app, "--env-sampling", s.env_sampling, Choices<EnvSampling>{{"importance", EnvSampling::Importance}, {"uniform", EnvSampling::Uniform}},
+      ->type_name("float|half")
+      ->group(lng);
+  add_choice(app, "--env-sampling", s.env_sampling,
+             Choices<EnvSampling>{{"importance", EnvSampling::Importance}, {"uniform", EnvSampling::Uniform}},
              "environment light samples: by the map's luminance times sin(theta) (default), or uniform over the sphere (the "
              "course's first step)",
              typed)
-      ->type_name("importance|uniform")->group(lng);
-  app.add_option("--checkpoint", s.checkpoint, "write the completed work to FILE (atomically) every --checkpoint-every "
-                                              "seconds and on SIGINT/SIGTERM, for --resume")
-      ->type_name("FILE")->group(lng);
+      ->type_name("importance|uniform")
+      ->group(lng);
+  app.add_option("--checkpoint", s.checkpoint,
+                 "write the completed work to FILE (atomically) every --checkpoint-every "
+                 "seconds and on SIGINT/SIGTERM, for --resume")
+      ->type_name("FILE")
+      ->group(lng);
   app.add_option("--checkpoint-every", s.checkpoint_every, "seconds between checkpoints (default 60)")
-      ->check(real_in(0.001, 1e9))->type_name("SECONDS")->group(lng);
+      ->check(real_in(0.001, 1e9))
+      ->type_name("SECONDS")
+      ->group(lng);
   app.add_option("--resume", s.resume, "continue the render a checkpoint holds (same scene and settings; any -t, any ranks)")
-      ->type_name("FILE")->group(lng);
+      ->type_name("FILE")
+      ->group(lng);
   app.add_option("--stats-json", s.stats_json, "write the settings, counters and timings as JSON")->type_name("FILE")->group(lng);
   app.add_flag("--file-camera", r.file_camera, "use the .dae camera as written (default: the course framing)")->group(lng);
-  app.add_option("--look-from", r.look_from, "camera position (with --look-at)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")
-      ->check(real_in(-1e30, 1e30))->group(lng);
-  app.add_option("--look-at", r.look_at, "camera target (with --look-from)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")
-      ->check(real_in(-1e30, 1e30))->group(lng);
-  app.add_option("--up", r.up, "camera up direction (default 0 1 0)")->expected(3)->allow_extra_args(false)->type_name("X Y Z")->check(real_in(-1e30, 1e30))->group(lng);
+  app.add_option("--look-from", r.look_from, "camera position (with --look-at)")
+      ->expected(3)
+      ->allow_extra_args(false)
+      ->type_name("X Y Z")
+      ->check(real_in(-1e30, 1e30))
+      ->group(lng);
+  app.add_option("--look-at", r.look_at, "camera target (with --look-from)")
+      ->expected(3)
+      ->allow_extra_args(false)
+      ->type_name("X Y Z")
+      ->check(real_in(-1e30, 1e30))
+      ->group(lng);
+  app.add_option("--up", r.up, "camera up direction (default 0 1 0)")
+      ->expected(3)
+      ->allow_extra_args(false)
+      ->type_name("X Y Z")
+      ->check(real_in(-1e30, 1e30))
+      ->group(lng);
   app.add_option("--vfov", r.vfov, "vertical field of view in degrees")->check(real_in(1e-3, 179.9))->type_name("DEG")->group(lng);
   app.add_flag("--generic-kernels", r.generic, "no kernel specialization (benchmarks what it saves)")->group(lng);
   using Packets = FlagValues::Packets;
   add_choice(app, "--packets", r.packets,
-             Choices<Packets>{{"on", Packets::camera}, {"camera", Packets::camera}, {"camera+shadow", Packets::camera_shadow},
-                              {"off", Packets::off}},
+             Choices<Packets>{
+                 {"on", Packets::camera}, {"camera", Packets::camera}, {"camera+shadow", Packets::camera_shadow}, {"off", Packets::off}},
              "coherent 16-ray packets for camera rays (on = camera, default) and, with camera+shadow, the light samples of "
              "camera hits",
              typed)
-      ->type_name("on|camera+shadow|off")->group(lng);
-  add_choice(app, "--streams", s.streams, Choices<StreamMode>(stream_mode_names().begin(), stream_mode_names().end()), "incoherent rays traced 16 at a time, interleaved (on), one at a time (off), by "
-                                         "rule (rule, default: by the tree's size, how far apart the rays start and how deep the "
-                                         "first walks go), or by timing both "
-                                         "during the render (tuned); "
-                                         "the answers are the same", typed)
-      ->type_name("rule|tuned|on|off")->group(lng);
+      ->type_name("on|camera+shadow|off")
+      ->group(lng);
+  add_choice(app, "--streams", s.streams, Choices<StreamMode>(stream_mode_names().begin(), stream_mode_names().end()),
+             "incoherent rays traced 16 at a time, interleaved (on), one at a time (off), by "
+             "rule (rule, default: by the tree's size, how far apart the rays start and how deep the "
+             "first walks go), or by timing both "
+             "during the render (tuned); "
+             "the answers are the same",
+             typed)
+      ->type_name("rule|tuned|on|off")
+      ->group(lng);
   app.add_option("--reference", s.reference, "reference image: report error after each pass")->type_name("REF.pfm")->group(lng);
   app.add_option("--error-log", s.error_log, "rows of seconds, spp, rays, RMSE, relMSE, MAE, converged fraction")
-      ->type_name("FILE.csv")->group(lng);
+      ->type_name("FILE.csv")
+      ->group(lng);
   app.add_option("--time", r.time_budget, "stop after the pass that reaches this wall-clock budget")
-      ->check(real_in(1e-3, 1e9))->type_name("SECONDS")->group(lng);
+      ->check(real_in(1e-3, 1e9))
+      ->type_name("SECONDS")
+      ->group(lng);
   app.add_option("--target-error", r.target_error, "stop when relMSE against --reference reaches E")
-      ->check(real_in(1e-12, 1e9))->type_name("E")->group(lng);
+      ->check(real_in(1e-12, 1e9))
+      ->type_name("E")
+      ->group(lng);
   app.add_flag("--quiet", r.quiet, "no log lines and no progress")->group(lng);
   app.add_flag("--no-progress", r.no_progress, "log lines but no progress bar")->group(lng);
-  app.add_option("--config", r.config, "read options from a TOML file (key = value, long names or the course's letters: "
-                                       "spp = 64, r = [480, 360]); the command line wins")
-      ->type_name("FILE")->configurable(false)->group(lng);
+  app.add_option("--config", r.config,
+                 "read options from a TOML file (key = value, long names or the course's letters: "
+                 "spp = 64, r = [480, 360]); the command line wins")
+      ->type_name("FILE")
+      ->configurable(false)
+      ->group(lng);
 }
 }  // namespace
 
 void declare(CLI::App& app, FlagValues& r, RenderSettings& s) {
   app.set_help_flag();  // -h is handled below, so that it needs no scene file
   app.formatter(std::make_shared<HelpFormatter>());
-  app.option_defaults()->always_capture_default(false)->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);  // a repeated flag: the last wins
+  app.option_defaults()->always_capture_default(false)->multi_option_policy(
+      CLI::MultiOptionPolicy::TakeLast);  // a repeated flag: the last wins
   declare_course_flags(app, r, s);
   const char* lng = "Long options";
   declare_transport_options(app, r, s, lng);

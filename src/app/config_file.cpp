@@ -51,8 +51,7 @@ std::vector<ConfigEntry> parse_config(const std::string& text, const std::string
     ++lineno;
     if (line.empty()) continue;
     const FileLoc loc{name, lineno, ""};
-    if (line[0] == '[')
-      throw InputError(loc, "sections are not options: " + line + " (every option is a top-level `key = value`)");
+    if (line[0] == '[') throw InputError(loc, "sections are not options: " + line + " (every option is a top-level `key = value`)");
     const size_t eq = line.find('=');
     if (eq == std::string::npos) throw InputError(loc, "expected `key = value`, got '" + line + "'");
     ConfigEntry e;

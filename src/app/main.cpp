@@ -307,7 +307,8 @@ void log_report(const RenderSettings& s, const RenderOutput& out, bool progressi
     for (int i = 0; i < TraceCounters::kStageCount; ++i) {
       if (!c.stage_ns[i]) continue;
       char buf[64];
-      std::snprintf(buf, sizeof buf, "%s%s %.1f%%", line.empty() ? "" : ", ", TraceCounters::stage_name(i), 100.0 * double(c.stage_ns[i]) / double(total));
+      std::snprintf(buf, sizeof buf, "%s%s %.1f%%", line.empty() ? "" : ", ", TraceCounters::stage_name(i),
+                    100.0 * double(c.stage_ns[i]) / double(total));
       line += buf;
     }
     log_line("Stage time: %s", line.c_str());
@@ -323,7 +324,8 @@ void log_report(const RenderSettings& s, const RenderOutput& out, bool progressi
 
 /// Writes every output, each atomically (all or nothing, no temporary left behind); one that
 /// fails does not stop the others. Returns what failed, "" when all were written.
-std::string write_outputs(const CliResult& cli, const RenderSettings& s, const RenderOutput& out, const std::string& csv, Cluster* cluster) {
+std::string write_outputs(const CliResult& cli, const RenderSettings& s, const RenderOutput& out, const std::string& csv,
+                          Cluster* cluster) {
   std::string failed;
   auto attempt = [&](const char* what, const std::string& path, const std::function<void()>& write) {
     try {
@@ -334,17 +336,22 @@ std::string write_outputs(const CliResult& cli, const RenderSettings& s, const R
     }
   };
   attempt("", s.output, [&] {
-    if (ends_with(s.output, ".exr")) write_exr(s.output, out.image, cli.exr_pixel, exr_attributes(cli, out));
+    if (ends_with(s.output, ".exr"))
+      write_exr(s.output, out.image, cli.exr_pixel, exr_attributes(cli, out));
     else if (ends_with(s.output, ".jpg") || ends_with(s.output, ".jpeg"))
       write_jpg(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap, std::exp2(cli.exposure)));
-    else write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap, std::exp2(cli.exposure)));
+    else
+      write_png(s.output, out.image.width, out.image.height, to_rgb8(out.image, cli.tonemap, std::exp2(cli.exposure)));
   });
   if (out.has_rate)
-    attempt("sample rate", rate_path(s.output), [&] { write_png(rate_path(s.output), out.rate.width, out.rate.height, to_rgb8(out.rate, Tonemap::Srgb)); });
+    attempt("sample rate", rate_path(s.output),
+            [&] { write_png(rate_path(s.output), out.rate.width, out.rate.height, to_rgb8(out.rate, Tonemap::Srgb)); });
   if (!s.hdr_output.empty())
     attempt("HDR", s.hdr_output, [&] {
-      if (ends_with(s.hdr_output, ".exr")) write_exr(s.hdr_output, out.image, cli.exr_pixel, exr_attributes(cli, out));
-      else write_pfm(s.hdr_output, out.image);
+      if (ends_with(s.hdr_output, ".exr"))
+        write_exr(s.hdr_output, out.image, cli.exr_pixel, exr_attributes(cli, out));
+      else
+        write_pfm(s.hdr_output, out.image);
     });
   if (!s.stats_json.empty()) attempt("stats", s.stats_json, [&] { write_stats_json(s.stats_json, cli, out, cluster); });
   if (!s.error_log.empty()) attempt("error log", s.error_log, [&] { write_file_atomic(s.error_log, csv, "error log"); });
@@ -416,8 +423,8 @@ int run(int argc, char** argv, Cluster* cluster) {
       if (reference.px.empty()) return true;
       ImageError e = image_error(img, reference);
       char row[256];
-      std::snprintf(row, sizeof row, "%.4f,%u,%llu,%.6e,%.6e,%.6e,%.4f\n", rep.seconds, rep.spp, (unsigned long long)rep.rays, e.rmse, e.relmse,
-                    e.mae, rep.converged);
+      std::snprintf(row, sizeof row, "%.4f,%u,%llu,%.6e,%.6e,%.6e,%.4f\n", rep.seconds, rep.spp, (unsigned long long)rep.rays, e.rmse,
+                    e.relmse, e.mae, rep.converged);
       csv += row;
       return !(s.target_error > 0 && e.relmse <= s.target_error);
     };
@@ -437,7 +444,10 @@ int run(int argc, char** argv, Cluster* cluster) {
   RenderOutput out = renderer.render([&](size_t d, size_t t, uint64_t rays) { prog.update(d, t, rays); }, on_pass, &control);
   prog.finish();
   if (control.stopped) {
-    warn(std::string("stopped by ") + (g_signal == SIGINT ? "SIGINT" : g_signal == SIGTERM ? "SIGTERM" : "a stop request") +
+    warn(std::string("stopped by ") +
+         (g_signal == SIGINT    ? "SIGINT"
+          : g_signal == SIGTERM ? "SIGTERM"
+                                : "a stop request") +
          ": the image holds the work done" + (s.checkpoint.empty() ? "" : "; --resume " + s.checkpoint + " continues it"));
   }
   log_report(s, out, progressive, reference);
@@ -448,8 +458,9 @@ int run(int argc, char** argv, Cluster* cluster) {
   if (!failed.empty()) {
     std::string msg = std::string(control.stopped ? "the render stopped, and " : "the render finished, but ") + failed;
     if (!s.checkpoint.empty())
-      msg += writer.have_good ? "; its work is saved in " + s.checkpoint + ": --resume " + s.checkpoint + " with the same command writes the outputs"
-                              : "; no checkpoint was written either: the work is lost";
+      msg += writer.have_good
+                 ? "; its work is saved in " + s.checkpoint + ": --resume " + s.checkpoint + " with the same command writes the outputs"
+                 : "; no checkpoint was written either: the work is lost";
     std::fflush(stdout);
     std::fprintf(stderr, "pathtracer: error: %s\n", msg.c_str());
     return status ? status : 1;

@@ -34,7 +34,7 @@ class MpiCluster final : public Cluster {
   int rank_ = 0, size_ = 1;
   size_t tiles_ = 0;
   uint64_t bytes_ = 0;
-  void* win_ = nullptr;       ///< MPI_Win over counter_ (on rank 0)
+  void* win_ = nullptr;  ///< MPI_Win over counter_ (on rank 0)
   uint64_t* counter_ = nullptr;
 };
 

@@ -81,13 +81,16 @@ void refuse(httplib::Response& res, int status, const std::string& msg) {
 double number(const json& v, const std::string& field, double lo, double hi) {
   if (!v.is_number()) throw InputError("field '" + field + "': expected a number, got " + v.dump());
   const double x = v.get<double>();
-  if (!std::isfinite(x) || x < lo || x > hi) throw InputError("field '" + field + "': " + v.dump() + " is out of range [" + num(lo) + ", " + num(hi) + "]");
+  if (!std::isfinite(x) || x < lo || x > hi)
+    throw InputError("field '" + field + "': " + v.dump() + " is out of range [" + num(lo) + ", " + num(hi) + "]");
   return x;
 }
 long long integer(const json& v, const std::string& field, long long lo, long long hi) {
   if (!v.is_number_integer()) throw InputError("field '" + field + "': expected an integer, got " + v.dump());
   const long long x = v.get<long long>();
-  if (x < lo || x > hi) throw InputError("field '" + field + "': " + std::to_string(x) + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+  if (x < lo || x > hi)
+    throw InputError("field '" + field + "': " + std::to_string(x) + " is out of range [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                     "]");
   return x;
 }
 std::vector<std::string> vec3_args(const json& v, const std::string& field) {
@@ -120,8 +123,10 @@ class Viewer {
         g[0] = f;
       }
       const Role r = f.empty() ? Role::keep : role_of(f);
-      if (r == Role::keep) base_.insert(base_.end(), g.begin(), g.end());
-      else if (r == Role::viewer) set(canonical(f), std::vector<std::string>(g.begin() + 1, g.end()));
+      if (r == Role::keep)
+        base_.insert(base_.end(), g.begin(), g.end());
+      else if (r == Role::viewer)
+        set(canonical(f), std::vector<std::string>(g.begin() + 1, g.end()));
     }
     maps_.push_back("none");
     if (!cli.settings.env_map.empty()) maps_.push_back(cli.settings.env_map);
@@ -191,9 +196,11 @@ class Viewer {
   void post_view(const json& body) {
     if (!body.is_object()) throw InputError("the body must be a JSON object with 'view' or 'reset'");
     if (body.contains("reset")) {
-      change([](auto& over) {
-        for (const char* f : {"--look-from", "--look-at", "--up", "--vfov"}) erase_in(over, f);
-      }, "reset");
+      change(
+          [](auto& over) {
+            for (const char* f : {"--look-from", "--look-at", "--up", "--vfov"}) erase_in(over, f);
+          },
+          "reset");
       return;
     }
     if (!body.contains("view") || !body["view"].is_object()) throw InputError("field 'view': expected an object");
@@ -204,12 +211,14 @@ class Viewer {
     const auto from = vec3_args(v["look_from"], "view.look_from"), at = vec3_args(v["look_at"], "view.look_at");
     const auto up = v.contains("up") ? vec3_args(v["up"], "view.up") : std::vector<std::string>{"0", "1", "0"};
     const std::string vfov = v.contains("vfov") ? num(number(v["vfov"], "view.vfov", 1e-3, 179.9)) : "";
-    change([&](auto& over) {
-      set_in(over, "--look-from", from);
-      set_in(over, "--look-at", at);
-      set_in(over, "--up", up);
-      if (!vfov.empty()) set_in(over, "--vfov", {vfov});
-    }, "view");
+    change(
+        [&](auto& over) {
+          set_in(over, "--look-from", from);
+          set_in(over, "--look-at", at);
+          set_in(over, "--up", up);
+          if (!vfov.empty()) set_in(over, "--vfov", {vfov});
+        },
+        "view");
   }
 
   void post_settings(const json& body) {
@@ -238,7 +247,8 @@ class Viewer {
         }
         if (!v.is_array() || v.size() != 4) throw InputError("field 'cell': expected [x, y, width, height] or null, got " + v.dump());
         std::vector<std::string> c;
-        for (size_t i = 0; i < 4; ++i) c.push_back(std::to_string(integer(v[i], "cell[" + std::to_string(i) + "]", i < 2 ? 0 : 1, 1 << 20)));
+        for (size_t i = 0; i < 4; ++i)
+          c.push_back(std::to_string(integer(v[i], "cell[" + std::to_string(i) + "]", i < 2 ? 0 : 1, 1 << 20)));
         edits.push_back([c](auto& over) { set_in(over, "--cell", c); });
       } else {
         throw InputError("field '" + k + "': unknown (spp, max-depth, light-samples, env, mode, bvh-level, accel, exposure, cell)");
@@ -246,9 +256,11 @@ class Viewer {
     }
     std::string fields;
     for (const auto& [k, _] : body.items()) fields += (fields.empty() ? "" : ", ") + k;
-    change([&](auto& over) {
-      for (auto& e : edits) e(over);
-    }, fields);
+    change(
+        [&](auto& over) {
+          for (auto& e : edits) e(over);
+        },
+        fields);
   }
 
   json state() {
@@ -340,8 +352,13 @@ class Viewer {
       size_t env = 0;
       for (size_t i = 1; i < maps_.size(); ++i)
         if (maps_[i] == s.env_map) env = i;
-      frame_.settings = {{"spp", s.spp}, {"max-depth", s.max_depth}, {"light-samples", s.light_samples}, {"env", env},
-                         {"mode", modes[int(s.mode)]}, {"bvh-level", s.bvh_level}, {"accel", accels[int(s.accel)]},
+      frame_.settings = {{"spp", s.spp},
+                         {"max-depth", s.max_depth},
+                         {"light-samples", s.light_samples},
+                         {"env", env},
+                         {"mode", modes[int(s.mode)]},
+                         {"bvh-level", s.bvh_level},
+                         {"accel", accels[int(s.accel)]},
                          {"exposure", cli.exposure},
                          {"cell", s.has_cell ? json::array({s.cell_x, s.cell_y, s.cell_w, s.cell_h}) : json(nullptr)}};
       frame_.target_spp = uint32_t(s.spp);
@@ -402,8 +419,10 @@ class Viewer {
     const Camera& c = r.camera();
     const Vec3 fwd = -c.c2w[2];
     Vec3 at = c.position + fwd;
-    if (s.camera.has_look) at = s.camera.look_at;
-    else if (scene_->bounds().valid()) at = c.position + fwd * glm::length(scene_->bounds().center() - c.position);
+    if (s.camera.has_look)
+      at = s.camera.look_at;
+    else if (scene_->bounds().valid())
+      at = c.position + fwd * glm::length(scene_->bounds().center() - c.position);
     auto arr = [](const Vec3& v) { return json::array({v.x, v.y, v.z}); };
     return {{"look_from", arr(c.position)},
             {"look_at", arr(at)},
@@ -494,7 +513,8 @@ int serve(const std::vector<std::string>& args, const CliResult& cli, const std:
     return httplib::Server::HandlerResponse::Unhandled;
   });
   svr.Get("/", [&](const httplib::Request&, httplib::Response& res) { res.set_content(kViewerPage, "text/html; charset=utf-8"); });
-  svr.Get("/api/state", [&](const httplib::Request&, httplib::Response& res) { res.set_content(viewer.state().dump(), "application/json"); });
+  svr.Get("/api/state",
+          [&](const httplib::Request&, httplib::Response& res) { res.set_content(viewer.state().dump(), "application/json"); });
   svr.Get("/api/image.png", [&](const httplib::Request&, httplib::Response& res) {
     res.set_header("Cache-Control", "no-store");
     res.set_content(viewer.png(), "image/png");
@@ -521,11 +541,15 @@ int serve(const std::vector<std::string>& args, const CliResult& cli, const std:
   };
   svr.Post("/api/view", post(&Viewer::post_view));
   svr.Post("/api/settings", post(&Viewer::post_settings));
-  svr.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr) { refuse(res, 500, "internal error"); });
+  svr.set_exception_handler(
+      [](const httplib::Request&, httplib::Response& res, std::exception_ptr) { refuse(res, 500, "internal error"); });
 
-  if (port == 0) port = svr.bind_to_any_port(host);
-  else if (!svr.bind_to_port(host, port)) port = -1;
-  if (port < 0) throw InputError("--serve " + cli.serve + ": cannot listen on " + host + " (the port is taken, or the address is not this machine's)");
+  if (port == 0)
+    port = svr.bind_to_any_port(host);
+  else if (!svr.bind_to_port(host, port))
+    port = -1;
+  if (port < 0)
+    throw InputError("--serve " + cli.serve + ": cannot listen on " + host + " (the port is taken, or the address is not this machine's)");
   const std::string shown = host.find(':') != std::string::npos ? "[" + host + "]" : host;
   std::printf("[PathTracer] Serving on http://%s:%d/?token=%s\n", shown.c_str(), port, token.c_str());
   std::fflush(stdout);

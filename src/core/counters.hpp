@@ -10,6 +10,7 @@ namespace pt {
 
 /// The counters, declared once: the sums, the reduction over ranks and the checkpoints iterate
 /// this list (with stage_ns after it), so a new counter is one line.
+// clang-format off
 #define PT_TRACE_COUNTERS(X)                                                        \
   X(camera_rays)       /* closest-hit queries from the camera */                    \
   X(bounce_rays)       /* closest-hit queries after a scattering event */           \
@@ -18,6 +19,7 @@ namespace pt {
   X(prim_tests)        /* ray/primitive intersection tests */                       \
   X(nonfinite_samples) /* samples dropped for a NaN or Inf radiance */              \
   X(rejected_rays)     /* rays with a NaN/Inf origin or direction, answered as misses */
+// clang-format on
 
 struct TraceCounters {
 #define PT_COUNTER_DECLARE(name) uint64_t name = 0;

@@ -15,8 +15,7 @@ std::string g_warnings;
 
 void require_regular_file(const std::string& path) {
   struct stat st;
-  if (::stat(path.c_str(), &st) != 0)
-    throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
+  if (::stat(path.c_str(), &st) != 0) throw InputError(FileLoc{path, 0, ""}, std::string("cannot open file: ") + std::strerror(errno));
   if (!S_ISREG(st.st_mode)) throw InputError(FileLoc{path, 0, ""}, "not a regular file");
 }
 

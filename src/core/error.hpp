@@ -8,8 +8,8 @@ namespace pt {
 
 struct FileLoc {
   std::string file;
-  int line = 0;          ///< 1-based; 0 when unknown
-  std::string element;   ///< e.g. "geometry 'Cube-mesh'"; empty when unknown
+  int line = 0;         ///< 1-based; 0 when unknown
+  std::string element;  ///< e.g. "geometry 'Cube-mesh'"; empty when unknown
   std::string str() const {
     std::string s = file;
     if (line > 0) s += ":" + std::to_string(line);
@@ -20,8 +20,7 @@ struct FileLoc {
 
 class InputError : public std::runtime_error {
  public:
-  InputError(const FileLoc& loc, const std::string& msg)
-      : std::runtime_error(loc.str() + ": " + msg), loc_(loc) {}
+  InputError(const FileLoc& loc, const std::string& msg) : std::runtime_error(loc.str() + ": " + msg), loc_(loc) {}
   explicit InputError(const std::string& msg) : std::runtime_error(msg) {}
   const FileLoc& loc() const { return loc_; }
 

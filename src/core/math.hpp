@@ -50,13 +50,17 @@ inline float next_float_down(float v) {
   return bits_to_float(ui);
 }
 
-inline bool all_finite(const Vec3& v) {
-  return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
-}
+inline bool all_finite(const Vec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 /// fmax's rule (a NaN operand gives way to the other) by selects, so loops of it vectorize and no
 /// libm call is made.
 inline float max_ignoring_nan(float a, float b) { return (a > b || b != b) ? a : b; }
 /// c ? a : b per component (a select of each, so loops of it vectorize).
+/// The components of v into row i of three SoA rows.
+inline void store3(float* x, float* y, float* z, size_t i, const Vec3& v) {
+  x[i] = v.x;
+  y[i] = v.y;
+  z[i] = v.z;
+}
 inline Vec3 select3(bool c, const Vec3& a, const Vec3& b) { return Vec3(c ? a.x : b.x, c ? a.y : b.y, c ? a.z : b.z); }
 inline float max_component(const Vec3& v) { return max_ignoring_nan(v.x, max_ignoring_nan(v.y, v.z)); }
 /// Whether some component is positive: max_component(v) > 0 (NaN components count as not

@@ -20,8 +20,7 @@ inline float u01_from_bits(uint64_t bits) { return float(bits >> 40) * 0x1p-24f;
 
 /// Key of one (pixel, sample) path under a seed.
 inline uint64_t sample_key(uint64_t seed, uint64_t pixel, uint64_t sample) {
-  return mix64(mix64(seed ^ 0x9e3779b97f4a7c15ULL) ^ (pixel * 0xd1b54a32d192ed03ULL)) ^
-         mix64(sample + 0x632be59bd9b4e019ULL);
+  return mix64(mix64(seed ^ 0x9e3779b97f4a7c15ULL) ^ (pixel * 0xd1b54a32d192ed03ULL)) ^ mix64(sample + 0x632be59bd9b4e019ULL);
 }
 
 /// The number used at (bounce, slot) of a path: a pure function, no state to carry.
@@ -126,8 +125,7 @@ struct PixelSampler {
   }
   /// get2 of a Sobol sampler, with the second dimension's tables given (loops over many samplers
   /// look them up once).
-  PT_FORCEINLINE void sobol_pair(const SobolDim1Tables& T, uint32_t bounce, uint32_t slot, float& u,
-                                                 float& v) const {
+  PT_FORCEINLINE void sobol_pair(const SobolDim1Tables& T, uint32_t bounce, uint32_t slot, float& u, float& v) const {
     const uint32_t ds = dim_seed(bounce, slot);
     const uint32_t i = shuffled(ds);
     u = to_unit(reverse_bits32(laine_karras(i, ds * 0x2c1b3c6du + 1u)));
@@ -137,9 +135,8 @@ struct PixelSampler {
 
 /// PixelSampler::get2(bounce[i], slot) of n Sobol samplers given by their seed and rev_index
 /// fields (made once for all of a vertex's pairs), in a loop g++ vectorizes.
-inline void sobol_get2_many(const uint32_t* __restrict seed, const uint32_t* __restrict rev_index,
-                            const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u,
-                            float* __restrict v) {
+inline void sobol_get2_many(const uint32_t* __restrict seed, const uint32_t* __restrict rev_index, const uint32_t* __restrict bounce,
+                            uint32_t slot, size_t n, float* __restrict u, float* __restrict v) {
   const SobolDim1Tables& T = sobol_dim1_tables();
   for (size_t i = 0; i < n; ++i) {
     PixelSampler ps;
@@ -154,8 +151,7 @@ inline void sobol_get2_many(const uint32_t* __restrict seed, const uint32_t* __r
 /// looked up once), in a loop g++ vectorizes (integer multiplies, shifts, the table lookups as
 /// gathers).
 inline void sobol_get2_many(uint64_t render_seed, const uint32_t* __restrict pixel, const uint32_t* __restrict sample,
-                            const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u,
-                            float* __restrict v) {
+                            const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u, float* __restrict v) {
   const SobolDim1Tables& T = sobol_dim1_tables();
   for (size_t i = 0; i < n; ++i)
     PixelSampler::make(SamplerKind::Sobol, render_seed, pixel[i], sample[i]).sobol_pair(T, bounce[i], slot, u[i], v[i]);

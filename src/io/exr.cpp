@@ -70,7 +70,9 @@ float brightest_near(const RgbImage& img, int x, int y) {
 
 /// Refuses non-finite texels and negative ones that are not ringing, naming the first.
 void check_texels(RgbImage& img, const std::string& path) {
-  auto where = [&](int x, int y, int c) { return path + ": pixel (" + std::to_string(x) + ", " + std::to_string(y) + ") channel " + "RGB"[c]; };
+  auto where = [&](int x, int y, int c) {
+    return path + ": pixel (" + std::to_string(x) + ", " + std::to_string(y) + ") channel " + "RGB"[c];
+  };
   for (int y = 0; y < img.height; ++y)
     for (int x = 0; x < img.width; ++x)
       for (int c = 0; c < 3; ++c) {
@@ -99,8 +101,7 @@ RgbImage read_exr(const std::string& path) {
       throw InputError(path + ": data window of " + std::to_string(w) + " x " + std::to_string(h) + " pixels is out of range");
     const Imf::ChannelList& ch = file.header().channels();
     const bool grey = !ch.findChannel("R") && !ch.findChannel("G") && !ch.findChannel("B") && ch.findChannel("Y");
-    if (!grey && !ch.findChannel("R") && !ch.findChannel("G") && !ch.findChannel("B"))
-      throw InputError(path + ": no R, G, B or Y channel");
+    if (!grey && !ch.findChannel("R") && !ch.findChannel("G") && !ch.findChannel("B")) throw InputError(path + ": no R, G, B or Y channel");
     RgbImage img{int(w), int(h)};
     std::vector<float> planes[3];
     Imf::FrameBuffer fb;
@@ -145,14 +146,12 @@ std::string encode_exr(const RgbImage& img, ExrPixel pixel, const std::vector<st
       if (pixel == ExrPixel::Float) {
         f[c].resize(n);
         for (size_t i = 0; i < n; ++i) f[c][i] = img.px[i][c];
-        fb.insert(names[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(f[c].data()), sizeof(float),
-                                       size_t(img.width) * sizeof(float)));
+        fb.insert(names[c], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(f[c].data()), sizeof(float), size_t(img.width) * sizeof(float)));
       } else {
         hf[c].resize(n);
         // Beyond half's largest finite value (65504) a channel would become infinite: clamp it.
         for (size_t i = 0; i < n; ++i) hf[c][i] = half(std::fmin(img.px[i][c], 65504.f));
-        fb.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(hf[c].data()), sizeof(half),
-                                       size_t(img.width) * sizeof(half)));
+        fb.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(hf[c].data()), sizeof(half), size_t(img.width) * sizeof(half)));
       }
     }
     MemoryStream stream(path);

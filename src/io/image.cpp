@@ -29,7 +29,9 @@ std::vector<uint8_t> to_rgb8(const RgbImage& img, Tonemap tm, float scale) {
 
 std::string encode_png(int w, int h, const std::vector<uint8_t>& rgb8) {
   std::string bytes;
-  auto append = [](void* ctx, void* data, int size) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size)); };
+  auto append = [](void* ctx, void* data, int size) {
+    static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size));
+  };
   if (!stbi_write_png_to_func(append, &bytes, w, h, 3, rgb8.data(), w * 3)) throw InputError("cannot encode PNG");
   return bytes;
 }
@@ -46,7 +48,9 @@ void write_png(const std::string& path, int w, int h, const std::vector<uint8_t>
 
 void write_jpg(const std::string& path, int w, int h, const std::vector<uint8_t>& rgb8, int quality) {
   std::string bytes;
-  auto append = [](void* ctx, void* data, int size) { static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size)); };
+  auto append = [](void* ctx, void* data, int size) {
+    static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), size_t(size));
+  };
   if (!stbi_write_jpg_to_func(append, &bytes, w, h, 3, rgb8.data(), quality)) throw InputError(FileLoc{path, 0, ""}, "cannot encode JPEG");
   write_file_atomic(path, bytes, "JPEG");
 }

@@ -112,8 +112,7 @@ inline BsdfSample diffuse_sample(const Vec3& albedo, const Vec3& l, const Vec3& 
 inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& n, bool front, float u1, float u2, float u3) {
   BsdfSample s;
   switch (m.kind) {
-    case MaterialKind::Diffuse:
-      return diffuse_sample(m.albedo, sample_cosine_hemisphere(u1, u2), n);
+    case MaterialKind::Diffuse: return diffuse_sample(m.albedo, sample_cosine_hemisphere(u1, u2), n);
     case MaterialKind::Microfacet: {
       Vec3 wi(0.f), weight(0.f);
       float pdf = 0.f;
@@ -123,8 +122,7 @@ inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Ve
       s.pdf = pdf;
       return s;
     }
-    case MaterialKind::Emission:
-      return s;
+    case MaterialKind::Emission: return s;
     case MaterialKind::Mirror: {
       s.wi = 2.f * glm::dot(wo, n) * n - wo;
       s.weight = m.reflectance;

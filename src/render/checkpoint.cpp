@@ -12,7 +12,6 @@ namespace {
 constexpr uint64_t kAnyLength = ~uint64_t(0);
 constexpr char kMagic[8] = {'P', 'T', 'C', 'K', 'P', 'T', '0', '2'};
 
-
 class Writer {
  public:
   template <class T>
@@ -51,6 +50,7 @@ class Reader {
     if (n) std::memcpy(v.data(), b_.data() + pos_, n * sizeof(T));
     pos_ += n * sizeof(T);
   }
+
  private:
   void need(size_t n) {
     if (pos_ + n > b_.size()) throw InputError(name_ + ": checkpoint is cut short (" + std::to_string(b_.size()) + " bytes)");

@@ -18,6 +18,7 @@ namespace pt {
 
 /// The state's plain fields (type, name, initial value), declared once: the struct, serialize and
 /// parse iterate this list, so a new field is one line.
+// clang-format off
 #define PT_RENDER_STATE_SCALARS(X)                                                                  \
   X(uint32_t, schedule_end, 0)  /* samples (mean budget) covered by the passes begun */            \
   X(bool, in_pass, false)       /* a pass was stopped part-way: pass_s0/s1 and tile_done hold */    \
@@ -27,20 +28,23 @@ namespace pt {
   X(uint32_t, round_last, 0)                                                                        \
   X(TraceCounters, counters, {}) /* of the work the state holds */                                  \
   X(double, seconds, 0)          /* render time the state took, over every run so far */
+// clang-format on
 /// Its per-pixel arrays besides the film's (type, name): empty in a mode that keeps none.
+// clang-format off
 #define PT_RENDER_STATE_PIXEL_ARRAYS(X)                                       \
   X(std::vector<uint32_t>, taken)      /* samples taken (every mode but -a) */ \
   X(std::vector<uint32_t>, target)     /* samples wanted */                    \
   X(std::vector<uint32_t>, round_from) /* --allocate error's round */          \
   X(std::vector<uint32_t>, round_to)                                           \
   X(std::vector<uint8_t>, done)        /* -a: pixels that stopped */
+// clang-format on
 
 struct RenderState {
-  RenderKey key;                    ///< of the render the state belongs to
+  RenderKey key;  ///< of the render the state belongs to
 #define PT_STATE_DECLARE(type, name, init) type name = init;
   PT_RENDER_STATE_SCALARS(PT_STATE_DECLARE)
 #undef PT_STATE_DECLARE
-  std::vector<uint8_t> tile_done;   ///< of the pass in progress
+  std::vector<uint8_t> tile_done;  ///< of the pass in progress
   Film film;
 #define PT_STATE_DECLARE(type, name) type name;
   PT_RENDER_STATE_PIXEL_ARRAYS(PT_STATE_DECLARE)

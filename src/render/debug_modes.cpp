@@ -40,8 +40,12 @@ BoxOverlay boxes_at_depth(const Bvh& bvh, int level) {
     const float f = h - std::floor(h), v = 1.f, s = 0.8f;
     const float p = v * (1 - s), q = v * (1 - s * f), u = v * (1 - s * (1 - f));
     const int sector = int(h) % 6;
-    const Vec3 rgb = sector == 0 ? Vec3(v, u, p) : sector == 1 ? Vec3(q, v, p) : sector == 2 ? Vec3(p, v, u)
-                   : sector == 3 ? Vec3(p, q, v) : sector == 4 ? Vec3(u, p, v) : Vec3(v, p, q);
+    const Vec3 rgb = sector == 0   ? Vec3(v, u, p)
+                     : sector == 1 ? Vec3(q, v, p)
+                     : sector == 2 ? Vec3(p, v, u)
+                     : sector == 3 ? Vec3(p, q, v)
+                     : sector == 4 ? Vec3(u, p, v)
+                                   : Vec3(v, p, q);
     out.colours.push_back(rgb);
   }
   return out;
@@ -101,8 +105,10 @@ void debug_tile(const StageContext& ctx, const Tile& t, RgbImage& img, std::vect
         ++c.camera_rays;
         csum += float(c.nodes_visited + c.prim_tests - before);
         Vec3 edge;
-        if (boxes && box_edge(*boxes, r, h.valid() ? h.t : kInf, width_per_t * glm::length(r.d), edge)) sum += edge;
-        else if (h.valid()) sum += surface_point(*ctx.scene, r, h).ns * 0.5f + Vec3(0.5f);
+        if (boxes && box_edge(*boxes, r, h.valid() ? h.t : kInf, width_per_t * glm::length(r.d), edge))
+          sum += edge;
+        else if (h.valid())
+          sum += surface_point(*ctx.scene, r, h).ns * 0.5f + Vec3(0.5f);
       }
       img.at(x, y) = sum / float(settings.spp);
       cost[pixel] = csum / float(settings.spp);
@@ -123,8 +129,10 @@ void bvh_cost_map(const std::vector<float>& cost, RgbImage& img) {
       const float s4 = v * 4.f;
       img.at(x, y) = s4 < 1 ? Vec3(0, s4, 1) : s4 < 2 ? Vec3(0, 1, 2 - s4) : s4 < 3 ? Vec3(s4 - 2, 1, 0) : Vec3(1, 4 - s4, 0);
     }
-  log_line("BVH cost map: blue = 0, cyan = %.0f, green = %.0f, yellow = %.0f, red = %.0f node visits + primitive tests per camera ray (mean %.1f)",
-           mx * 0.25f, mx * 0.5f, mx * 0.75f, mx, mean);
+  log_line(
+      "BVH cost map: blue = 0, cyan = %.0f, green = %.0f, yellow = %.0f, red = %.0f node visits + primitive tests per camera ray (mean "
+      "%.1f)",
+      mx * 0.25f, mx * 0.5f, mx * 0.75f, mx, mean);
 }
 
 }  // namespace pt

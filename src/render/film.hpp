@@ -13,6 +13,7 @@ inline constexpr double kRelMseEpsilon = 0.01;
 
 /// The film's per-pixel sums, declared once with the flag that keeps each (true: always): the
 /// constructor, checkpoints and the ranks' merge iterate this list, so a new sum is one line.
+// clang-format off
 #define PT_FILM_SUMS(X)  \
   X(sum_r, true)         \
   X(sum_g, true)         \
@@ -22,15 +23,16 @@ inline constexpr double kRelMseEpsilon = 0.01;
   X(sum_r2, rgb_moments) \
   X(sum_g2, rgb_moments) \
   X(sum_b2, rgb_moments)
+// clang-format on
 
 struct Film {
   int width = 0, height = 0;
-  bool moments = true;       ///< keep the illuminance moments (only the adaptive stage needs them)
-  bool rgb_moments = false;  ///< keep the RGB second moments (only allocate_samples needs them)
+  bool moments = true;                                         ///< keep the illuminance moments (only the adaptive stage needs them)
+  bool rgb_moments = false;                                    ///< keep the RGB second moments (only allocate_samples needs them)
 #define PT_FILM_DECLARE(name, kept) std::vector<double> name;  ///< empty when not kept
   PT_FILM_SUMS(PT_FILM_DECLARE)
 #undef PT_FILM_DECLARE
-  std::vector<uint32_t> n;   ///< samples per pixel
+  std::vector<uint32_t> n;  ///< samples per pixel
 
   Film() = default;
   Film(int w, int h, bool with_moments = true, bool with_rgb_moments = false)
@@ -54,10 +56,14 @@ struct Film {
 #undef PT_FILM_ADDRESS
   size_t pixels() const { return n.size(); }
   void add(uint32_t p, const Vec3& L) {
-    sum_r[p] += L.x; sum_g[p] += L.y; sum_b[p] += L.z;
+    sum_r[p] += L.x;
+    sum_g[p] += L.y;
+    sum_b[p] += L.z;
     ++n[p];
     if (rgb_moments) {
-      sum_r2[p] += double(L.x) * L.x; sum_g2[p] += double(L.y) * L.y; sum_b2[p] += double(L.z) * L.z;
+      sum_r2[p] += double(L.x) * L.x;
+      sum_g2[p] += double(L.y) * L.y;
+      sum_b2[p] += double(L.z) * L.z;
     }
     if (!moments) return;
     double y = luminance(L);

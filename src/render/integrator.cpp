@@ -37,20 +37,24 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
   const size_t nprims = scene.primitive_count() - cam_only;
   log_line("Collecting primitives... Done! (%.4f sec)", stats_.collect_seconds);
   log_line("Building BVH from %zu primitives... Done! (%.4f sec)", nprims, stats_.build_seconds);
-  log_line("BVH%d: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive, "
-           "%zu spatial-split references",
-           kNodeWidth, bvh.stats.nodes, bvh.stats.leaves, bvh.stats.depth, bvh.stats.avg_leaf_prims, bvh.stats.max_leaf_prims,
-           bvh.stats.sah_cost, nprims ? double(bvh.stats.bytes()) / double(nprims) : 0.0, bvh.stats.split_refs);
+  log_line(
+      "BVH%d: %zu nodes, %zu leaves, depth %d, %.2f primitives per leaf (max %d), SAH cost %.2f, %.1f bytes per primitive, "
+      "%zu spatial-split references",
+      kNodeWidth, bvh.stats.nodes, bvh.stats.leaves, bvh.stats.depth, bvh.stats.avg_leaf_prims, bvh.stats.max_leaf_prims,
+      bvh.stats.sah_cost, nprims ? double(bvh.stats.bytes()) / double(nprims) : 0.0, bvh.stats.split_refs);
 
   std::string k;
-  if (settings_.mode == RenderMode::Normals) k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";
-  else if (settings_.mode == RenderMode::BvhCost) k = "bvh-cost: generate, intersect (" + std::string(accel_->kernel_name()) + ", counting)";
-  else if (settings_.mode == RenderMode::BvhBoxes) k = "bvh-boxes: generate, intersect (" + std::string(accel_->kernel_name()) + "), box edges";
+  if (settings_.mode == RenderMode::Normals)
+    k = "normals: generate, intersect (" + std::string(accel_->kernel_name()) + ")";
+  else if (settings_.mode == RenderMode::BvhCost)
+    k = "bvh-cost: generate, intersect (" + std::string(accel_->kernel_name()) + ", counting)";
+  else if (settings_.mode == RenderMode::BvhBoxes)
+    k = "bvh-boxes: generate, intersect (" + std::string(accel_->kernel_name()) + "), box edges";
   else {
     k = settings_.wavefront ? "wavefront: generate" : "per-path loop: camera ray";
     k += ", intersect (" + std::string(accel_->kernel_name()) + (settings_.wavefront && settings_.packets ? ", camera-ray packets" : "") +
-         (settings_.wavefront ? ", incoherent rays: " + incoherent_kernels(*accel_) : "") +
-         (cam_only ? " + camera-only emitters" : "") + ")";
+         (settings_.wavefront ? ", incoherent rays: " + incoherent_kernels(*accel_) : "") + (cam_only ? " + camera-only emitters" : "") +
+         ")";
     // The shade stage's batches: one per BSDF kind the scene has, in the batch's order.
     k += ", shade (batches:";
     for (MaterialKind kind : {MaterialKind::Diffuse, MaterialKind::Microfacet, MaterialKind::Mirror, MaterialKind::Glass,
@@ -60,20 +64,24 @@ Renderer::Renderer(const Scene& scene, const RenderSettings& settings)
       if (used) k += std::string(" ") + material_kind_name(kind);
     }
     k += ")";
-    if (!ctx_.direct_enabled || settings_.max_depth == 0) k += ", no shadow stage";
+    if (!ctx_.direct_enabled || settings_.max_depth == 0)
+      k += ", no shadow stage";
     else
-      k += settings_.hemisphere ? ", shadow (hemisphere probes, closest-hit)"
+      k += settings_.hemisphere                              ? ", shadow (hemisphere probes, closest-hit)"
            : settings_.wavefront && settings_.shadow_packets ? ", shadow (light samples, any-hit, camera-hit packets)"
                                                              : ", shadow (light samples, any-hit)";
-    if (settings_.max_depth <= 1) k += ", no bounce loop";
+    if (settings_.max_depth <= 1)
+      k += ", no bounce loop";
     else {
       k += ", roulette (";
       k += settings_.rr == RouletteMode::Off ? "off" : settings_.rr == RouletteMode::Fixed ? "fixed" : "throughput";
       k += ")";
     }
     k += ", accumulate";
-    if (settings_.adaptive) k += ", adaptive";
-    else if (!settings_.generic_kernels && !settings_.pixel_variance) k += " (no adaptive moments)";
+    if (settings_.adaptive)
+      k += ", adaptive";
+    else if (!settings_.generic_kernels && !settings_.pixel_variance)
+      k += " (no adaptive moments)";
   }
   stats_.kernels = k;
 }
@@ -89,10 +97,11 @@ std::vector<Tile> Renderer::tiles() const {
   return make_tiles(x0, y0, x1, y1, kTileSize);
 }
 
-void Renderer::render_tile_adaptive(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
-                                    TraceCounters& c, WavefrontQueues& q) const {
+void Renderer::render_tile_adaptive(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
+                                    WavefrontQueues& q) const {
   std::vector<uint32_t>& pixels = q.pixels;
-  tile_pixels(t, [&](uint32_t p) { return !done[p]; }, pixels);
+  tile_pixels(
+      t, [&](uint32_t p) { return !done[p]; }, pixels);
   const uint32_t batch = uint32_t(std::max(1, settings_.batch));
   uint32_t begin = s0;
   while (begin < s1 && !pixels.empty()) {
@@ -112,8 +121,10 @@ void Renderer::render_tile_adaptive(const Tile& t, uint32_t s0, uint32_t s1, Fil
       adaptive_stage(film, settings_, pixels);
       size_t k = 0;
       for (uint32_t p : before) {
-        if (k < pixels.size() && pixels[k] == p) ++k;
-        else done[p] = 1;
+        if (k < pixels.size() && pixels[k] == p)
+          ++k;
+        else
+          done[p] = 1;
       }
     }
   }
@@ -150,10 +161,11 @@ void Renderer::trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) con
   accumulate_stage(paths, film, c);
 }
 
-void Renderer::render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken,
-                                   Film& film, TraceCounters& c, WavefrontQueues& q) const {
+void Renderer::render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken, Film& film,
+                                   TraceCounters& c, WavefrontQueues& q) const {
   std::vector<uint32_t>& pixels = q.pixels;
-  tile_pixels(t, [&](uint32_t p) { return taken[p] < target[p]; }, pixels);
+  tile_pixels(
+      t, [&](uint32_t p) { return taken[p] < target[p]; }, pixels);
   while (!pixels.empty()) {
     // About kPathsPerPass paths per pass, the same share for each pixel that still has samples to take.
     const uint32_t share = uint32_t(std::max<size_t>(1, kPathsPerPass / pixels.size()));
@@ -177,8 +189,8 @@ void Renderer::render_tile_targets(const Tile& t, const std::vector<uint32_t>& t
   }
 }
 
-void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done,
-                                TraceCounters& c, const std::vector<uint32_t>* target, std::vector<uint32_t>* taken) const {
+void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,
+                                const std::vector<uint32_t>* target, std::vector<uint32_t>* taken) const {
   // One path at a time through the wavefront's shade stage: a batch of one.
   PathQueue one;
   RayQueue ray, next;

@@ -24,8 +24,8 @@ struct RenderStats {
   double collect_seconds = 0, build_seconds = 0, render_seconds = 0;
   BuildStats bvh;
   uint64_t samples = 0;
-  std::string kernels;  ///< the stages and kernels chosen, for the log
-  std::string incoherent;  ///< the incoherent-ray kernel that ran (the tuned choice at the end, with --streams tuned)
+  std::string kernels;             ///< the stages and kernels chosen, for the log
+  std::string incoherent;          ///< the incoherent-ray kernel that ran (the tuned choice at the end, with --streams tuned)
   std::vector<double> rank_mrays;  ///< million rays per second of each rank (one entry without MPI)
 };
 
@@ -42,10 +42,10 @@ using ProgressFn = std::function<void(size_t, size_t, uint64_t)>;
 
 /// What a progressive pass reached.
 struct PassReport {
-  double seconds = 0;        ///< since the render started
-  uint32_t spp = 0;          ///< samples per pixel so far (the maximum, with -a)
+  double seconds = 0;  ///< since the render started
+  uint32_t spp = 0;    ///< samples per pixel so far (the maximum, with -a)
   uint64_t rays = 0;
-  double converged = 0;      ///< fraction of pixels finished early by adaptive sampling
+  double converged = 0;  ///< fraction of pixels finished early by adaptive sampling
 };
 /// Called after each progressive pass with the image so far; return false to stop there.
 using PassFn = std::function<bool(const PassReport&, const RgbImage&)>;
@@ -61,9 +61,9 @@ struct RenderControl {
   /// all already). Unset: no checkpoints. It must not throw: a failed write is the caller's to
   /// report, and the render goes on.
   std::function<void(const RenderState&)> checkpoint;
-  const RenderState* resume = nullptr;      ///< continue from this state
-  RenderKey key;                            ///< stored in every state
-  bool stopped = false;                     ///< out: a stop request ended the render early
+  const RenderState* resume = nullptr;  ///< continue from this state
+  RenderKey key;                        ///< stored in every state
+  bool stopped = false;                 ///< out: a stop request ended the render early
   /// Progressive passes (with on_pass) last at most about this long; 0: kMaxPassSeconds. The
   /// live viewer shows a frame at each pass's end.
   double max_pass_seconds = 0;
@@ -105,8 +105,8 @@ class Renderer {
                             WavefrontQueues& q) const;
   /// Every other mode (uniform and --allocate error): samples [taken[p], target[p]) of each of the
   /// tile's pixels p, about kPathsPerPass paths per pass; advances taken.
-  void render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken, Film& film,
-                           TraceCounters& c, WavefrontQueues& q) const;
+  void render_tile_targets(const Tile& t, const std::vector<uint32_t>& target, std::vector<uint32_t>& taken, Film& film, TraceCounters& c,
+                           WavefrontQueues& q) const;
   /// The per-path loop: samples [s0, s1) of each pixel (-a), or with target and taken given, samples
   /// [taken[p], target[p]) (advancing taken).
   void render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& film, std::vector<uint8_t>& done, TraceCounters& c,

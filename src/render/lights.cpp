@@ -6,8 +6,7 @@
 
 namespace pt {
 
-LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff, const EnvironmentMap* env,
-                         bool one_sided_emitters) {
+LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff falloff, const EnvironmentMap* env, bool one_sided_emitters) {
   LightSet ls;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;

@@ -26,7 +26,7 @@ struct LightSample {
   float dist = 0.f;
   Vec3 target{0.f};  ///< point on the light, already offset off the emitter (finite lights)
   Vec3 value{0.f};
-  float pdf = 0.f;     ///< solid-angle pdf of this sample (0 for delta lights)
+  float pdf = 0.f;  ///< solid-angle pdf of this sample (0 for delta lights)
   bool valid = false;
   bool delta = false;  ///< point/directional: one sample is exact
 };
@@ -41,17 +41,17 @@ struct LightUnit {
 };
 
 struct LightSet {
-  std::vector<Light> lights;           ///< non-triangle lights
-  std::vector<uint32_t> mesh_tris;     ///< emissive triangles (OBJ Ke)
-  std::vector<float> mesh_cdf;         ///< running power, normalized to 1 at the end
+  std::vector<Light> lights;        ///< non-triangle lights
+  std::vector<uint32_t> mesh_tris;  ///< emissive triangles (OBJ Ke)
+  std::vector<float> mesh_cdf;      ///< running power, normalized to 1 at the end
   std::vector<Vec3> mesh_radiance;
   std::vector<uint8_t> mesh_two_sided;  ///< per mesh triangle: emits from both sides
   float mesh_power = 0.f;
-  std::vector<LightUnit> units;        ///< what one shading point samples
-  std::vector<int> area_rects;         ///< indices of area lights (for probe/specular hits)
-  std::vector<int32_t> tri_light;      ///< triangle -> index into mesh_tris, or -1
-  int samples_per_light = 1;           ///< -l: next-event samples per area, mesh and ambient light
-  bool product_area_sampling = true;   ///< area lights: bilinear product density (false: uniform in area)
+  std::vector<LightUnit> units;       ///< what one shading point samples
+  std::vector<int> area_rects;        ///< indices of area lights (for probe/specular hits)
+  std::vector<int32_t> tri_light;     ///< triangle -> index into mesh_tris, or -1
+  int samples_per_light = 1;          ///< -l: next-event samples per area, mesh and ambient light
+  bool product_area_sampling = true;  ///< area lights: bilinear product density (false: uniform in area)
   bool has_ambient = false;
   Vec3 ambient{0.f};
   const EnvironmentMap* env = nullptr;  ///< -e: sampled as one unit of samples_per_light samples
@@ -118,8 +118,7 @@ PT_FORCEINLINE void area_light_weights(const Light& L, const Vec3& p, const Vec3
     const float g = cs * cl * (inv * inv);
     return (cs > 0.f) & (cl > 0.f) ? g : 0.f;
   };
-  const float g0 = weight(c00), g1 = weight(c00 + L.edge_u), g2 = weight(c00 + L.edge_v),
-              g3 = weight(c00 + L.edge_u + L.edge_v);
+  const float g0 = weight(c00), g1 = weight(c00 + L.edge_u), g2 = weight(c00 + L.edge_v), g3 = weight(c00 + L.edge_u + L.edge_v);
   const float m01 = g0 > g1 ? g0 : g1, m23 = g2 > g3 ? g2 : g3, gmax = m01 > m23 ? m01 : m23;
   const bool usable = (gmax > 0.f) & (gmax < kInf);
   const float floor = kAreaWeightFloor * gmax;
@@ -242,14 +241,10 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   }
   const Light& L = lights[size_t(u.light)];
   switch (L.kind) {
-    case LightKind::Area:
-      return area_light_sample(L, p, n, u1, u2, scene.offset_scale, product_area_sampling);
-    case LightKind::Point:
-      return point_light_sample(L, p);
-    case LightKind::Directional:
-      return directional_light_sample(L);
-    case LightKind::Ambient:
-      return ambient_light_sample(L, u1, u2);
+    case LightKind::Area: return area_light_sample(L, p, n, u1, u2, scene.offset_scale, product_area_sampling);
+    case LightKind::Point: return point_light_sample(L, p);
+    case LightKind::Directional: return directional_light_sample(L);
+    case LightKind::Ambient: return ambient_light_sample(L, u1, u2);
     case LightKind::Triangle: break;
   }
   return s;

@@ -59,7 +59,7 @@ inline float beckmann_lambda(const Vec3& w, float alpha) {
   const float c = std::fabs(w.z), s2 = 1.f - c * c;
   if (!(s2 > 0.f)) return 0.f;
   const float a = c / (alpha * std::sqrt(s2));  // 1 / (alpha tan(theta))
-  if (a > 8.f) return 0.f;                        // below float resolution
+  if (a > 8.f) return 0.f;                      // below float resolution
   return 0.5f * (std::erf(a) - 1.f) + std::exp(-a * a) / (2.f * a * std::sqrt(kPi));
 }
 
@@ -196,8 +196,10 @@ struct MicrofacetLobe {
       const float x = erfinv(b);
       const float value = norm * (1.f + b + inv_sqrt_pi * tan_theta * std::exp(-x * x)) - u1;
       if (std::fabs(value) < 1e-6f) break;
-      if (value > 0.f) hi = b;
-      else lo = b;
+      if (value > 0.f)
+        hi = b;
+      else
+        lo = b;
       const float deriv = norm * (1.f - x * tan_theta);
       b -= value / deriv;
     }

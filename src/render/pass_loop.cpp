@@ -39,8 +39,10 @@ void merge_pixels(Cluster& cl, std::vector<T>& a, const std::vector<uint8_t>& ow
   std::vector<T> buf(a.size(), T(0));
   for (size_t p = 0; p < a.size(); ++p)
     if (owned[p]) buf[p] = a[p];
-  if constexpr (std::is_same_v<T, uint8_t>) cl.max(buf);
-  else cl.sum(buf);
+  if constexpr (std::is_same_v<T, uint8_t>)
+    cl.max(buf);
+  else
+    cl.sum(buf);
   for (size_t p = 0; p < a.size(); ++p)
     if (now[p]) a[p] = buf[p];
 }
@@ -49,10 +51,18 @@ void merge_pixels(Cluster& cl, std::vector<T>& a, const std::vector<uint8_t>& ow
 class PassLoop {
  public:
   PassLoop(const Renderer& renderer, RenderOutput& out, const std::vector<Tile>& tl, ThreadCounters& tc,
-           std::chrono::steady_clock::time_point t0, std::atomic<uint64_t>& rays_so_far, const ProgressFn& progress,
-           const PassFn& on_pass, RenderControl* control)
-      : r_(renderer), s_(renderer.resources().settings()), out_(out), tl_(tl), tc_(tc), t0_(t0), rays_so_far_(rays_so_far),
-        progress_(progress), on_pass_(on_pass), control_(control),
+           std::chrono::steady_clock::time_point t0, std::atomic<uint64_t>& rays_so_far, const ProgressFn& progress, const PassFn& on_pass,
+           RenderControl* control)
+      : r_(renderer),
+        s_(renderer.resources().settings()),
+        out_(out),
+        tl_(tl),
+        tc_(tc),
+        t0_(t0),
+        rays_so_far_(rays_so_far),
+        progress_(progress),
+        on_pass_(on_pass),
+        control_(control),
         cl_(control && control->cluster ? *control->cluster : local_),
         checkpointing_(checkpoint_flag()),
         allocate_(s_.allocate_error),
@@ -130,7 +140,7 @@ class PassLoop {
   size_t chunk_ = 1;
   std::chrono::steady_clock::time_point last_checkpoint_ = std::chrono::steady_clock::now();
   bool checkpoint_current_ = false;  ///< the last checkpoint holds every pass done
-  double per_sample_ = 0;             ///< seconds a sample per pixel takes, for --time
+  double per_sample_ = 0;            ///< seconds a sample per pixel takes, for --time
   bool stopped_ = false;
 
   /// Rank 0 writes the checkpoints, so its --checkpoint decides the collective steps they take
@@ -166,8 +176,10 @@ class PassLoop {
       const RenderState& st = *control_->resume;
       work_ = st;
       resume_pass_ = st.in_pass && st.tile_done.size() == tl_.size();
-      if (!resume_pass_) work_.tile_done.assign(tl_.size(), 0);
-      else s0_ = st.pass_s0, s1_ = st.pass_s1;
+      if (!resume_pass_)
+        work_.tile_done.assign(tl_.size(), 0);
+      else
+        s0_ = st.pass_s0, s1_ = st.pass_s1;
       schedule_.resume_at(st.schedule_end);
       base_ = st.counters;
       seconds_before_ = st.seconds;
@@ -178,8 +190,8 @@ class PassLoop {
     progress_total_ = schedule_.sweep_passes() * tl_.size();
     // 4 tiles per thread, fewer when there are not 8 takes per rank in a pass (many ranks, small
     // images), down to one.
-    chunk_ = std::max<size_t>(1, std::min(size_t(std::max(1, tbb::this_task_arena::max_concurrency())) * 4,
-                                          tl_.size() / (8 * size_t(std::max(1, cl_.size())))));
+    chunk_ = std::max<size_t>(
+        1, std::min(size_t(std::max(1, tbb::this_task_arena::max_concurrency())) * 4, tl_.size() / (8 * size_t(std::max(1, cl_.size())))));
   }
 
   /// The next pass [s0, s1), decided by rank 0 (its clock alone rules --time and the pass
@@ -271,10 +283,14 @@ class PassLoop {
     }
   }
   void render_tile(const Tile& t, uint32_t a0, uint32_t a1, TraceCounters& c, WavefrontQueues& q) {
-    if (ranges_ && s_.wavefront) r_.render_tile_targets(t, work_.target, work_.taken, work_.film, c, q);
-    else if (ranges_) r_.render_tile_path(t, a0, a1, work_.film, work_.done, c, &work_.target, &work_.taken);
-    else if (s_.wavefront) r_.render_tile_adaptive(t, a0, a1, work_.film, work_.done, c, q);
-    else r_.render_tile_path(t, a0, a1, work_.film, work_.done, c);
+    if (ranges_ && s_.wavefront)
+      r_.render_tile_targets(t, work_.target, work_.taken, work_.film, c, q);
+    else if (ranges_)
+      r_.render_tile_path(t, a0, a1, work_.film, work_.done, c, &work_.target, &work_.taken);
+    else if (s_.wavefront)
+      r_.render_tile_adaptive(t, a0, a1, work_.film, work_.done, c, q);
+    else
+      r_.render_tile_path(t, a0, a1, work_.film, work_.done, c);
   }
 
   /// After a pass on several ranks: the film and per-pixel state of every pixel some rank
@@ -333,8 +349,7 @@ class PassLoop {
   void checkpoint_if_due() {
     std::vector<uint64_t> due{0};
     if (cl_.rank() == 0)
-      due[0] = checkpointing_ &&
-               seconds_since(last_checkpoint_) >= (control_->checkpoint_every > 0 ? control_->checkpoint_every : 60.0);
+      due[0] = checkpointing_ && seconds_since(last_checkpoint_) >= (control_->checkpoint_every > 0 ? control_->checkpoint_every : 60.0);
     cl_.broadcast(due);
     if (due[0]) take_checkpoint(false, s0_, s1_);
     checkpoint_current_ = due[0] != 0;
@@ -386,9 +401,8 @@ class PassLoop {
 };
 }  // namespace
 
-void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, ThreadCounters& tc,
-                           std::chrono::steady_clock::time_point t0, std::atomic<uint64_t>& rays_so_far, const ProgressFn& progress,
-                           const PassFn& on_pass, RenderControl* control) {
+void Renderer::render_path(RenderOutput& out, const std::vector<Tile>& tl, ThreadCounters& tc, std::chrono::steady_clock::time_point t0,
+                           std::atomic<uint64_t>& rays_so_far, const ProgressFn& progress, const PassFn& on_pass, RenderControl* control) {
   base_counters_ = PassLoop(*this, out, tl, tc, t0, rays_so_far, progress, on_pass, control).run();
 }
 

@@ -13,6 +13,7 @@ namespace pt {
 #define PT_COPY_FIELD(type, name) name[dst] = name[src];
 
 /// Defines clear/resize/move_element for a queue struct from its field list.
+// clang-format off
 #define PT_QUEUE_BODY(FIELDS)                                       \
   FIELDS(PT_DECLARE_FIELD)                                          \
   size_t count = 0;                                                 \
@@ -38,6 +39,7 @@ namespace pt {
   size_t capacity_ = 0;                                             \
                                                                     \
  public:
+// clang-format on
 
 /// Rays to trace: origin, direction, tmax, and the path they belong to.
 #define PT_RAY_FIELDS(X) X(float, ox) X(float, oy) X(float, oz) X(float, dx) X(float, dy) X(float, dz) X(float, tmax) X(uint32_t, path)
@@ -45,8 +47,8 @@ struct RayQueue {
   PT_QUEUE_BODY(PT_RAY_FIELDS)
   void push(const Ray& r, uint32_t p) {
     size_t i = grow_one();
-    ox[i] = r.o.x; oy[i] = r.o.y; oz[i] = r.o.z;
-    dx[i] = r.d.x; dy[i] = r.d.y; dz[i] = r.d.z;
+    store3(ox.data(), oy.data(), oz.data(), i, r.o);
+    store3(dx.data(), dy.data(), dz.data(), i, r.d);
     tmax[i] = r.tmax;
     path[i] = p;
   }
@@ -69,19 +71,25 @@ struct HitQueue {
 /// Path state: throughput, radiance so far, where it came from, how deep it is, and the solid-angle
 /// pdf of the BSDF sample that made its current ray and the shading normal of the vertex it left
 /// (for MIS when that ray finds a light).
+// clang-format off
 #define PT_PATH_FIELDS(X)                                                            \
   X(float, beta_r) X(float, beta_g) X(float, beta_b) X(float, L_r) X(float, L_g) X(float, L_b) \
   X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular) X(float, bsdf_pdf)     \
   X(float, from_nx) X(float, from_ny) X(float, from_nz)
+// clang-format on
 struct PathQueue {
   PT_QUEUE_BODY(PT_PATH_FIELDS)
   Vec3 beta(size_t i) const { return Vec3(beta_r[i], beta_g[i], beta_b[i]); }
   Vec3 radiance(size_t i) const { return Vec3(L_r[i], L_g[i], L_b[i]); }
-  void set_beta(size_t i, const Vec3& b) { beta_r[i] = b.x; beta_g[i] = b.y; beta_b[i] = b.z; }
-  void add_radiance(size_t i, const Vec3& c) { L_r[i] += c.x; L_g[i] += c.y; L_b[i] += c.z; }
-  void set_radiance(size_t i, const Vec3& L) { L_r[i] = L.x; L_g[i] = L.y; L_b[i] = L.z; }
+  void set_beta(size_t i, const Vec3& b) { store3(beta_r.data(), beta_g.data(), beta_b.data(), i, b); }
+  void add_radiance(size_t i, const Vec3& c) {
+    L_r[i] += c.x;
+    L_g[i] += c.y;
+    L_b[i] += c.z;
+  }
+  void set_radiance(size_t i, const Vec3& L) { store3(L_r.data(), L_g.data(), L_b.data(), i, L); }
   Vec3 from_normal(size_t i) const { return Vec3(from_nx[i], from_ny[i], from_nz[i]); }
-  void set_from_normal(size_t i, const Vec3& n) { from_nx[i] = n.x; from_ny[i] = n.y; from_nz[i] = n.z; }
+  void set_from_normal(size_t i, const Vec3& n) { store3(from_nx.data(), from_ny.data(), from_nz.data(), i, n); }
   /// A new path of (pixel, sample) at the camera: throughput 1, no radiance, depth 0. The one way a
   /// path starts; returns its index.
   size_t start(uint32_t px, uint32_t s) {
@@ -114,11 +122,11 @@ struct ShadowQueue {
   PT_QUEUE_BODY(PT_SHADOW_FIELDS)
   void push(const Ray& r, uint32_t p, const Vec3& c) {
     size_t i = grow_one();
-    ox[i] = r.o.x; oy[i] = r.o.y; oz[i] = r.o.z;
-    dx[i] = r.d.x; dy[i] = r.d.y; dz[i] = r.d.z;
+    store3(ox.data(), oy.data(), oz.data(), i, r.o);
+    store3(dx.data(), dy.data(), dz.data(), i, r.d);
     tmax[i] = r.tmax;
     path[i] = p;
-    cr[i] = c.x; cg[i] = c.y; cb[i] = c.z;
+    store3(cr.data(), cg.data(), cb.data(), i, c);
   }
   Ray ray(size_t i) const {
     Ray r;

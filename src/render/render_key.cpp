@@ -76,7 +76,9 @@ SettingList image_settings(const RenderSettings& s) {
       {"--vfov", c.vfov > 0 ? num(c.vfov) : "scene's"},
       {"-b", num(s.lens_radius)},
       {"-d", num(s.focal_distance)},
-      {"-e", !s.env_map.empty() ? s.env_map : s.environment ? "a map" : "none"},
+      {"-e", !s.env_map.empty() ? s.env_map
+             : s.environment    ? "a map"
+                                : "none"},
       {"-c", c.settings_file.empty() ? "none" : c.settings_file},
   };
 }
@@ -148,7 +150,9 @@ RenderKey RenderKey::parse(const std::string& bytes, const std::string& name) {
   const size_t n = size_t(std::strtoull(lines[7].second.c_str(), nullptr, 10));
   if (lines.size() < 9 + n || lines[8 + n].first != "stopping") throw InputError(name + ": the render key's settings are cut short");
   const size_t m = size_t(std::strtoull(lines[8 + n].second.c_str(), nullptr, 10));
-  if (lines.size() != 9 + n + m) throw InputError(name + ": the render key lists " + std::to_string(lines.size() - 9 - n) + " stopping settings, not " + std::to_string(m));
+  if (lines.size() != 9 + n + m)
+    throw InputError(name + ": the render key lists " + std::to_string(lines.size() - 9 - n) + " stopping settings, not " +
+                     std::to_string(m));
   k.settings.assign(lines.begin() + 8, lines.begin() + long(8 + n));
   k.stopping.assign(lines.begin() + long(9 + n), lines.end());
   return k;

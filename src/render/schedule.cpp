@@ -14,7 +14,11 @@ std::vector<Tile> make_tiles(int x0, int y0, int x1, int y1, int size) {
 }
 
 SampleSchedule::SampleSchedule(uint32_t spp, bool allocate, bool progressive, double time_budget, double pass_cap)
-    : spp_(spp), pilot_(std::min(spp, kAllocatePilot)), allocate_(allocate), progressive_(progressive), time_budget_(time_budget),
+    : spp_(spp),
+      pilot_(std::min(spp, kAllocatePilot)),
+      allocate_(allocate),
+      progressive_(progressive),
+      time_budget_(time_budget),
       pass_cap_(pass_cap) {}
 
 uint32_t SampleSchedule::round_end(uint32_t s) const {

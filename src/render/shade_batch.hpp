@@ -27,6 +27,7 @@ inline ShadeClass shade_class(MaterialKind k) {
 
 /// Float rows of one batch, kRayChunk slots each, declared once (STYLE.md's X-macro lists): the
 /// row index kR<name> and, inside the steps' loops, the row pointer r<name> (PT_ROWS).
+// clang-format off
 #define PT_SHADE_FLOAT_ROWS(X)                                                                                   \
   /* ray, hit, path */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2) X(BetaR) X(BetaG) X(BetaB)            \
   /* triangle corners, or the sphere's centre in A */ X(Ax) X(Ay) X(Az) X(Bx) X(By) X(Bz)     \
@@ -38,18 +39,21 @@ inline ShadeClass shade_class(MaterialKind k) {
   /* the area light in front */ X(Lt) X(LeR) X(LeG) X(LeB) X(Lpdf)                                                \
   /* the BSDF's numbers and sample */ X(U) X(V) X(U3) X(Wix) X(Wiy) X(Wiz) X(WtR) X(WtG) X(WtB) X(BsPdf)          \
   /* continuation */ X(Nox) X(Noy) X(Noz) X(NbR) X(NbG) X(NbB) X(Npdf)
+// clang-format on
 #define PT_ROW_ENUM(name) kR##name,
 enum FloatRow : uint32_t { PT_SHADE_FLOAT_ROWS(PT_ROW_ENUM) kFloatRows };
 #define PT_ROW_POINTER(name) [[maybe_unused]] float* __restrict r##name = row(kR##name);
 #define PT_ROWS PT_SHADE_FLOAT_ROWS(PT_ROW_POINTER)
 
 /// Per-slot integer rows: where the entry came from, what it hit, and what it does.
+// clang-format off
 #define PT_SHADE_SLOT_ROWS(X)                                                                                     \
   X(uint32_t, Entry) X(uint32_t, Path) X(uint32_t, Pixel) X(uint32_t, Sample) X(uint32_t, Bounce)                  \
   /* the PixelSampler's fields */ X(uint64_t, Key) X(uint32_t, Seed) X(uint32_t, RevIndex)                          \
   X(uint32_t, Material) X(uint32_t, Prim) X(uint32_t, Vi0) X(uint32_t, Vi1) X(uint32_t, Vi2) X(uint8_t, Specular) \
   X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) X(uint8_t, Lit) X(uint8_t, CanLight)    \
   X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk)
+// clang-format on
 #define PT_SLOT_POINTER(type, name) [[maybe_unused]] type* __restrict i##name = sc_.name.data();
 #define PT_SLOTS PT_SHADE_SLOT_ROWS(PT_SLOT_POINTER)
 
@@ -83,8 +87,8 @@ struct PairRef {
 /// a wavefront queue holds one depth, so they are worked out again only where the depth changes.
 struct DepthRules {
   int depth = -1;
-  bool sees_diffuse = false, sees_specular = false;  ///< sees_emitters after either kind of bounce
-  bool light = false;                                ///< a non-delta hit takes light samples (and the depth cut)
+  bool sees_diffuse = false, sees_specular = false;       ///< sees_emitters after either kind of bounce
+  bool light = false;                                     ///< a non-delta hit takes light samples (and the depth cut)
   bool continue_diffuse = false, continue_delta = false;  ///< continues (and the depth cut)
   DepthRules() = default;
   DepthRules(const StageContext& ctx, int d) : depth(d) {

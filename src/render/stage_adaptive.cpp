@@ -15,8 +15,8 @@ void adaptive_stage(const Film& film, const RenderSettings& s, std::vector<uint3
   pixels.resize(kept);
 }
 
-void allocate_samples(const Film& film, const std::vector<uint8_t>& active, const std::vector<uint32_t>& taken,
-                      uint64_t budget, uint32_t max_spp, std::vector<uint32_t>& target) {
+void allocate_samples(const Film& film, const std::vector<uint8_t>& active, const std::vector<uint32_t>& taken, uint64_t budget,
+                      uint32_t max_spp, std::vector<uint32_t>& target) {
   const size_t W = size_t(film.width), H = size_t(film.height), np = film.pixels();
   target.assign(taken.begin(), taken.end());
   if (np == 0) return;

@@ -12,12 +12,11 @@ namespace {
 template <bool BlackmanHarris>
 void pinhole_rays(const Camera& cam, const float* __restrict fx, const float* __restrict fy, const float* __restrict jx,
                   const float* __restrict jy, size_t m, int width, int height, float* __restrict ox, float* __restrict oy,
-                  float* __restrict oz, float* __restrict dx, float* __restrict dy, float* __restrict dz,
-                  float* __restrict tmax) {
+                  float* __restrict oz, float* __restrict dx, float* __restrict dy, float* __restrict dz, float* __restrict tmax) {
   for (size_t j = 0; j < m; ++j) {
     const Ray r = pinhole_camera_ray(cam, width, height, BlackmanHarris, fx[j], fy[j], jx[j], jy[j]);
-    ox[j] = r.o.x; oy[j] = r.o.y; oz[j] = r.o.z;
-    dx[j] = r.d.x; dy[j] = r.d.y; dz[j] = r.d.z;
+    store3(ox, oy, oz, j, r.o);
+    store3(dx, dy, dz, j, r.d);
     tmax[j] = r.tmax;
   }
 }
@@ -58,14 +57,14 @@ void camera_rays(const StageContext& ctx, const PathQueue& paths, size_t total, 
       rays.path[i0 + j] = uint32_t(i0 + j);
     }
     auto* f = settings.filter == PixelFilter::BlackmanHarris ? &pinhole_rays<true> : &pinhole_rays<false>;
-    f(*ctx.camera, fx, fy, jx, jy, m, settings.width, settings.height, rays.ox.data() + i0, rays.oy.data() + i0,
-      rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, rays.tmax.data() + i0);
+    f(*ctx.camera, fx, fy, jx, jy, m, settings.width, settings.height, rays.ox.data() + i0, rays.oy.data() + i0, rays.oz.data() + i0,
+      rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, rays.tmax.data() + i0);
   }
 }
 }  // namespace
 
-void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
-                    uint32_t sample_count, PathQueue& paths, RayQueue& rays) {
+void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin, uint32_t sample_count,
+                    PathQueue& paths, RayQueue& rays) {
   const size_t total = start_paths(
       pixels, [=](size_t) { return sample_begin; }, [=](size_t) { return sample_count; }, paths, rays);
   camera_rays(ctx, paths, total, rays);

@@ -2,8 +2,7 @@
 
 namespace pt {
 
-void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays,
-                     TraceCounters& c) {
+void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays, TraceCounters& c) {
   hits.clear();
   hits.reserve_slots(rays.size());
   // Camera rays of neighbouring pixels and samples are coherent: packets (unless --packets off).

@@ -22,8 +22,8 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
     ctx_.materials.push_back(resolve_material(m, settings.microfacet_sampling));
     ctx_.materials.back().emission_two_sided = m.emission_two_sided && !settings.one_sided_emitters;
   }
-  lights_ = LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get(),
-                            settings_.one_sided_emitters);
+  lights_ =
+      LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get(), settings_.one_sided_emitters);
   lights_.product_area_sampling = settings_.area_product;
   collect_seconds_ = seconds_since(t0);
 
@@ -31,9 +31,9 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   BuildOptions opt;
   // --accel none still builds a tree (median splits, no spatial splits: each triangle in one
   // pack) for its Tri4 packs, which the brute-force kernel sweeps.
-  opt.method = settings_.accel == AccelChoice::Mean ? SplitMethod::Mean
-             : settings_.accel == AccelChoice::Sah  ? SplitMethod::Sah
-                                                    : SplitMethod::Median;
+  opt.method = settings_.accel == AccelChoice::Mean  ? SplitMethod::Mean
+               : settings_.accel == AccelChoice::Sah ? SplitMethod::Sah
+                                                     : SplitMethod::Median;
   bvh_ = build_bvh(scene, opt, camera_only_ ? &main_mask : nullptr);
   if (camera_only_) {
     BuildOptions camera_opt = opt;

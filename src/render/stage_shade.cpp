@@ -16,8 +16,7 @@ class ShadeBatch {
   ShadeBatch(const StageContext& ctx, ShadeScratch& sc, const std::vector<PairRef>& pairs)
       : ctx_(ctx), S_(*ctx.settings), lights_(*ctx.lights), sc_(sc), pairs_(pairs) {}
 
-  void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next,
-             ShadowQueue& shadows) {
+  void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next, ShadowQueue& shadows) {
     classify(hits, i0, m);
     gather(rays, hits, paths, i0, m);
     if (!lights_.area_rects.empty()) lights_in_front(paths, m);
@@ -55,14 +54,14 @@ class ShadeBatch {
     uint8_t* ok;
     PT_FORCEINLINE void store(size_t s, bool keep, const Vec3& d, float t, const Vec3& c) const {
       ok[s] = uint8_t(keep);
-      dx[s] = d.x; dy[s] = d.y; dz[s] = d.z;
+      store3(dx, dy, dz, s, d);
       tmax[s] = t;
-      cr[s] = c.x; cg[s] = c.y; cb[s] = c.z;
+      store3(cr, cg, cb, s, c);
     }
   };
   BlockRows block_rows(size_t kb) {
-    return {lrow(kb, kLDx), lrow(kb, kLDy), lrow(kb, kLDz), lrow(kb, kLTmax), lrow(kb, kLCr), lrow(kb, kLCg), lrow(kb, kLCb),
-            sc_.light_ok.data() + kb * kRayChunk};
+    return {lrow(kb, kLDx), lrow(kb, kLDy), lrow(kb, kLDz), lrow(kb, kLTmax),
+            lrow(kb, kLCr), lrow(kb, kLCg), lrow(kb, kLCb), sc_.light_ok.data() + kb * kRayChunk};
   }
   const ShadingMaterial& material(size_t s) const { return ctx_.materials[sc_.Material[s]]; }
   PixelSampler sampler(size_t s) const {
@@ -116,10 +115,18 @@ class ShadeBatch {
       const size_t i = i0 + iEntry[s];
       const uint32_t p = rays.path[i];
       iPath[s] = p;
-      rOx[s] = rays.ox[i]; rOy[s] = rays.oy[i]; rOz[s] = rays.oz[i];
-      rDx[s] = rays.dx[i]; rDy[s] = rays.dy[i]; rDz[s] = rays.dz[i];
-      rT[s] = hits.t[i]; rB1[s] = hits.b1[i]; rB2[s] = hits.b2[i];
-      rBetaR[s] = paths.beta_r[p]; rBetaG[s] = paths.beta_g[p]; rBetaB[s] = paths.beta_b[p];
+      rOx[s] = rays.ox[i];
+      rOy[s] = rays.oy[i];
+      rOz[s] = rays.oz[i];
+      rDx[s] = rays.dx[i];
+      rDy[s] = rays.dy[i];
+      rDz[s] = rays.dz[i];
+      rT[s] = hits.t[i];
+      rB1[s] = hits.b1[i];
+      rB2[s] = hits.b2[i];
+      rBetaR[s] = paths.beta_r[p];
+      rBetaG[s] = paths.beta_g[p];
+      rBetaB[s] = paths.beta_b[p];
       iPixel[s] = paths.pixel[p];
       iSample[s] = paths.sample[p];
       iBounce[s] = paths.depth[p];
@@ -143,15 +150,19 @@ class ShadeBatch {
       if (sphere) {
         const uint32_t k = PrimId{prim}.index();
         mat = sc_.entry_material[iEntry[s]];
-        rAx[s] = spheres.cx[k]; rAy[s] = spheres.cy[k]; rAz[s] = spheres.cz[k];
+        rAx[s] = spheres.cx[k];
+        rAy[s] = spheres.cy[k];
+        rAz[s] = spheres.cz[k];
         rRad[s] = spheres.r[k];
       } else if (prim != kNoHit) {
         mat = sc_.entry_material[iEntry[s]];
-        iVi0[s] = tris.i0[prim]; iVi1[s] = tris.i1[prim]; iVi2[s] = tris.i2[prim];
+        iVi0[s] = tris.i0[prim];
+        iVi1[s] = tris.i1[prim];
+        iVi2[s] = tris.i2[prim];
       }
       iMaterial[s] = mat;
       const ShadingMaterial& M = ctx_.materials[mat];
-      rAlbR[s] = M.albedo.x; rAlbG[s] = M.albedo.y; rAlbB[s] = M.albedo.z;
+      store3(rAlbR, rAlbG, rAlbB, s, M.albedo);
       if (prim != kNoHit && M.emissive()) sc_.emitters[emitters_++] = uint32_t(s);
     }
     gather_corners(begin_[kDiffuse], m);
@@ -188,7 +199,9 @@ class ShadeBatch {
       if (sphere[s]) continue;
       for (int c = 0; c < 3; ++c) {
         const uint32_t v = vi[c][s];
-        R[kRAx + 3 * c][s] = tris.px[v]; R[kRAy + 3 * c][s] = tris.py[v]; R[kRAz + 3 * c][s] = tris.pz[v];
+        R[kRAx + 3 * c][s] = tris.px[v];
+        R[kRAy + 3 * c][s] = tris.py[v];
+        R[kRAz + 3 * c][s] = tris.pz[v];
       }
     }
     if (tris.has_normals())
@@ -196,7 +209,9 @@ class ShadeBatch {
         if (sphere[s]) continue;
         for (int c = 0; c < 3; ++c) {
           const uint32_t v = vi[c][s];
-          R[kRNax + 3 * c][s] = tris.nx[v]; R[kRNay + 3 * c][s] = tris.ny[v]; R[kRNaz + 3 * c][s] = tris.nz[v];
+          R[kRNax + 3 * c][s] = tris.nx[v];
+          R[kRNay + 3 * c][s] = tris.ny[v];
+          R[kRNaz + 3 * c][s] = tris.nz[v];
         }
       }
     else
@@ -276,8 +291,10 @@ class ShadeBatch {
   /// (branch-free; slots that are not alive compute values never read).
   void surfaces(size_t b, size_t e) {
     const bool smooth = ctx_.scene->tris.has_normals();
-    if (ctx_.scene->spheres.size() > 0) surfaces_of<true>(b, e, smooth);
-    else surfaces_of<false>(b, e, smooth);
+    if (ctx_.scene->spheres.size() > 0)
+      surfaces_of<true>(b, e, smooth);
+    else
+      surfaces_of<false>(b, e, smooth);
   }
   template <bool AnySphere>
   void surfaces_of(size_t b, size_t e, bool smooth) {
@@ -307,11 +324,11 @@ class ShadeBatch {
       const Vec3 wo = -glm::normalize(d);
       const Vec3 so = offset_ray_origin(p, g, scale);
       front_row[s] = front;
-      rPx[s] = p.x; rPy[s] = p.y; rPz[s] = p.z;
-      rNgx[s] = g.x; rNgy[s] = g.y; rNgz[s] = g.z;
-      rNsx[s] = n.x; rNsy[s] = n.y; rNsz[s] = n.z;
-      rWox[s] = wo.x; rWoy[s] = wo.y; rWoz[s] = wo.z;
-      rSox[s] = so.x; rSoy[s] = so.y; rSoz[s] = so.z;
+      store3(rPx, rPy, rPz, s, p);
+      store3(rNgx, rNgy, rNgz, s, g);
+      store3(rNsx, rNsy, rNsz, s, n);
+      store3(rWox, rWoy, rWoz, s, wo);
+      store3(rSox, rSoy, rSoz, s, so);
     }
   }
 
@@ -371,8 +388,8 @@ class ShadeBatch {
     uint8_t* __restrict valid = iBsValid;
     uint8_t* __restrict delta = iBsDelta;
     auto store = [=](size_t s, const BsdfSample& bs) {
-      rWix[s] = bs.wi.x; rWiy[s] = bs.wi.y; rWiz[s] = bs.wi.z;
-      rWtR[s] = bs.weight.x; rWtG[s] = bs.weight.y; rWtB[s] = bs.weight.z;
+      store3(rWix, rWiy, rWiz, s, bs.wi);
+      store3(rWtR, rWtG, rWtB, s, bs.weight);
       rBsPdf[s] = bs.pdf;
       valid[s] = bs.valid;
       delta[s] = bs.delta;
@@ -408,8 +425,8 @@ class ShadeBatch {
       const Continuation c = bsdf_continuation(bs, Vec3(rPx[s], rPy[s], rPz[s]), Vec3(rNgx[s], rNgy[s], rNgz[s]),
                                                Vec3(rNsx[s], rNsy[s], rNsz[s]), Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), scale);
       ok[s] = uint8_t((cont[s] != 0) & c.ok);
-      rNox[s] = c.ray.o.x; rNoy[s] = c.ray.o.y; rNoz[s] = c.ray.o.z;
-      rNbR[s] = c.beta.x; rNbG[s] = c.beta.y; rNbB[s] = c.beta.z;
+      store3(rNox, rNoy, rNoz, s, c.ray.o);
+      store3(rNbR, rNbG, rNbB, s, c.beta);
       rNpdf[s] = c.pdf;
     }
   }
@@ -447,7 +464,10 @@ class ShadeBatch {
     for (size_t s = b; s < e; ++s) {
       float w[4];
       area_light_weights(L, Vec3(rPx[s], rPy[s], rPz[s]), Vec3(rNsx[s], rNsy[s], rNsz[s]), w);
-      rW0[s] = w[0]; rW1[s] = w[1]; rW2[s] = w[2]; rW3[s] = w[3];
+      rW0[s] = w[0];
+      rW1[s] = w[1];
+      rW2[s] = w[2];
+      rW3[s] = w[3];
     }
   }
 
@@ -502,10 +522,10 @@ class ShadeBatch {
 #pragma GCC ivdep
     for (size_t s = b; s < md; ++s) {
       const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
-      const LightShadow sh = light_sample_shadow(sample(s, p, ns), Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns,
-                                                 Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
-                                                 Vec3(rAlbR[s], rAlbG[s], rAlbB[s]) * kInvPi,  // diffuse_f
-                                                 samples, mis & (cont[s] != 0));
+      const LightShadow sh =
+          light_sample_shadow(sample(s, p, ns), Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
+                              Vec3(rAlbR[s], rAlbG[s], rAlbB[s]) * kInvPi,  // diffuse_f
+                              samples, mis & (cont[s] != 0));
       store(s, sh);
     }
     for (size_t s = md; s < e; ++s) {
@@ -516,8 +536,8 @@ class ShadeBatch {
       const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
       const LightSample ls = sample(s, p, ns);
       const BsdfEval ev = eval_bsdf(material(s), Vec3(rWox[s], rWoy[s], rWoz[s]), ls.wi, ns);
-      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), ev.f,
-                                   ev.pdf, samples, mis & (cont[s] != 0)));
+      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), ev.f, ev.pdf,
+                                   samples, mis & (cont[s] != 0)));
     }
   }
 
@@ -560,10 +580,16 @@ class ShadeBatch {
       if (!iCanLight[s]) continue;
       for (size_t kb = 0; kb < nk; ++kb) {
         const float* l = sc_.light_rows.data() + kb * kLRows * kRayChunk + s;
-        ox[n] = rSox[s]; oy[n] = rSoy[s]; oz[n] = rSoz[s];
-        dx[n] = l[kLDx * kRayChunk]; dy[n] = l[kLDy * kRayChunk]; dz[n] = l[kLDz * kRayChunk];
+        ox[n] = rSox[s];
+        oy[n] = rSoy[s];
+        oz[n] = rSoz[s];
+        dx[n] = l[kLDx * kRayChunk];
+        dy[n] = l[kLDy * kRayChunk];
+        dz[n] = l[kLDz * kRayChunk];
         tmax[n] = l[kLTmax * kRayChunk];
-        cr[n] = l[kLCr * kRayChunk]; cg[n] = l[kLCg * kRayChunk]; cb[n] = l[kLCb * kRayChunk];
+        cr[n] = l[kLCr * kRayChunk];
+        cg[n] = l[kLCg * kRayChunk];
+        cb[n] = l[kLCb * kRayChunk];
         path[n] = iPath[s];
         n += sc_.light_ok[kb * kRayChunk + s];
       }
@@ -586,8 +612,12 @@ class ShadeBatch {
       if (s < b || s >= e || !iNextOk[s]) continue;
       const uint32_t p = iPath[s];
       paths.advance(p, Vec3(rNbR[s], rNbG[s], rNbB[s]), rNpdf[s], iBsDelta[s] != 0, Vec3(rNsx[s], rNsy[s], rNsz[s]));
-      ox[n] = rNox[s]; oy[n] = rNoy[s]; oz[n] = rNoz[s];
-      dx[n] = rWix[s]; dy[n] = rWiy[s]; dz[n] = rWiz[s];
+      ox[n] = rNox[s];
+      oy[n] = rNoy[s];
+      oz[n] = rNoz[s];
+      dx[n] = rWix[s];
+      dy[n] = rWiy[s];
+      dz[n] = rWiz[s];
       tmax[n] = kInf;
       path[n] = p;
       ++n;

@@ -32,8 +32,10 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
       return;
     }
     uint8_t occ[kRayChunk];
-    if (packets) ctx.tree.occluded_packet(r, m, occ, c);
-    else ctx.tree.occluded_many(r, m, occ, c);
+    if (packets)
+      ctx.tree.occluded_packet(r, m, occ, c);
+    else
+      ctx.tree.occluded_many(r, m, occ, c);
     add(i, m, [&](size_t j) { return occ[j] ? Vec3(0.f) : shadows.contrib(i + j); });
   });
   c.shadow_rays += shadows.size();

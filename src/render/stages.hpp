@@ -59,14 +59,29 @@ class TreeQueries {
     note(RayLog::Query::OccludedMany, &r, 1);
     return accel_->occluded(r, c);
   }
-  void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { note(RayLog::Query::ClosestPacket, r, n); accel_->closest_packet(r, n, out, c); }
-  void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { note(RayLog::Query::OccludedPacket, r, n); accel_->occluded_packet(r, n, out, c); }
-  void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const { note(RayLog::Query::ClosestMany, r, n); accel_->closest_many(r, n, out, c); }
-  void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const { note(RayLog::Query::OccludedMany, r, n); accel_->occluded_many(r, n, out, c); }
+  void closest_packet(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    call(RayLog::Query::ClosestPacket, &Accel::closest_packet, r, n, out, c);
+  }
+  void occluded_packet(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    call(RayLog::Query::OccludedPacket, &Accel::occluded_packet, r, n, out, c);
+  }
+  void closest_many(const Ray* r, size_t n, Hit* out, TraceCounters& c) const {
+    call(RayLog::Query::ClosestMany, &Accel::closest_many, r, n, out, c);
+  }
+  void occluded_many(const Ray* r, size_t n, uint8_t* out, TraceCounters& c) const {
+    call(RayLog::Query::OccludedMany, &Accel::occluded_many, r, n, out, c);
+  }
 
  private:
   void note(RayLog::Query q, const Ray* r, size_t n) const {
     if (log_) log_->add(q, r, n);
+  }
+  /// A call of n rays: noted, then the Accel's query.
+  template <class Out>
+  void call(RayLog::Query q, void (Accel::*query)(const Ray*, size_t, Out*, TraceCounters&) const, const Ray* r, size_t n, Out* out,
+            TraceCounters& c) const {
+    note(q, r, n);
+    (accel_->*query)(r, n, out, c);
   }
   const Accel* accel_ = nullptr;
   RayLog* log_ = nullptr;
@@ -75,14 +90,14 @@ class TreeQueries {
 /// Read-only state shared by the stages of one render.
 struct StageContext {
   const Scene* scene = nullptr;
-  TreeQueries tree;                     ///< everything secondary rays can hit
-  const Accel* camera_only = nullptr;   ///< camera-only emitters (CS184 light quads); may be null
+  TreeQueries tree;                    ///< everything secondary rays can hit
+  const Accel* camera_only = nullptr;  ///< camera-only emitters (CS184 light quads); may be null
   const LightSet* lights = nullptr;
   const Camera* camera = nullptr;
   const RenderSettings* settings = nullptr;
   std::vector<ShadingMaterial> materials;
-  int probe_count = 1;                  ///< -H: hemisphere samples per shading point
-  bool direct_enabled = true;           ///< false when nothing can be light-sampled
+  int probe_count = 1;         ///< -H: hemisphere samples per shading point
+  bool direct_enabled = true;  ///< false when nothing can be light-sampled
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
@@ -93,8 +108,15 @@ inline bool bounce_recorded(const RenderSettings& s, int bounce) {
 
 /// Sample-stream slots of one bounce (PixelSampler::get1/get2(bounce, slot); a 2D pair uses slot and slot + 1).
 enum RandSlot : uint32_t {
-  kSlotPixelX = 0, kSlotPixelY, kSlotLensU, kSlotLensV,
-  kSlotBsdf0, kSlotBsdf1, kSlotBsdf2, kSlotRoulette, kSlotLightBase
+  kSlotPixelX = 0,
+  kSlotPixelY,
+  kSlotLensU,
+  kSlotLensV,
+  kSlotBsdf0,
+  kSlotBsdf1,
+  kSlotBsdf2,
+  kSlotRoulette,
+  kSlotLightBase
 };
 
 /// The ray that looks for camera-only emitters in front of camera ray r's closest hit h, and the
@@ -118,8 +140,10 @@ inline void add_camera_only_hit(const StageContext& ctx, const Ray& r, Hit& h, T
 inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray, TraceCounters& c) {
   Hit h = ctx.tree.closest(r, c);
   if (camera_ray) add_camera_only_hit(ctx, r, h, c);
-  if (camera_ray) ++c.camera_rays;
-  else ++c.bounce_rays;
+  if (camera_ray)
+    ++c.camera_rays;
+  else
+    ++c.bounce_rays;
   return h;
 }
 
@@ -192,8 +216,8 @@ inline void trace_closest_camera_packet(const StageContext& ctx, const Ray* r, s
 
 /// generate: one camera ray per (pixel, sample) with a uniform sub-pixel offset (and a thin lens
 /// when -b > 0). Paths are laid out pixel-major, samples in order.
-void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin,
-                    uint32_t sample_count, PathQueue& paths, RayQueue& rays);
+void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, uint32_t sample_begin, uint32_t sample_count,
+                    PathQueue& paths, RayQueue& rays);
 /// generate with a sample range per pixel: samples [first[k], first[k] + count[k]) of pixels[k]
 /// (--allocate error), laid out the same way.
 void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels, const std::vector<uint32_t>& first,
@@ -201,12 +225,11 @@ void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels
 
 /// intersect: closest hit of every queued ray. camera_rays selects the counter and adds the
 /// camera-only emitters.
-void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays,
-                     TraceCounters& c);
+void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays, TraceCounters& c);
 
 /// shade: emission, next-event (shadow queue) and the BSDF-sampled continuation (next queue).
-void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths,
-                 RayQueue& next, ShadowQueue& shadows);
+void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths, RayQueue& next,
+                 ShadowQueue& shadows);
 
 /// shadow: any-hit for light samples (adds the contribution when unoccluded); with -H, closest
 /// hit for hemisphere probes (adds the contribution times the emitter's radiance).
@@ -220,8 +243,10 @@ void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths);
 /// One finished path's radiance into its pixel: a non-finite sample is dropped and counted, never
 /// written (accumulate_stage and the per-path loop).
 inline void accumulate_sample(Film& film, uint32_t pixel, const Vec3& L, TraceCounters& c) {
-  if (all_finite(L)) film.add(pixel, L);
-  else ++c.nonfinite_samples;
+  if (all_finite(L))
+    film.add(pixel, L);
+  else
+    ++c.nonfinite_samples;
 }
 
 /// Pixel p takes no more samples: it has -s of them, or (-a) it passed the convergence test
@@ -255,7 +280,7 @@ inline constexpr uint32_t kAllocateQuantum = 8;
 /// weight falls below sqrt(kAllocateShrink) of the root mean e, targets are multiples of
 /// kAllocateQuantum, none below taken[p] or above max_spp (unless taken already is).
 /// Deterministic: the same film, the same targets, whatever the thread count.
-void allocate_samples(const Film& film, const std::vector<uint8_t>& active, const std::vector<uint32_t>& taken,
-                      uint64_t budget, uint32_t max_spp, std::vector<uint32_t>& target);
+void allocate_samples(const Film& film, const std::vector<uint8_t>& active, const std::vector<uint32_t>& taken, uint64_t budget,
+                      uint32_t max_spp, std::vector<uint32_t>& target);
 
 }  // namespace pt

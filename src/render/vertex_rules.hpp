@@ -25,7 +25,6 @@ inline float survival_probability(const RenderSettings& s, int depth, const Vec3
   return 1.f;
 }
 
-
 /// MIS: light samples and BSDF samples are combined (power heuristic); not with -H, whose
 /// hemisphere probes are the only estimator of direct light.
 inline bool mis_enabled(const RenderSettings& s) { return s.mis && !s.hemisphere; }
@@ -182,7 +181,8 @@ inline Ray camera_ray(const StageContext& ctx, uint32_t pixel, uint32_t sample) 
   const int x = int(pixel % uint32_t(settings.width)), y = int(pixel / uint32_t(settings.width));
   float jx, jy;
   rng.get2(0, kSlotPixelX, jx, jy);
-  Ray r = pinhole_camera_ray(*ctx.camera, settings.width, settings.height, settings.filter == PixelFilter::BlackmanHarris, float(x), float(y), jx, jy);
+  Ray r = pinhole_camera_ray(*ctx.camera, settings.width, settings.height, settings.filter == PixelFilter::BlackmanHarris, float(x),
+                             float(y), jx, jy);
   if (settings.lens_radius > 0.f) {
     // Thin lens: focus plane at focal_distance along the view axis.
     const Vec3 view = -ctx.camera->c2w[2];

@@ -33,8 +33,10 @@ Camera Camera::look_at(const Vec3& eye, const Vec3& target, const Vec3& up, floa
 void fit_fov_cs184(double hdeg, double vdeg, double aspect, double& tan_h, double& tan_v) {
   double h = hdeg, v = vdeg;
   double ar1 = std::tan(rad(h) / 2) / std::tan(rad(v) / 2);
-  if (ar1 < aspect) h = 2 * std::atan(std::tan(rad(v) / 2) * aspect) * 180 / kPiD;
-  else if (ar1 > aspect) v = 2 * std::atan(std::tan(rad(h) / 2) / aspect) * 180 / kPiD;
+  if (ar1 < aspect)
+    h = 2 * std::atan(std::tan(rad(v) / 2) * aspect) * 180 / kPiD;
+  else if (ar1 > aspect)
+    v = 2 * std::atan(std::tan(rad(h) / 2) / aspect) * 180 / kPiD;
   tan_h = std::tan(rad(h) / 2);
   tan_v = std::tan(rad(v) / 2);
 }
@@ -52,7 +54,8 @@ Camera make_camera(const Scene& scene, int w, int h, const CameraOverride& ov) {
     char what[160];
     std::snprintf(what, sizeof what, "the scene fits single precision but its framing does not: the bounding box spans %g x %g x %g",
                   double(b.hi.x) - b.lo.x, double(b.hi.y) - b.lo.y, double(b.hi.z) - b.lo.z);
-    throw InputError(FileLoc{scene.source, 0, ""}, std::string(what) + " and the camera's position or frame overflows; scale the scene down");
+    throw InputError(FileLoc{scene.source, 0, ""},
+                     std::string(what) + " and the camera's position or frame overflows; scale the scene down");
   }
   return cam;
 }
@@ -76,7 +79,10 @@ Camera frame_scene(const Scene& scene, int w, int h, const CameraOverride& ov) {
     if (ov.file_camera) {
       double th, tv;
       fit_fov_cs184(cd.hfov, cd.vfov, aspect, th, tv);
-      if (ov.vfov > 0) { tv = std::tan(rad(ov.vfov) / 2); th = tv * aspect; }
+      if (ov.vfov > 0) {
+        tv = std::tan(rad(ov.vfov) / 2);
+        th = tv * aspect;
+      }
       return Camera::look_at(cd.position, cd.position + cd.view_dir, cd.up, float(th), float(tv));
     }
     // The course program: keep the view direction, back off 1.5 diagonals from the box centre,
@@ -85,7 +91,10 @@ Camera frame_scene(const Scene& scene, int w, int h, const CameraOverride& ov) {
     fit_fov_cs184(cd.hfov, cd.vfov, 800.0 / 600.0, th800, tv800);
     double focal_px = 400.0 / th800;
     double th = (w / 2.0) / focal_px, tv = (h / 2.0) / focal_px;
-    if (ov.vfov > 0) { tv = std::tan(rad(ov.vfov) / 2); th = tv * aspect; }
+    if (ov.vfov > 0) {
+      tv = std::tan(rad(ov.vfov) / 2);
+      th = tv * aspect;
+    }
     Vec3 eye = center - cd.view_dir * (1.5f * diag);
     return Camera::look_at(eye, center, Vec3(0, 1, 0), float(th), float(tv));
   }
@@ -143,8 +152,10 @@ Camera parse_camera_settings(const std::string& text, const std::string& name, i
   const float det = glm::determinant(m);
   if (std::fabs(d01) > 1e-3f || std::fabs(d02) > 1e-3f || std::fabs(d12) > 1e-3f || std::fabs(det - 1.f) > 1e-3f) {
     char b[200];
-    std::snprintf(b, sizeof b, "the camera-to-world matrix is not a rotation (its columns' dot products are %.3g, %.3g, %.3g and its "
-                  "determinant %.4g; a rotation has 0, 0, 0 and 1)", double(d01), double(d02), double(d12), double(det));
+    std::snprintf(b, sizeof b,
+                  "the camera-to-world matrix is not a rotation (its columns' dot products are %.3g, %.3g, %.3g and its "
+                  "determinant %.4g; a rotation has 0, 0, 0 and 1)",
+                  double(d01), double(d02), double(d12), double(det));
     throw InputError(FileLoc{name, 4, ""}, b);
   }
   c.c2w = m;

@@ -10,9 +10,9 @@ namespace pt {
 
 struct Camera {
   Vec3 position{0.f};
-  glm::mat3 c2w{1.f};        ///< columns: right, up, -view
-  float tan_half_h = 0.5f;   ///< tan(hFov/2)
-  float tan_half_v = 0.5f;   ///< tan(vFov/2)
+  glm::mat3 c2w{1.f};       ///< columns: right, up, -view
+  float tan_half_h = 0.5f;  ///< tan(hFov/2)
+  float tan_half_v = 0.5f;  ///< tan(vFov/2)
 
   /// Direction through sensor point (sx, sy) in [0,1]^2, (0,0) = bottom-left.
   Ray generate_ray(float sx, float sy) const {
@@ -31,8 +31,8 @@ struct CameraOverride {
   bool file_camera = false;  ///< --file-camera: the .dae camera as written
   bool has_look = false;     ///< --look-from/--look-at given
   Vec3 look_from{0.f}, look_at{0.f, 0.f, -1.f}, up{0.f, 1.f, 0.f};
-  float vfov = 0.f;          ///< --vfov (degrees); 0: keep the scene's
-  std::string settings_file; ///< -c
+  float vfov = 0.f;           ///< --vfov (degrees); 0: keep the scene's
+  std::string settings_file;  ///< -c
 };
 
 /// CS184 Camera::configure: fit (hfov, vfov) in degrees to the aspect ratio, widening the smaller.

@@ -52,9 +52,7 @@ class DaeParser {
     }
     return FileLoc{name_, line_of(n), el};
   }
-  [[noreturn]] void fail(const pugi::xml_node& n, const std::string& msg) const {
-    throw InputError(loc(n), msg);
-  }
+  [[noreturn]] void fail(const pugi::xml_node& n, const std::string& msg) const { throw InputError(loc(n), msg); }
   void warn_at(const pugi::xml_node& n, const std::string& msg) const { warn(loc(n).str() + ": " + msg); }
 
   std::vector<double> numbers(const pugi::xml_node& n, bool require_finite = true) const {
@@ -119,13 +117,11 @@ class DaeParser {
   Mat4 read_matrix(const pugi::xml_node& m) const {
     auto v = numbers(m);
     if (v.size() != 16) {
-      if (v.size() > 16 || v.size() < 12)
-        fail(m, "a <matrix> needs 16 values, found " + std::to_string(v.size()));
+      if (v.size() > 16 || v.size() < 12) fail(m, "a <matrix> needs 16 values, found " + std::to_string(v.size()));
       // Documented rule (README, "Scenes"): a short matrix is padded with the identity's
       // trailing entries. CBgems' camera (15 values) keeps its translation and view direction.
       const double id[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
-      warn_at(m, "<matrix> has " + std::to_string(v.size()) +
-                     " values instead of 16; padded with the identity's trailing values");
+      warn_at(m, "<matrix> has " + std::to_string(v.size()) + " values instead of 16; padded with the identity's trailing values");
       for (size_t i = v.size(); i < 16; ++i) v.push_back(id[i]);
     }
     Mat4 r(1.0);
@@ -172,8 +168,7 @@ class DaeParser {
   void visit(const pugi::xml_node& node, const Mat4& parent);
   void add_light(const pugi::xml_node& light, const Mat4& m, const pugi::xml_node& where);
   void add_camera(const pugi::xml_node& cam, const Mat4& m, const pugi::xml_node& where);
-  void add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t material,
-                    const pugi::xml_node& where);
+  void add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t material, const pugi::xml_node& where);
   void add_mesh(const pugi::xml_node& mesh, const Mat4& m, uint32_t material);
 };
 
@@ -219,8 +214,10 @@ Material DaeParser::parse_effect(const pugi::xml_node& effect, const std::string
       mat.k = bsdf.child("k") ? color(bsdf.child("k")) : Vec3(0.f);
     } else if (kind == "diffuse") {
       mat.kind = MaterialKind::Diffuse;
-      if (auto a = bsdf.child("albedo")) mat.albedo = color(a);
-      else if (auto r = bsdf.child("reflectance")) mat.albedo = color(r);
+      if (auto a = bsdf.child("albedo"))
+        mat.albedo = color(a);
+      else if (auto r = bsdf.child("reflectance"))
+        mat.albedo = color(r);
     } else {
       warn_at(bsdf, "unknown CGL material kind '" + kind + "'; using the effect's diffuse colour");
       bsdf = pugi::xml_node();
@@ -291,8 +288,7 @@ void DaeParser::add_light(const pugi::xml_node& light, const Mat4& m, const pugi
     L.edge_v = dir(0, 1, 0);
     Vec3 cr = glm::cross(L.edge_u, L.edge_v);
     L.area = glm::length(cr);
-    if (!(L.area > 0.f) || !all_finite(n) || glm::length(n) == 0.f)
-      fail(where, "area light with a degenerate transform");
+    if (!(L.area > 0.f) || !all_finite(n) || glm::length(n) == 0.f) fail(where, "area light with a degenerate transform");
     L.direction = glm::normalize(n);
   } else if (kind == "point") {
     L.kind = LightKind::Point;
@@ -345,7 +341,11 @@ void DaeParser::add_camera(const pugi::xml_node& cam, const Mat4& m, const pugi:
   auto rad2deg = [](double r) { return r * 180.0 / 3.14159265358979323846; };
   if (xfov > 0 && yfov <= 0 && aspect > 0) yfov = float(rad2deg(2 * std::atan(std::tan(deg2rad(xfov) / 2) / aspect)));
   if (yfov > 0 && xfov <= 0 && aspect > 0) xfov = float(rad2deg(2 * std::atan(std::tan(deg2rad(yfov) / 2) * aspect)));
-  if (xfov <= 0 && yfov <= 0) { xfov = 50.f; yfov = 35.f; warn_at(persp, "camera without xfov/yfov; using 50 x 35 degrees"); }
+  if (xfov <= 0 && yfov <= 0) {
+    xfov = 50.f;
+    yfov = 35.f;
+    warn_at(persp, "camera without xfov/yfov; using 50 x 35 degrees");
+  }
   if (yfov <= 0) yfov = float(rad2deg(2 * std::atan(std::tan(deg2rad(xfov) / 2) * 0.75)));
   if (xfov <= 0) xfov = float(rad2deg(2 * std::atan(std::tan(deg2rad(yfov) / 2) / 0.75)));
   if (!(xfov < 180.f && yfov < 180.f)) fail(persp, "field of view must be below 180 degrees");
@@ -410,8 +410,13 @@ void DaeParser::add_mesh(const pugi::xml_node& mesh, const Mat4& m, uint32_t mat
       int off = in.attribute("offset").as_int(0);
       stride = std::max(stride, off + 1);
       std::string sem = in.attribute("semantic").value();
-      if (sem == "VERTEX") { pos = &get_source(in); pos_off = off; }
-      else if (sem == "NORMAL") { nrm = &get_source(in); nrm_off = off; }
+      if (sem == "VERTEX") {
+        pos = &get_source(in);
+        pos_off = off;
+      } else if (sem == "NORMAL") {
+        nrm = &get_source(in);
+        nrm_off = off;
+      }
     }
     if (!pos) fail(prim, "no VERTEX input");
     if (pos->stride < 3) fail(prim, "positions need stride 3");
@@ -434,18 +439,19 @@ void DaeParser::add_mesh(const pugi::xml_node& mesh, const Mat4& m, uint32_t mat
       corners += k;
     }
     if (p.size() != corners * size_t(stride))
-      fail(pnode ? pnode : prim, "<p> has " + std::to_string(p.size()) + " indices, expected " +
-                                     std::to_string(corners * size_t(stride)) + " (" + std::to_string(corners) +
-                                     " corners x " + std::to_string(stride) + " inputs)");
+      fail(pnode ? pnode : prim, "<p> has " + std::to_string(p.size()) + " indices, expected " + std::to_string(corners * size_t(stride)) +
+                                     " (" + std::to_string(corners) + " corners x " + std::to_string(stride) + " inputs)");
     if (nrm && nrm->stride < 3) fail(prim, "normals need stride 3");
     std::unordered_map<uint64_t, uint32_t> vmap;
     auto vertex = [&](size_t corner) -> uint32_t {
       uint32_t pi = p[corner * stride + pos_off];
       uint32_t ni = nrm ? p[corner * stride + nrm_off] : 0;
       if (pi >= pos->count)
-        fail(pnode, "position index " + std::to_string(pi) + " out of range (" + std::to_string(pos->count) + " positions) at corner " + std::to_string(corner));
+        fail(pnode, "position index " + std::to_string(pi) + " out of range (" + std::to_string(pos->count) + " positions) at corner " +
+                        std::to_string(corner));
       if (nrm && ni >= nrm->count)
-        fail(pnode, "normal index " + std::to_string(ni) + " out of range (" + std::to_string(nrm->count) + " normals) at corner " + std::to_string(corner));
+        fail(pnode, "normal index " + std::to_string(ni) + " out of range (" + std::to_string(nrm->count) + " normals) at corner " +
+                        std::to_string(corner));
       uint64_t key = (uint64_t(pi) << 32) | ni;
       auto it = vmap.find(key);
       if (it != vmap.end()) return it->second;
@@ -481,8 +487,7 @@ void DaeParser::add_mesh(const pugi::xml_node& mesh, const Mat4& m, uint32_t mat
   }
 }
 
-void DaeParser::add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t material,
-                             const pugi::xml_node& where) {
+void DaeParser::add_geometry(const pugi::xml_node& geom, const Mat4& m, uint32_t material, const pugi::xml_node& where) {
   if (auto mesh = geom.child("mesh")) {
     add_mesh(mesh, m, material);
     return;
@@ -513,12 +518,12 @@ void DaeParser::visit(const pugi::xml_node& root, const Mat4& parent) {
   };
   std::vector<Frame> stack;
   auto enter = [&](const pugi::xml_node& node, const Mat4& outer, const pugi::xml_node& from) {
-    if (stack.size() >= kMaxNodeDepth)
-      fail(from, "the scene graph nests more than " + std::to_string(kMaxNodeDepth) + " nodes deep");
+    if (stack.size() >= kMaxNodeDepth) fail(from, "the scene graph nests more than " + std::to_string(kMaxNodeDepth) + " nodes deep");
     Mat4 m = outer;
     for (auto c : node.children()) {
       const std::string n = c.name();
-      if (n == "matrix") m = m * read_matrix(c);
+      if (n == "matrix")
+        m = m * read_matrix(c);
       else if (n == "translate" || n == "rotate" || n == "scale" || n == "lookat" || n == "skew")
         fail(c, "<" + n + "> transforms are not supported (only <matrix>)");
     }
@@ -535,10 +540,14 @@ void DaeParser::visit(const pugi::xml_node& root, const Mat4& parent) {
     f.next = c.next_sibling();
     const Mat4 m = f.m;  // f may move when a frame is pushed
     const std::string n = c.name();
-    if (n == "instance_geometry") add_geometry(by_url(c, "url"), m, material_for(c), c);
-    else if (n == "instance_light") add_light(by_url(c, "url"), m, c);
-    else if (n == "instance_camera") add_camera(by_url(c, "url"), m, c);
-    else if (n == "node") enter(c, m, c);
+    if (n == "instance_geometry")
+      add_geometry(by_url(c, "url"), m, material_for(c), c);
+    else if (n == "instance_light")
+      add_light(by_url(c, "url"), m, c);
+    else if (n == "instance_camera")
+      add_camera(by_url(c, "url"), m, c);
+    else if (n == "node")
+      enter(c, m, c);
     else if (n == "instance_node") {
       const pugi::xml_node target = by_url(c, "url");
       for (const Frame& g : stack)
@@ -563,13 +572,18 @@ Scene DaeParser::parse() {
   scene_.source = name_;
   scene_.is_cs184 = true;
   std::string up = root.child("asset").child_value("up_axis");
-  if (up == "X_UP") up_axis_ = 0;
-  else if (up == "Y_UP") up_axis_ = 1;
-  else if (up == "Z_UP" || up.empty()) up_axis_ = up.empty() ? 1 : 2;
-  else fail(root.child("asset").child("up_axis"), "unknown up_axis '" + up + "'");
+  if (up == "X_UP")
+    up_axis_ = 0;
+  else if (up == "Y_UP")
+    up_axis_ = 1;
+  else if (up == "Z_UP" || up.empty())
+    up_axis_ = up.empty() ? 1 : 2;
+  else
+    fail(root.child("asset").child("up_axis"), "unknown up_axis '" + up + "'");
   index_ids(root);
   auto ivs = root.child("scene").child("instance_visual_scene");
-  if (!ivs) throw InputError(FileLoc{name_, line_of(root), "<COLLADA>"}, "no <scene>/<instance_visual_scene>: the file has no scene to render");
+  if (!ivs)
+    throw InputError(FileLoc{name_, line_of(root), "<COLLADA>"}, "no <scene>/<instance_visual_scene>: the file has no scene to render");
   auto vs = by_url(ivs, "url");
   visit(vs, up_axis_matrix());
   if (scene_.primitive_count() == 0) throw InputError(FileLoc{name_, line_of(vs), "<visual_scene>"}, "the scene has no geometry");

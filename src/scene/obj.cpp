@@ -42,8 +42,7 @@ Prescan prescan(const std::string& text, const std::string& name) {
         double v = std::strtod(q, &e);
         if (e == q || e > stop)
           throw InputError(FileLoc{name, line, ""}, std::string("expected 3 numbers after '") + (is_v ? "v" : "vn") + "'");
-        if (!std::isfinite(v))
-          throw InputError(FileLoc{name, line, ""}, "NaN or Inf in a coordinate");
+        if (!std::isfinite(v)) throw InputError(FileLoc{name, line, ""}, "NaN or Inf in a coordinate");
         q = e;
       }
     }
@@ -55,8 +54,8 @@ Prescan prescan(const std::string& text, const std::string& name) {
 class MemoryMtlReader : public tinyobj::MaterialReader {
  public:
   explicit MemoryMtlReader(std::string dir) : dir_(std::move(dir)) {}
-  bool operator()(const std::string& matId, std::vector<tinyobj::material_t>* materials,
-                  std::map<std::string, int>* matMap, std::string* warn, std::string* err) override {
+  bool operator()(const std::string& matId, std::vector<tinyobj::material_t>* materials, std::map<std::string, int>* matMap,
+                  std::string* warn, std::string* err) override {
     std::string path = dir_.empty() ? matId : dir_ + "/" + matId;
     std::ifstream in(path);
     if (!in) {
@@ -136,9 +135,11 @@ Scene load_obj_from_memory(const std::string& text, const std::string& name, con
       for (size_t j = 0; j < k; ++j) {
         const auto& idx = sh.mesh.indices[base + j];
         if (idx.vertex_index < 0 || size_t(idx.vertex_index) >= nv)
-          throw InputError(loc, "vertex index " + std::to_string(idx.vertex_index + 1) + " out of range (" + std::to_string(nv) + " vertices)");
+          throw InputError(loc,
+                           "vertex index " + std::to_string(idx.vertex_index + 1) + " out of range (" + std::to_string(nv) + " vertices)");
         if (idx.normal_index >= 0 && size_t(idx.normal_index) >= nn)
-          throw InputError(loc, "normal index " + std::to_string(idx.normal_index + 1) + " out of range (" + std::to_string(nn) + " normals)");
+          throw InputError(loc,
+                           "normal index " + std::to_string(idx.normal_index + 1) + " out of range (" + std::to_string(nn) + " normals)");
         if (!any_normals) {
           vs[j] = uint32_t(idx.vertex_index);
           continue;

@@ -61,8 +61,7 @@ void Scene::finalize() {
     add_material(m);
   }
   const size_t nv = tris.vertex_count();
-  if (tris.has_normals() && tris.nx.size() != nv)
-    throw InputError(where, "normal count does not match vertex count");
+  if (tris.has_normals() && tris.nx.size() != nv) throw InputError(where, "normal count does not match vertex count");
   for (size_t v = 0; v < nv; ++v)
     if (!all_finite(tris.vertex(uint32_t(v))))
       throw InputError(FileLoc{source, 0, "vertex " + std::to_string(v)}, "NaN or Inf in a vertex position (after transformation)");

@@ -13,13 +13,13 @@ const char* material_kind_name(MaterialKind k);
 struct Material {
   std::string name;
   MaterialKind kind = MaterialKind::Diffuse;
-  Vec3 albedo{0.5f};         ///< diffuse reflectance
-  Vec3 emission{0.f};        ///< radiance leaving the surface (Emission, or OBJ Ke)
-  Vec3 reflectance{0.f};     ///< mirror / glass
-  Vec3 transmittance{0.f};   ///< glass / refraction
-  float ior = 1.f;           ///< glass / refraction (smooth dielectrics)
-  float alpha = 0.f;         ///< microfacet roughness
-  Vec3 eta{0.f}, k{0.f};     ///< microfacet conductor
+  Vec3 albedo{0.5f};        ///< diffuse reflectance
+  Vec3 emission{0.f};       ///< radiance leaving the surface (Emission, or OBJ Ke)
+  Vec3 reflectance{0.f};    ///< mirror / glass
+  Vec3 transmittance{0.f};  ///< glass / refraction
+  float ior = 1.f;          ///< glass / refraction (smooth dielectrics)
+  float alpha = 0.f;        ///< microfacet roughness
+  Vec3 eta{0.f}, k{0.f};    ///< microfacet conductor
   /// CS184 rule (scene README, "two traps"): an emissive mesh that duplicates the light-list
   /// rectangle is seen by camera rays only; OBJ Ke meshes are real emitters (false).
   bool emission_camera_only = false;
@@ -33,9 +33,9 @@ enum class LightKind { Area, Point, Directional, Ambient, Triangle };
 
 struct Light {
   LightKind kind = LightKind::Point;
-  Vec3 radiance{0.f};  ///< area/ambient/directional radiance, point intensity
-  Vec3 position{0.f};  ///< area: centre; point: position
-  Vec3 direction{0.f}; ///< area: emitting normal; directional: toward the light (unit)
+  Vec3 radiance{0.f};             ///< area/ambient/directional radiance, point intensity
+  Vec3 position{0.f};             ///< area: centre; point: position
+  Vec3 direction{0.f};            ///< area: emitting normal; directional: toward the light (unit)
   Vec3 edge_u{0.f}, edge_v{0.f};  ///< area: full edges; the rectangle spans centre +- edge/2
   float area = 0.f;
   uint32_t triangle = 0;  ///< Triangle: the emissive triangle's index
@@ -47,10 +47,10 @@ struct Light {
 
 /// The triangle mesh, indexed, SoA.
 struct TriangleSoA {
-  std::vector<float> px, py, pz;      ///< vertex positions
-  std::vector<float> nx, ny, nz;      ///< per-vertex shading normals (empty: flat shading)
-  std::vector<uint32_t> i0, i1, i2;   ///< vertex indices per triangle
-  std::vector<uint32_t> material;     ///< per-triangle material id
+  std::vector<float> px, py, pz;     ///< vertex positions
+  std::vector<float> nx, ny, nz;     ///< per-vertex shading normals (empty: flat shading)
+  std::vector<uint32_t> i0, i1, i2;  ///< vertex indices per triangle
+  std::vector<uint32_t> material;    ///< per-triangle material id
   size_t size() const { return i0.size(); }
   size_t vertex_count() const { return px.size(); }
   bool has_normals() const { return !nx.empty(); }
@@ -93,9 +93,9 @@ struct SphereSoA {
 struct CameraDesc {
   bool present = false;
   Vec3 position{0.f, 0.f, 0.f};
-  Vec3 view_dir{0.f, 0.f, -1.f};  ///< unit
-  Vec3 up{0.f, 1.f, 0.f};         ///< unit
-  float hfov = 50.f, vfov = 35.f; ///< degrees, as written
+  Vec3 view_dir{0.f, 0.f, -1.f};   ///< unit
+  Vec3 up{0.f, 1.f, 0.f};          ///< unit
+  float hfov = 50.f, vfov = 35.f;  ///< degrees, as written
   float znear = 0.01f, zfar = 1e6f;
 };
 
@@ -106,10 +106,7 @@ struct SceneFeatures {
   bool emissive_geometry = false, emissive_triangle_lights = false;
   bool smooth_normals = false;
   bool non_diffuse_materials = false;
-  bool can_light_sample() const {
-    return area_lights || point_lights || directional_lights || ambient_light ||
-           emissive_triangle_lights;
-  }
+  bool can_light_sample() const { return area_lights || point_lights || directional_lights || ambient_light || emissive_triangle_lights; }
   std::string describe() const;
 };
 
@@ -159,7 +156,6 @@ Scene load_dae(const std::string& path);
 Scene load_obj(const std::string& path);
 /// Parse from memory (the fuzz targets and tests use these); `name` is used in messages.
 Scene load_dae_from_memory(const std::string& text, const std::string& name);
-Scene load_obj_from_memory(const std::string& text, const std::string& name,
-                           const std::string& mtl_dir = "");
+Scene load_obj_from_memory(const std::string& text, const std::string& name, const std::string& mtl_dir = "");
 
 }  // namespace pt

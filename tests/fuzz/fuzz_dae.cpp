@@ -9,7 +9,6 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
     pt::Scene s = pt::load_dae_from_memory(std::string(reinterpret_cast<const char*>(data), size), "fuzz.dae");
     (void)s.bounds();
-  } catch (const pt::InputError&) {
-  }
+  } catch (const pt::InputError&) {}
   return 0;
 }

@@ -13,7 +13,8 @@ namespace {
 const std::string kScene = test::source_path("scenes/cornell_spheres.dae");
 
 std::string mpirun(int ranks) {
-  return std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe --mca btl_vader_single_copy_mechanism none -np " + std::to_string(ranks) + " " + PT_PATHTRACER_MPI_BIN;
+  return std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe --mca btl_vader_single_copy_mechanism none -np " +
+         std::to_string(ranks) + " " + PT_PATHTRACER_MPI_BIN;
 }
 
 struct Mode {
@@ -111,8 +112,9 @@ namespace {
 /// An MPMD job: one rank with `a`, the others (`more` of them) with `b`.
 test::RunResult mpmd(const std::string& a, const std::string& b, int more = 1) {
   const std::string bin = std::string(PT_PATHTRACER_MPI_BIN);
-  const std::string cmd = std::string(PT_MPIEXEC) + " --allow-run-as-root --oversubscribe --mca btl_vader_single_copy_mechanism none -np 1 " +
-                          bin + " " + a + " : -np " + std::to_string(more) + " " + bin + " " + b;
+  const std::string cmd = std::string(PT_MPIEXEC) +
+                          " --allow-run-as-root --oversubscribe --mca btl_vader_single_copy_mechanism none -np 1 " + bin + " " + a +
+                          " : -np " + std::to_string(more) + " " + bin + " " + b;
   return test::run_cli("", ("timeout 60 " + cmd).c_str());
 }
 }  // namespace
@@ -128,11 +130,16 @@ TEST_CASE("MPI: ranks given different scenes, settings or maps refuse the job be
   };
   const std::string lamb = test::shared_scene("sky/CBspheres_lambertian.dae"), bunny = test::shared_scene("sky/CBbunny.dae");
   const std::vector<Mismatch> cases = {
-      {"scene", common + lamb, common + bunny, {"rank 1 differs from rank 0: the scene file's bytes differ: rank 0 " + lamb + ", rank 1 " + bunny}},
+      {"scene",
+       common + lamb,
+       common + bunny,
+       {"rank 1 differs from rank 0: the scene file's bytes differ: rank 0 " + lamb + ", rank 1 " + bunny}},
       {"-s", common + kScene, common + "-s 16 " + kScene, {"rank 1 differs from rank 0: -s: rank 0 8, rank 1 16"}},
       {"-m and --seed", common + kScene, common + "-m 3 --seed 2 " + kScene, {"-m: rank 0 1, rank 1 3; --seed: rank 0 0, rank 1 2"}},
-      {"map", common + "-e " + test::shared_path("envmaps/city.exr") + " " + kScene,
-       common + "-e " + test::shared_path("envmaps/courtyard.exr") + " " + kScene, {"the environment map's bytes differ"}},
+      {"map",
+       common + "-e " + test::shared_path("envmaps/city.exr") + " " + kScene,
+       common + "-e " + test::shared_path("envmaps/courtyard.exr") + " " + kScene,
+       {"the environment map's bytes differ"}},
   };
   for (const Mismatch& m : cases) {
     CAPTURE(m.name);

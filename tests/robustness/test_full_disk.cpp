@@ -58,11 +58,11 @@ struct SmallDisk {
   }
 };
 
-#define REQUIRE_DISK(d)                                                   \
-  if (!(d).ok) {                                                          \
-    MESSAGE("skipped: mounting a tmpfs needs root (CI runs as root)");    \
-    CHECK(::geteuid() != 0);                                              \
-    return;                                                               \
+#define REQUIRE_DISK(d)                                                \
+  if (!(d).ok) {                                                       \
+    MESSAGE("skipped: mounting a tmpfs needs root (CI runs as root)"); \
+    CHECK(::geteuid() != 0);                                           \
+    return;                                                            \
   }
 
 size_t count(const std::string& hay, const std::string& needle) {
@@ -84,7 +84,8 @@ TEST_CASE("full disk: a checkpoint that cannot be written warns, and the render 
   CHECK(r.exit_code == 0);
   CHECK(test::file_exists(out));
   // Every pass end is due at this interval: the render tried at each one (and at its end).
-  CHECK(count(r.output, "ck.bin: cannot write checkpoint: No space left on device; no checkpoint has been written yet; the render goes on") >= 2);
+  CHECK(count(r.output,
+              "ck.bin: cannot write checkpoint: No space left on device; no checkpoint has been written yet; the render goes on") >= 2);
   CHECK(disk.files() == std::vector<std::string>{"filler"});
 }
 
@@ -101,7 +102,8 @@ TEST_CASE("full disk: the last good checkpoint stays in place, and a run whose o
   const std::string good = test::read_text(ck);
   REQUIRE(good.size() > 100);
   disk.fill(good.size() + 4096);  // the checkpoint and a page: no room for a second copy
-  auto r = test::run_cli(common + " --resume " + ck + " --checkpoint " + ck + " -f " + disk.dir + "/out.png --hdr " + disk.dir + "/out.pfm");
+  auto r =
+      test::run_cli(common + " --resume " + ck + " --checkpoint " + ck + " -f " + disk.dir + "/out.png --hdr " + disk.dir + "/out.pfm");
   CAPTURE(r.output);
   CHECK(r.exit_code == 1);
   CHECK(r.output.find("the last good checkpoint, " + ck) != std::string::npos);
@@ -140,15 +142,24 @@ TEST_CASE("full disk: every output kind is the complete file or none, never a te
         int w = 0, h = 0;
         CHECK(test::png_size(d + "/o.png", w, h));
         CHECK(w == 40);
-      } else all = all && image != "o.png";
-      if (test::file_exists(d + "/o.exr")) CHECK(read_exr(d + "/o.exr").width == 40);
-      else all = all && image != "o.exr";
-      if (test::file_exists(d + "/o.pfm")) CHECK(read_pfm(d + "/o.pfm").height == 30);
-      else all = false;
-      if (test::file_exists(d + "/s.json")) CHECK(nlohmann::json::parse(test::read_text(d + "/s.json"))["width"] == 40);
-      else all = false;
-      if (test::file_exists(d + "/e.csv")) CHECK(test::read_text(d + "/e.csv").find("seconds,spp,rays") == 0);
-      else all = false;
+      } else
+        all = all && image != "o.png";
+      if (test::file_exists(d + "/o.exr"))
+        CHECK(read_exr(d + "/o.exr").width == 40);
+      else
+        all = all && image != "o.exr";
+      if (test::file_exists(d + "/o.pfm"))
+        CHECK(read_pfm(d + "/o.pfm").height == 30);
+      else
+        all = false;
+      if (test::file_exists(d + "/s.json"))
+        CHECK(nlohmann::json::parse(test::read_text(d + "/s.json"))["width"] == 40);
+      else
+        all = false;
+      if (test::file_exists(d + "/e.csv"))
+        CHECK(test::read_text(d + "/e.csv").find("seconds,spp,rays") == 0);
+      else
+        all = false;
       if (test::file_exists(d + "/ck.bin")) CHECK(RenderState::parse(test::read_text(d + "/ck.bin"), "ck.bin").film.width == 40);
       // Every output written: exit 0; any missing: non-zero, with the reason.
       CHECK((r.exit_code == 0) == all);

@@ -76,7 +76,8 @@ TEST_CASE("watertight: jittered closed sphere, rays from inside and aimed at ver
     at_vertices.push_back(q);
   }
   Misses a = count_misses(s, inside), b = count_misses(s, at_vertices);
-  MESSAGE("random directions: " << a.bvh << " BVH misses, " << a.brute << " brute-force misses of 1e5; at vertices: " << b.bvh << " / " << b.brute);
+  MESSAGE("random directions: " << a.bvh << " BVH misses, " << a.brute << " brute-force misses of 1e5; at vertices: " << b.bvh << " / "
+                                << b.brute);
   CHECK(a.bvh == 0);
   CHECK(a.brute == 0);
   CHECK(b.bvh == 0);
@@ -210,7 +211,8 @@ TEST_CASE("sphere precision: radius 0.1 seen from 1e7 away") {
   r.o.y = 0.105f;
   float t2;
   bool miss = !intersect_sphere(r, Vec3(0.f), 0.1f, t2);
-  MESSAGE("y = 0.095: " << (hit ? "hit at t = " + std::to_string(t) : std::string("MISS")) << "; y = 0.105: " << std::string(miss ? "miss" : "HIT"));
+  MESSAGE("y = 0.095: " << (hit ? "hit at t = " + std::to_string(t) : std::string("MISS"))
+                        << "; y = 0.105: " << std::string(miss ? "miss" : "HIT"));
   CHECK(hit);
   CHECK(t == doctest::Approx(1e7f - std::sqrt(0.1f * 0.1f - 0.095f * 0.095f)).epsilon(1e-6));
   CHECK(miss);
@@ -224,7 +226,8 @@ TEST_CASE("BVH build: copies of one triangle, zero-area triangles, flat mesh, 1e
   auto check = [](const Scene& s, const char* what) {
     Bvh bvh = build_bvh(s);
     std::string err = validate_bvh(bvh, s);
-    MESSAGE(std::string(what) << ": " << bvh.stats.nodes << " nodes, depth " << bvh.stats.depth << ", valid: " << (err.empty() ? "yes" : err));
+    MESSAGE(std::string(what) << ": " << bvh.stats.nodes << " nodes, depth " << bvh.stats.depth
+                              << ", valid: " << (err.empty() ? "yes" : err));
     CHECK(err == "");
     CHECK(bvh.stats.depth < 64);
     return bvh;
@@ -285,7 +288,8 @@ TEST_CASE("rays: zero direction components, origins on a box face, NaN direction
   s.add_material(Material{});
   for (int i = 0; i < 500; ++i) {
     Vec3 c(uni(-5, 5), uni(-5, 5), uni(-5, 5));
-    uint32_t a = s.tris.add_vertex(c), b = s.tris.add_vertex(c + Vec3(uni(0, 1), 0, 0)), d = s.tris.add_vertex(c + Vec3(0, uni(0, 1), uni(0, 1)));
+    uint32_t a = s.tris.add_vertex(c), b = s.tris.add_vertex(c + Vec3(uni(0, 1), 0, 0)),
+             d = s.tris.add_vertex(c + Vec3(0, uni(0, 1), uni(0, 1)));
     s.tris.add_triangle(a, b, d, 0);
   }
   s.finalize();
@@ -314,8 +318,8 @@ TEST_CASE("rays: zero direction components, origins on a box face, NaN direction
   bool occ = acc.occluded(bad, tc);
   bad.d = Vec3(0.f);
   Hit h0 = acc.closest(bad, tc);
-  MESSAGE(n << " axis-aligned / on-face rays: " << differ << " differ from brute force; NaN and zero directions rejected: "
-            << tc.rejected_rays - rejected_before);
+  MESSAGE(n << " axis-aligned / on-face rays: " << differ
+            << " differ from brute force; NaN and zero directions rejected: " << tc.rejected_rays - rejected_before);
   CHECK(differ == 0);
   CHECK_FALSE(h.valid());
   CHECK_FALSE(occ);
@@ -405,8 +409,8 @@ TEST_CASE("ray/box: the node test never misses a box the exact segment touches (
     missed += (mask & 1u) == 0;
     empty_hit += (mask & ~1u) != 0;  // empty lanes are never hit
   }
-  MESSAGE(cases << " touching segments tested (" << skipped << " corner cases skipped): " << missed << " missed, "
-                << empty_hit << " with an empty lane hit");
+  MESSAGE(cases << " touching segments tested (" << skipped << " corner cases skipped): " << missed << " missed, " << empty_hit
+                << " with an empty lane hit");
   CHECK(cases > 100000);
   CHECK(missed == 0);
   CHECK(empty_hit == 0);

@@ -49,7 +49,8 @@ TEST_CASE("a 1e7-triangle mesh builds and renders within the memory budget") {
   const double bvh_bytes = double(r.bvh().stats.bytes()) / double(s.tris.size());
   const double scene_bytes = double(s.tris.vertex_count() * 12 + s.tris.size() * 16) / double(s.tris.size());
   MESSAGE(s.tris.size() << " triangles: build " << r.build_stats().build_seconds << " s, BVH " << bvh_bytes << " bytes/triangle, scene "
-                        << scene_bytes << " bytes/triangle, render " << out.stats.render_seconds << " s, mean " << test::image_mean(out.image).mean);
+                        << scene_bytes << " bytes/triangle, render " << out.stats.render_seconds << " s, mean "
+                        << test::image_mean(out.image).mean);
   CHECK(validate_bvh(r.bvh(), s).empty());
   CHECK(bvh_bytes <= 80.0);
   CHECK(bvh_bytes + scene_bytes <= 120.0);

@@ -61,7 +61,7 @@ TEST_CASE("scale: the default Cornell box at 1e-4, 1e-2, 1e2 and 1e5 renders the
     const double e = rel_mse(out.image, ref.image);
     const double mean_ratio = test::image_mean(out.image).mean / test::image_mean(ref.image).mean;
     MESSAGE("scale " << k << ": relMSE vs scale 1 = " << e << " (two seeds at scale 1: " << noise << "), mean ratio " << mean_ratio);
-    CHECK(e < noise);  // same random numbers: closer than two independent renders
+    CHECK(e < noise);                                         // same random numbers: closer than two independent renders
     CHECK(mean_ratio == doctest::Approx(1.0).epsilon(0.01));  // no acne darkening, no leaks
   }
 }
@@ -112,8 +112,8 @@ TEST_CASE("a light of area 1e-8 and radiance 1e8 gives the irradiance of a light
   const double small = irradiance(1e-4f, 1e8f, se_small), big = irradiance(1.f, 1.f, se_big);
   // Closed form for the unit square at h = 10 (square side 2a, x = a/h): 4 L q atan(q), q = x/sqrt(1+x^2).
   const double q = 0.05 / std::sqrt(1 + 0.0025), closed_big = 4 * q * std::atan(q), closed_small = 1e8 * 1e-8 / 100.0;
-  MESSAGE("area 1e-8 x 1e8: E = " << small << " +- " << se_small << " (point limit " << closed_small << "); area 1 x 1: E = " << big << " +- "
-                                  << se_big << " (closed form " << closed_big << ")");
+  MESSAGE("area 1e-8 x 1e8: E = " << small << " +- " << se_small << " (point limit " << closed_small << "); area 1 x 1: E = " << big
+                                  << " +- " << se_big << " (closed form " << closed_big << ")");
   CHECK(small == doctest::Approx(closed_small).epsilon(1e-5));
   CHECK(std::fabs(big - closed_big) < 5 * se_big + 1e-9);
   CHECK(small == doctest::Approx(big).epsilon(0.005));
@@ -161,7 +161,8 @@ TEST_CASE("-s 1 and -s 65536 on a tiny image; -m 0, 1 and 100") {
     s.camera.file_camera = true;
     s.max_depth = 2;
     RenderOutput out = Renderer(scene, s).render();
-    MESSAGE("-s " << spp << ": " << out.stats.samples << " samples, mean " << test::image_mean(out.image).mean << ", " << out.stats.render_seconds << " s");
+    MESSAGE("-s " << spp << ": " << out.stats.samples << " samples, mean " << test::image_mean(out.image).mean << ", "
+                  << out.stats.render_seconds << " s");
     CHECK(out.stats.samples == uint64_t(spp) * 4);
     CHECK(all_finite_image(out.image));
   }
@@ -189,7 +190,8 @@ TEST_CASE("non-finite samples are dropped, counted, and never reach a pixel") {
   set.camera.file_camera = true;
   set.max_depth = 2;
   RenderOutput out = Renderer(s, set).render();
-  MESSAGE(out.stats.counters.nonfinite_samples << " non-finite samples dropped of " << out.stats.samples + out.stats.counters.nonfinite_samples);
+  MESSAGE(out.stats.counters.nonfinite_samples << " non-finite samples dropped of "
+                                               << out.stats.samples + out.stats.counters.nonfinite_samples);
   CHECK(out.stats.counters.nonfinite_samples > 0);
   CHECK(all_finite_image(out.image));
 }
