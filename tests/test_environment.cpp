@@ -225,3 +225,33 @@ TEST_CASE("a conductor sphere under a constant map: each pixel is L times the di
   CHECK(std::fabs(sum_rel / n) < 0.01);
   CHECK(worst < 0.05);
 }
+
+TEST_CASE("environment sampling: the guided CDF search finds the texel the pdf reads, on black rows and up to u = 1") {
+  // Mostly black (zero-width cells in both CDFs) with a few bright texels; u over a grid that
+  // hits the guide tables' boundaries k / 128 and ends at 1 - 2^-12 (a direction drawn at
+  // u = 1 - 2^-24 in the last column rounds onto the seam and reads the first column: the map's
+  // wrap, not the search).
+  RgbImage img(64, 32);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 64; ++x) img.at(x, y) = Vec3(0.f);
+  img.at(3, 5) = Vec3(50.f);
+  img.at(40, 5) = Vec3(2.f);
+  img.at(63, 20) = Vec3(7.f, 1.f, 0.5f);
+  img.at(0, 31) = Vec3(1.f);
+  const EnvironmentMap env(img, EnvSampling::Importance);
+  size_t valid = 0;
+  for (int a = 0; a <= 256; ++a)
+    for (int b = 0; b <= 256; ++b) {
+      const float u1 = std::min(float(a) / 256.f, 1.f - 0x1p-12f), u2 = std::min(float(b) / 256.f, 1.f - 0x1p-12f);
+      Vec3 wi, L;
+      float pdf = 0.f;
+      if (!env.sample(u1, u2, wi, pdf, L)) continue;
+      ++valid;
+      CAPTURE(u1);
+      CAPTURE(u2);
+      CHECK(pdf > 0.f);
+      CHECK(L.x > 0.f);  // never a black texel
+      CHECK(env.pdf(wi) == doctest::Approx(pdf).epsilon(1e-3));
+    }
+  CHECK(valid > 60000);
+}

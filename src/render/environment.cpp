@@ -6,14 +6,14 @@
 namespace pt {
 
 namespace {
-/// The cell of u among n cells: the last i with cdf[i] <= u, in [0, n - 1] (std::upper_bound's
-/// answer), searched between guide entries g and g + 1 for g = floor(u G); the whole row when
-/// rounding put u outside them.
+/// The last i in [0, n] with cdf[i] <= u (std::upper_bound's answer over the n + 1 entries, less
+/// one), searched in cdf[guide[g], guide[g + 1]] for g = floor(u G): the first entry above u lies
+/// in (guide[g], guide[g + 1] + 1]. The whole array when rounding put u outside that range.
 int last_at_most(const float* cdf, int n, const uint32_t* guide, int G, float u) {
   const int g = std::clamp(int(u * float(G)), 0, G - 1);
-  int lo = int(guide[g]), hi = int(guide[g + 1]) + 1;
-  if (!(cdf[lo] <= u) || (hi <= n && !(cdf[hi] > u))) lo = 0, hi = n;
-  return int(std::upper_bound(cdf + lo, cdf + hi + 1, u) - cdf) - 1;
+  int lo = int(guide[g]), end = int(guide[g + 1]) + 1;  // [lo, end), end <= n + 1
+  if (!(cdf[lo] <= u) || (end <= n && !(cdf[end] > u))) lo = 0, end = n + 1;
+  return int(std::upper_bound(cdf + lo, cdf + end, u) - cdf) - 1;
 }
 
 /// Index i with cdf[i] <= u < cdf[i + 1] among n cells whose width is positive, and u's place in it.
