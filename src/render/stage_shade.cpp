@@ -77,17 +77,24 @@ class ShadeBatch {
   void classify(const HitQueue& hits, size_t i0, size_t m) {
     PT_SLOTS
     const Scene& scene = *ctx_.scene;
+    // The rows as local pointers: the byte stores would otherwise reload every vector's data.
+    const uint32_t* __restrict prims = hits.prim.data() + i0;
+    const uint32_t* __restrict tri_material = scene.tris.material.data();
+    const uint32_t* __restrict sphere_material = scene.spheres.material.data();
+    const ShadingMaterial* __restrict materials = ctx_.materials.data();
+    uint32_t* __restrict entry_material = sc_.entry_material.data();
+    uint8_t* __restrict cls = sc_.cls.data();
     size_t count[kClasses] = {};
     for (size_t j = 0; j < m; ++j) {
-      const uint32_t prim = hits.prim[i0 + j];
+      const uint32_t prim = prims[j];
       ShadeClass c = kMiss;
       if (prim != kNoHit) {
         const PrimId id{prim};
-        const uint32_t mat = id.is_sphere() ? scene.spheres.material[id.index()] : scene.tris.material[prim];
-        c = shade_class(ctx_.materials[mat].kind);
-        sc_.entry_material[j] = mat;
+        const uint32_t mat = id.is_sphere() ? sphere_material[id.index()] : tri_material[prim];
+        c = shade_class(materials[mat].kind);
+        entry_material[j] = mat;
       }
-      sc_.cls[j] = c;
+      cls[j] = c;
       ++count[c];
     }
     begin_[0] = 0;
@@ -108,31 +115,46 @@ class ShadeBatch {
     const SphereSoA& spheres = scene.spheres;
     PT_ROWS
     PT_SLOTS
-    emitters_ = 0;
     const size_t hits_begin = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
     DepthRules rules;
+    // The queues' and the scene's rows as local pointers, the emitter count in a local: the byte
+    // stores would otherwise reload every vector's data and the count.
+    const float* __restrict ox = rays.ox.data(), * __restrict oy = rays.oy.data(), * __restrict oz = rays.oz.data();
+    const float* __restrict dx = rays.dx.data(), * __restrict dy = rays.dy.data(), * __restrict dz = rays.dz.data();
+    const uint32_t* __restrict ray_path = rays.path.data();
+    const float* __restrict hit_t = hits.t.data(), * __restrict hit_b1 = hits.b1.data(), * __restrict hit_b2 = hits.b2.data();
+    const uint32_t* __restrict hit_prim = hits.prim.data();
+    const float* __restrict beta_r = paths.beta_r.data(), * __restrict beta_g = paths.beta_g.data(), * __restrict beta_b = paths.beta_b.data();
+    const uint32_t* __restrict pixel = paths.pixel.data(), * __restrict sample = paths.sample.data();
+    const uint16_t* __restrict path_depth = paths.depth.data();
+    const uint8_t* __restrict path_specular = paths.specular.data();
+    const uint32_t* __restrict ti0 = tris.i0.data(), * __restrict ti1 = tris.i1.data(), * __restrict ti2 = tris.i2.data();
+    const uint32_t* __restrict entry_material = sc_.entry_material.data();
+    const ShadingMaterial* __restrict materials = ctx_.materials.data();
+    uint32_t* __restrict emitters = sc_.emitters.data();
+    size_t n_emitters = 0;
     for (size_t s = 0; s < m; ++s) {
       const size_t i = i0 + iEntry[s];
-      const uint32_t p = rays.path[i];
+      const uint32_t p = ray_path[i];
       iPath[s] = p;
-      rOx[s] = rays.ox[i];
-      rOy[s] = rays.oy[i];
-      rOz[s] = rays.oz[i];
-      rDx[s] = rays.dx[i];
-      rDy[s] = rays.dy[i];
-      rDz[s] = rays.dz[i];
-      rT[s] = hits.t[i];
-      rB1[s] = hits.b1[i];
-      rB2[s] = hits.b2[i];
-      rBetaR[s] = paths.beta_r[p];
-      rBetaG[s] = paths.beta_g[p];
-      rBetaB[s] = paths.beta_b[p];
-      iPixel[s] = paths.pixel[p];
-      iSample[s] = paths.sample[p];
-      iBounce[s] = paths.depth[p];
-      const int depth = paths.depth[p];
+      rOx[s] = ox[i];
+      rOy[s] = oy[i];
+      rOz[s] = oz[i];
+      rDx[s] = dx[i];
+      rDy[s] = dy[i];
+      rDz[s] = dz[i];
+      rT[s] = hit_t[i];
+      rB1[s] = hit_b1[i];
+      rB2[s] = hit_b2[i];
+      rBetaR[s] = beta_r[p];
+      rBetaG[s] = beta_g[p];
+      rBetaB[s] = beta_b[p];
+      iPixel[s] = pixel[p];
+      iSample[s] = sample[p];
+      const int depth = path_depth[p];
+      iBounce[s] = uint32_t(depth);
       if (depth != rules.depth) rules = DepthRules(ctx_, depth);
-      const bool spec = paths.specular[p] != 0;
+      const bool spec = path_specular[p] != 0;
       iSpecular[s] = spec;
       iSees[s] = spec ? rules.sees_specular : rules.sees_diffuse;
       iAlive[s] = 1;
@@ -141,7 +163,7 @@ class ShadeBatch {
       const bool hit = s >= hits_begin;
       iCanLight[s] = hit & (s < lights_end) & rules.light;
       iCanContinue[s] = hit & (s < delta_end) & (s >= lights_end ? rules.continue_delta : rules.continue_diffuse);
-      const uint32_t prim = hits.prim[i];
+      const uint32_t prim = hit_prim[i];
       iPrim[s] = prim;
       const bool sphere = prim != kNoHit && PrimId{prim}.is_sphere();
       iSphere[s] = sphere;
@@ -149,22 +171,23 @@ class ShadeBatch {
       uint32_t mat = 0;
       if (sphere) {
         const uint32_t k = PrimId{prim}.index();
-        mat = sc_.entry_material[iEntry[s]];
+        mat = entry_material[iEntry[s]];
         rAx[s] = spheres.cx[k];
         rAy[s] = spheres.cy[k];
         rAz[s] = spheres.cz[k];
         rRad[s] = spheres.r[k];
       } else if (prim != kNoHit) {
-        mat = sc_.entry_material[iEntry[s]];
-        iVi0[s] = tris.i0[prim];
-        iVi1[s] = tris.i1[prim];
-        iVi2[s] = tris.i2[prim];
+        mat = entry_material[iEntry[s]];
+        iVi0[s] = ti0[prim];
+        iVi1[s] = ti1[prim];
+        iVi2[s] = ti2[prim];
       }
       iMaterial[s] = mat;
-      const ShadingMaterial& M = ctx_.materials[mat];
+      const ShadingMaterial& M = materials[mat];
       store3(rAlbR, rAlbG, rAlbB, s, M.albedo);
-      if (prim != kNoHit && M.emissive()) sc_.emitters[emitters_++] = uint32_t(s);
+      if (prim != kNoHit && M.emissive()) emitters[n_emitters++] = uint32_t(s);
     }
+    emitters_ = n_emitters;
     gather_corners(begin_[kDiffuse], m);
     samplers(m);
   }
