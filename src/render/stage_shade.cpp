@@ -14,7 +14,7 @@ namespace {
 class ShadeBatch {
  public:
   ShadeBatch(const StageContext& ctx, ShadeScratch& sc, const std::vector<PairRef>& pairs)
-      : ctx_(ctx), S_(*ctx.settings), lights_(*ctx.lights), sc_(sc), pairs_(pairs) {}
+      : ctx_(ctx), settings_(*ctx.settings), lights_(*ctx.lights), sc_(sc), pairs_(pairs) {}
 
   void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next, ShadowQueue& shadows) {
     classify(hits, i0, m);
@@ -38,7 +38,7 @@ class ShadeBatch {
 
  private:
   const StageContext& ctx_;
-  const RenderSettings& S_;
+  const RenderSettings& settings_;
   const LightSet& lights_;
   ShadeScratch& sc_;
   const std::vector<PairRef>& pairs_;
@@ -66,7 +66,7 @@ class ShadeBatch {
   const ShadingMaterial& material(size_t s) const { return ctx_.materials[sc_.Material[s]]; }
   PixelSampler sampler(size_t s) const {
     PixelSampler ps;
-    ps.kind = S_.sampler;
+    ps.kind = settings_.sampler;
     ps.key = sc_.Key[s];
     ps.seed = sc_.Seed[s];
     ps.rev_index = sc_.RevIndex[s];
@@ -196,7 +196,7 @@ class ShadeBatch {
   /// of a vertex's numbers.
   void samplers(size_t m) {
     PT_SLOTS
-    const uint64_t render_seed = S_.seed;
+    const uint64_t render_seed = settings_.seed;
     const uint32_t* __restrict pixel = iPixel;
     const uint32_t* __restrict sample = iSample;
     uint32_t* __restrict seed = iSeed;
@@ -205,7 +205,7 @@ class ShadeBatch {
       seed[s] = PixelSampler::pixel_seed(render_seed, pixel[s]);
       rev[s] = reverse_bits32(sample[s]);
     }
-    if (S_.sampler == SamplerKind::Random)
+    if (settings_.sampler == SamplerKind::Random)
       for (size_t s = 0; s < m; ++s) iKey[s] = sample_key(render_seed, pixel[s], sample[s]);
   }
 
@@ -270,7 +270,7 @@ class ShadeBatch {
       if (!lit[s]) continue;
       iAlive[s] = iCanLight[s] = iCanContinue[s] = 0;
       const int depth = int(iBounce[s]);
-      if (!bounce_recorded(S_, depth)) continue;
+      if (!bounce_recorded(settings_, depth)) continue;
       Ray r;
       r.o = Vec3(rOx[s], rOy[s], rOz[s]);
       r.d = Vec3(rDx[s], rDy[s], rDz[s]);
@@ -294,7 +294,7 @@ class ShadeBatch {
       if (!iAlive[s]) continue;
       iAlive[s] = 0;
       const int depth = int(iBounce[s]);
-      if (!bounce_recorded(S_, depth)) continue;
+      if (!bounce_recorded(settings_, depth)) continue;
       const bool spec = iSpecular[s] != 0, sees = iSees[s] != 0;
       const Vec3 beta(rBetaR[s], rBetaG[s], rBetaB[s]), rd(rDx[s], rDy[s], rDz[s]);
       const uint32_t p = iPath[s];
@@ -369,7 +369,7 @@ class ShadeBatch {
       const bool front = iFront[s] != 0, spec = iSpecular[s] != 0;
       const bool lit_side = front || mat.emission_two_sided;
       const bool seen = depth == 0 ? (lit_side || mat.emission_camera_only) : (iSees[s] && lit_side && !mat.emission_camera_only);
-      if (!seen || !bounce_recorded(S_, depth)) continue;
+      if (!seen || !bounce_recorded(settings_, depth)) continue;
       float w = 1.f;
       if (depth > 0 && !spec && !iSphere[s]) {
         const Vec3 a(rAx[s], rAy[s], rAz[s]), bb(rBx[s], rBy[s], rBz[s]), c(rCx[s], rCy[s], rCz[s]);
@@ -389,7 +389,7 @@ class ShadeBatch {
   void draw2(uint32_t slot, size_t b, size_t e, float* u, float* v) {
     PT_SLOTS
     if (b >= e) return;
-    if (S_.sampler == SamplerKind::Sobol) {
+    if (settings_.sampler == SamplerKind::Sobol) {
       sobol_get2_many(iSeed + b, iRevIndex + b, iBounce + b, slot, e - b, u + b, v + b);
       return;
     }
@@ -461,9 +461,9 @@ class ShadeBatch {
       const size_t kb = k - k0;
       // Light sample k draws the pair at slot kSlotLightBase + 3k and, for the mesh light, a third
       // number picking the triangle; -H probe k the pair at kSlotLightBase + 2k.
-      const uint32_t slot = uint32_t(kSlotLightBase + (S_.hemisphere ? 2 : 3) * k);
+      const uint32_t slot = uint32_t(kSlotLightBase + (settings_.hemisphere ? 2 : 3) * k);
       draw2(slot, b, e, lrow(kb, kLU1), lrow(kb, kLU2));
-      if (S_.hemisphere) {
+      if (settings_.hemisphere) {
         probes(kb, b, e);
         continue;
       }
@@ -533,7 +533,7 @@ class ShadeBatch {
   /// the diffuse range with f = albedo / pi (vectorized), the microfacet range with eval_bsdf.
   template <class SampleFn>
   void shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn&& sample) {
-    const bool mis = mis_enabled(S_);
+    const bool mis = mis_enabled(settings_);
     PT_ROWS
     PT_SLOTS
     const BlockRows out = block_rows(kb);
