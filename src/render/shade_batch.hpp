@@ -77,12 +77,6 @@ struct ShadeScratch {
   std::vector<uint8_t> light_ok = std::vector<uint8_t>(kLightBlock * kRayChunk);
 };
 
-/// Light sample k of a vertex: its unit and which of the unit's samples it is.
-struct PairRef {
-  uint32_t unit = 0;
-  int index = 0;
-};
-
 /// The vertex rules (render/vertex_rules.hpp) of one depth, which the batch looks up per slot:
 /// a wavefront queue holds one depth, so they are worked out again only where the depth changes.
 struct DepthRules {

@@ -53,6 +53,8 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   ctx_.camera = &camera_;
   ctx_.settings = &settings_;
   const size_t light_count = lights_.lights.size() + (lights_.mesh_tris.empty() ? 0 : 1);
+  for (size_t u = 0; u < lights_.units.size(); ++u)
+    for (int j = 0; j < lights_.units[u].samples; ++j) ctx_.light_pairs.push_back(LightPair{uint32_t(u), j});
   ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
   ctx_.direct_enabled = scene.features.can_light_sample() || settings_.environment != nullptr;
   find_facing_away();

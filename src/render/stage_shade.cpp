@@ -13,8 +13,13 @@ namespace {
 /// One chunk of the shade stage's queues, shaded class by class.
 class ShadeBatch {
  public:
-  ShadeBatch(const StageContext& ctx, ShadeScratch& sc, const std::vector<PairRef>& pairs)
-      : ctx_(ctx), settings_(*ctx.settings), lights_(*ctx.lights), sc_(sc), pairs_(pairs) {}
+  ShadeBatch(const StageContext& ctx, ShadeScratch& sc)
+      : ctx_(ctx),
+        settings_(*ctx.settings),
+        lights_(*ctx.lights),
+        sc_(sc),
+        pairs_(ctx.light_pairs),
+        samples_(settings_.hemisphere ? size_t(ctx.probe_count) : ctx.light_pairs.size()) {}
 
   void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next, ShadowQueue& shadows) {
     classify(hits, i0, m);
@@ -28,8 +33,8 @@ class ShadeBatch {
     bsdf_samples();
     continuations(hb, begin_[kEmitterOnly]);
     if (ctx_.direct_enabled && begin_[kDiffuse] < begin_[kMirror])
-      for (size_t k0 = 0; k0 < pairs_.size(); k0 += kLightBlock) {
-        const size_t k1 = std::min(pairs_.size(), k0 + kLightBlock);
+      for (size_t k0 = 0; k0 < samples_; k0 += kLightBlock) {
+        const size_t k1 = std::min(samples_, k0 + kLightBlock);
         light_block(k0, k1);
         push_shadows(k1 - k0, m, shadows);
       }
@@ -41,7 +46,8 @@ class ShadeBatch {
   const RenderSettings& settings_;
   const LightSet& lights_;
   ShadeScratch& sc_;
-  const std::vector<PairRef>& pairs_;
+  const std::vector<LightPair>& pairs_;
+  const size_t samples_;  ///< light samples (or -H probes) per vertex
   size_t begin_[kClasses + 1] = {};
   size_t emitters_ = 0;  ///< sc_.emitters[0, emitters_): the hits on emissive surfaces
 
@@ -649,17 +655,6 @@ class ShadeBatch {
   }
 };
 
-/// Light sample k of a vertex for k in [0, pairs): next-event samples unit by unit, or -H probes.
-void light_pairs(const StageContext& ctx, std::vector<PairRef>& pairs) {
-  pairs.clear();
-  if (ctx.settings->hemisphere) {
-    pairs.resize(size_t(ctx.probe_count));
-    return;
-  }
-  const std::vector<LightUnit>& units = ctx.lights->units;
-  for (size_t u = 0; u < units.size(); ++u)
-    for (int j = 0; j < units[u].samples; ++j) pairs.push_back(PairRef{uint32_t(u), j});
-}
 }  // namespace
 
 void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths, RayQueue& next,
@@ -667,9 +662,7 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
   next.clear();
   shadows.clear();
   thread_local ShadeScratch scratch;
-  thread_local std::vector<PairRef> pairs;
-  light_pairs(ctx, pairs);
-  ShadeBatch batch(ctx, scratch, pairs);
+  ShadeBatch batch(ctx, scratch);
   const size_t n = rays.size();
   for (size_t i0 = 0; i0 < n; i0 += kRayChunk) batch.shade(rays, hits, paths, i0, std::min(kRayChunk, n - i0), next, shadows);
 }

@@ -87,6 +87,13 @@ class TreeQueries {
   RayLog* log_ = nullptr;
 };
 
+/// Light sample k of a vertex (the shade stage draws its numbers at kSlotLightBase + 3k): its
+/// unit in LightSet::units and which of the unit's samples it is.
+struct LightPair {
+  uint32_t unit = 0;
+  int index = 0;
+};
+
 /// Read-only state shared by the stages of one render.
 struct StageContext {
   const Scene* scene = nullptr;
@@ -96,8 +103,9 @@ struct StageContext {
   const Camera* camera = nullptr;
   const RenderSettings* settings = nullptr;
   std::vector<ShadingMaterial> materials;
-  int probe_count = 1;         ///< -H: hemisphere samples per shading point
-  bool direct_enabled = true;  ///< false when nothing can be light-sampled
+  std::vector<LightPair> light_pairs;  ///< a vertex's next-event samples, unit by unit
+  int probe_count = 1;                 ///< -H: hemisphere samples per shading point
+  bool direct_enabled = true;          ///< false when nothing can be light-sampled
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
