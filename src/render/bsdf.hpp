@@ -63,6 +63,9 @@ inline Vec3 to_local(const Vec3& w, const Vec3& n) {
   return Vec3(glm::dot(w, t), glm::dot(w, b), glm::dot(w, n));
 }
 
+/// Diffuse f = albedo / pi (zero for light arriving from below the shading hemisphere).
+inline Vec3 diffuse_f(const Vec3& albedo) { return albedo * kInvPi; }
+
 /// f(wo, wi) and the solid-angle pdf with which sample_bsdf draws wi, for a non-delta lobe
 /// (samples_lights()); wo and wi point away from the surface, n is the shading normal on wo's side.
 struct BsdfEval {
@@ -78,13 +81,10 @@ inline BsdfEval eval_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& 
     return e;
   }
   const float c = glm::dot(wi, n);
-  e.f = c > 0.f ? m.albedo * kInvPi : Vec3(0.f);
+  e.f = c > 0.f ? diffuse_f(m.albedo) : Vec3(0.f);
   e.pdf = cosine_hemisphere_pdf(c);
   return e;
 }
-
-/// Diffuse f = albedo / pi (zero for light arriving from below the shading hemisphere).
-inline Vec3 diffuse_f(const ShadingMaterial& m) { return m.albedo * kInvPi; }
 
 /// Unpolarized Fresnel reflectance of a smooth dielectric; cos_i > 0 on the side of eta_i.
 inline float fresnel_dielectric(float cos_i, float eta) {

@@ -553,8 +553,7 @@ class ShadeBatch {
       const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
       const LightShadow sh =
           light_sample_shadow(sample(s, p, ns), Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
-                              Vec3(rAlbR[s], rAlbG[s], rAlbB[s]) * kInvPi,  // diffuse_f
-                              samples, mis & (cont[s] != 0));
+                              diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s])), samples, mis & (cont[s] != 0));
       store(s, sh);
     }
     for (size_t s = md; s < e; ++s) {
@@ -587,7 +586,7 @@ class ShadeBatch {
       const Vec3 l = sample_uniform_hemisphere(u1[s], u2[s]);
       const Vec3 wi = to_world(l, ns);
       const bool ok = (can_light[s] != 0) & (glm::dot(wi, ng) > 0.f) & (l.z > 0.f);
-      Vec3 f = Vec3(rAlbR[s], rAlbG[s], rAlbB[s]) * kInvPi;  // diffuse_f
+      Vec3 f = diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s]));
       if (s >= md && ok) f = eval_bsdf(material(s), Vec3(rWox[s], rWoy[s], rWoz[s]), wi, ns).f;
       out.store(s, ok, wi, kInf, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * f * (l.z / kUniformHemispherePdf * inv_n));
     }
