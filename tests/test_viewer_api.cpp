@@ -85,9 +85,11 @@ struct Server {
     REQUIRE(r);
     return json::parse(r->body);
   }
+  /// The state once the render is done; gives up after 2 minutes (a guard against a hang, not a
+  /// time the render must meet: the sanitizer build on a busy machine took over 10 s).
   json wait_done() const {
     json s;
-    for (int i = 0; i < 400; ++i) {
+    for (int i = 0; i < 4800; ++i) {
       s = state();
       if (s["done"].get<bool>()) break;
       std::this_thread::sleep_for(std::chrono::milliseconds(25));
