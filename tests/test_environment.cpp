@@ -255,3 +255,70 @@ TEST_CASE("environment sampling: the guided CDF search finds the texel the pdf r
     }
   CHECK(valid > 60000);
 }
+
+TEST_CASE("environment: the branch-free trig is within a few ulp of libm, with atan2's signs") {
+  double es = 0, ec = 0, ea = 0, eacos = 0;
+  for (int i = 0; i <= 400000; ++i) {
+    const float x = float(i) / 400000.f * 8.f * kPi;
+    float s, c;
+    batch_sincos(x, s, c);
+    es = std::max(es, std::fabs(double(s) - std::sin(double(x))));
+    ec = std::max(ec, std::fabs(double(c) - std::cos(double(x))));
+    const float y = -1.f + 2.f * float(i) / 400000.f;
+    eacos = std::max(eacos, std::fabs(double(batch_acos(y)) - std::acos(double(y))));
+  }
+  for (int i = 0; i <= 600; ++i)
+    for (int j = 0; j <= 600; ++j) {
+      const float y = -2.f + 4.f * float(i) / 600.f, x = -2.f + 4.f * float(j) / 600.f;
+      ea = std::max(ea, std::fabs(double(batch_atan2(y, x)) - std::atan2(double(y), double(x))));
+    }
+  // An ulp of pi is 2.4e-7: the angles are within 1.5 ulp, sin and cos within 1e-7.
+  CHECK(es < 1e-7);
+  CHECK(ec < 1e-7);
+  CHECK(ea < 3.6e-7);
+  CHECK(eacos < 3.6e-7);
+  CHECK(batch_atan2(-0.f, -1.f) == -kPi);
+  CHECK(batch_atan2(0.f, -1.f) == kPi);
+  CHECK(batch_atan2(0.f, 0.f) == 0.f);
+  CHECK(batch_atan2(1.f, 0.f) == doctest::Approx(0.5 * kPi));
+  CHECK(batch_atan2(-1.f, 0.f) == doctest::Approx(-0.5 * kPi));
+}
+
+TEST_CASE("environment: the batch lookups and samples give each entry's one-direction answer") {
+  // A sun (a guide range of many cells), black texels, and an odd count of entries (a last block
+  // of lanes not full).
+  const EnvironmentMap env(test_map(96, 48, true), EnvSampling::Importance);
+  const size_t n = 1001;
+  std::vector<float> u1(n), u2(n), x(n), y(n), z(n), r(n), g(n), b(n), pdf(n);
+  std::vector<uint8_t> ok(n);
+  Pcg32 rng(7, 1);
+  for (size_t i = 0; i < n; ++i) {
+    u1[i] = float(rng.next() >> 8) * 0x1p-24f;
+    u2[i] = float(rng.next() >> 8) * 0x1p-24f;
+  }
+  u1[0] = 0.f, u2[0] = 0.f, u1[1] = 1.f - 0x1p-24f, u2[1] = 1.f - 0x1p-24f;
+  env.sample(n, u1.data(), u2.data(), {x.data(), y.data(), z.data(), r.data(), g.data(), b.data(), pdf.data()}, ok.data());
+  size_t valid = 0;
+  for (size_t i = 0; i < n; ++i) {
+    Vec3 wi, L;
+    float p = 0.f;
+    const bool one = env.sample(u1[i], u2[i], wi, p, L);
+    CHECK(one == (ok[i] != 0));
+    if (!one) continue;
+    ++valid;
+    CHECK(Vec3(x[i], y[i], z[i]) == wi);
+    CHECK(Vec3(r[i], g[i], b[i]) == L);
+    CHECK(pdf[i] == p);
+  }
+  CHECK(valid > n * 7 / 10);
+  for (const bool smooth : {false, true}) {
+    CAPTURE(smooth);
+    std::vector<float> lr(n), lg(n), lb(n), lp(n);
+    env.lookup(n, smooth, {x.data(), y.data(), z.data(), lr.data(), lg.data(), lb.data(), lp.data()});
+    for (size_t i = 0; i < n; ++i) {
+      const Vec3 d(x[i], y[i], z[i]);
+      CHECK(Vec3(lr[i], lg[i], lb[i]) == (smooth ? env.eval_smooth(d) : env.eval(d)));
+      CHECK(lp[i] == env.pdf(d));
+    }
+  }
+}

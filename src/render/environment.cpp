@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
 
 namespace pt {
 
@@ -25,18 +28,158 @@ int find_cell(const float* cdf, int n, const uint32_t* guide, int G, float u, fl
   return i;
 }
 
-/// guide[g] for g in [0, G]: the last cell i with cdf[i] <= g / G.
-void build_guide(const float* cdf, int n, int G, uint32_t* guide) {
+/// guide[g] for g in [0, G]: the last cell i with cdf[i] <= g / G. Returns the halvings that
+/// narrow the widest search range [guide[g], guide[g + 1] + 1) to one entry.
+int build_guide(const float* cdf, int n, int G, uint32_t* guide) {
   for (int g = 0; g <= G; ++g) {
     const float u = float(g) / float(G);
     const int i = int(std::upper_bound(cdf, cdf + n + 1, u) - cdf) - 1;
     guide[g] = uint32_t(std::clamp(i, 0, n));
+  }
+  int steps = 0;
+  for (int g = 0; g < G; ++g) {
+    int s = 0;
+    for (uint32_t len = guide[g + 1] + 1 - guide[g]; len > 1; len -= len / 2) ++s;
+    steps = std::max(steps, s);
+  }
+  return steps;
+}
+
+/// Lanes a batch search or texel loop takes at once.
+constexpr size_t kLanes = 16;
+/// How near a sample comes to its texel's edges, in texels: above the error of the round trip
+/// direction -> uv (the ulp of u times the width, 5e-4 texel at 8192 texels, and the trig's few
+/// ulp). The samples within it of an edge move by less than it: an error of its square.
+constexpr float kEdge = 0x1p-10f;
+
+/// find_cell of lanes [0, m), m <= kLanes, at once: lane l inverts the CDF at cdf + off[l] (n
+/// cells, its guide table at guide + goff[l]) at u[l]. Each lane's guide range is halved `steps`
+/// times, branch-free (a halving of a range of one entry keeps it); find_cell itself takes the few
+/// lanes where rounding put u outside the range or the cell found has no width.
+void find_cells(const float* __restrict cdf, const uint32_t* __restrict guide, const uint32_t* __restrict off,
+                const uint32_t* __restrict goff, int n, int G, int steps, const float* __restrict u, size_t m, int* __restrict cell,
+                float* __restrict t) {
+  uint32_t base[kLanes], len[kLanes], bad[kLanes];  // (32-bit flags: g++ mixes no 8-bit lanes with these)
+  for (size_t l = 0; l < m; ++l) {
+    const float* c = cdf + off[l];
+    const uint32_t* gt = guide + goff[l];
+    const int gi = int(u[l] * float(G));
+    const int g = gi < 0 ? 0 : (gi > G - 1 ? G - 1 : gi);
+    const uint32_t lo = gt[g], end = gt[g + 1] + 1;
+    base[l] = lo;
+    len[l] = end - lo;
+    const bool lo_above = !(c[lo] <= u[l]);
+    const bool end_at_most = (end <= uint32_t(n)) & !(c[end < uint32_t(n) ? end : uint32_t(n)] > u[l]);
+    bad[l] = uint32_t(lo_above | end_at_most);
+  }
+  for (int it = 0; it < steps; ++it)
+    for (size_t l = 0; l < m; ++l) {
+      const uint32_t half = len[l] >> 1;
+      base[l] = cdf[off[l] + base[l] + half] <= u[l] ? base[l] + half : base[l];
+      len[l] -= half;
+    }
+  for (size_t l = 0; l < m; ++l) {
+    const float* c = cdf + off[l];
+    const uint32_t i = base[l] < uint32_t(n - 1) ? base[l] : uint32_t(n - 1);
+    const float width = c[i + 1] - c[i];
+    bad[l] = bad[l] | uint32_t(!(width > 0.f));
+    const float tl = (u[l] - c[i]) / width;
+    cell[l] = int(i);
+    t[l] = tl > 0.f ? (tl < 1.f ? tl : 1.f) : 0.f;
+  }
+  for (size_t l = 0; l < m; ++l)
+    if (bad[l]) cell[l] = find_cell(cdf + off[l], n, guide + goff[l], G, u[l], t[l]);
+}
+// The batch loops over texels. They take their rows as __restrict parameters (g++ will not
+// vectorize a gather beside a store it cannot prove apart) and index in int, which it gathers
+// with where it would not with size_t; the constructor keeps 3 w h within int.
+
+/// The texel of each direction d (unit): its column and row.
+PT_FORCEINLINE int texel_of(const Vec3& d, int w, int h) {
+  const Vec2 uv = env_direction_to_uv(d);
+  const int x = int(uv.x * float(w)), y = int(uv.y * float(h));  // uv >= 0
+  return (y > h - 1 ? h - 1 : y) * w + (x > w - 1 ? w - 1 : x);
+}
+
+void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict px, int w,
+            int h, float* __restrict r, float* __restrict g, float* __restrict b) {
+  for (size_t i = 0; i < n; ++i) {
+    const int t = 3 * texel_of(Vec3(dx[i], dy[i], dz[i]), w, h);
+    r[i] = px[t];
+    g[i] = px[t + 1];
+    b[i] = px[t + 2];
+  }
+}
+
+/// Bilinear between texel centres, wrapping in phi.
+void smooth_texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict px,
+                   int w, int h, float* __restrict r, float* __restrict g, float* __restrict b) {
+  for (size_t i = 0; i < n; ++i) {
+    const Vec2 uv = env_direction_to_uv(Vec3(dx[i], dy[i], dz[i]));
+    const float fx = uv.x * float(w) - 0.5f, fy = uv.y * float(h) - 0.5f;
+    const float x0f = std::floor(fx), y0f = std::floor(fy);
+    const float tx = fx - x0f, ty = fy - y0f;
+    int x0 = int(x0f), y0 = int(y0f);
+    x0 = x0 < -1 ? -1 : (x0 > w - 1 ? w - 1 : x0);  // u in [0, 1]: x0 in [-1, w - 1]
+    int x1 = x0 + 1;
+    x0 = x0 < 0 ? x0 + w : x0;
+    x1 = x1 >= w ? x1 - w : x1;
+    const int y1 = y0 + 1 > h - 1 ? h - 1 : (y0 + 1 < 0 ? 0 : y0 + 1);
+    y0 = y0 < 0 ? 0 : (y0 > h - 1 ? h - 1 : y0);
+    const int t00 = 3 * (y0 * w + x0), t01 = 3 * (y0 * w + x1), t10 = 3 * (y1 * w + x0), t11 = 3 * (y1 * w + x1);
+    const float w00 = (1.f - ty) * (1.f - tx), w01 = (1.f - ty) * tx, w10 = ty * (1.f - tx), w11 = ty * tx;
+    r[i] = w00 * px[t00] + w01 * px[t01] + w10 * px[t10] + w11 * px[t11];
+    g[i] = w00 * px[t00 + 1] + w01 * px[t01 + 1] + w10 * px[t10 + 1] + w11 * px[t11 + 1];
+    b[i] = w00 * px[t00 + 2] + w01 * px[t01 + 2] + w10 * px[t10 + 2] + w11 * px[t11 + 2];
+  }
+}
+
+/// The importance density's solid-angle pdf: func * scale / sin(theta), 0 at the poles.
+void texel_pdfs(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict func,
+                int w, int h, float scale, float* __restrict pdf) {
+  for (size_t i = 0; i < n; ++i) {
+    const Vec3 d(dx[i], dy[i], dz[i]);
+    const float s = std::sqrt((1.f - d.y) * (1.f + d.y));  // sin(theta); NaN for |y| > 1, then 0
+    const float f = func[texel_of(d, w, h)];
+    pdf[i] = s > 0.f ? f * scale / s : 0.f;
+  }
+}
+
+/// The directions, pdfs and radiance of the cells found, lanes [0, m) of a block.
+void sampled_texels(size_t m, const int* __restrict x, const int* __restrict y, const float* __restrict tx, const float* __restrict ty,
+                    const float* __restrict px, const float* __restrict func, int w, int h, float scale, float* __restrict ox,
+                    float* __restrict oy, float* __restrict oz, float* __restrict pdf, float* __restrict r, float* __restrict g,
+                    float* __restrict b, uint8_t* __restrict ok) {
+  for (size_t l = 0; l < m; ++l) {
+    // A texel's edge is kept kEdge of a texel away: the direction's round trip through
+    // env_direction_to_uv then stays in the texel whose pdf it was drawn with.
+    const float txl = tx[l] < kEdge ? kEdge : (tx[l] > 1.f - kEdge ? 1.f - kEdge : tx[l]);
+    const float tyl = ty[l] < kEdge ? kEdge : (ty[l] > 1.f - kEdge ? 1.f - kEdge : ty[l]);
+    const float u = (float(x[l]) + txl) / float(w), v = (float(y[l]) + tyl) / float(h);
+    float st, ct, sp, cp;
+    batch_sincos(v * kPi, st, ct);
+    batch_sincos(2.f * kPi * u, sp, cp);
+    const int t = y[l] * w + x[l];
+    const float f = func[t];
+    // Density over (u, v) is f / (total / (w h)); dw = 2 pi^2 sin(theta) du dv.
+    const float p = f * scale / st;
+    ox[l] = -st * cp;
+    oy[l] = ct;
+    oz[l] = st * sp;
+    pdf[l] = p;
+    r[l] = px[3 * t];
+    g[l] = px[3 * t + 1];
+    b[l] = px[3 * t + 2];
+    ok[l] = uint8_t((st > 0.f) & (f > 0.f) & (p > 0.f) & (p < kInf));
   }
 }
 }  // namespace
 
 EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(std::move(image)), sampling_(sampling) {
   const int w = image_.width, h = image_.height;
+  if (w < 1 || h < 1 || 3 * double(w) * double(h) > double(std::numeric_limits<int>::max()))
+    throw std::invalid_argument("environment map of " + std::to_string(w) + " x " + std::to_string(h) + " texels: expected 1 to " +
+                                std::to_string(std::numeric_limits<int>::max() / 3) + " texels");
   func_.assign(size_t(w) * size_t(h), 0.f);
   row_sum_.assign(size_t(h), 0.f);
   col_cdf_.assign(size_t(h) * size_t(w + 1), 0.f);
@@ -65,65 +208,92 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
   for (int y = 1; y <= h; ++y) row_cdf_[size_t(y)] = total_ > 0 ? float(row_cdf_[size_t(y)] / total_) : float(y) / float(h);
   row_cdf_[size_t(h)] = 1.f;
   row_guide_.resize(size_t(h) + 1);
-  build_guide(row_cdf_.data(), h, h, row_guide_.data());
+  row_steps_ = build_guide(row_cdf_.data(), h, h, row_guide_.data());
   col_guide_.resize(size_t(h) * (kGuide + 1));
-  for (int y = 0; y < h; ++y) build_guide(&col_cdf_[size_t(y) * size_t(w + 1)], w, kGuide, &col_guide_[size_t(y) * (kGuide + 1)]);
+  for (int y = 0; y < h; ++y)
+    col_steps_ = std::max(col_steps_, build_guide(&col_cdf_[size_t(y) * size_t(w + 1)], w, kGuide, &col_guide_[size_t(y) * (kGuide + 1)]));
+  pdf_scale_ = total_ > 0 ? float(double(w) * double(h) / total_ / (2.0 * double(kPi) * double(kPi))) : 0.f;
   mean_ = weight > 0 ? Vec3(mean / weight) : Vec3(0.f);
 }
 
 Vec3 EnvironmentMap::eval(const Vec3& d) const {
-  const Vec2 uv = env_direction_to_uv(d);
-  const int w = image_.width, h = image_.height;
-  return image_.at(std::clamp(int(uv.x * float(w)), 0, w - 1), std::clamp(int(uv.y * float(h)), 0, h - 1));
+  Vec3 dir = d, L;
+  lookup(1, false, {&dir.x, &dir.y, &dir.z, &L.x, &L.y, &L.z, nullptr});
+  return L;
 }
 
 Vec3 EnvironmentMap::eval_smooth(const Vec3& d) const {
-  const Vec2 uv = env_direction_to_uv(d);
-  const int w = image_.width, h = image_.height;
-  const float fx = uv.x * float(w) - 0.5f, fy = uv.y * float(h) - 0.5f;
-  const float x0f = std::floor(fx), y0f = std::floor(fy);
-  const float tx = fx - x0f, ty = fy - y0f;
-  auto wrap = [w](int x) { return ((x % w) + w) % w; };
-  const int x0 = wrap(int(x0f)), x1 = wrap(int(x0f) + 1);
-  const int y0 = std::clamp(int(y0f), 0, h - 1), y1 = std::clamp(int(y0f) + 1, 0, h - 1);
-  return (1.f - ty) * ((1.f - tx) * image_.at(x0, y0) + tx * image_.at(x1, y0)) +
-         ty * ((1.f - tx) * image_.at(x0, y1) + tx * image_.at(x1, y1));
-}
-
-bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& radiance) const {
-  if (sampling_ == EnvSampling::Uniform) {
-    const float z = 1.f - 2.f * u1, r = std::sqrt(std::max(0.f, 1.f - z * z));
-    const float phi = 2.f * kPi * u2;
-    wi = Vec3(r * std::cos(phi), z, r * std::sin(phi));
-    pdf_out = 0.25f * kInvPi;
-    radiance = eval(wi);
-    return true;
-  }
-  if (!(total_ > 0)) return false;
-  const int w = image_.width, h = image_.height;
-  float ty, tx;
-  const int y = find_cell(row_cdf_.data(), h, row_guide_.data(), h, u1, ty);
-  const int x = find_cell(&col_cdf_[size_t(y) * size_t(w + 1)], w, &col_guide_[size_t(y) * (kGuide + 1)], kGuide, u2, tx);
-  const float u = (float(x) + tx) / float(w), v = (float(y) + ty) / float(h);
-  const float s = std::sin(v * kPi);
-  const float f = func_[size_t(y) * size_t(w) + size_t(x)];
-  if (!(s > 0.f) || !(f > 0.f)) return false;
-  wi = env_uv_to_direction(u, v);
-  // Density over (u, v) is f / (total / (w h)); dw = 2 pi^2 sin(theta) du dv.
-  pdf_out = float(double(f) * double(w) * double(h) / total_) / (2.f * kPi * kPi * s);
-  radiance = image_.at(x, y);
-  return std::isfinite(pdf_out) && pdf_out > 0.f;
+  Vec3 dir = d, L;
+  lookup(1, true, {&dir.x, &dir.y, &dir.z, &L.x, &L.y, &L.z, nullptr});
+  return L;
 }
 
 float EnvironmentMap::pdf(const Vec3& d) const {
-  if (sampling_ == EnvSampling::Uniform) return 0.25f * kInvPi;
-  if (!(total_ > 0)) return 0.f;
-  const Vec2 uv = env_direction_to_uv(d);
+  Vec3 dir = d, L;
+  float p;
+  lookup(1, false, {&dir.x, &dir.y, &dir.z, &L.x, &L.y, &L.z, &p});
+  return p;
+}
+
+bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& radiance) const {
+  uint8_t ok;
+  sample(1, &u1, &u2, {&wi.x, &wi.y, &wi.z, &radiance.x, &radiance.y, &radiance.z, &pdf_out}, &ok);
+  return ok != 0;
+}
+
+void EnvironmentMap::lookup(size_t n, bool smooth, const Rows& io) const {
+  const float* px = &image_.px[0].x;
   const int w = image_.width, h = image_.height;
-  const int x = std::clamp(int(uv.x * float(w)), 0, w - 1), y = std::clamp(int(uv.y * float(h)), 0, h - 1);
-  const float s = std::sin(uv.y * kPi);
-  if (!(s > 0.f)) return 0.f;
-  return float(double(func_[size_t(y) * size_t(w) + size_t(x)]) * double(w) * double(h) / total_) / (2.f * kPi * kPi * s);
+  if (smooth)
+    smooth_texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
+  else
+    texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
+  if (!io.pdf) return;
+  if (sampling_ == EnvSampling::Uniform || !(total_ > 0)) {
+    std::fill(io.pdf, io.pdf + n, sampling_ == EnvSampling::Uniform ? 0.25f * kInvPi : 0.f);
+    return;
+  }
+  texel_pdfs(n, io.x, io.y, io.z, func_.data(), w, h, pdf_scale_, io.pdf);
+}
+
+void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Rows& out, uint8_t* ok) const {
+  if (sampling_ == EnvSampling::Uniform) {
+    for (size_t i = 0; i < n; ++i) {
+      const float z = 1.f - 2.f * u1[i], r2 = 1.f - z * z, r = std::sqrt(r2 > 0.f ? r2 : 0.f);
+      float sp, cp;
+      batch_sincos(2.f * kPi * u2[i], sp, cp);
+      out.x[i] = r * cp;
+      out.y[i] = z;
+      out.z[i] = r * sp;
+      out.pdf[i] = 0.25f * kInvPi;
+      ok[i] = 1;
+    }
+    lookup(n, false, {out.x, out.y, out.z, out.r, out.g, out.b, nullptr});
+    return;
+  }
+  if (!(total_ > 0)) {
+    std::fill(ok, ok + n, uint8_t(0));
+    return;
+  }
+  const int w = image_.width, h = image_.height;
+  const float scale = pdf_scale_;
+  const float* px = &image_.px[0].x;
+  const float* func = func_.data();
+  const uint32_t zero[kLanes] = {};
+  for (size_t i0 = 0; i0 < n; i0 += kLanes) {
+    const size_t m = std::min(kLanes, n - i0);
+    int y[kLanes], x[kLanes];
+    float ty[kLanes], tx[kLanes];
+    uint32_t off[kLanes], goff[kLanes];
+    find_cells(row_cdf_.data(), row_guide_.data(), zero, zero, h, h, row_steps_, u1 + i0, m, y, ty);
+    for (size_t l = 0; l < m; ++l) {
+      off[l] = uint32_t(y[l]) * uint32_t(w + 1);
+      goff[l] = uint32_t(y[l]) * uint32_t(kGuide + 1);
+    }
+    find_cells(col_cdf_.data(), col_guide_.data(), off, goff, w, kGuide, col_steps_, u2 + i0, m, x, tx);
+    sampled_texels(m, x, y, tx, ty, px, func, w, h, scale, out.x + i0, out.y + i0, out.z + i0, out.pdf + i0, out.r + i0, out.g + i0,
+                   out.b + i0, ok + i0);
+  }
 }
 
 }  // namespace pt

@@ -4,6 +4,7 @@
 // CDF over rows, a conditional CDF over each row's columns). The light it casts is the map's
 // texels as they are (piecewise constant), so that a sample's radiance over its pdf is the same
 // for every direction of a row; camera rays see it interpolated bilinearly.
+#include "core/batch_trig.hpp"
 #include "core/image.hpp"
 #include "core/math.hpp"
 
@@ -16,17 +17,19 @@ namespace pt {
 enum class EnvSampling { Importance, Uniform };
 
 /// The course's convention (envmaps/README.md): for a unit direction d, theta = acos(d.y),
-/// phi = atan2(-d.z, d.x) + pi; u = phi / (2 pi), v = theta / pi, row 0 straight up.
-inline Vec2 env_direction_to_uv(const Vec3& d) {
+/// phi = atan2(-d.z, d.x) + pi; u = phi / (2 pi), v = theta / pi, row 0 straight up. Branch-free
+/// (core/batch_trig.hpp), so the batch lookups vectorize.
+PT_FORCEINLINE Vec2 env_direction_to_uv(const Vec3& d) {
   const float y = d.y < -1.f ? -1.f : (d.y > 1.f ? 1.f : d.y);
-  const float theta = std::acos(y);
-  const float phi = std::atan2(-d.z, d.x) + kPi;
+  const float theta = batch_acos(y);
+  const float phi = batch_atan2(-d.z, d.x) + kPi;
   return Vec2(phi * (0.5f * kInvPi), theta * kInvPi);
 }
-inline Vec3 env_uv_to_direction(float u, float v) {
-  const float theta = v * kPi, phi = 2.f * kPi * u;
-  const float s = std::sin(theta);
-  return Vec3(-s * std::cos(phi), std::cos(theta), s * std::sin(phi));
+PT_FORCEINLINE Vec3 env_uv_to_direction(float u, float v) {
+  float st, ct, sp, cp;
+  batch_sincos(v * kPi, st, ct);
+  batch_sincos(2.f * kPi * u, sp, cp);
+  return Vec3(-st * cp, ct, st * sp);
 }
 
 class EnvironmentMap {
@@ -46,6 +49,20 @@ class EnvironmentMap {
   /// Solid-angle pdf with which sample() draws d.
   float pdf(const Vec3& d) const;
 
+  /// SoA rows of n directions (unit), with what the map gives for them.
+  struct Rows {
+    float *x, *y, *z;  ///< the direction (sample() writes it)
+    float *r, *g, *b;  ///< radiance
+    float* pdf;        ///< solid-angle pdf (lookup(): may be null, then left out)
+  };
+  /// eval (or eval_smooth where `smooth`) and pdf of directions io.x/y/z[0, n), in loops g++
+  /// vectorizes (the shade stage's misses). The one-direction members are this with n = 1.
+  void lookup(size_t n, bool smooth, const Rows& io) const;
+  /// sample() of the pairs (u1, u2)[0, n), into out and ok: the marginal and conditional CDFs are
+  /// inverted lanes at a time by branch-free searches of their guide tables, then the texels and
+  /// directions computed in vectorized loops (the shade stage's light samples).
+  void sample(size_t n, const float* u1, const float* u2, const Rows& out, uint8_t* ok) const;
+
   int width() const { return image_.width; }
   int height() const { return image_.height; }
   EnvSampling sampling() const { return sampling_; }
@@ -61,11 +78,13 @@ class EnvironmentMap {
   /// Distribution"): guide[g] is the cell holding g / G, so inverting a CDF searches between two
   /// neighbouring entries instead of the whole row. kGuide per row, height for the rows.
   static constexpr int kGuide = 128;
-  std::vector<uint32_t> row_guide_;  ///< height + 1 entries
-  std::vector<uint32_t> col_guide_;  ///< height rows of kGuide + 1 entries
-  std::vector<float> func_;          ///< luminance * sin(theta) per texel
-  std::vector<float> row_sum_;       ///< sum of func_ over each row
-  double total_ = 0;                 ///< sum of func_
+  std::vector<uint32_t> row_guide_;    ///< height + 1 entries
+  std::vector<uint32_t> col_guide_;    ///< height rows of kGuide + 1 entries
+  int row_steps_ = 0, col_steps_ = 0;  ///< halvings that narrow any guide range to one cell
+  float pdf_scale_ = 0.f;              ///< w h / total / (2 pi^2): pdf = func * pdf_scale_ / sin(theta)
+  std::vector<float> func_;            ///< luminance * sin(theta) per texel
+  std::vector<float> row_sum_;         ///< sum of func_ over each row
+  double total_ = 0;                   ///< sum of func_
   Vec3 mean_{0.f};
 };
 

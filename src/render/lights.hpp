@@ -204,6 +204,18 @@ inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t, f
   return (denom < 0.f) & (t > r.tmin) & (t < tmax) & !(std::fabs(su) > 0.5f) & !(std::fabs(sv) > 0.5f);
 }
 
+/// The light sample of an environment map's sample (EnvironmentMap::sample): direction wi,
+/// radiance L, solid-angle pdf; invalid where the map gave none. Branch-free.
+PT_FORCEINLINE LightSample environment_light_sample(bool ok, const Vec3& wi, const Vec3& L, float pdf) {
+  LightSample s;
+  s.wi = wi;
+  s.dist = kInf;
+  s.pdf = ok ? pdf : 0.f;
+  s.value = select3(ok, L / pdf, Vec3(0.f));
+  s.valid = ok;
+  return s;
+}
+
 inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2,
                                     float u3) const {
   LightSample s;
@@ -212,13 +224,9 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   };
   if (u.kind == LightUnit::Kind::environment) {
     float pdf = 0.f;
-    Vec3 L;
-    if (!env->sample(u1, u2, s.wi, pdf, L)) return s;
-    s.dist = kInf;
-    s.pdf = pdf;
-    s.value = L / pdf;
-    s.valid = true;
-    return s;
+    Vec3 wi, L;
+    const bool ok = env->sample(u1, u2, wi, pdf, L);
+    return environment_light_sample(ok, wi, L, pdf);
   }
   if (u.kind == LightUnit::Kind::mesh) {
     size_t k = size_t(std::upper_bound(mesh_cdf.begin(), mesh_cdf.end(), u3) - mesh_cdf.begin());

@@ -36,7 +36,8 @@ inline ShadeClass shade_class(MaterialKind k) {
   /* surface point, two-sided normals, wo */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz)           \
   X(Wox) X(Woy) X(Woz) /* shadow-ray origin */ X(Sox) X(Soy) X(Soz)                                               \
   /* an area light's product-sampling corner weights */ X(W0) X(W1) X(W2) X(W3)                                 \
-  /* the area light in front */ X(Lt) X(LeR) X(LeG) X(LeB) X(Lpdf)                                                \
+  /* the area light in front */ X(Lt) /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
+  X(EnvG) X(EnvB) X(EnvPdf)                                                                                       \
   /* the BSDF's numbers and sample */ X(U) X(V) X(U3) X(Wix) X(Wiy) X(Wiz) X(WtR) X(WtG) X(WtB) X(BsPdf)          \
   /* continuation */ X(Nox) X(Noy) X(Noz) X(NbR) X(NbG) X(NbB) X(Npdf)
 // clang-format on
@@ -52,7 +53,7 @@ enum FloatRow : uint32_t { PT_SHADE_FLOAT_ROWS(PT_ROW_ENUM) kFloatRows };
   /* the PixelSampler's fields */ X(uint64_t, Key) X(uint32_t, Seed) X(uint32_t, RevIndex)                          \
   X(uint32_t, Material) X(uint32_t, Prim) X(uint32_t, Vi0) X(uint32_t, Vi1) X(uint32_t, Vi2) X(uint8_t, Specular) \
   X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) X(uint8_t, Lit) X(uint8_t, CanLight)    \
-  X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk)
+  X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk) X(uint8_t, EnvOk)
 // clang-format on
 #define PT_SLOT_POINTER(type, name) [[maybe_unused]] type* __restrict i##name = sc_.name.data();
 #define PT_SLOTS PT_SHADE_SLOT_ROWS(PT_SLOT_POINTER)

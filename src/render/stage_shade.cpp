@@ -295,6 +295,7 @@ class ShadeBatch {
     PT_ROWS
     PT_SLOTS
     const EnvironmentMap* env = lights_.env;
+    if (env && e > 0) env_lookups(*env, e);
     const float n = float(lights_.samples_per_light);
     for (size_t s = 0; s < e; ++s) {
       if (!iAlive[s]) continue;
@@ -305,15 +306,35 @@ class ShadeBatch {
       const Vec3 beta(rBetaR[s], rBetaG[s], rBetaB[s]), rd(rDx[s], rDy[s], rDz[s]);
       const uint32_t p = iPath[s];
       if (env && (depth == 0 || sees)) {
-        const Vec3 d = glm::normalize(rd);
-        const float w = (depth == 0 || spec) ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * env->pdf(d));
-        paths.add_radiance(p, beta * (depth == 0 ? env->eval_smooth(d) : env->eval(d)) * w);
+        const float w = (depth == 0 || spec) ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * rEnvPdf[s]);
+        paths.add_radiance(p, beta * Vec3(rEnvR[s], rEnvG[s], rEnvB[s]) * w);
       }
       if (sees && lights_.has_ambient && rd.y > 0.f) {
         const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * lights_.ambient_pdf(glm::normalize(rd)));
         paths.add_radiance(p, beta * lights_.ambient * w);
       }
     }
+  }
+
+  /// The environment's radiance and pdf for the misses [0, e), over the batch: camera rays see it
+  /// smooth, later rays by texel (a queue holds one depth; a batch of both takes each its own).
+  void env_lookups(const EnvironmentMap& env, size_t e) {
+    PT_ROWS
+    PT_SLOTS
+#pragma GCC ivdep
+    for (size_t s = 0; s < e; ++s) store3(rEnvX, rEnvY, rEnvZ, s, glm::normalize(Vec3(rDx[s], rDy[s], rDz[s])));
+    const size_t camera = size_t(std::count(iBounce, iBounce + e, 0u));
+    const EnvironmentMap::Rows io{rEnvX, rEnvY, rEnvZ, rEnvR, rEnvG, rEnvB, rEnvPdf};
+    if (camera < e) env.lookup(e, false, io);
+    if (camera == 0) return;
+    if (camera == e) {
+      env.lookup(e, true, io);
+      return;
+    }
+    // The BSDF sample's rows, of no use to a miss, take the smooth radiance.
+    env.lookup(e, true, {rEnvX, rEnvY, rEnvZ, rWix, rWiy, rWiz, nullptr});
+    for (size_t s = 0; s < e; ++s)
+      if (iBounce[s] == 0) store3(rEnvR, rEnvG, rEnvB, s, Vec3(rWix[s], rWiy[s], rWiz[s]));
   }
 
   /// Surface points, two-sided normals, wo and the shadow rays' origin of slots [b, e)
@@ -510,6 +531,16 @@ class ShadeBatch {
     PT_ROWS
     PT_SLOTS
     auto each = [&](auto sample) { shadows_of(u.samples, kb, b, e, sample); };
+    if (u.kind == LightUnit::Kind::environment) {
+      // The map's samples over the batch, then each slot's LightSample from the rows.
+      lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b},
+                          iEnvOk + b);
+      const uint8_t* __restrict env_ok = iEnvOk;
+      each([=](size_t s, const Vec3&, const Vec3&) {
+        return environment_light_sample(env_ok[s] != 0, Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
+      });
+      return;
+    }
     if (u.kind != LightUnit::Kind::list) {
       const Scene& scene = *ctx_.scene;
       const LightSet* lights = &lights_;

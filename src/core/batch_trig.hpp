@@ -1,0 +1,51 @@
+#pragma once
+// sin, cos, atan2 and acos in float, branch-free (selects and polynomials only), so that the
+// shade stage's loops over a batch vectorize where a libm call would keep them scalar. The
+// polynomials and range reductions are the Cephes library's single-precision ones (S. L. Moshier,
+// "Methods and Programs for Mathematical Functions", 1989: sinf.c, cosf.c, atanf.c); their error
+// is within 2 ulp of the true value over the ranges stated (tests/test_environment.cpp checks it
+// against libm).
+#include "core/macros.hpp"
+#include "core/math.hpp"
+
+namespace pt {
+
+/// sin and cos of x for x in [0, 8 pi] (the angles of a unit sphere's parameterization): x is
+/// reduced to [-pi/4, pi/4] about the nearest multiple of pi/2 (Cody-Waite, pi/2 in three parts).
+PT_FORCEINLINE void batch_sincos(float x, float& s, float& c) {
+  const int q = int(x * 0.63661977236758134f + 0.5f);  // nearest k with x ~ k pi/2 (x >= 0)
+  const float qf = float(q);
+  const float r = ((x - qf * 1.5703125f) - qf * 4.837512969970703125e-4f) - qf * 7.54978995489188216e-8f;
+  const float z = r * r;
+  const float sr = ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f) * z * r + r;
+  const float cr = ((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f) * z * z - 0.5f * z + 1.f;
+  const int k = q & 3;  // sin(r + k pi/2) and cos(r + k pi/2) from sin r and cos r
+  const float sa = (k & 1) ? cr : sr, ca = (k & 1) ? sr : cr;
+  s = (k & 2) ? -sa : sa;
+  c = ((k + 1) & 2) ? -ca : ca;
+}
+
+/// atan2(y, x) in [-pi, pi], with atan2's signs of zero for y (atan2(-0, -1) = -pi); 0 at the
+/// origin.
+PT_FORCEINLINE float batch_atan2(float y, float x) {
+  const float ax = std::fabs(x), ay = std::fabs(y);
+  const float hi = ax > ay ? ax : ay, lo = ax > ay ? ay : ax;
+  const float t = hi > 0.f ? lo / hi : 0.f;  // in [0, 1]
+  // atan t: about pi/4 above tan(pi/8), where (t - 1) / (t + 1) is in [-tan(pi/8), 0].
+  const bool mid = t > 0.41421356237309505f;
+  const float xr = mid ? (t - 1.f) / (t + 1.f) : t;
+  const float z = xr * xr;
+  float a = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * xr + xr;
+  a += mid ? 0.78539816339744831f : 0.f;
+  a = ay > ax ? 1.57079632679489662f - a : a;
+  a = x < 0.f ? kPi - a : a;
+  return (float_to_bits(y) >> 31) ? -a : a;
+}
+
+/// acos(y) for y in [-1, 1]: the angle of (sqrt(1 - y^2), y), whose first coordinate keeps its
+/// precision near y = +-1 as (1 - y)(1 + y).
+PT_FORCEINLINE float batch_acos(float y) {
+  return batch_atan2(std::sqrt((1.f - y) * (1.f + y)), y);  // both factors >= 0 for y in [-1, 1]
+}
+
+}  // namespace pt
