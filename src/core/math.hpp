@@ -1,5 +1,7 @@
 #pragma once
 // Math vocabulary: GLM aliases and the float utilities the numerics rules of DESIGN.md need.
+#include "core/macros.hpp"
+
 #include <glm/glm.hpp>
 
 #include <cmath>
@@ -101,7 +103,7 @@ inline float offset_scale(const Vec3& lo, const Vec3& hi) {
 
 /// Orthonormal basis around a unit vector: Duff et al. 2017, "Building an Orthonormal Basis,
 /// Revisited", JCGT 6(1).
-inline void make_frame(const Vec3& n, Vec3& t, Vec3& b) {
+PT_FORCEINLINE void make_frame(const Vec3& n, Vec3& t, Vec3& b) {
   float sign = std::copysign(1.0f, n.z);
   float a = -1.0f / (sign + n.z);
   float bb = n.x * n.y * a;

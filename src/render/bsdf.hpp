@@ -57,7 +57,7 @@ inline ShadingMaterial resolve_material(const Material& m, MicrofacetSampling sa
 }
 
 /// Direction w in the local frame of unit n (the frame to_world uses).
-inline Vec3 to_local(const Vec3& w, const Vec3& n) {
+PT_FORCEINLINE Vec3 to_local(const Vec3& w, const Vec3& n) {
   Vec3 t, b;
   make_frame(n, t, b);
   return Vec3(glm::dot(w, t), glm::dot(w, b), glm::dot(w, n));

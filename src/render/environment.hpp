@@ -4,7 +4,7 @@
 // CDF over rows, a conditional CDF over each row's columns). The light it casts is the map's
 // texels as they are (piecewise constant), so that a sample's radiance over its pdf is the same
 // for every direction of a row; camera rays see it interpolated bilinearly.
-#include "core/batch_trig.hpp"
+#include "core/batch_math.hpp"
 #include "core/image.hpp"
 #include "core/math.hpp"
 
@@ -18,7 +18,7 @@ enum class EnvSampling { Importance, Uniform };
 
 /// The course's convention (envmaps/README.md): for a unit direction d, theta = acos(d.y),
 /// phi = atan2(-d.z, d.x) + pi; u = phi / (2 pi), v = theta / pi, row 0 straight up. Branch-free
-/// (core/batch_trig.hpp), so the batch lookups vectorize.
+/// (core/batch_math.hpp), so the batch lookups vectorize.
 PT_FORCEINLINE Vec2 env_direction_to_uv(const Vec3& d) {
   const float y = d.y < -1.f ? -1.f : (d.y > 1.f ? 1.f : d.y);
   const float theta = batch_acos(y);

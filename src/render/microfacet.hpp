@@ -3,6 +3,7 @@
 // height-correlated Smith masking-shadowing, the exact Fresnel term of a conductor with a complex
 // index per channel, and importance sampling of either the visible normals (default) or the
 // normal distribution itself. All in the local frame of the shading normal (+z).
+#include "core/batch_math.hpp"
 #include "core/math.hpp"
 
 #include <cmath>
@@ -46,26 +47,31 @@ inline float erfinv(float x) {
 
 /// Beckmann distribution of normals m (local, unit) with roughness alpha:
 /// D(m) = exp(-tan^2(theta_m) / alpha^2) / (pi alpha^2 cos^4(theta_m)) (Walter et al. 2007, eq. 25).
-inline float beckmann_d(const Vec3& m, float alpha) {
+/// Branch-free (core/batch_math.hpp's exp), as are Lambda, G1, G2 and the lobe's f and pdf: the
+/// shade stage's microfacet loops vectorize.
+PT_FORCEINLINE float beckmann_d(const Vec3& m, float alpha) {
   const float c2 = m.z * m.z;
-  if (!(m.z > 0.f)) return 0.f;
   const float tan2 = (1.f - c2) / c2, a2 = alpha * alpha;
-  return std::exp(-tan2 / a2) / (kPi * a2 * c2 * c2);
+  const float d = batch_exp(-tan2 / a2) / (kPi * a2 * c2 * c2);
+  return m.z > 0.f ? d : 0.f;
 }
 
-/// Smith's Lambda for the Beckmann distribution, exact (Heitz 2014, "Understanding the
-/// Masking-Shadowing Function in Microfacet-Based BRDFs", JCGT 3(2), eq. 72).
-inline float beckmann_lambda(const Vec3& w, float alpha) {
+/// Smith's Lambda for the Beckmann distribution (Heitz 2014, "Understanding the Masking-Shadowing
+/// Function in Microfacet-Based BRDFs", JCGT 3(2), eq. 72): with a = 1 / (alpha tan(theta)),
+/// Lambda = (erf(a) - 1) / 2 + exp(-a^2) / (2 a sqrt(pi)) = exp(-a^2) (1 / (2 a sqrt(pi)) - P(a) / 2),
+/// erfc(a) = P(a) exp(-a^2) by Abramowitz and Stegun 7.1.26 (absolute error below 1.5e-7).
+PT_FORCEINLINE float beckmann_lambda(const Vec3& w, float alpha) {
   const float c = std::fabs(w.z), s2 = 1.f - c * c;
-  if (!(s2 > 0.f)) return 0.f;
-  const float a = c / (alpha * std::sqrt(s2));  // 1 / (alpha tan(theta))
-  if (a > 8.f) return 0.f;                      // below float resolution
-  return 0.5f * (std::erf(a) - 1.f) + std::exp(-a * a) / (2.f * a * std::sqrt(kPi));
+  const float a = c / (alpha * std::sqrt(s2 > 0.f ? s2 : 0.f));  // inf at normal incidence
+  const float t = 1.f / (1.f + 0.3275911f * a);
+  const float p = t * (0.254829592f + t * (-0.284496736f + t * (1.421413741f + t * (-1.453152027f + t * 1.061405429f))));
+  const float l = batch_exp(-a * a) * (0.28209479177387814f / a - 0.5f * p);  // 1 / (2 sqrt(pi))
+  return (s2 > 0.f) & (a <= 8.f) & (l > 0.f) ? l : 0.f;                       // a > 8: below float resolution
 }
 
-inline float smith_g1(const Vec3& w, float alpha) { return 1.f / (1.f + beckmann_lambda(w, alpha)); }
+PT_FORCEINLINE float smith_g1(const Vec3& w, float alpha) { return 1.f / (1.f + beckmann_lambda(w, alpha)); }
 /// Height-correlated masking-shadowing G2 (Heitz 2014, eq. 99).
-inline float smith_g2(const Vec3& wo, const Vec3& wi, float alpha) {
+PT_FORCEINLINE float smith_g2(const Vec3& wo, const Vec3& wi, float alpha) {
   return 1.f / (1.f + beckmann_lambda(wo, alpha) + beckmann_lambda(wi, alpha));
 }
 
@@ -73,7 +79,7 @@ inline float smith_g2(const Vec3& wo, const Vec3& wi, float alpha) {
 /// cos_i = cos of the angle to the normal: the exact formula in real arithmetic (pbrt-v3, sec.
 /// 8.2.1, FrConductor), branch-free; std::complex's division and sqrt were libgcc/libm calls that
 /// took a tenth of a microfacet scene's render.
-inline float fresnel_conductor(float cos_i, float eta, float k) {
+PT_FORCEINLINE float fresnel_conductor(float cos_i, float eta, float k) {
   cos_i = cos_i < 0.f ? 0.f : (cos_i > 1.f ? 1.f : cos_i);
   const float cos2 = cos_i * cos_i, sin2 = 1.f - cos2;
   const float eta2 = eta * eta, k2 = k * k;
@@ -88,7 +94,7 @@ inline float fresnel_conductor(float cos_i, float eta, float k) {
   const float rp = rs * (t3 - t4) / (t3 + t4);
   return 0.5f * (rp + rs);
 }
-inline Vec3 fresnel_conductor(float cos_i, const Vec3& eta, const Vec3& k) {
+PT_FORCEINLINE Vec3 fresnel_conductor(float cos_i, const Vec3& eta, const Vec3& k) {
   return {fresnel_conductor(cos_i, eta.x, k.x), fresnel_conductor(cos_i, eta.y, k.y), fresnel_conductor(cos_i, eta.z, k.z)};
 }
 
@@ -98,29 +104,31 @@ struct MicrofacetLobe {
   MicrofacetSampling sampling = MicrofacetSampling::Visible;
 
   /// f(wo, wi) = F(wo.h) D(h) G2 / (4 cos_o cos_i), reflection only (local directions).
-  Vec3 f(const Vec3& wo, const Vec3& wi) const {
-    if (!(wo.z > 0.f) || !(wi.z > 0.f)) return Vec3(0.f);
+  PT_FORCEINLINE Vec3 f(const Vec3& wo, const Vec3& wi) const {
     const Vec3 h = half_vector(wo, wi);
-    if (!(h.z > 0.f)) return Vec3(0.f);
     const float dg = beckmann_d(h, alpha) * smith_g2(wo, wi, alpha) / (4.f * wo.z * wi.z);
-    return fresnel_conductor(glm::dot(wo, h), eta, k) * dg;
+    const bool valid = (wo.z > 0.f) & (wi.z > 0.f) & (h.z > 0.f);
+    // The components one by one: g++ gathers floats of the lobes, not their Vec3s.
+    const float c = glm::dot(wo, h);
+    const Vec3 F(fresnel_conductor(c, eta.x, k.x), fresnel_conductor(c, eta.y, k.y), fresnel_conductor(c, eta.z, k.z));
+    return select3(valid, F * dg, Vec3(0.f));
   }
 
   /// Solid-angle density with which sample() draws wi from wo.
-  float pdf(const Vec3& wo, const Vec3& wi) const {
-    if (!(wo.z > 0.f) || !(wi.z > 0.f)) return 0.f;
+  PT_FORCEINLINE float pdf(const Vec3& wo, const Vec3& wi) const {
     const Vec3 h = half_vector(wo, wi);
     const float woh = glm::dot(wo, h);
-    if (!(h.z > 0.f) || !(woh > 0.f)) return 0.f;
-    return normal_pdf(wo, h) / (4.f * woh);  // the reflection Jacobian d(h)/d(wi) = 1 / (4 wo.h)
+    const float p = normal_pdf(wo, h) / (4.f * woh);  // the reflection Jacobian d(h)/d(wi) = 1 / (4 wo.h)
+    return (wo.z > 0.f) & (wi.z > 0.f) & (h.z > 0.f) & (woh > 0.f) ? p : 0.f;
   }
 
   /// Density of the normal m drawn from wo (before reflection).
-  float normal_pdf(const Vec3& wo, const Vec3& m) const {
+  PT_FORCEINLINE float normal_pdf(const Vec3& wo, const Vec3& m) const {
     const float d = beckmann_d(m, alpha);
-    if (sampling == MicrofacetSampling::Normals) return d * m.z;
     // D_wo(m) = G1(wo) max(0, wo.m) D(m) / cos_o (Heitz and d'Eon 2014, eq. 2).
-    return smith_g1(wo, alpha) * std::fmax(0.f, glm::dot(wo, m)) * d / wo.z;
+    const float wom = glm::dot(wo, m);
+    const float visible = smith_g1(wo, alpha) * (wom > 0.f ? wom : 0.f) * d / wo.z;
+    return sampling == MicrofacetSampling::Normals ? d * m.z : visible;
   }
 
   /// A normal from wo (cos_o > 0) for the uniform pair (u1, u2).
@@ -162,10 +170,12 @@ struct MicrofacetLobe {
     return pdf_out > 0.f && std::isfinite(pdf_out);
   }
 
-  static Vec3 half_vector(const Vec3& wo, const Vec3& wi) {
+  /// NaN where wi = -wo, which f's and pdf's tests (wo.z > 0, wi.z > 0) refuse anyway. (A select
+  /// of a default there made g++ fold the later h.z > 0 into a select of booleans it does not
+  /// vectorize.)
+  PT_FORCEINLINE static Vec3 half_vector(const Vec3& wo, const Vec3& wi) {
     const Vec3 h = wo + wi;
-    const float l2 = glm::dot(h, h);
-    return l2 > 0.f ? h / std::sqrt(l2) : Vec3(0.f, 0.f, 1.f);
+    return h / std::sqrt(glm::dot(h, h));
   }
 
   /// Slopes of a visible normal of the alpha = 1 Beckmann surface seen at cos_theta, with the

@@ -38,6 +38,7 @@ inline ShadeClass shade_class(MaterialKind k) {
   /* an area light's product-sampling corner weights */ X(W0) X(W1) X(W2) X(W3)                                 \
   /* the area light in front */ X(Lt) /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
   X(EnvG) X(EnvB) X(EnvPdf)                                                                                       \
+  /* a microfacet lobe */ X(MfAlpha) X(MfEtaR) X(MfEtaG) X(MfEtaB) X(MfKR) X(MfKG) X(MfKB)                       \
   /* the BSDF's numbers and sample */ X(U) X(V) X(U3) X(Wix) X(Wiy) X(Wiz) X(WtR) X(WtG) X(WtB) X(BsPdf)          \
   /* continuation */ X(Nox) X(Noy) X(Noz) X(NbR) X(NbG) X(NbB) X(Npdf)
 // clang-format on

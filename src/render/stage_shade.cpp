@@ -196,6 +196,19 @@ class ShadeBatch {
     emitters_ = n_emitters;
     gather_corners(begin_[kDiffuse], m);
     samplers(m);
+    lobes(begin_[kMicrofacet], begin_[kMirror]);
+  }
+
+  /// The microfacet range's lobes into their rows (g++ gathers no fields of the materials).
+  void lobes(size_t b, size_t e) {
+    PT_ROWS
+    PT_SLOTS
+    for (size_t s = b; s < e; ++s) {
+      const MicrofacetLobe& lobe = material(s).lobe;
+      rMfAlpha[s] = lobe.alpha;
+      store3(rMfEtaR, rMfEtaG, rMfEtaB, s, lobe.eta);
+      store3(rMfKR, rMfKG, rMfKB, s, lobe.k);
+    }
   }
 
   /// PixelSampler::make's fields of each slot, in a loop g++ vectorizes (Sobol) and once for all
@@ -587,16 +600,17 @@ class ShadeBatch {
                               diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s])), samples, mis & (cont[s] != 0));
       store(s, sh);
     }
+    // The microfacet range: the lobes from their rows, whose f and pdf are branch-free; this loop
+    // vectorizes too.
+    const MicrofacetSampling mode = settings_.microfacet_sampling;
+#pragma GCC ivdep
     for (size_t s = md; s < e; ++s) {
-      if (!can_light[s]) {
-        out.ok[s] = 0;
-        continue;
-      }
       const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
       const LightSample ls = sample(s, p, ns);
-      const BsdfEval ev = eval_bsdf(material(s), Vec3(rWox[s], rWoy[s], rWoz[s]), ls.wi, ns);
-      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), ev.f, ev.pdf,
-                                   samples, mis & (cont[s] != 0)));
+      const MicrofacetLobe lobe{rMfAlpha[s], Vec3(rMfEtaR[s], rMfEtaG[s], rMfEtaB[s]), Vec3(rMfKR[s], rMfKG[s], rMfKB[s]), mode};
+      const Vec3 lo = to_local(Vec3(rWox[s], rWoy[s], rWoz[s]), ns), li = to_local(ls.wi, ns);
+      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]), lobe.f(lo, li),
+                                   lobe.pdf(lo, li), samples, mis & (cont[s] != 0)));
     }
   }
 

@@ -1,10 +1,10 @@
 #pragma once
-// sin, cos, atan2 and acos in float, branch-free (selects and polynomials only), so that the
+// sin, cos, atan2, acos and exp in float, branch-free (selects and polynomials only), so that the
 // shade stage's loops over a batch vectorize where a libm call would keep them scalar. The
 // polynomials and range reductions are the Cephes library's single-precision ones (S. L. Moshier,
-// "Methods and Programs for Mathematical Functions", 1989: sinf.c, cosf.c, atanf.c); their error
-// is within 2 ulp of the true value over the ranges stated (tests/test_environment.cpp checks it
-// against libm).
+// "Methods and Programs for Mathematical Functions", 1989: sinf.c, cosf.c, atanf.c, expf.c); their
+// error is within 2 ulp of the true value over the ranges stated (tests/test_environment.cpp and
+// tests/test_bsdf.cpp check them against libm).
 #include "core/macros.hpp"
 #include "core/math.hpp"
 
@@ -46,6 +46,21 @@ PT_FORCEINLINE float batch_atan2(float y, float x) {
 /// precision near y = +-1 as (1 - y)(1 + y).
 PT_FORCEINLINE float batch_acos(float y) {
   return batch_atan2(std::sqrt((1.f - y) * (1.f + y)), y);  // both factors >= 0 for y in [-1, 1]
+}
+
+/// exp(x), flushed to 0 below -87 (where expf is subnormal) and capped at exp(88).
+PT_FORCEINLINE float batch_exp(float x) {
+  const bool tiny = x < -87.f;
+  x = x < -87.f ? -87.f : (x > 88.f ? 88.f : x);
+  const float n = std::floor(x * 1.44269504088896341f + 0.5f);  // x = n ln 2 + r, |r| <= ln 2 / 2
+  const float r = (x - n * 0.693359375f) + n * 2.12194440e-4f;
+  const float p =
+      (((((1.9875691500e-4f * r + 1.3981999507e-3f) * r + 8.3334519073e-3f) * r + 4.1665795894e-2f) * r + 1.6666665459e-1f) * r +
+       5.0000001201e-1f) *
+          r * r +
+      r + 1.f;
+  const float scale = bits_to_float(uint32_t(int(n) + 127) << 23);  // 2^n, n in [-126, 127]
+  return tiny ? 0.f : p * scale;
 }
 
 }  // namespace pt
