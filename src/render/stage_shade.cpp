@@ -19,7 +19,8 @@ class ShadeBatch {
         lights_(*ctx.lights),
         sc_(sc),
         pairs_(ctx.light_pairs),
-        samples_(settings_.hemisphere ? size_t(ctx.probe_count) : ctx.light_pairs.size()) {}
+        samples_(settings_.hemisphere ? size_t(ctx.probe_count) : ctx.light_pairs.size()),
+        n_(float(lights_.samples_per_light)) {}
 
   void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next, ShadowQueue& shadows) {
     classify(hits, i0, m);
@@ -48,6 +49,7 @@ class ShadeBatch {
   ShadeScratch& sc_;
   const std::vector<LightPair>& pairs_;
   const size_t samples_;  ///< light samples (or -H probes) per vertex
+  const float n_;         ///< samples per light: what a BSDF ray's MIS weighs the light's pdf by
   size_t begin_[kClasses + 1] = {};
   size_t emitters_ = 0;  ///< sc_.emitters[0, emitters_): the hits on emissive surfaces
 
@@ -70,14 +72,7 @@ class ShadeBatch {
             lrow(kb, kLCr), lrow(kb, kLCg), lrow(kb, kLCb), sc_.light_ok.data() + kb * kRayChunk};
   }
   const ShadingMaterial& material(size_t s) const { return ctx_.materials[sc_.Material[s]]; }
-  PixelSampler sampler(size_t s) const {
-    PixelSampler ps;
-    ps.kind = settings_.sampler;
-    ps.key = sc_.Key[s];
-    ps.seed = sc_.Seed[s];
-    ps.rev_index = sc_.RevIndex[s];
-    return ps;
-  }
+  PixelSampler sampler(size_t s) const { return PixelSampler{sc_.Key[s], sc_.Seed[s], sc_.RevIndex[s], settings_.sampler}; }
 
   /// Slots by class: a counting sort of the chunk's entries (stable, so a class keeps queue order).
   void classify(const HitQueue& hits, size_t i0, size_t m) {
@@ -202,7 +197,6 @@ class ShadeBatch {
   /// The microfacet range's lobes into their rows (g++ gathers no fields of the materials).
   void lobes(size_t b, size_t e) {
     PT_ROWS
-    PT_SLOTS
     for (size_t s = b; s < e; ++s) {
       const MicrofacetLobe& lobe = material(s).lobe;
       rMfAlpha[s] = lobe.alpha;
@@ -284,7 +278,6 @@ class ShadeBatch {
       }
     }
     // The few rays that found one: its radiance and MIS weight, one by one.
-    const float n = float(lights_.samples_per_light);
     for (size_t s = 0; s < m; ++s) {
       if (!lit[s]) continue;
       iAlive[s] = iCanLight[s] = iCanContinue[s] = 0;
@@ -297,7 +290,7 @@ class ShadeBatch {
       Vec3 Le(0.f);
       const uint32_t p = iPath[s];
       lights_.hit_area_light(r, rLt[s], t, Le, &lpdf, paths.from_normal(p));
-      const float w = iSpecular[s] ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * lpdf);
+      const float w = iSpecular[s] ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lpdf);
       paths.add_radiance(p, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * Le * w);
     }
   }
@@ -309,7 +302,6 @@ class ShadeBatch {
     PT_SLOTS
     const EnvironmentMap* env = lights_.env;
     if (env && e > 0) env_lookups(*env, e);
-    const float n = float(lights_.samples_per_light);
     for (size_t s = 0; s < e; ++s) {
       if (!iAlive[s]) continue;
       iAlive[s] = 0;
@@ -319,11 +311,11 @@ class ShadeBatch {
       const Vec3 beta(rBetaR[s], rBetaG[s], rBetaB[s]), rd(rDx[s], rDy[s], rDz[s]);
       const uint32_t p = iPath[s];
       if (env && (depth == 0 || sees)) {
-        const float w = (depth == 0 || spec) ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * rEnvPdf[s]);
+        const float w = (depth == 0 || spec) ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * rEnvPdf[s]);
         paths.add_radiance(p, beta * Vec3(rEnvR[s], rEnvG[s], rEnvB[s]) * w);
       }
       if (sees && lights_.has_ambient && rd.y > 0.f) {
-        const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n * lights_.ambient_pdf(glm::normalize(rd)));
+        const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lights_.ambient_pdf(glm::normalize(rd)));
         paths.add_radiance(p, beta * lights_.ambient * w);
       }
     }
@@ -338,15 +330,10 @@ class ShadeBatch {
     for (size_t s = 0; s < e; ++s) store3(rEnvX, rEnvY, rEnvZ, s, glm::normalize(Vec3(rDx[s], rDy[s], rDz[s])));
     const size_t camera = size_t(std::count(iBounce, iBounce + e, 0u));
     const EnvironmentMap::Rows io{rEnvX, rEnvY, rEnvZ, rEnvR, rEnvG, rEnvB, rEnvPdf};
-    if (camera < e) env.lookup(e, false, io);
-    if (camera == 0) return;
-    if (camera == e) {
-      env.lookup(e, true, io);
-      return;
-    }
-    // The BSDF sample's rows, of no use to a miss, take the smooth radiance.
-    env.lookup(e, true, {rEnvX, rEnvY, rEnvZ, rWix, rWiy, rWiz, nullptr});
-    for (size_t s = 0; s < e; ++s)
+    const bool both = camera > 0 && camera < e;  // then the smooth radiance goes through the BSDF
+    if (camera < e) env.lookup(e, false, io);    // sample's rows, of no use to a miss
+    if (camera > 0) env.lookup(e, true, both ? EnvironmentMap::Rows{rEnvX, rEnvY, rEnvZ, rWix, rWiy, rWiz, nullptr} : io);
+    for (size_t s = 0; both && s < e; ++s)
       if (iBounce[s] == 0) store3(rEnvR, rEnvG, rEnvB, s, Vec3(rWix[s], rWiy[s], rWiz[s]));
   }
 
@@ -400,7 +387,6 @@ class ShadeBatch {
   void emission(PathQueue& paths) {
     PT_ROWS
     PT_SLOTS
-    const float n = float(lights_.samples_per_light);
     for (size_t k = 0; k < emitters_; ++k) {
       const size_t s = sc_.emitters[k];
       const ShadingMaterial& mat = material(s);
@@ -419,7 +405,7 @@ class ShadeBatch {
         const float len = glm::length(d);
         const float lpdf = lights_.mesh_light_pdf(iPrim[s], area, rT[s] * len, -glm::dot(ng, d) / len);
         // An emitter next-event estimation never samples has lpdf 0: the weight is then 1.
-        w = power_heuristic(paths.bsdf_pdf[iPath[s]], n * lpdf);
+        w = power_heuristic(paths.bsdf_pdf[iPath[s]], n_ * lpdf);
       }
       paths.add_radiance(iPath[s], Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * mat.emission * w);
     }
@@ -436,8 +422,7 @@ class ShadeBatch {
     for (size_t s = b; s < e; ++s) sampler(s).get2(iBounce[s], slot, u[s], v[s]);
   }
   void draw1(uint32_t slot, size_t b, size_t e, float* u) {
-    PT_SLOTS
-    for (size_t s = b; s < e; ++s) u[s] = sampler(s).get1(iBounce[s], slot);
+    for (size_t s = b; s < e; ++s) u[s] = sampler(s).get1(sc_.Bounce[s], slot);
   }
 
   /// The BSDF samples of the hits that trace a BSDF ray, class by class.
