@@ -1,8 +1,9 @@
 #pragma once
-// sin, cos, atan2, acos and exp in float, branch-free (selects and polynomials only), so that the
+// sin, cos, atan2, acos, exp, log and erf in float, branch-free (selects and polynomials only), so that the
 // shade stage's loops over a batch vectorize where a libm call would keep them scalar. The
 // polynomials and range reductions are the Cephes library's single-precision ones (S. L. Moshier,
-// "Methods and Programs for Mathematical Functions", 1989: sinf.c, cosf.c, atanf.c, expf.c); their
+// "Methods and Programs for Mathematical Functions", 1989: sinf.c, cosf.c, atanf.c, expf.c, logf.c),
+// erf by Abramowitz and Stegun 7.1.26; their
 // error is within 2 ulp of the true value over the ranges stated (tests/test_environment.cpp and
 // tests/test_bsdf.cpp check them against libm).
 #include "core/macros.hpp"
@@ -61,6 +62,39 @@ PT_FORCEINLINE float batch_exp(float x) {
       r + 1.f;
   const float scale = bits_to_float(uint32_t(int(n) + 127) << 23);  // 2^n, n in [-126, 127]
   return tiny ? 0.f : p * scale;
+}
+
+/// log(x) for x > 0 finite (subnormals excepted): x = m 2^e with m in [sqrt(1/2), sqrt(2)).
+PT_FORCEINLINE float batch_log(float x) {
+  const uint32_t bits = float_to_bits(x);
+  int e = int((bits >> 23) & 0xff) - 126;  // x = f 2^e, f in [1/2, 1)
+  float f = bits_to_float((bits & 0x807fffffu) | 0x3f000000u);
+  const bool low = f < 0.707106781186547524f;
+  e = low ? e - 1 : e;
+  f = low ? f + f - 1.f : f - 1.f;
+  const float z = f * f;
+  float y = ((((((((7.0376836292e-2f * f - 1.1514610310e-1f) * f + 1.1676998740e-1f) * f - 1.2420140846e-1f) * f + 1.4249322787e-1f) * f -
+                1.6668057665e-1f) *
+                   f +
+               2.0000714765e-1f) *
+                  f -
+              2.4999993993e-1f) *
+                 f +
+             3.3333331174e-1f) *
+            f * z;
+  const float ef = float(e);
+  y += -2.12194440e-4f * ef - 0.5f * z;
+  return (f + y) + 0.693359375f * ef;
+}
+
+/// erf(x), within 5e-7 of the true value (Abramowitz and Stegun 7.1.26, erfc = P(t) exp(-x^2) with
+/// t = 1 / (1 + p |x|), good to 1.5e-7, plus float rounding).
+PT_FORCEINLINE float batch_erf(float x) {
+  const float a = std::fabs(x);
+  const float t = 1.f / (1.f + 0.3275911f * a);
+  const float p = t * (0.254829592f + t * (-0.284496736f + t * (1.421413741f + t * (-1.453152027f + t * 1.061405429f))));
+  const float r = 1.f - p * batch_exp(-a * a);
+  return x < 0.f ? -r : r;
 }
 
 }  // namespace pt

@@ -16,33 +16,31 @@ namespace pt {
 enum class MicrofacetSampling { Visible, Normals };
 
 /// Inverse error function, single precision (Giles 2010, "Approximating the erfinv function",
-/// GPU Computing Gems Jade, the single-precision polynomials).
-inline float erfinv(float x) {
-  float w = -std::log((1.f - x) * (1.f + x)), p;
-  if (w < 5.f) {
-    w = w - 2.5f;
-    p = 2.81022636e-08f;
-    p = 3.43273939e-07f + p * w;
-    p = -3.5233877e-06f + p * w;
-    p = -4.39150654e-06f + p * w;
-    p = 0.00021858087f + p * w;
-    p = -0.00125372503f + p * w;
-    p = -0.00417768164f + p * w;
-    p = 0.246640727f + p * w;
-    p = 1.50140941f + p * w;
-  } else {
-    w = std::sqrt(w) - 3.f;
-    p = -0.000200214257f;
-    p = 0.000100950558f + p * w;
-    p = 0.00134934322f + p * w;
-    p = -0.00367342844f + p * w;
-    p = 0.00573950773f + p * w;
-    p = -0.0076224613f + p * w;
-    p = 0.00943887047f + p * w;
-    p = 1.00167406f + p * w;
-    p = 2.83297682f + p * w;
-  }
-  return p * x;
+/// GPU Computing Gems Jade, the single-precision polynomials), both branches evaluated and one
+/// selected, for x in (-1, 1).
+PT_FORCEINLINE float erfinv(float x) {
+  const float w = -batch_log((1.f - x) * (1.f + x));
+  const float w1 = w - 2.5f;
+  float p1 = 2.81022636e-08f;
+  p1 = 3.43273939e-07f + p1 * w1;
+  p1 = -3.5233877e-06f + p1 * w1;
+  p1 = -4.39150654e-06f + p1 * w1;
+  p1 = 0.00021858087f + p1 * w1;
+  p1 = -0.00125372503f + p1 * w1;
+  p1 = -0.00417768164f + p1 * w1;
+  p1 = 0.246640727f + p1 * w1;
+  p1 = 1.50140941f + p1 * w1;
+  const float w2 = std::sqrt(w) - 3.f;
+  float p2 = -0.000200214257f;
+  p2 = 0.000100950558f + p2 * w2;
+  p2 = 0.00134934322f + p2 * w2;
+  p2 = -0.00367342844f + p2 * w2;
+  p2 = 0.00573950773f + p2 * w2;
+  p2 = -0.0076224613f + p2 * w2;
+  p2 = 0.00943887047f + p2 * w2;
+  p2 = 1.00167406f + p2 * w2;
+  p2 = 2.83297682f + p2 * w2;
+  return (w < 5.f ? p1 : p2) * x;
 }
 
 /// Beckmann distribution of normals m (local, unit) with roughness alpha:
@@ -133,41 +131,51 @@ struct MicrofacetLobe {
 
   /// A normal from wo (cos_o > 0) for the uniform pair (u1, u2).
   Vec3 sample_normal(const Vec3& wo, float u1, float u2) const {
-    if (sampling == MicrofacetSampling::Normals) {
-      // tan^2(theta_m) = -alpha^2 log(1 - u1), phi = 2 pi u2 (Walter et al. 2007, eqs. 28, 29).
-      const float tan2 = -alpha * alpha * std::log(1.f - u1);
-      const float c = 1.f / std::sqrt(1.f + tan2), s = std::sqrt(std::fmax(0.f, 1.f - c * c));
-      const float phi = 2.f * kPi * u2;
-      return {s * std::cos(phi), s * std::sin(phi), c};
-    }
-    // Stretch wo to the alpha = 1 configuration, sample the slopes there, rotate and unstretch.
-    const Vec3 ws = glm::normalize(Vec3(alpha * wo.x, alpha * wo.y, wo.z));
+    if (sampling == MicrofacetSampling::Normals) return walter_normal(u1, u2);
+    const Vec3 ws = stretched(wo);
     float sx, sy;
-    visible_slopes(ws.z, u1, u2, sx, sy);
+    visible_slopes(1, &ws.z, &u1, &u2, &sx, &sy);
+    return visible_normal(ws, sx, sy);
+  }
+
+  /// Sampled direction wi and its weight f cos_i / pdf; false when the pair gives no direction.
+  /// The shade stage takes a batch's normals lanes at a time (visible_slopes) and finishes each
+  /// with from_normal.
+  bool sample(const Vec3& wo, float u1, float u2, Vec3& wi, Vec3& weight, float& pdf_out) const {
+    return from_normal(wo, sample_normal(wo, u1, u2), wi, weight, pdf_out);
+  }
+
+  /// Normals mode: tan^2(theta_m) = -alpha^2 log(1 - u1), phi = 2 pi u2 (Walter et al. 2007, eqs.
+  /// 28, 29).
+  PT_FORCEINLINE Vec3 walter_normal(float u1, float u2) const {
+    const float tan2 = -alpha * alpha * batch_log(1.f - u1);
+    const float c = 1.f / std::sqrt(1.f + tan2), s2 = 1.f - c * c, s = std::sqrt(s2 > 0.f ? s2 : 0.f);
+    float sp, cp;
+    batch_sincos(2.f * kPi * u2, sp, cp);
+    return {s * cp, s * sp, c};
+  }
+  /// Visible mode: wo stretched to the alpha = 1 configuration, where visible_slopes samples...
+  PT_FORCEINLINE Vec3 stretched(const Vec3& wo) const { return glm::normalize(Vec3(alpha * wo.x, alpha * wo.y, wo.z)); }
+  /// ... the slopes (sx, sy), rotated to ws's azimuth and unstretched into a normal.
+  PT_FORCEINLINE Vec3 visible_normal(const Vec3& ws, float sx, float sy) const {
     const float r = std::sqrt(ws.x * ws.x + ws.y * ws.y);
     const float cp = r > 0.f ? ws.x / r : 1.f, sp = r > 0.f ? ws.y / r : 0.f;
     const float tx = cp * sx - sp * sy, ty = sp * sx + cp * sy;
     return glm::normalize(Vec3(-alpha * tx, -alpha * ty, 1.f));
   }
 
-  /// Sampled direction wi and its weight f cos_i / pdf; false when the pair gives no direction.
-  bool sample(const Vec3& wo, float u1, float u2, Vec3& wi, Vec3& weight, float& pdf_out) const {
-    if (!(wo.z > 0.f)) return false;
-    const Vec3 m = sample_normal(wo, u1, u2);
+  /// The sample of normal m from wo: wi its reflection, the weight f cos_i / pdf and the pdf;
+  /// false where wo, m or wi is below the surface. Branch-free.
+  PT_FORCEINLINE bool from_normal(const Vec3& wo, const Vec3& m, Vec3& wi, Vec3& weight, float& pdf_out) const {
     const float wom = glm::dot(wo, m);
-    if (!(wom > 0.f) || !(m.z > 0.f)) return false;
     wi = 2.f * wom * m - wo;
-    if (!(wi.z > 0.f)) return false;
-    const Vec3 F = fresnel_conductor(wom, eta, k);
+    const Vec3 F(fresnel_conductor(wom, eta.x, k.x), fresnel_conductor(wom, eta.y, k.y), fresnel_conductor(wom, eta.z, k.z));
     pdf_out = normal_pdf(wo, m) / (4.f * wom);
-    if (sampling == MicrofacetSampling::Visible) {
-      // f cos_i / pdf = F G2 / G1(wo): D and the cosines cancel (Heitz and d'Eon 2014, eq. 18).
-      weight = F * (smith_g2(wo, wi, alpha) / smith_g1(wo, alpha));
-    } else {
-      // F D G2 / (4 cos_o cos_i) cos_i / (D cos_m / (4 wo.m)) = F G2 wo.m / (cos_o cos_m).
-      weight = F * (smith_g2(wo, wi, alpha) * wom / (wo.z * m.z));
-    }
-    return pdf_out > 0.f && std::isfinite(pdf_out);
+    const float g2 = smith_g2(wo, wi, alpha);
+    // Visible: f cos_i / pdf = F G2 / G1(wo), D and the cosines cancelling (Heitz and d'Eon 2014,
+    // eq. 18). Normals: F D G2 / (4 cos_o cos_i) cos_i / (D cos_m / (4 wo.m)) = F G2 wo.m / (cos_o cos_m).
+    weight = F * (sampling == MicrofacetSampling::Visible ? g2 / smith_g1(wo, alpha) : g2 * wom / (wo.z * m.z));
+    return (wo.z > 0.f) & (wom > 0.f) & (m.z > 0.f) & (wi.z > 0.f) & (pdf_out > 0.f) & (pdf_out < kInf);
   }
 
   /// NaN where wi = -wo, which f's and pdf's tests (wo.z > 0, wi.z > 0) refuse anyway. (A select
@@ -178,42 +186,60 @@ struct MicrofacetLobe {
     return h / std::sqrt(glm::dot(h, h));
   }
 
+  /// Lanes visible_slopes takes at once.
+  static constexpr size_t kLanes = 16;
   /// Slopes of a visible normal of the alpha = 1 Beckmann surface seen at cos_theta, with the
-  /// view in the xz-plane: x by inverting its marginal CDF, y from its Gaussian. The x CDF in
-  /// b = erf(x) is C(b) = (1 + b + tan(theta) exp(-erfinv(b)^2) / sqrt(pi)) / norm on
-  /// b in [-1, erf(cot(theta))], inverted by Newton steps kept inside a bisection bracket
-  /// (Jakob 2014, "An Improved Visible Normal Sampling Routine for the Beckmann Distribution",
-  /// with its initial guess).
-  static void visible_slopes(float cos_theta, float u1, float u2, float& sx, float& sy) {
-    u1 = std::fmin(std::fmax(u1, 1e-6f), 1.f - 1e-6f);
-    u2 = std::fmin(std::fmax(u2, 1e-6f), 1.f - 1e-6f);
-    sy = erfinv(2.f * u2 - 1.f);
-    if (cos_theta > 0.99999f) {  // normal incidence: the slopes are the plain Gaussian
-      sx = erfinv(2.f * u1 - 1.f);
-      return;
+  /// view in the xz-plane, for lanes [0, m) (m <= kLanes): x by inverting its marginal CDF, y
+  /// from its Gaussian. The x CDF in b = erf(x) is
+  /// C(b) = (1 + b + tan(theta) exp(-erfinv(b)^2) / sqrt(pi)) / norm on b in [-1, erf(cot(theta))],
+  /// inverted by Newton steps kept inside a bisection bracket (Jakob 2014, "An Improved Visible
+  /// Normal Sampling Routine for the Beckmann Distribution", with its initial guess). Every lane
+  /// steps together, branch-free, until all have converged (at most 20 steps); a converged lane
+  /// keeps its value.
+  static void visible_slopes(size_t m, const float* cos_theta, const float* u1, const float* u2, float* sx, float* sy) {
+    constexpr float inv_sqrt_pi = 0.56418958354775628f;
+    float U1[kLanes], tan_t[kLanes], norm[kLanes], lo[kLanes], hi[kLanes], b[kLanes];
+    uint32_t flat[kLanes], done[kLanes];  // (32-bit flags: g++ mixes no 8-bit lanes with floats)
+    for (size_t l = 0; l < m; ++l) {
+      const float v1 = u1[l] < 1e-6f ? 1e-6f : (u1[l] > 1.f - 1e-6f ? 1.f - 1e-6f : u1[l]);
+      const float v2 = u2[l] < 1e-6f ? 1e-6f : (u2[l] > 1.f - 1e-6f ? 1.f - 1e-6f : u2[l]);
+      sy[l] = erfinv(2.f * v2 - 1.f);
+      const float c = cos_theta[l], s2 = 1.f - c * c, sin_t = std::sqrt(s2 > 0.f ? s2 : 0.f);
+      const float tan_theta = sin_t / c, cot_theta = c / sin_t;
+      const float maxval = batch_erf(cot_theta);
+      const float theta = batch_acos(c < 1.f ? c : 1.f);
+      const float fit = 1.f + theta * (-0.876f + theta * (0.4265f - 0.0594f * theta));
+      U1[l] = v1;
+      tan_t[l] = tan_theta;
+      norm[l] = 1.f / (1.f + maxval + inv_sqrt_pi * tan_theta * batch_exp(-cot_theta * cot_theta));
+      lo[l] = -1.f;
+      hi[l] = maxval;
+      b[l] = maxval - (1.f + maxval) * batch_exp(fit * batch_log(1.f - v1));  // maxval - (1 + maxval) (1 - u1)^fit
+      // Normal incidence: the slopes are the plain Gaussian. (A view below the horizon, which the
+      // sample refuses, steps no further either.)
+      flat[l] = uint32_t(!(c <= 0.99999f));
+      done[l] = uint32_t(!(c <= 0.99999f) | !(c > 0.f));
     }
-    const float sin_theta = std::sqrt(std::fmax(0.f, 1.f - cos_theta * cos_theta));
-    const float tan_theta = sin_theta / cos_theta, cot_theta = cos_theta / sin_theta;
-    const float inv_sqrt_pi = 1.f / std::sqrt(kPi);
-    const float maxval = std::erf(cot_theta);
-    const float norm = 1.f / (1.f + maxval + inv_sqrt_pi * tan_theta * std::exp(-cot_theta * cot_theta));
-    const float theta = std::acos(cos_theta);
-    const float fit = 1.f + theta * (-0.876f + theta * (0.4265f - 0.0594f * theta));
-    float lo = -1.f, hi = maxval;
-    float b = maxval - (1.f + maxval) * std::pow(1.f - u1, fit);
     for (int it = 0; it < 20; ++it) {
-      if (!(b >= lo && b <= hi)) b = 0.5f * (lo + hi);  // also catches NaN
-      const float x = erfinv(b);
-      const float value = norm * (1.f + b + inv_sqrt_pi * tan_theta * std::exp(-x * x)) - u1;
-      if (std::fabs(value) < 1e-6f) break;
-      if (value > 0.f)
-        hi = b;
-      else
-        lo = b;
-      const float deriv = norm * (1.f - x * tan_theta);
-      b -= value / deriv;
+      uint32_t open = 0;
+      for (size_t l = 0; l < m; ++l) {
+        const float bl = (b[l] >= lo[l]) & (b[l] <= hi[l]) ? b[l] : 0.5f * (lo[l] + hi[l]);  // also catches NaN
+        const float x = erfinv(bl);
+        const float value = norm[l] * (1.f + bl + inv_sqrt_pi * tan_t[l] * batch_exp(-x * x)) - U1[l];
+        const bool stop = done[l] | (std::fabs(value) < 1e-6f);
+        hi[l] = !stop & (value > 0.f) ? bl : hi[l];
+        lo[l] = !stop & !(value > 0.f) ? bl : lo[l];
+        const float step = value / (norm[l] * (1.f - x * tan_t[l]));
+        b[l] = done[l] ? b[l] : (stop ? bl : bl - step);
+        done[l] = uint32_t(stop);
+        open |= uint32_t(!stop);
+      }
+      if (!open) break;
     }
-    sx = erfinv(std::fmin(std::fmax(b, -1.f + 1e-7f), 1.f - 1e-7f));
+    for (size_t l = 0; l < m; ++l) {
+      const float bc = b[l] < -1.f + 1e-7f ? -1.f + 1e-7f : (b[l] > 1.f - 1e-7f ? 1.f - 1e-7f : b[l]);
+      sx[l] = erfinv(flat[l] ? 2.f * U1[l] - 1.f : bc);
+    }
   }
 };
 

@@ -123,7 +123,7 @@ inline float bilinear_pdf(float x, float y, const float w[4]) {
 }
 
 /// Local frame to world around unit n.
-inline Vec3 to_world(const Vec3& local, const Vec3& n) {
+PT_FORCEINLINE Vec3 to_world(const Vec3& local, const Vec3& n) {
   Vec3 t, b;
   make_frame(n, t, b);
   return local.x * t + local.y * b + local.z * n;

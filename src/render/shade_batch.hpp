@@ -4,6 +4,7 @@
 // of one depth.
 #include "render/vertex_rules.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -96,6 +97,94 @@ struct DepthRules {
     continue_diffuse = cut && continues(s, d, false);
     continue_delta = cut && continues(s, d, true);
   }
+};
+
+/// One chunk of the shade stage's queues, shaded class by class (render/stage_shade.cpp; the light
+/// samples' steps in render/stage_shade_lights.cpp).
+class ShadeBatch {
+ public:
+  ShadeBatch(const StageContext& ctx, ShadeScratch& sc)
+      : ctx_(ctx),
+        settings_(*ctx.settings),
+        lights_(*ctx.lights),
+        sc_(sc),
+        pairs_(ctx.light_pairs),
+        samples_(settings_.hemisphere ? size_t(ctx.probe_count) : ctx.light_pairs.size()),
+        n_(float(lights_.samples_per_light)) {}
+
+  void shade(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next, ShadowQueue& shadows);
+
+ private:
+  const StageContext& ctx_;
+  const RenderSettings& settings_;
+  const LightSet& lights_;
+  ShadeScratch& sc_;
+  const std::vector<LightPair>& pairs_;
+  const size_t samples_;  ///< light samples (or -H probes) per vertex
+  const float n_;         ///< samples per light: what a BSDF ray's MIS weighs the light's pdf by
+  size_t begin_[kClasses + 1] = {};
+  size_t emitters_ = 0;  ///< sc_.emitters[0, emitters_): the hits on emissive surfaces
+
+  float* row(uint32_t r) { return sc_.rows.data() + size_t(r) * kRayChunk; }
+  float* lrow(size_t k, uint32_t r) { return sc_.light_rows.data() + (k * kLRows + r) * kRayChunk; }
+  /// The output rows of block sample kb: the shadow ray's direction and tmax, the contribution,
+  /// and whether it is queued.
+  struct BlockRows {
+    float *dx, *dy, *dz, *tmax, *cr, *cg, *cb;
+    uint8_t* ok;
+    PT_FORCEINLINE void store(size_t s, bool keep, const Vec3& d, float t, const Vec3& c) const {
+      ok[s] = uint8_t(keep);
+      store3(dx, dy, dz, s, d);
+      tmax[s] = t;
+      store3(cr, cg, cb, s, c);
+    }
+  };
+  BlockRows block_rows(size_t kb) {
+    return {lrow(kb, kLDx), lrow(kb, kLDy), lrow(kb, kLDz), lrow(kb, kLTmax),
+            lrow(kb, kLCr), lrow(kb, kLCg), lrow(kb, kLCb), sc_.light_ok.data() + kb * kRayChunk};
+  }
+  const ShadingMaterial& material(size_t s) const { return ctx_.materials[sc_.Material[s]]; }
+  PixelSampler sampler(size_t s) const { return PixelSampler{sc_.Key[s], sc_.Seed[s], sc_.RevIndex[s], settings_.sampler}; }
+
+  /// PixelSampler::get2(bounce, slot) of slots [b, e) into u, v (Sobol: in vectorized batches).
+  void draw2(uint32_t slot, size_t b, size_t e, float* u, float* v) {
+    PT_SLOTS
+    if (b >= e) return;
+    if (settings_.sampler == SamplerKind::Sobol) {
+      sobol_get2_many(iSeed + b, iRevIndex + b, iBounce + b, slot, e - b, u + b, v + b);
+      return;
+    }
+    for (size_t s = b; s < e; ++s) sampler(s).get2(iBounce[s], slot, u[s], v[s]);
+  }
+  void draw1(uint32_t slot, size_t b, size_t e, float* u) {
+    for (size_t s = b; s < e; ++s) u[s] = sampler(s).get1(sc_.Bounce[s], slot);
+  }
+
+  // The steps, in the order shade() takes them.
+  void classify(const HitQueue& hits, size_t i0, size_t m);
+  void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m);
+  void lobes(size_t b, size_t e);
+  void samplers(size_t m);
+  void gather_corners(size_t b, size_t e);
+  void lights_in_front(PathQueue& paths, size_t m);
+  void misses(PathQueue& paths, size_t e);
+  void env_lookups(const EnvironmentMap& env, size_t e);
+  void surfaces(size_t b, size_t e);
+  template <bool AnySphere>
+  void surfaces_of(size_t b, size_t e, bool smooth);
+  void emission(PathQueue& paths);
+  void bsdf_samples();
+  template <class Store>
+  void microfacet_samples(size_t b, size_t e, Store store);
+  void continuations(size_t b, size_t e);
+  void light_block(size_t k0, size_t k1);
+  void area_weights(const Light& L, size_t b, size_t e);
+  void light_sample(const LightUnit& u, size_t kb, size_t b, size_t e);
+  template <class SampleFn>
+  void shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn&& sample);
+  void probes(size_t kb, size_t b, size_t e);
+  void push_shadows(size_t nk, size_t m, ShadowQueue& q);
+  void push_continuations(PathQueue& paths, size_t m, RayQueue& q);
 };
 
 }  // namespace pt
