@@ -1,4 +1,5 @@
 // Sampling routines: the cosine-weighted hemisphere against its pdf (chi-square), sincos_2pi.
+#include "render/guided_cdf.hpp"
 #include "render/sampling.hpp"
 #include "render/bsdf.hpp"
 #include "render_util.hpp"
@@ -51,4 +52,33 @@ TEST_CASE("sincos_2pi: sin and cos of 2 pi u within float rounding over all 2^24
   sincos_2pi(0.25f, s, c);
   CHECK(s == 1.f);
   CHECK(c == doctest::Approx(0.0).epsilon(1e-7));
+}
+
+TEST_CASE("guided CDF: the lanes find the cell std::upper_bound finds, over zero-width cells and up to u = 1") {
+  // 300 cells, a third of them empty (runs of zero width), a few heavy ones (guide ranges of many
+  // cells between them).
+  std::vector<float> w(300);
+  for (size_t i = 0; i < w.size(); ++i) w[i] = (i % 3 == 1 || (i > 100 && i < 140)) ? 0.f : (i % 17 == 0 ? 40.f : 1.f + float(i % 5));
+  std::vector<float> cdf{0.f};
+  double acc = 0;
+  for (float x : w) cdf.push_back(float(acc += x));
+  for (float& c : cdf) c = float(c / acc);
+  cdf.back() = 1.f;
+  const GuidedCdf g(cdf);
+  std::vector<float> u;
+  for (int k = 0; k <= 4096; ++k) u.push_back(std::min(float(k) / 4096.f, 1.f - 0x1p-24f));
+  for (size_t i = 1; i < cdf.size(); ++i) u.push_back(cdf[i]);  // on every cell's edge
+  std::vector<int> cell(u.size());
+  std::vector<float> t(u.size());
+  g.find(u.size(), u.data(), cell.data(), t.data());
+  for (size_t j = 0; j < u.size(); ++j) {
+    CAPTURE(u[j]);
+    // The first cell whose upper edge is above u, as the mesh light's std::upper_bound took it.
+    const int want = std::min(int(std::upper_bound(cdf.begin() + 1, cdf.end(), u[j]) - (cdf.begin() + 1)), g.cells() - 1);
+    CHECK(cell[j] == want);
+    CHECK(g.prob(size_t(cell[j])) > 0.f);
+    float tj;
+    CHECK(g.find(u[j], tj) == cell[j]);
+    CHECK(tj == t[j]);
+  }
 }

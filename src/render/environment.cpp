@@ -1,5 +1,7 @@
 #include "render/environment.hpp"
 
+#include "render/guided_cdf.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,87 +11,13 @@
 namespace pt {
 
 namespace {
-/// The last i in [0, n] with cdf[i] <= u (std::upper_bound's answer over the n + 1 entries, less
-/// one), searched in cdf[guide[g], guide[g + 1]] for g = floor(u G): the first entry above u lies
-/// in (guide[g], guide[g + 1] + 1]. The whole array when rounding put u outside that range.
-int last_at_most(const float* cdf, int n, const uint32_t* guide, int G, float u) {
-  const int g = std::clamp(int(u * float(G)), 0, G - 1);
-  int lo = int(guide[g]), end = int(guide[g + 1]) + 1;  // [lo, end), end <= n + 1
-  if (!(cdf[lo] <= u) || (end <= n && !(cdf[end] > u))) lo = 0, end = n + 1;
-  return int(std::upper_bound(cdf + lo, cdf + end, u) - cdf) - 1;
-}
-
-/// Index i with cdf[i] <= u < cdf[i + 1] among n cells whose width is positive, and u's place in it.
-int find_cell(const float* cdf, int n, const uint32_t* guide, int G, float u, float& t) {
-  int i = std::clamp(last_at_most(cdf, n, guide, G, u), 0, n - 1);
-  while (i > 0 && !(cdf[i + 1] > cdf[i])) --i;  // u on a zero-width cell's edge: take a live one
-  const float width = cdf[i + 1] - cdf[i];
-  t = width > 0.f ? std::clamp((u - cdf[i]) / width, 0.f, 1.f) : 0.5f;
-  return i;
-}
-
-/// guide[g] for g in [0, G]: the last cell i with cdf[i] <= g / G. Returns the halvings that
-/// narrow the widest search range [guide[g], guide[g + 1] + 1) to one entry.
-int build_guide(const float* cdf, int n, int G, uint32_t* guide) {
-  for (int g = 0; g <= G; ++g) {
-    const float u = float(g) / float(G);
-    const int i = int(std::upper_bound(cdf, cdf + n + 1, u) - cdf) - 1;
-    guide[g] = uint32_t(std::clamp(i, 0, n));
-  }
-  int steps = 0;
-  for (int g = 0; g < G; ++g) {
-    int s = 0;
-    for (uint32_t len = guide[g + 1] + 1 - guide[g]; len > 1; len -= len / 2) ++s;
-    steps = std::max(steps, s);
-  }
-  return steps;
-}
-
-/// Lanes a batch search or texel loop takes at once.
-constexpr size_t kLanes = 16;
+/// Lanes a texel loop takes at once.
+constexpr size_t kLanes = kCdfLanes;
 /// How near a sample comes to its texel's edges, in texels: above the error of the round trip
 /// direction -> uv (the ulp of u times the width, 5e-4 texel at 8192 texels, and the trig's few
 /// ulp). The samples within it of an edge move by less than it: an error of its square.
 constexpr float kEdge = 0x1p-10f;
 
-/// find_cell of lanes [0, m), m <= kLanes, at once: lane l inverts the CDF at cdf + off[l] (n
-/// cells, its guide table at guide + goff[l]) at u[l]. Each lane's guide range is halved `steps`
-/// times, branch-free (a halving of a range of one entry keeps it); find_cell itself takes the few
-/// lanes where rounding put u outside the range or the cell found has no width.
-void find_cells(const float* __restrict cdf, const uint32_t* __restrict guide, const uint32_t* __restrict off,
-                const uint32_t* __restrict goff, int n, int G, int steps, const float* __restrict u, size_t m, int* __restrict cell,
-                float* __restrict t) {
-  uint32_t base[kLanes], len[kLanes], bad[kLanes];  // (32-bit flags: g++ mixes no 8-bit lanes with these)
-  for (size_t l = 0; l < m; ++l) {
-    const float* c = cdf + off[l];
-    const uint32_t* gt = guide + goff[l];
-    const int gi = int(u[l] * float(G));
-    const int g = gi < 0 ? 0 : (gi > G - 1 ? G - 1 : gi);
-    const uint32_t lo = gt[g], end = gt[g + 1] + 1;
-    base[l] = lo;
-    len[l] = end - lo;
-    const bool lo_above = !(c[lo] <= u[l]);
-    const bool end_at_most = (end <= uint32_t(n)) & !(c[end < uint32_t(n) ? end : uint32_t(n)] > u[l]);
-    bad[l] = uint32_t(lo_above | end_at_most);
-  }
-  for (int it = 0; it < steps; ++it)
-    for (size_t l = 0; l < m; ++l) {
-      const uint32_t half = len[l] >> 1;
-      base[l] = cdf[off[l] + base[l] + half] <= u[l] ? base[l] + half : base[l];
-      len[l] -= half;
-    }
-  for (size_t l = 0; l < m; ++l) {
-    const float* c = cdf + off[l];
-    const uint32_t i = base[l] < uint32_t(n - 1) ? base[l] : uint32_t(n - 1);
-    const float width = c[i + 1] - c[i];
-    bad[l] = bad[l] | uint32_t(!(width > 0.f));
-    const float tl = (u[l] - c[i]) / width;
-    cell[l] = int(i);
-    t[l] = tl > 0.f ? (tl < 1.f ? tl : 1.f) : 0.f;
-  }
-  for (size_t l = 0; l < m; ++l)
-    if (bad[l]) cell[l] = find_cell(cdf + off[l], n, guide + goff[l], G, u[l], t[l]);
-}
 // The batch loops over texels. They take their rows as __restrict parameters (g++ will not
 // vectorize a gather beside a store it cannot prove apart) and index in int, which it gathers
 // with where it would not with size_t; the constructor keeps 3 w h within int.
@@ -183,7 +111,7 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
   func_.assign(size_t(w) * size_t(h), 0.f);
   row_sum_.assign(size_t(h), 0.f);
   col_cdf_.assign(size_t(h) * size_t(w + 1), 0.f);
-  row_cdf_.assign(size_t(h) + 1, 0.f);
+  std::vector<float> row_cdf(size_t(h) + 1, 0.f);
   glm::dvec3 mean(0.0);
   double weight = 0;
   for (int y = 0; y < h; ++y) {
@@ -203,12 +131,11 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
     for (int x = 1; x <= w; ++x) cdf[x] = acc > 0 ? float(cdf[x] / acc) : float(x) / float(w);
     cdf[w] = 1.f;
     total_ += acc;
-    row_cdf_[size_t(y) + 1] = float(total_);
+    row_cdf[size_t(y) + 1] = float(total_);
   }
-  for (int y = 1; y <= h; ++y) row_cdf_[size_t(y)] = total_ > 0 ? float(row_cdf_[size_t(y)] / total_) : float(y) / float(h);
-  row_cdf_[size_t(h)] = 1.f;
-  row_guide_.resize(size_t(h) + 1);
-  row_steps_ = build_guide(row_cdf_.data(), h, h, row_guide_.data());
+  for (int y = 1; y <= h; ++y) row_cdf[size_t(y)] = total_ > 0 ? float(row_cdf[size_t(y)] / total_) : float(y) / float(h);
+  row_cdf[size_t(h)] = 1.f;
+  rows_ = GuidedCdf(std::move(row_cdf));
   col_guide_.resize(size_t(h) * (kGuide + 1));
   for (int y = 0; y < h; ++y)
     col_steps_ = std::max(col_steps_, build_guide(&col_cdf_[size_t(y) * size_t(w + 1)], w, kGuide, &col_guide_[size_t(y) * (kGuide + 1)]));
@@ -279,13 +206,12 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Ro
   const float scale = pdf_scale_;
   const float* px = &image_.px[0].x;
   const float* func = func_.data();
-  const uint32_t zero[kLanes] = {};
   for (size_t i0 = 0; i0 < n; i0 += kLanes) {
     const size_t m = std::min(kLanes, n - i0);
     int y[kLanes], x[kLanes];
     float ty[kLanes], tx[kLanes];
     uint32_t off[kLanes], goff[kLanes];
-    find_cells(row_cdf_.data(), row_guide_.data(), zero, zero, h, h, row_steps_, u1 + i0, m, y, ty);
+    rows_.find(m, u1 + i0, y, ty);
     for (size_t l = 0; l < m; ++l) {
       off[l] = uint32_t(y[l]) * uint32_t(w + 1);
       goff[l] = uint32_t(y[l]) * uint32_t(kGuide + 1);

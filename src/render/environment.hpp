@@ -7,6 +7,7 @@
 #include "core/batch_math.hpp"
 #include "core/image.hpp"
 #include "core/math.hpp"
+#include "render/guided_cdf.hpp"
 
 #include <vector>
 
@@ -72,19 +73,16 @@ class EnvironmentMap {
  private:
   RgbImage image_;
   EnvSampling sampling_;
-  std::vector<float> row_cdf_;  ///< height + 1 entries, 0 .. 1
+  GuidedCdf rows_;              ///< over the rows (height cells)
   std::vector<float> col_cdf_;  ///< height rows of width + 1 entries, 0 .. 1
-  /// Guide tables (Chen and Asau 1974, "On Generating Random Variates from an Empirical
-  /// Distribution"): guide[g] is the cell holding g / G, so inverting a CDF searches between two
-  /// neighbouring entries instead of the whole row. kGuide per row, height for the rows.
+  /// Each row's guide table (render/guided_cdf.hpp): kGuide cells a row.
   static constexpr int kGuide = 128;
-  std::vector<uint32_t> row_guide_;    ///< height + 1 entries
-  std::vector<uint32_t> col_guide_;    ///< height rows of kGuide + 1 entries
-  int row_steps_ = 0, col_steps_ = 0;  ///< halvings that narrow any guide range to one cell
-  float pdf_scale_ = 0.f;              ///< w h / total / (2 pi^2): pdf = func * pdf_scale_ / sin(theta)
-  std::vector<float> func_;            ///< luminance * sin(theta) per texel
-  std::vector<float> row_sum_;         ///< sum of func_ over each row
-  double total_ = 0;                   ///< sum of func_
+  std::vector<uint32_t> col_guide_;  ///< height rows of kGuide + 1 entries
+  int col_steps_ = 0;                ///< halvings that narrow any row's guide range to one cell
+  float pdf_scale_ = 0.f;            ///< w h / total / (2 pi^2): pdf = func * pdf_scale_ / sin(theta)
+  std::vector<float> func_;          ///< luminance * sin(theta) per texel
+  std::vector<float> row_sum_;       ///< sum of func_ over each row
+  double total_ = 0;                 ///< sum of func_
   Vec3 mean_{0.f};
 };
 

@@ -10,6 +10,7 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
   LightSet ls;
   const int ns = std::max(1, light_samples);
   float acc = 0.f;
+  std::vector<float> mesh_cdf{0.f};  // running power
   for (size_t i = 0; i < scene.lights.size(); ++i) {
     const Light& L = scene.lights[i];
     if (L.kind == LightKind::Triangle) {
@@ -18,7 +19,7 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
       ls.mesh_two_sided.push_back(two ? 1 : 0);
       acc += power;
       ls.mesh_tris.push_back(L.triangle);
-      ls.mesh_cdf.push_back(acc);
+      mesh_cdf.push_back(acc);
       ls.mesh_radiance.push_back(L.radiance);
       continue;
     }
@@ -39,8 +40,9 @@ LightSet LightSet::build(const Scene& scene, int light_samples, PointFalloff fal
   for (size_t k = 0; k < ls.mesh_tris.size(); ++k) ls.tri_light[ls.mesh_tris[k]] = int32_t(k);
   if (!ls.mesh_tris.empty()) {
     ls.mesh_power = acc;
-    for (auto& c : ls.mesh_cdf) c /= acc;
-    ls.mesh_cdf.back() = 1.f;
+    for (auto& c : mesh_cdf) c /= acc;
+    mesh_cdf.back() = 1.f;
+    ls.mesh_pick = GuidedCdf(std::move(mesh_cdf));
     ls.units.push_back(LightUnit{LightUnit::Kind::mesh, 0, ns});
   }
   if (env) {
@@ -55,7 +57,7 @@ float LightSet::mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) c
   const size_t k = size_t(tri_light[tri]);
   if (mesh_two_sided[k]) cos_l = std::fabs(cos_l);
   if (!(cos_l > 0.f)) return 0.f;
-  const float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);
+  const float prob = mesh_pick.prob(k);
   return prob / area * t * t / cos_l;
 }
 

@@ -5,6 +5,7 @@
 #include "core/macros.hpp"
 #include "core/math.hpp"
 #include "render/environment.hpp"
+#include "render/guided_cdf.hpp"
 #include "render/sampling.hpp"
 #include "scene/scene.hpp"
 
@@ -43,7 +44,7 @@ struct LightUnit {
 struct LightSet {
   std::vector<Light> lights;        ///< non-triangle lights
   std::vector<uint32_t> mesh_tris;  ///< emissive triangles (OBJ Ke)
-  std::vector<float> mesh_cdf;      ///< running power, normalized to 1 at the end
+  GuidedCdf mesh_pick;              ///< over mesh_tris, by power
   std::vector<Vec3> mesh_radiance;
   std::vector<uint8_t> mesh_two_sided;  ///< per mesh triangle: emits from both sides
   float mesh_power = 0.f;
@@ -64,6 +65,9 @@ struct LightSet {
   /// Sample light unit u from point p with shading normal n on the lit side (area lights fit
   /// their density to it; the other kinds ignore it).
   LightSample sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2, float u3) const;
+  /// The mesh light's sample of its triangle k (mesh_pick drew it by u3) from point p; branch-free
+  /// but for the two-sided flag.
+  LightSample mesh_sample(const Scene& scene, size_t k, const Vec3& p, float u1, float u2) const;
   /// Closest front-facing hit of an area rectangle in (0, tmax): radiance, distance and, for MIS,
   /// the solid-angle pdf with which next-event estimation would have sampled that point from the
   /// ray's origin with shading normal n.
@@ -216,12 +220,24 @@ PT_FORCEINLINE LightSample environment_light_sample(bool ok, const Vec3& wi, con
   return s;
 }
 
+inline LightSample LightSet::mesh_sample(const Scene& scene, size_t k, const Vec3& p, float u1, float u2) const {
+  Vec3 a, b, c;
+  scene.tris.corners(mesh_tris[k], a, b, c);
+  const Vec3 cr = glm::cross(b - a, c - a);
+  const float area = 0.5f * glm::length(cr);
+  float b1, b2;
+  sample_triangle(u1, u2, b1, b2);
+  const Vec3 q = (1.f - b1 - b2) * a + b1 * b + b2 * c;
+  Vec3 nl = cr / (2.f * area);
+  // A two-sided emitter shows p the side it is on (an edge-on p sees neither).
+  nl = select3(mesh_two_sided[k] && glm::dot(p - q, nl) < 0.f, -nl, nl);
+  LightSample s = finite_light_sample(p, q, nl, mesh_radiance[k], mesh_pick.prob(k) / area, scene.offset_scale);
+  s.valid = s.valid & (mesh_pick.prob(k) > 0.f) & (area > 0.f);
+  return s;
+}
+
 inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, const Vec3& p, const Vec3& n, float u1, float u2,
                                     float u3) const {
-  LightSample s;
-  auto finite_point = [&](const Vec3& q, const Vec3& nl, const Vec3& radiance, float pdf_area) {
-    s = finite_light_sample(p, q, nl, radiance, pdf_area, scene.offset_scale);
-  };
   if (u.kind == LightUnit::Kind::environment) {
     float pdf = 0.f;
     Vec3 wi, L;
@@ -229,23 +245,8 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
     return environment_light_sample(ok, wi, L, pdf);
   }
   if (u.kind == LightUnit::Kind::mesh) {
-    size_t k = size_t(std::upper_bound(mesh_cdf.begin(), mesh_cdf.end(), u3) - mesh_cdf.begin());
-    k = std::min(k, mesh_cdf.size() - 1);
-    float prob = mesh_cdf[k] - (k ? mesh_cdf[k - 1] : 0.f);
-    uint32_t t = mesh_tris[k];
-    Vec3 a, b, c;
-    scene.tris.corners(t, a, b, c);
-    Vec3 cr = glm::cross(b - a, c - a);
-    float area = 0.5f * glm::length(cr);
-    if (!(prob > 0.f) || !(area > 0.f)) return s;
-    float b1, b2;
-    sample_triangle(u1, u2, b1, b2);
-    Vec3 q = (1.f - b1 - b2) * a + b1 * b + b2 * c;
-    Vec3 nl = cr / (2.f * area);
-    // A two-sided emitter shows p the side it is on (an edge-on p sees neither).
-    if (mesh_two_sided[k] && glm::dot(p - q, nl) < 0.f) nl = -nl;
-    finite_point(q, nl, mesh_radiance[k], prob / area);
-    return s;
+    float t;
+    return mesh_sample(scene, size_t(mesh_pick.find(u3, t)), p, u1, u2);
   }
   const Light& L = lights[size_t(u.light)];
   switch (L.kind) {
@@ -255,7 +256,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
     case LightKind::Ambient: return ambient_light_sample(L, u1, u2);
     case LightKind::Triangle: break;
   }
-  return s;
+  return LightSample{};
 }
 
 }  // namespace pt

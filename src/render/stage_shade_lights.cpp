@@ -57,19 +57,21 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
   auto each = [&](auto sample) { shadows_of(u.samples, kb, b, e, sample); };
   if (u.kind == LightUnit::Kind::environment) {
     // The map's samples over the batch, then each slot's LightSample from the rows.
-    lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b},
-                        iEnvOk + b);
+    lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b}, iEnvOk + b);
     const uint8_t* __restrict env_ok = iEnvOk;
     each([=](size_t s, const Vec3&, const Vec3&) {
       return environment_light_sample(env_ok[s] != 0, Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
     });
     return;
   }
-  if (u.kind != LightUnit::Kind::list) {
+  if (u.kind == LightUnit::Kind::mesh) {
+    // The triangles drawn over the batch (the guide table's lanes), then each slot's sample of its
+    // triangle.
+    lights_.mesh_pick.find(e - b, u3 + b, iCell + b);
     const Scene& scene = *ctx_.scene;
     const LightSet* lights = &lights_;
-    const LightUnit unit = u;
-    each([=, &scene](size_t s, const Vec3& p, const Vec3& n) { return lights->sample(scene, unit, p, n, u1[s], u2[s], u3[s]); });
+    const int32_t* __restrict cell = iCell;
+    each([=, &scene](size_t s, const Vec3& p, const Vec3&) { return lights->mesh_sample(scene, size_t(cell[s]), p, u1[s], u2[s]); });
     return;
   }
   const Light L = lights_.lights[u.light];
