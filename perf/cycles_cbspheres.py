@@ -1,10 +1,11 @@
 """Render a CS184 Cornell box in Blender's Cycles as the files mean it, for equal-scene comparisons.
-(Written for CBspheres_lambertian; CBbunny works too: spheres and the area light are read from the
-file, meshes with more than two faces are shaded smooth.)
+(Written for CBspheres_lambertian; CBbunny, CBspheres and bunny_unlit under an environment map work
+too: spheres, their CGL mirror and glass materials and the area light are read from the file,
+meshes with more than two faces are shaded smooth.)
 
     blender -b --factory-startup --python perf/cycles_cbspheres.py -- SCENE.dae OUT.pfm SPP SEED
         [--course | --look-from X Y Z --look-at X Y Z --vfov DEG] [--filter bh|box] [--bounces N]
-        [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS] [--adaptive]
+        [--clamp-indirect C] [--reference REF.pfm] [--sphere SEGMENTS] [--adaptive] [--env MAP.exr]
 
 Blender 3.4's COLLADA import alone does not give the scene the course renders (checked on
 CBspheres_lambertian.dae): the CS184 sphere extension is not imported ("undefined instance_mesh"),
@@ -25,7 +26,13 @@ default (src/scene/camera.cpp: 1.5 box diagonals from the box centre, the 800x60
 --look-from/--look-at/--vfov put it where this project's flags of the same names do (world up,
 vertical field of view); without either the file's camera is used as written. --filter box is a 1
 px box (this project's default, the course's); --bounces sets Cycles' total and diffuse bounces
-(default 6).
+(default 6; glossy and transmission bounces too). A sphere of a CGL mirror material is a sharp Glossy
+BSDF of its reflectance, of a CGL glass material a sharp Glass BSDF of its index (reflectance and
+transmittance equal, which Cycles' glass needs); Cycles' glossy filter is off, its caustics on (the
+defaults). --env makes MAP.exr the world's light in this project's orientation (envmaps/README.md:
+phi = atan2(-z, x) + pi, theta from +y, in this project's world), by scaling the direction the
+Environment Texture node reads by -1 along Blender's x or y as the file's up axis turns it; linear
+interpolation (this project's camera rays see it bilinear, its light transport by texel).
 
 Writes OUT.pfm (linear RGB) and prints the time of the render call (Blender's progress lines,
 "Time:... | Sample k/N", give its path-tracing phase: perf/cycles_compare.py reads them), and with
@@ -78,6 +85,76 @@ def cs184_extras(dae):
             lights.append((mat, area[li.get("url")[1:]]))
     xfov = root.find(".//c:library_cameras//c:perspective/c:xfov", NS)
     return spheres, lights, float(xfov.text) if xfov is not None else 49.13434
+
+
+def cgl_materials(dae):
+    """Material id -> ("mirror", reflectance) or ("glass", reflectance, ior) of the CGL extras."""
+    root = ET.parse(dae).getroot()
+    effects = {}
+    vec = lambda e, tag: [float(v) for v in e.findtext(f"c:{tag}", "1 1 1", NS).split()]
+    for eff in root.iterfind(".//c:library_effects/c:effect", NS):
+        t = eff.find("./c:extra/c:technique[@profile='CGL']", NS)
+        if t is None:
+            continue
+        m, g = t.find("c:mirror", NS), t.find("c:glass", NS)
+        if m is not None:
+            effects[eff.get("id")] = ("mirror", vec(m, "reflectance"))
+        elif g is not None:
+            refl, trans = vec(g, "reflectance"), vec(g, "transmittance")
+            if refl != trans or float(g.findtext("c:roughness", "0", NS)) != 0:
+                sys.exit(f"{dae}: glass {eff.get('id')}: Cycles' sharp Glass BSDF needs reflectance = transmittance, roughness 0")
+            effects[eff.get("id")] = ("glass", refl, float(g.findtext("c:ior", "1.5", NS)))
+    out = {}
+    for mat in root.iterfind(".//c:library_materials/c:material", NS):
+        ie = mat.find("c:instance_effect", NS)
+        if ie is not None and ie.get("url", "")[1:] in effects:
+            out[mat.get("id")] = effects[ie.get("url")[1:]]
+    return out
+
+
+def specular(name, kind):
+    """A sharp Glossy (mirror) or Glass BSDF material for a cgl_materials entry."""
+    m = bpy.data.materials.new(name)
+    m.use_nodes = True
+    nt = m.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    b = nt.nodes.new("ShaderNodeBsdfGlossy" if kind[0] == "mirror" else "ShaderNodeBsdfGlass")
+    b.distribution = "SHARP"
+    rgb = kind[1]
+    b.inputs["Color"].default_value = (rgb[0], rgb[1], rgb[2], 1.0)
+    if kind[0] == "glass":
+        b.inputs["IOR"].default_value = kind[2]
+    nt.links.new(b.outputs["BSDF"], out.inputs["Surface"])
+    return m
+
+
+def environment(sc, path, up):
+    """The world: MAP at strength 1 in this project's orientation (see the module's text)."""
+    world = bpy.data.worlds.new("env")
+    sc.world = world
+    world.use_nodes = True
+    nt = world.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputWorld")
+    bg = nt.nodes.new("ShaderNodeBackground")
+    tex = nt.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = bpy.data.images.load(path)
+    tex.interpolation = "Linear"
+    tex.projection = "EQUIRECTANGULAR"
+    coord = nt.nodes.new("ShaderNodeTexCoord")
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.vector_type = "VECTOR"
+    # Blender's u = 0.5 - atan2(D.y, D.x) / (2 pi) of the direction D it reads (Cycles'
+    # direction_to_equirectangular), ours 0.5 + atan2(-d.z, d.x) / (2 pi) of our d: the direction
+    # read is (d.x, d.z, d.y), which is D scaled by (-1, 1, 1) for Z_UP files (d = (-x, z, y)) and
+    # by (1, -1, 1) for Y_UP ones (D = (d.x, -d.z, d.y)). Checked on a map of coloured quarters.
+    mapping.inputs["Scale"].default_value = (-1.0, 1.0, 1.0) if up == "Z_UP" else (1.0, -1.0, 1.0)
+    nt.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
+    nt.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
+    nt.links.new(tex.outputs["Color"], bg.inputs["Color"])
+    bg.inputs["Strength"].default_value = 1.0
+    nt.links.new(bg.outputs["Background"], out.inputs["Surface"])
 
 
 def lambertian(name, rgb):
@@ -137,12 +214,16 @@ def main():
     for ob in sc.objects:
         if ob.type == "MESH" and len(ob.data.polygons) > 2:
             ob.data.polygons.foreach_set("use_smooth", [True] * len(ob.data.polygons))
+    cgl = cgl_materials(dae)
     for centre, r, mat_name in spheres:
         bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, radius=r, location=centre)
         src = bpy.data.materials.get(mat_name) if mat_name else None
         base = src.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value if src else (0.8, 0.8, 0.8)
-        bpy.context.object.data.materials.append(lambertian("sphere_" + str(mat_name), base))
+        m = specular("sphere_" + mat_name, cgl[mat_name]) if mat_name in cgl else lambertian("sphere_" + str(mat_name), base)
+        bpy.context.object.data.materials.append(m)
         bpy.ops.object.shade_smooth()
+    if "--env" in opts:
+        environment(sc, opts[opts.index("--env") + 1], up)
     def emitter(rgb, transparent=False):
         em = bpy.data.materials.new("emitter")
         em.use_nodes = True
@@ -216,6 +297,9 @@ def main():
     sc.cycles.samples = spp
     sc.cycles.max_bounces = bounces
     sc.cycles.diffuse_bounces = bounces
+    sc.cycles.glossy_bounces = bounces
+    sc.cycles.transmission_bounces = bounces
+    sc.cycles.blur_glossy = 0.0
     if pixel_filter == "box":
         sc.cycles.pixel_filter_type = "BOX"
         sc.cycles.filter_width = 1.0
