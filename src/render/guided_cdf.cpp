@@ -43,7 +43,6 @@ int build_guide(const float* cdf, int n, int G, uint32_t* guide) {
   return steps;
 }
 
-
 /// find_cell of lanes [0, m), m <= kCdfLanes, at once: lane l inverts the CDF at cdf + off[l] (n
 /// cells, its guide table at guide + goff[l]) at u[l]. Each lane's guide range is halved `steps`
 /// times, branch-free (a halving of a range of one entry keeps it); find_cell itself takes the few

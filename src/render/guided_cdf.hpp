@@ -21,8 +21,8 @@ int build_guide(const float* cdf, int n, int G, uint32_t* guide);
 int find_cell(const float* cdf, int n, const uint32_t* guide, int G, float u, float& t);
 /// find_cell of lanes [0, m), m <= kCdfLanes: lane l searches the CDF at cdf + off[l] with its
 /// table at guide + goff[l] (many CDFs of n cells in one array: the environment's columns).
-void find_cells(const float* cdf, const uint32_t* guide, const uint32_t* off, const uint32_t* goff, int n, int G, int steps,
-                const float* u, size_t m, int* cell, float* t);
+void find_cells(const float* cdf, const uint32_t* guide, const uint32_t* off, const uint32_t* goff, int n, int G, int steps, const float* u,
+                size_t m, int* cell, float* t);
 
 /// One distribution over n cells with its guide table (G = n).
 class GuidedCdf {

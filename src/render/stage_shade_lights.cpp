@@ -102,7 +102,10 @@ void ShadeBatch::shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn
   const BlockRows out = block_rows(kb);
   const uint8_t* __restrict can_light = iCanLight;
   const uint8_t* __restrict cont = iCanContinue;
-  auto store = [=](size_t s, const LightShadow& sh) { out.store(s, (can_light[s] != 0) & sh.ok, sh.ray.d, sh.ray.tmax, sh.contrib); };
+  // A sample that adds nothing (a black light, a lobe that is zero there) traces no shadow ray.
+  auto store = [=](size_t s, const LightShadow& sh) {
+    out.store(s, (can_light[s] != 0) & sh.ok & any_positive(sh.contrib), sh.ray.d, sh.ray.tmax, sh.contrib);
+  };
   const size_t md = std::min(e, begin_[kMicrofacet]);
   // The rows are distinct arrays of one scratch; g++ cannot prove it.
 #pragma GCC ivdep
@@ -146,7 +149,8 @@ void ShadeBatch::probes(size_t kb, size_t b, size_t e) {
     const bool ok = (can_light[s] != 0) & (glm::dot(wi, ng) > 0.f) & (l.z > 0.f);
     Vec3 f = diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s]));
     if (s >= md && ok) f = eval_bsdf(material(s), Vec3(rWox[s], rWoy[s], rWoz[s]), wi, ns).f;
-    out.store(s, ok, wi, kInf, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * f * (l.z / kUniformHemispherePdf * inv_n));
+    const Vec3 c = Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * f * (l.z / kUniformHemispherePdf * inv_n);
+    out.store(s, ok & any_positive(c), wi, kInf, c);  // a probe that can add nothing is not traced
   }
 }
 
