@@ -63,12 +63,18 @@ void find_cells(const float* __restrict cdf, const uint32_t* __restrict guide, c
     const bool end_at_most = (end <= uint32_t(n)) & !(c[end < uint32_t(n) ? end : uint32_t(n)] > u[l]);
     bad[l] = uint32_t(lo_above | end_at_most);
   }
-  for (int it = 0; it < steps; ++it)
+  // `steps` is the widest range's count; a block whose ranges are all down to one entry stops
+  // (the wide ranges lie where the CDF is flat, which few numbers fall in).
+  for (int it = 0; it < steps; ++it) {
+    uint32_t open = 0;
     for (size_t l = 0; l < m; ++l) {
       const uint32_t half = len[l] >> 1;
       base[l] = cdf[off[l] + base[l] + half] <= u[l] ? base[l] + half : base[l];
       len[l] -= half;
+      open |= uint32_t(len[l] > 1);
     }
+    if (!open) break;
+  }
   for (size_t l = 0; l < m; ++l) {
     const float* c = cdf + off[l];
     const uint32_t i = base[l] < uint32_t(n - 1) ? base[l] : uint32_t(n - 1);
