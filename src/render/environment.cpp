@@ -94,11 +94,12 @@ void sampled_texels(size_t m, const int* __restrict x, const int* __restrict y, 
     ox[l] = -st * cp;
     oy[l] = ct;
     oz[l] = st * sp;
-    pdf[l] = p;
+    const bool valid = (st > 0.f) & (f > 0.f) & (p > 0.f) & (p < kInf);
+    pdf[l] = valid ? p : 0.f;  // 0 where there is no sample, as the pdf of nothing
     r[l] = px[3 * t];
     g[l] = px[3 * t + 1];
     b[l] = px[3 * t + 2];
-    ok[l] = uint8_t((st > 0.f) & (f > 0.f) & (p > 0.f) & (p < kInf));
+    ok[l] = uint8_t(valid);
   }
 }
 }  // namespace

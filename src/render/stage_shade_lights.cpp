@@ -58,9 +58,9 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
   if (u.kind == LightUnit::Kind::environment) {
     // The map's samples over the batch, then each slot's LightSample from the rows.
     lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b}, iEnvOk + b);
-    const uint8_t* __restrict env_ok = iEnvOk;
+    // (Validity read from the pdf, 0 where there is no sample: a byte row kept this loop scalar.)
     each([=](size_t s, const Vec3&, const Vec3&) {
-      return environment_light_sample(env_ok[s] != 0, Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
+      return environment_light_sample(rEnvPdf[s] > 0.f, Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
     });
     return;
   }
