@@ -259,11 +259,11 @@ TEST_CASE("environment sampling: the guided CDF search finds the texel the pdf r
 TEST_CASE("environment: the branch-free trig is within a few ulp of libm, with atan2's signs") {
   double es = 0, ec = 0, ea = 0, eacos = 0;
   for (int i = 0; i <= 400000; ++i) {
-    const float x = float(i) / 400000.f * 8.f * kPi;
+    const float u = float(i) / 400000.f;  // a turn
     float s, c;
-    batch_sincos(x, s, c);
-    es = std::max(es, std::fabs(double(s) - std::sin(double(x))));
-    ec = std::max(ec, std::fabs(double(c) - std::cos(double(x))));
+    sincos_2pi(u, s, c);
+    es = std::max(es, std::fabs(double(s) - std::sin(2.0 * M_PI * double(u))));
+    ec = std::max(ec, std::fabs(double(c) - std::cos(2.0 * M_PI * double(u))));
     const float y = -1.f + 2.f * float(i) / 400000.f;
     eacos = std::max(eacos, std::fabs(double(batch_acos(y)) - std::acos(double(y))));
   }

@@ -1,29 +1,30 @@
 #pragma once
-// sin, cos, atan2, acos, exp, log and erf in float, branch-free (selects and polynomials only), so that the
-// shade stage's loops over a batch vectorize where a libm call would keep them scalar. The
-// polynomials and range reductions are the Cephes library's single-precision ones (S. L. Moshier,
-// "Methods and Programs for Mathematical Functions", 1989: sinf.c, cosf.c, atanf.c, expf.c, logf.c),
-// erf by Abramowitz and Stegun 7.1.26; their
-// error is within 2 ulp of the true value over the ranges stated (tests/test_environment.cpp and
-// tests/test_bsdf.cpp check them against libm).
+// sin and cos of a turn, atan2, acos, exp, log and erf in float, branch-free (selects and
+// polynomials only), so that the shade stage's loops over a batch vectorize where a libm call would
+// keep them scalar. atan2, exp and log are the Cephes library's single-precision polynomials and
+// range reductions (S. L. Moshier, "Methods and Programs for Mathematical Functions", 1989: atanf.c,
+// expf.c, logf.c), erf Abramowitz and Stegun 7.1.26. Their errors against libm, stated with each, are
+// checked by tests/test_environment.cpp and tests/test_bsdf.cpp.
 #include "core/macros.hpp"
 #include "core/math.hpp"
 
 namespace pt {
 
-/// sin and cos of x for x in [0, 8 pi] (the angles of a unit sphere's parameterization): x is
-/// reduced to [-pi/4, pi/4] about the nearest multiple of pi/2 (Cody-Waite, pi/2 in three parts).
-PT_FORCEINLINE void batch_sincos(float x, float& s, float& c) {
-  const int q = int(x * 0.63661977236758134f + 0.5f);  // nearest k with x ~ k pi/2 (x >= 0)
-  const float qf = float(q);
-  const float r = ((x - qf * 1.5703125f) - qf * 4.837512969970703125e-4f) - qf * 7.54978995489188216e-8f;
-  const float z = r * r;
-  const float sr = ((-1.9515295891e-4f * z + 8.3321608736e-3f) * z - 1.6666654611e-1f) * z * r + r;
-  const float cr = ((2.443315711809948e-5f * z - 1.388731625493765e-3f) * z + 4.166664568298827e-2f) * z * z - 0.5f * z + 1.f;
-  const int k = q & 3;  // sin(r + k pi/2) and cos(r + k pi/2) from sin r and cos r
-  const float sa = (k & 1) ? cr : sr, ca = (k & 1) ? sr : cr;
-  s = (k & 2) ? -sa : sa;
-  c = ((k + 1) & 2) ? -ca : ca;
+/// sin and cos of 2 pi u for u in [0, 1], branch-free so that loops of it vectorize (the shade
+/// stage's batches) and give the same bits as the scalar calls: the nearest quarter turn is taken
+/// out exactly (4u - q), the rest (|f| <= pi/4) goes through Taylor polynomials of degree 9 / 8
+/// (truncation below 3e-8), and the quarter turn is put back by swapping and negating.
+PT_FORCEINLINE void sincos_2pi(float u, float& s, float& c) {
+  const float x4 = 4.f * u;
+  const int qi = int(x4 + 0.5f);  // x4 + 0.5 > 0: truncation is the floor
+  const float q = float(qi);
+  const float f = (x4 - q) * (0.5f * kPi);
+  const float f2 = f * f;
+  const float sp = f * (1.f + f2 * (-1.f / 6.f + f2 * (1.f / 120.f + f2 * (-1.f / 5040.f + f2 * (1.f / 362880.f)))));
+  const float cp = 1.f + f2 * (-0.5f + f2 * (1.f / 24.f + f2 * (-1.f / 720.f + f2 * (1.f / 40320.f))));
+  const float ss = (qi & 1) ? cp : sp, cc = (qi & 1) ? sp : cp;
+  s = (qi & 2) ? -ss : ss;
+  c = ((qi + 1) & 2) ? -cc : cc;
 }
 
 /// atan2(y, x) in [-pi, pi], with atan2's signs of zero for y (atan2(-0, -1) = -pi); 0 at the

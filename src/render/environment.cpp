@@ -85,8 +85,8 @@ void sampled_texels(size_t m, const int* __restrict x, const int* __restrict y, 
     const float tyl = ty[l] < kEdge ? kEdge : (ty[l] > 1.f - kEdge ? 1.f - kEdge : ty[l]);
     const float u = (float(x[l]) + txl) / float(w), v = (float(y[l]) + tyl) / float(h);
     float st, ct, sp, cp;
-    batch_sincos(v * kPi, st, ct);
-    batch_sincos(2.f * kPi * u, sp, cp);
+    sincos_2pi(0.5f * v, st, ct);
+    sincos_2pi(u, sp, cp);
     const int t = y[l] * w + x[l];
     const float f = func[t];
     // Density over (u, v) is f / (total / (w h)); dw = 2 pi^2 sin(theta) du dv.
@@ -189,7 +189,7 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Ro
     for (size_t i = 0; i < n; ++i) {
       const float z = 1.f - 2.f * u1[i], r2 = 1.f - z * z, r = std::sqrt(r2 > 0.f ? r2 : 0.f);
       float sp, cp;
-      batch_sincos(2.f * kPi * u2[i], sp, cp);
+      sincos_2pi(u2[i], sp, cp);
       out.x[i] = r * cp;
       out.y[i] = z;
       out.z[i] = r * sp;

@@ -28,8 +28,8 @@ PT_FORCEINLINE Vec2 env_direction_to_uv(const Vec3& d) {
 }
 PT_FORCEINLINE Vec3 env_uv_to_direction(float u, float v) {
   float st, ct, sp, cp;
-  batch_sincos(v * kPi, st, ct);
-  batch_sincos(2.f * kPi * u, sp, cp);
+  sincos_2pi(0.5f * v, st, ct);  // theta = pi v is half a turn of v
+  sincos_2pi(u, sp, cp);
   return Vec3(-st * cp, ct, st * sp);
 }
 

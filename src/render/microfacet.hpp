@@ -151,7 +151,7 @@ struct MicrofacetLobe {
     const float tan2 = -alpha * alpha * batch_log(1.f - u1);
     const float c = 1.f / std::sqrt(1.f + tan2), s2 = 1.f - c * c, s = std::sqrt(s2 > 0.f ? s2 : 0.f);
     float sp, cp;
-    batch_sincos(2.f * kPi * u2, sp, cp);
+    sincos_2pi(u2, sp, cp);
     return {s * cp, s * sp, c};
   }
   /// Visible mode: wo stretched to the alpha = 1 configuration, where visible_slopes samples...

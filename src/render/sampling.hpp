@@ -1,27 +1,11 @@
 #pragma once
 // Warps from [0,1)^2 to directions and points, each with its pdf.
+#include "core/batch_math.hpp"
 #include "core/math.hpp"
 
 #include <algorithm>
 
 namespace pt {
-
-/// sin and cos of 2 pi u for u in [0, 1], branch-free so that loops of it vectorize (the shade
-/// stage's batches) and give the same bits as the scalar calls: the nearest quarter turn is taken
-/// out exactly (4u - q), the rest (|f| <= pi/4) goes through Taylor polynomials of degree 9 / 8
-/// (truncation below 3e-8), and the quarter turn is put back by swapping and negating.
-inline void sincos_2pi(float u, float& s, float& c) {
-  const float x4 = 4.f * u;
-  const int qi = int(x4 + 0.5f);  // x4 + 0.5 > 0: truncation is the floor
-  const float q = float(qi);
-  const float f = (x4 - q) * (0.5f * kPi);
-  const float f2 = f * f;
-  const float sp = f * (1.f + f2 * (-1.f / 6.f + f2 * (1.f / 120.f + f2 * (-1.f / 5040.f + f2 * (1.f / 362880.f)))));
-  const float cp = 1.f + f2 * (-0.5f + f2 * (1.f / 24.f + f2 * (-1.f / 720.f + f2 * (1.f / 40320.f))));
-  const float ss = (qi & 1) ? cp : sp, cc = (qi & 1) ? sp : cp;
-  s = (qi & 2) ? -ss : ss;
-  c = ((qi + 1) & 2) ? -cc : cc;
-}
 
 /// Cosine-weighted hemisphere around +z (Malley's method): pdf = cos(theta) / pi.
 inline Vec3 sample_cosine_hemisphere(float u1, float u2) {
