@@ -160,13 +160,16 @@ PT_FORCEINLINE LightSample area_light_sample(const Light& L, const Vec3& p, cons
 
 /// Point light L (intensity L.radiance over L.attenuation's constant + linear d + quadratic d^2)
 /// seen from p; branch-free.
+/// (The light's vectors are read component by component in these three: a copy of the whole Vec3
+/// from the Light keeps the shade stage's loops of them scalar.)
 inline LightSample point_light_sample(const Light& L, const Vec3& p) {
   LightSample s;
-  const Vec3 d = L.position - p;
+  const Vec3 q(L.position.x, L.position.y, L.position.z);
+  const Vec3 d = q - p;
   const float d2 = glm::dot(d, d);
   s.dist = std::sqrt(d2);
   s.wi = d / s.dist;
-  s.target = L.position;
+  s.target = q;
   s.value = L.radiance / (L.attenuation.x + L.attenuation.y * s.dist + L.attenuation.z * d2);
   s.valid = d2 > 0.f;
   s.delta = true;
@@ -176,9 +179,9 @@ inline LightSample point_light_sample(const Light& L, const Vec3& p) {
 /// Directional light L (toward L.direction, radiance L.radiance).
 inline LightSample directional_light_sample(const Light& L) {
   LightSample s;
-  s.wi = L.direction;
+  s.wi = Vec3(L.direction.x, L.direction.y, L.direction.z);
   s.dist = kInf;
-  s.value = L.radiance;
+  s.value = Vec3(L.radiance.x, L.radiance.y, L.radiance.z);
   s.valid = s.delta = true;
   return s;
 }
