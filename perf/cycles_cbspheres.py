@@ -112,20 +112,25 @@ def cgl_materials(dae):
     return out
 
 
-def specular(name, kind):
-    """A sharp Glossy (mirror) or Glass BSDF material for a cgl_materials entry."""
+def bsdf_material(name, node_type, rgb):
+    """A material of one BSDF node of colour rgb into the output; returns the material and the node."""
     m = bpy.data.materials.new(name)
     m.use_nodes = True
     nt = m.node_tree
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
-    b = nt.nodes.new("ShaderNodeBsdfGlossy" if kind[0] == "mirror" else "ShaderNodeBsdfGlass")
-    b.distribution = "SHARP"
-    rgb = kind[1]
+    b = nt.nodes.new(node_type)
     b.inputs["Color"].default_value = (rgb[0], rgb[1], rgb[2], 1.0)
+    nt.links.new(b.outputs["BSDF"], out.inputs["Surface"])
+    return m, b
+
+
+def specular(name, kind):
+    """A sharp Glossy (mirror) or Glass BSDF material for a cgl_materials entry."""
+    m, b = bsdf_material(name, "ShaderNodeBsdfGlossy" if kind[0] == "mirror" else "ShaderNodeBsdfGlass", kind[1])
+    b.distribution = "SHARP"
     if kind[0] == "glass":
         b.inputs["IOR"].default_value = kind[2]
-    nt.links.new(b.outputs["BSDF"], out.inputs["Surface"])
     return m
 
 
@@ -158,15 +163,8 @@ def environment(sc, path, up):
 
 
 def lambertian(name, rgb):
-    m = bpy.data.materials.new(name)
-    m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
-    out = nt.nodes.new("ShaderNodeOutputMaterial")
-    d = nt.nodes.new("ShaderNodeBsdfDiffuse")
-    d.inputs["Color"].default_value = (rgb[0], rgb[1], rgb[2], 1.0)
+    m, d = bsdf_material(name, "ShaderNodeBsdfDiffuse", rgb)
     d.inputs["Roughness"].default_value = 0.0
-    nt.links.new(d.outputs["BSDF"], out.inputs["Surface"])
     return m
 
 
