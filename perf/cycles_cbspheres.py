@@ -112,12 +112,17 @@ def cgl_materials(dae):
     return out
 
 
+def empty_nodes(block):
+    """The node tree of a new material or world, turned on and emptied."""
+    block.use_nodes = True
+    block.node_tree.nodes.clear()
+    return block.node_tree
+
+
 def bsdf_material(name, node_type, rgb):
     """A material of one BSDF node of colour rgb into the output; returns the material and the node."""
     m = bpy.data.materials.new(name)
-    m.use_nodes = True
-    nt = m.node_tree
-    nt.nodes.clear()
+    nt = empty_nodes(m)
     out = nt.nodes.new("ShaderNodeOutputMaterial")
     b = nt.nodes.new(node_type)
     b.inputs["Color"].default_value = (rgb[0], rgb[1], rgb[2], 1.0)
@@ -136,11 +141,8 @@ def specular(name, kind):
 
 def environment(sc, path, up):
     """The world: MAP at strength 1 in this project's orientation (see the module's text)."""
-    world = bpy.data.worlds.new("env")
-    sc.world = world
-    world.use_nodes = True
-    nt = world.node_tree
-    nt.nodes.clear()
+    sc.world = bpy.data.worlds.new("env")
+    nt = empty_nodes(sc.world)
     out = nt.nodes.new("ShaderNodeOutputWorld")
     bg = nt.nodes.new("ShaderNodeBackground")
     tex = nt.nodes.new("ShaderNodeTexEnvironment")
@@ -224,9 +226,7 @@ def main():
         environment(sc, opts[opts.index("--env") + 1], up)
     def emitter(rgb, transparent=False):
         em = bpy.data.materials.new("emitter")
-        em.use_nodes = True
-        nt = em.node_tree
-        nt.nodes.clear()
+        nt = empty_nodes(em)
         out = nt.nodes.new("ShaderNodeOutputMaterial")
         e = nt.nodes.new("ShaderNodeEmission")
         geo = nt.nodes.new("ShaderNodeNewGeometry")

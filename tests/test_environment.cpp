@@ -290,20 +290,19 @@ TEST_CASE("environment: the batch lookups and samples give each entry's one-dire
   const EnvironmentMap env(test_map(96, 48, true), EnvSampling::Importance);
   const size_t n = 1001;
   std::vector<float> u1(n), u2(n), x(n), y(n), z(n), r(n), g(n), b(n), pdf(n);
-  std::vector<uint8_t> ok(n);
   Pcg32 rng(7, 1);
   for (size_t i = 0; i < n; ++i) {
     u1[i] = float(rng.next() >> 8) * 0x1p-24f;
     u2[i] = float(rng.next() >> 8) * 0x1p-24f;
   }
   u1[0] = 0.f, u2[0] = 0.f, u1[1] = 1.f - 0x1p-24f, u2[1] = 1.f - 0x1p-24f;
-  env.sample(n, u1.data(), u2.data(), {x.data(), y.data(), z.data(), r.data(), g.data(), b.data(), pdf.data()}, ok.data());
+  env.sample(n, u1.data(), u2.data(), {x.data(), y.data(), z.data(), r.data(), g.data(), b.data(), pdf.data()});
   size_t valid = 0;
   for (size_t i = 0; i < n; ++i) {
     Vec3 wi, L;
     float p = 0.f;
     const bool one = env.sample(u1[i], u2[i], wi, p, L);
-    CHECK(one == (ok[i] != 0));
+    CHECK(one == (pdf[i] > 0.f));  // a pdf of 0: no sample
     if (!one) continue;
     ++valid;
     CHECK(Vec3(x[i], y[i], z[i]) == wi);

@@ -11,8 +11,6 @@
 namespace pt {
 
 namespace {
-/// Lanes a texel loop takes at once.
-constexpr size_t kLanes = kCdfLanes;
 /// How near a sample comes to its texel's edges, in texels: above the error of the round trip
 /// direction -> uv (the ulp of u times the width, 5e-4 texel at 8192 texels, and the trig's few
 /// ulp). The samples within it of an edge move by less than it: an error of its square.
@@ -29,13 +27,25 @@ PT_FORCEINLINE int texel_of(const Vec3& d, int w, int h) {
   return (y > h - 1 ? h - 1 : y) * w + (x > w - 1 ? w - 1 : x);
 }
 
-void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict px, int w,
-            int h, float* __restrict r, float* __restrict g, float* __restrict b) {
+/// The texel radiance of each direction (with Radiance) and the importance density's solid-angle
+/// pdf there (with Pdf), func * scale / sin(theta), 0 at the poles: one texel lookup for both.
+template <bool Radiance, bool Pdf>
+void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict px,
+            const float* __restrict func, int w, int h, float scale, float* __restrict r, float* __restrict g, float* __restrict b,
+            float* __restrict pdf) {
   for (size_t i = 0; i < n; ++i) {
-    const int t = 3 * texel_of(Vec3(dx[i], dy[i], dz[i]), w, h);
-    r[i] = px[t];
-    g[i] = px[t + 1];
-    b[i] = px[t + 2];
+    const Vec3 d(dx[i], dy[i], dz[i]);
+    const int t = texel_of(d, w, h);
+    if constexpr (Radiance) {
+      r[i] = px[3 * t];
+      g[i] = px[3 * t + 1];
+      b[i] = px[3 * t + 2];
+    }
+    if constexpr (Pdf) {
+      const float s = std::sqrt((1.f - d.y) * (1.f + d.y));  // sin(theta); NaN for |y| > 1, then 0
+      const float f = func[t];
+      pdf[i] = s > 0.f ? f * scale / s : 0.f;
+    }
   }
 }
 
@@ -62,22 +72,11 @@ void smooth_texels(size_t n, const float* __restrict dx, const float* __restrict
   }
 }
 
-/// The importance density's solid-angle pdf: func * scale / sin(theta), 0 at the poles.
-void texel_pdfs(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict func,
-                int w, int h, float scale, float* __restrict pdf) {
-  for (size_t i = 0; i < n; ++i) {
-    const Vec3 d(dx[i], dy[i], dz[i]);
-    const float s = std::sqrt((1.f - d.y) * (1.f + d.y));  // sin(theta); NaN for |y| > 1, then 0
-    const float f = func[texel_of(d, w, h)];
-    pdf[i] = s > 0.f ? f * scale / s : 0.f;
-  }
-}
-
 /// The directions, pdfs and radiance of the cells found, lanes [0, m) of a block.
 void sampled_texels(size_t m, const int* __restrict x, const int* __restrict y, const float* __restrict tx, const float* __restrict ty,
                     const float* __restrict px, const float* __restrict func, int w, int h, float scale, float* __restrict ox,
                     float* __restrict oy, float* __restrict oz, float* __restrict pdf, float* __restrict r, float* __restrict g,
-                    float* __restrict b, uint8_t* __restrict ok) {
+                    float* __restrict b) {
   for (size_t l = 0; l < m; ++l) {
     // A texel's edge is kept kEdge of a texel away: the direction's round trip through
     // env_direction_to_uv then stays in the texel whose pdf it was drawn with.
@@ -99,7 +98,6 @@ void sampled_texels(size_t m, const int* __restrict x, const int* __restrict y, 
     r[l] = px[3 * t];
     g[l] = px[3 * t + 1];
     b[l] = px[3 * t + 2];
-    ok[l] = uint8_t(valid);
   }
 }
 }  // namespace
@@ -164,27 +162,23 @@ float EnvironmentMap::pdf(const Vec3& d) const {
 }
 
 bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& radiance) const {
-  uint8_t ok;
-  sample(1, &u1, &u2, {&wi.x, &wi.y, &wi.z, &radiance.x, &radiance.y, &radiance.z, &pdf_out}, &ok);
-  return ok != 0;
+  sample(1, &u1, &u2, {&wi.x, &wi.y, &wi.z, &radiance.x, &radiance.y, &radiance.z, &pdf_out});
+  return pdf_out > 0.f;
 }
 
 void EnvironmentMap::lookup(size_t n, bool smooth, const Rows& io) const {
   const float* px = &image_.px[0].x;
   const int w = image_.width, h = image_.height;
-  if (smooth)
-    smooth_texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
-  else
-    texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
-  if (!io.pdf) return;
-  if (sampling_ == EnvSampling::Uniform || !(total_ > 0)) {
-    std::fill(io.pdf, io.pdf + n, sampling_ == EnvSampling::Uniform ? 0.25f * kInvPi : 0.f);
-    return;
-  }
-  texel_pdfs(n, io.x, io.y, io.z, func_.data(), w, h, pdf_scale_, io.pdf);
+  const bool importance = sampling_ == EnvSampling::Importance && total_ > 0;
+  const bool pdf = io.pdf && importance;  // the texels' pdfs (else a constant, or none)
+  if (smooth) smooth_texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
+  if (smooth && pdf) texels<false, true>(n, io.x, io.y, io.z, px, func_.data(), w, h, pdf_scale_, io.r, io.g, io.b, io.pdf);
+  if (!smooth && pdf) texels<true, true>(n, io.x, io.y, io.z, px, func_.data(), w, h, pdf_scale_, io.r, io.g, io.b, io.pdf);
+  if (!smooth && !pdf) texels<true, false>(n, io.x, io.y, io.z, px, func_.data(), w, h, pdf_scale_, io.r, io.g, io.b, io.pdf);
+  if (io.pdf && !importance) std::fill(io.pdf, io.pdf + n, sampling_ == EnvSampling::Uniform ? 0.25f * kInvPi : 0.f);
 }
 
-void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Rows& out, uint8_t* ok) const {
+void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Rows& out) const {
   if (sampling_ == EnvSampling::Uniform) {
     for (size_t i = 0; i < n; ++i) {
       const float z = 1.f - 2.f * u1[i], r2 = 1.f - z * z, r = std::sqrt(r2 > 0.f ? r2 : 0.f);
@@ -194,24 +188,23 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Ro
       out.y[i] = z;
       out.z[i] = r * sp;
       out.pdf[i] = 0.25f * kInvPi;
-      ok[i] = 1;
     }
     lookup(n, false, {out.x, out.y, out.z, out.r, out.g, out.b, nullptr});
     return;
   }
   if (!(total_ > 0)) {
-    std::fill(ok, ok + n, uint8_t(0));
+    std::fill(out.pdf, out.pdf + n, 0.f);
     return;
   }
   const int w = image_.width, h = image_.height;
   const float scale = pdf_scale_;
   const float* px = &image_.px[0].x;
   const float* func = func_.data();
-  for (size_t i0 = 0; i0 < n; i0 += kLanes) {
-    const size_t m = std::min(kLanes, n - i0);
-    int y[kLanes], x[kLanes];
-    float ty[kLanes], tx[kLanes];
-    uint32_t off[kLanes], goff[kLanes];
+  for (size_t i0 = 0; i0 < n; i0 += kCdfLanes) {
+    const size_t m = std::min(kCdfLanes, n - i0);
+    int y[kCdfLanes], x[kCdfLanes];
+    float ty[kCdfLanes], tx[kCdfLanes];
+    uint32_t off[kCdfLanes], goff[kCdfLanes];
     rows_.find(m, u1 + i0, y, ty);
     for (size_t l = 0; l < m; ++l) {
       off[l] = uint32_t(y[l]) * uint32_t(w + 1);
@@ -219,7 +212,7 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Ro
     }
     find_cells(col_cdf_.data(), col_guide_.data(), off, goff, w, kGuide, col_steps_, u2 + i0, m, x, tx);
     sampled_texels(m, x, y, tx, ty, px, func, w, h, scale, out.x + i0, out.y + i0, out.z + i0, out.pdf + i0, out.r + i0, out.g + i0,
-                   out.b + i0, ok + i0);
+                   out.b + i0);
   }
 }
 

@@ -54,16 +54,16 @@ class EnvironmentMap {
   struct Rows {
     float *x, *y, *z;  ///< the direction (sample() writes it)
     float *r, *g, *b;  ///< radiance
-    float* pdf;        ///< solid-angle pdf (lookup(): may be null, then left out)
+    float* pdf;        ///< solid-angle pdf; 0 where sample() gives none (lookup(): may be null, then left out)
   };
   /// eval (or eval_smooth where `smooth`) and pdf of directions io.x/y/z[0, n), in loops g++
   /// vectorizes (the shade stage's misses). The one-direction members are this with n = 1.
   void lookup(size_t n, bool smooth, const Rows& io) const;
-  /// sample() of the pairs (u1, u2)[0, n), into out and ok (and a pdf of 0 where not ok): the
+  /// sample() of the pairs (u1, u2)[0, n), into out (a pdf of 0 where there is no sample): the
   /// marginal and conditional CDFs are inverted lanes at a time by branch-free searches of their
   /// guide tables, then the texels and directions computed in vectorized loops (the shade stage's
   /// light samples).
-  void sample(size_t n, const float* u1, const float* u2, const Rows& out, uint8_t* ok) const;
+  void sample(size_t n, const float* u1, const float* u2, const Rows& out) const;
 
   int width() const { return image_.width; }
   int height() const { return image_.height; }

@@ -31,7 +31,6 @@ class GuidedCdf {
   /// From the cumulative sums cdf[0] = 0 <= ... <= cdf[n] = 1 (n + 1 entries, n >= 1).
   explicit GuidedCdf(std::vector<float> cdf);
   int cells() const { return n_; }
-  bool empty() const { return n_ == 0; }
   float prob(size_t i) const { return cdf_[i + 1] - cdf_[i]; }
   /// The cell of u, with u's place t in it.
   int find(float u, float& t) const { return find_cell(cdf_.data(), n_, guide_.data(), n_, u, t); }

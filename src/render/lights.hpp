@@ -212,14 +212,14 @@ inline bool area_light_hit(const Light& L, const Ray& r, float tmax, float& t, f
 }
 
 /// The light sample of an environment map's sample (EnvironmentMap::sample): direction wi,
-/// radiance L, solid-angle pdf; invalid where the map gave none. Branch-free.
-PT_FORCEINLINE LightSample environment_light_sample(bool ok, const Vec3& wi, const Vec3& L, float pdf) {
+/// radiance L, solid-angle pdf, 0 where the map gave none. Branch-free.
+PT_FORCEINLINE LightSample environment_light_sample(const Vec3& wi, const Vec3& L, float pdf) {
   LightSample s;
   s.wi = wi;
   s.dist = kInf;
-  s.pdf = ok ? pdf : 0.f;
-  s.value = select3(ok, L / pdf, Vec3(0.f));
-  s.valid = ok;
+  s.pdf = pdf;
+  s.valid = pdf > 0.f;
+  s.value = select3(s.valid, L / pdf, Vec3(0.f));
   return s;
 }
 
@@ -234,8 +234,9 @@ inline LightSample LightSet::mesh_sample(const Scene& scene, size_t k, const Vec
   Vec3 nl = cr / (2.f * area);
   // A two-sided emitter shows p the side it is on (an edge-on p sees neither).
   nl = select3(mesh_two_sided[k] && glm::dot(p - q, nl) < 0.f, -nl, nl);
-  LightSample s = finite_light_sample(p, q, nl, mesh_radiance[k], mesh_pick.prob(k) / area, scene.offset_scale);
-  s.valid = s.valid & (mesh_pick.prob(k) > 0.f) & (area > 0.f);
+  const float prob = mesh_pick.prob(k);
+  LightSample s = finite_light_sample(p, q, nl, mesh_radiance[k], prob / area, scene.offset_scale);
+  s.valid = s.valid & (prob > 0.f) & (area > 0.f);
   return s;
 }
 
@@ -244,8 +245,8 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   if (u.kind == LightUnit::Kind::environment) {
     float pdf = 0.f;
     Vec3 wi, L;
-    const bool ok = env->sample(u1, u2, wi, pdf, L);
-    return environment_light_sample(ok, wi, L, pdf);
+    env->sample(u1, u2, wi, pdf, L);
+    return environment_light_sample(wi, L, pdf);
   }
   if (u.kind == LightUnit::Kind::mesh) {
     float t;

@@ -55,7 +55,7 @@ enum FloatRow : uint32_t { PT_SHADE_FLOAT_ROWS(PT_ROW_ENUM) kFloatRows };
   /* the PixelSampler's fields */ X(uint64_t, Key) X(uint32_t, Seed) X(uint32_t, RevIndex)                          \
   X(uint32_t, Material) X(uint32_t, Prim) X(uint32_t, Vi0) X(uint32_t, Vi1) X(uint32_t, Vi2) X(uint8_t, Specular) \
   X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) X(uint8_t, Lit) X(uint8_t, CanLight)    \
-  X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk) X(uint8_t, EnvOk) \
+  X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk) \
   /* the mesh light's triangle */ X(int32_t, Cell)
 // clang-format on
 #define PT_SLOT_POINTER(type, name) [[maybe_unused]] type* __restrict i##name = sc_.name.data();

@@ -280,10 +280,11 @@ void ShadeBatch::env_lookups(const EnvironmentMap& env, size_t e) {
 #pragma GCC ivdep
   for (size_t s = 0; s < e; ++s) store3(rEnvX, rEnvY, rEnvZ, s, glm::normalize(Vec3(rDx[s], rDy[s], rDz[s])));
   const size_t camera = size_t(std::count(iBounce, iBounce + e, 0u));
-  const EnvironmentMap::Rows io{rEnvX, rEnvY, rEnvZ, rEnvR, rEnvG, rEnvB, rEnvPdf};
-  const bool both = camera > 0 && camera < e;  // then the smooth radiance goes through the BSDF
-  if (camera < e) env.lookup(e, false, io);    // sample's rows, of no use to a miss
-  if (camera > 0) env.lookup(e, true, both ? EnvironmentMap::Rows{rEnvX, rEnvY, rEnvZ, rWix, rWiy, rWiz, nullptr} : io);
+  // Later rays by texel with the pdf of their MIS weight; camera rays smooth and without one. In a
+  // batch of both, the smooth radiance goes through the BSDF sample's rows (of no use to a miss).
+  const bool both = camera > 0 && camera < e;
+  if (camera < e) env.lookup(e, false, {rEnvX, rEnvY, rEnvZ, rEnvR, rEnvG, rEnvB, rEnvPdf});
+  if (camera > 0) env.lookup(e, true, {rEnvX, rEnvY, rEnvZ, both ? rWix : rEnvR, both ? rWiy : rEnvG, both ? rWiz : rEnvB, nullptr});
   for (size_t s = 0; both && s < e; ++s)
     if (iBounce[s] == 0) store3(rEnvR, rEnvG, rEnvB, s, Vec3(rWix[s], rWiy[s], rWiz[s]));
 }
@@ -411,12 +412,14 @@ void ShadeBatch::microfacet_samples(size_t b, size_t e, Store store) {
       ox[l] = wo.x, oy[l] = wo.y, oz[l] = wo.z;
     }
     if (mode == MicrofacetSampling::Visible) {
-      float wz[kL], sx[kL], sy[kL];
-      for (size_t l = 0; l < m; ++l) wz[l] = lobe_at(s0 + l).stretched(Vec3(ox[l], oy[l], oz[l])).z;
+      float wx[kL], wy[kL], wz[kL], sx[kL], sy[kL];  // the stretched views, their slopes
+      for (size_t l = 0; l < m; ++l) {
+        const Vec3 ws = lobe_at(s0 + l).stretched(Vec3(ox[l], oy[l], oz[l]));
+        wx[l] = ws.x, wy[l] = ws.y, wz[l] = ws.z;
+      }
       MicrofacetLobe::visible_slopes(m, wz, rU + s0, rV + s0, sx, sy);
       for (size_t l = 0; l < m; ++l) {
-        const MicrofacetLobe lobe = lobe_at(s0 + l);
-        const Vec3 n = lobe.visible_normal(lobe.stretched(Vec3(ox[l], oy[l], oz[l])), sx[l], sy[l]);
+        const Vec3 n = lobe_at(s0 + l).visible_normal(Vec3(wx[l], wy[l], wz[l]), sx[l], sy[l]);
         nx[l] = n.x, ny[l] = n.y, nz[l] = n.z;
       }
     } else

@@ -57,10 +57,9 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
   auto each = [&](auto sample) { shadows_of(u.samples, kb, b, e, sample); };
   if (u.kind == LightUnit::Kind::environment) {
     // The map's samples over the batch, then each slot's LightSample from the rows.
-    lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b}, iEnvOk + b);
-    // (Validity read from the pdf, 0 where there is no sample: a byte row kept this loop scalar.)
+    lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b});
     each([=](size_t s, const Vec3&, const Vec3&) {
-      return environment_light_sample(rEnvPdf[s] > 0.f, Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
+      return environment_light_sample(Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
     });
     return;
   }
@@ -93,7 +92,8 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
 }
 
 /// light_sample_shadow of each slot's light sample (sample(s, p, ns)) into the block's rows:
-/// the diffuse range with f = albedo / pi (vectorized), the microfacet range with eval_bsdf.
+/// the diffuse range with f = albedo / pi, the microfacet range with the lobes of its rows (both
+/// vectorized for most light kinds).
 template <class SampleFn>
 void ShadeBatch::shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn&& sample) {
   const bool mis = mis_enabled(settings_);
