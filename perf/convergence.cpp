@@ -141,6 +141,7 @@ int main(int argc, char** argv) {
     };
     const std::vector<Strategy> env_strategies = {
         {"env importance -l 1", env_with(EnvSampling::Importance)},
+        {"env product -l 1", env_with(EnvSampling::Product)},
         {"env uniform -l 1", env_with(EnvSampling::Uniform)},
         {"env importance -l 4",
          [&](RenderSettings& s) {

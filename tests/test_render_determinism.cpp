@@ -96,7 +96,7 @@ TEST_CASE("wavefront and per-path integrators produce the same film, across scen
     s.mis = k.mis;
     s.hemisphere = k.hemisphere;
     if (k.random) s.sampler = SamplerKind::Random;
-    if (k.env) s.environment = std::make_shared<EnvironmentMap>(read_radiance_image(k.env), EnvSampling::Importance);
+    if (k.env) s.environment = std::make_shared<EnvironmentMap>(read_radiance_image(k.env), s.env_sampling);
     RenderOutput w = Renderer(scene, s).render();
     RenderSettings p = s;
     p.wavefront = false;

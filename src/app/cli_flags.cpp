@@ -308,12 +308,13 @@ void declare_output_options(CLI::App& app, FlagValues& r, RenderSettings& s, con
              "what .exr outputs store: 32-bit float (default) or half", typed)
       ->type_name("float|half")
       ->group(lng);
-  add_choice(app, "--env-sampling", s.env_sampling,
-             Choices<EnvSampling>{{"importance", EnvSampling::Importance}, {"uniform", EnvSampling::Uniform}},
-             "environment light samples: by the map's luminance times sin(theta) (default), or uniform over the sphere (the "
-             "course's first step)",
-             typed)
-      ->type_name("importance|uniform")
+  add_choice(
+      app, "--env-sampling", s.env_sampling,
+      Choices<EnvSampling>{{"importance", EnvSampling::Importance}, {"product", EnvSampling::Product}, {"uniform", EnvSampling::Uniform}},
+      "environment light samples: by the map's luminance times sin(theta) (default), by that times a bound on the "
+      "receiver's cosine (product), or uniform over the sphere (the course's first step)",
+      typed)
+      ->type_name("importance|product|uniform")
       ->group(lng);
   app.add_option("--checkpoint", s.checkpoint,
                  "write the completed work to FILE (atomically) every --checkpoint-every "

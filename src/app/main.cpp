@@ -399,7 +399,7 @@ int run(int argc, char** argv, Cluster* cluster) {
   if (s.environment) {
     const Vec3 m = s.environment->mean_radiance();
     log_line("Environment map: %s, %d x %d, mean radiance %.4g %.4g %.4g, %s sampling", s.env_map.c_str(), s.environment->width(),
-             s.environment->height(), m.x, m.y, m.z, s.env_sampling == EnvSampling::Uniform ? "uniform" : "importance");
+             s.environment->height(), m.x, m.y, m.z, env_sampling_name(s.env_sampling));
   }
   bool lit = scene.features.emissive_geometry || (s.environment && any_positive(s.environment->mean_radiance()));
   for (const Light& L : scene.lights) lit = lit || any_positive(L.radiance);

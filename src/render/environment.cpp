@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace pt {
 
@@ -20,31 +21,44 @@ constexpr float kEdge = 0x1p-10f;
 // vectorize a gather beside a store it cannot prove apart) and index in int, which it gathers
 // with where it would not with size_t; the constructor keeps 3 w h within int.
 
-/// The texel of each direction d (unit): its column and row.
-PT_FORCEINLINE int texel_of(const Vec3& d, int w, int h) {
-  const Vec2 uv = env_direction_to_uv(d);
-  const int x = int(uv.x * float(w)), y = int(uv.y * float(h));  // uv >= 0
-  return (y > h - 1 ? h - 1 : y) * w + (x > w - 1 ? w - 1 : x);
-}
+/// What the texel loops read of the map: its texels, density and size, and for product sampling
+/// the cells' factors for the receivers' normal bins (null otherwise).
+struct TexelTables {
+  const float* __restrict px;
+  const float* __restrict func;
+  int w, h;
+  float scale;
+  const float* __restrict factor;  ///< bins x cells, or null
+  const int* __restrict cell_of_x;
+  const int* __restrict cell_of_y;
+  int cw, cells;
+};
 
 /// The texel radiance of each direction (with Radiance) and the importance density's solid-angle
-/// pdf there (with Pdf), func * scale / sin(theta), 0 at the poles: one texel lookup for both.
-template <bool Radiance, bool Pdf>
-void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const float* __restrict px,
-            const float* __restrict func, int w, int h, float scale, float* __restrict r, float* __restrict g, float* __restrict b,
-            float* __restrict pdf) {
+/// pdf there (with Pdf), func * scale / sin(theta), 0 at the poles, times the cell's factor for
+/// the normal's bin (with Product): one texel lookup for all.
+template <bool Radiance, bool Pdf, bool Product>
+void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const TexelTables tb,
+            const float* __restrict nx, const float* __restrict ny, const float* __restrict nz, float* __restrict r, float* __restrict g,
+            float* __restrict b, float* __restrict pdf) {
+  const int w = tb.w, h = tb.h;
   for (size_t i = 0; i < n; ++i) {
     const Vec3 d(dx[i], dy[i], dz[i]);
-    const int t = texel_of(d, w, h);
+    const Vec2 uv = env_direction_to_uv(d);
+    const int xi = int(uv.x * float(w)), yi = int(uv.y * float(h));  // uv >= 0
+    const int x = xi > w - 1 ? w - 1 : xi, y = yi > h - 1 ? h - 1 : yi;
+    const int t = y * w + x;
     if constexpr (Radiance) {
-      r[i] = px[3 * t];
-      g[i] = px[3 * t + 1];
-      b[i] = px[3 * t + 2];
+      r[i] = tb.px[3 * t];
+      g[i] = tb.px[3 * t + 1];
+      b[i] = tb.px[3 * t + 2];
     }
     if constexpr (Pdf) {
       const float s = std::sqrt((1.f - d.y) * (1.f + d.y));  // sin(theta); NaN for |y| > 1, then 0
-      const float f = func[t];
-      pdf[i] = s > 0.f ? f * scale / s : 0.f;
+      float p = s > 0.f ? tb.func[t] * tb.scale / s : 0.f;
+      if constexpr (Product)
+        p *= tb.factor[EnvironmentMap::normal_bin(nx[i], ny[i], nz[i]) * tb.cells + tb.cell_of_y[y] * tb.cw + tb.cell_of_x[x]];
+      pdf[i] = p;
     }
   }
 }
@@ -140,6 +154,130 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
     col_steps_ = std::max(col_steps_, build_guide(&col_cdf_[size_t(y) * size_t(w + 1)], w, kGuide, &col_guide_[size_t(y) * (kGuide + 1)]));
   pdf_scale_ = total_ > 0 ? float(double(w) * double(h) / total_ / (2.0 * double(kPi) * double(kPi))) : 0.f;
   mean_ = weight > 0 ? Vec3(mean / weight) : Vec3(0.f);
+  if (sampling_ == EnvSampling::Product) build_product();
+}
+
+const char* env_sampling_name(EnvSampling s) {
+  switch (s) {
+    case EnvSampling::Importance: return "importance";
+    case EnvSampling::Product: return "product";
+    case EnvSampling::Uniform: return "uniform";
+  }
+  return "?";
+}
+
+Vec3 EnvironmentMap::octahedral_direction(float u, float v) {
+  float px = 2.f * u - 1.f, pz = 2.f * v - 1.f;
+  const float y = 1.f - std::fabs(px) - std::fabs(pz);
+  if (y < 0.f) {
+    const float ox = px;
+    px = (1.f - std::fabs(pz)) * (ox < 0.f ? -1.f : 1.f);
+    pz = (1.f - std::fabs(ox)) * (pz < 0.f ? -1.f : 1.f);
+  }
+  return glm::normalize(Vec3(px, y, pz));
+}
+
+namespace {
+/// The largest angle between centre and the points dir(u, v) of [u0, u1] x [v0, v1], on a 9 x 9
+/// grid (corners and edges included), plus a margin for the arcs between its points.
+template <class Dir>
+float angular_radius(const Vec3& centre, float u0, float u1, float v0, float v1, Dir dir) {
+  float r = 0.f;
+  for (int i = 0; i <= 8; ++i)
+    for (int j = 0; j <= 8; ++j) {
+      const Vec3 d = dir(u0 + (u1 - u0) * float(i) / 8.f, v0 + (v1 - v0) * float(j) / 8.f);
+      r = std::max(r, std::acos(std::clamp(glm::dot(centre, d), -1.f, 1.f)));
+    }
+  return r + 0.01f;
+}
+}  // namespace
+
+void EnvironmentMap::build_product() {
+  const int w = image_.width, h = image_.height;
+  cw_ = std::min(kCellsX, w);
+  ch_ = std::min(kCellsY, h);
+  cells_ = cw_ * ch_;
+  auto edges = [](int cells, int texels, std::vector<int>& first, std::vector<int>& cell_of) {
+    first.resize(size_t(cells) + 1);
+    cell_of.resize(size_t(texels));
+    for (int c = 0; c <= cells; ++c) first[size_t(c)] = int(int64_t(c) * texels / cells);
+    for (int c = 0; c < cells; ++c) std::fill(cell_of.begin() + first[size_t(c)], cell_of.begin() + first[size_t(c) + 1], c);
+  };
+  edges(cw_, w, cell_x0_, cell_of_x_);
+  edges(ch_, h, cell_y0_, cell_of_y_);
+  // Each cell column's CDF over the rows, and each cell's share of the map.
+  std::vector<double> cell_sum(static_cast<size_t>(cells_), 0.0);
+  seg_cdf_.assign(size_t(cw_) * size_t(h + 1), 0.f);
+  seg_guide_.resize(size_t(cw_) * (kGuide + 1));
+  for (int cx = 0; cx < cw_; ++cx) {
+    float* cdf = &seg_cdf_[size_t(cx) * size_t(h + 1)];
+    double acc = 0;
+    for (int y = 0; y < h; ++y) {
+      double seg = 0;
+      for (int x = cell_x0_[size_t(cx)]; x < cell_x0_[size_t(cx) + 1]; ++x) seg += func_[size_t(y) * size_t(w) + size_t(x)];
+      acc += seg;
+      cdf[y + 1] = float(acc);
+      cell_sum[size_t(cell_of_y_[size_t(y)] * cw_ + cx)] += seg;
+    }
+    for (int y = 1; y <= h; ++y) cdf[y] = acc > 0 ? float(cdf[y] / acc) : float(y) / float(h);
+    cdf[h] = 1.f;
+    seg_steps_ = std::max(seg_steps_, build_guide(cdf, h, kGuide, &seg_guide_[size_t(cx) * (kGuide + 1)]));
+  }
+  // The cells' and the bins' centres and angular radii.
+  std::vector<Vec3> cell_dir(static_cast<size_t>(cells_));
+  std::vector<float> cell_rad(static_cast<size_t>(cells_));
+  for (int cy = 0; cy < ch_; ++cy)
+    for (int cx = 0; cx < cw_; ++cx) {
+      const float u0 = float(cell_x0_[size_t(cx)]) / float(w), u1 = float(cell_x0_[size_t(cx) + 1]) / float(w);
+      const float v0 = float(cell_y0_[size_t(cy)]) / float(h), v1 = float(cell_y0_[size_t(cy) + 1]) / float(h);
+      const size_t c = size_t(cy * cw_ + cx);
+      cell_dir[c] = env_uv_to_direction(0.5f * (u0 + u1), 0.5f * (v0 + v1));
+      cell_rad[c] = angular_radius(cell_dir[c], u0, u1, v0, v1, env_uv_to_direction);
+    }
+  constexpr int nb = kNormalBins * kNormalBins;
+  band_cdf_.assign(size_t(nb) * size_t(ch_ + 1), 0.f);
+  band_guide_.resize(band_cdf_.size());
+  cell_cdf_.assign(size_t(nb) * size_t(ch_) * size_t(cw_ + 1), 0.f);
+  cell_guide_.resize(cell_cdf_.size());
+  cell_factor_.assign(size_t(nb) * size_t(cells_), 0.f);
+  std::vector<double> weight(static_cast<size_t>(cells_));
+  for (int k = 0; k < nb; ++k) {
+    const float step = 1.f / float(kNormalBins);
+    const float u0 = float(k % kNormalBins) * step, v0 = float(k / kNormalBins) * step;
+    const Vec3 n = octahedral_direction(u0 + 0.5f * step, v0 + 0.5f * step);
+    const float n_rad = angular_radius(n, u0, u0 + step, v0, v0 + step, octahedral_direction);
+    // Each cell's share times its bound: the nearest any normal of the bin and any direction of
+    // the cell come (the spherical triangle inequality), and the cosine there.
+    float* bands = &band_cdf_[size_t(k) * size_t(ch_ + 1)];
+    double total = 0;
+    for (int cy = 0; cy < ch_; ++cy) {
+      float* row = &cell_cdf_[(size_t(k) * size_t(ch_) + size_t(cy)) * size_t(cw_ + 1)];
+      double acc = 0;
+      for (int cx = 0; cx < cw_; ++cx) {
+        const size_t c = size_t(cy * cw_ + cx);
+        const float gap = std::acos(std::clamp(glm::dot(n, cell_dir[c]), -1.f, 1.f)) - n_rad - cell_rad[c];
+        const float bound = gap <= 0.f ? 1.f : (gap >= 0.5f * kPi ? 0.f : std::cos(gap));
+        cell_factor_[size_t(k) * size_t(cells_) + c] = bound;
+        weight[c] = cell_sum[c] * double(bound);
+        acc += weight[c];
+        row[cx + 1] = float(acc);
+      }
+      for (int cx = 1; cx <= cw_; ++cx) row[cx] = acc > 0 ? float(row[cx] / acc) : float(cx) / float(cw_);
+      row[cw_] = 1.f;
+      cell_steps_ =
+          std::max(cell_steps_, build_guide(row, cw_, cw_, &cell_guide_[(size_t(k) * size_t(ch_) + size_t(cy)) * size_t(cw_ + 1)]));
+      total += acc;
+      bands[cy + 1] = float(total);
+    }
+    for (int cy = 1; cy <= ch_; ++cy) bands[cy] = total > 0 ? float(bands[cy] / total) : float(cy) / float(ch_);
+    bands[ch_] = 1.f;
+    band_steps_ = std::max(band_steps_, build_guide(bands, ch_, ch_, &band_guide_[size_t(k) * size_t(ch_ + 1)]));
+    // The pdf's factor: the cell's probability over its share of the map.
+    for (int c = 0; c < cells_; ++c) {
+      float& f = cell_factor_[size_t(k) * size_t(cells_) + size_t(c)];
+      f = total > 0 ? float(double(f) * total_ / total) : 0.f;
+    }
+  }
 }
 
 Vec3 EnvironmentMap::eval(const Vec3& d) const {
@@ -154,31 +292,40 @@ Vec3 EnvironmentMap::eval_smooth(const Vec3& d) const {
   return L;
 }
 
-float EnvironmentMap::pdf(const Vec3& d) const {
+float EnvironmentMap::pdf(const Vec3& d, const Vec3& n) const {
   Vec3 dir = d, L;
   float p;
-  lookup(1, false, {&dir.x, &dir.y, &dir.z, &L.x, &L.y, &L.z, &p});
+  lookup(1, false, {&dir.x, &dir.y, &dir.z, &L.x, &L.y, &L.z, &p}, {&n.x, &n.y, &n.z});
   return p;
 }
 
-bool EnvironmentMap::sample(float u1, float u2, Vec3& wi, float& pdf_out, Vec3& radiance) const {
-  sample(1, &u1, &u2, {&wi.x, &wi.y, &wi.z, &radiance.x, &radiance.y, &radiance.z, &pdf_out});
+bool EnvironmentMap::sample(float u1, float u2, const Vec3& n, Vec3& wi, float& pdf_out, Vec3& radiance) const {
+  sample(1, &u1, &u2, {&n.x, &n.y, &n.z}, {&wi.x, &wi.y, &wi.z, &radiance.x, &radiance.y, &radiance.z, &pdf_out});
   return pdf_out > 0.f;
 }
 
-void EnvironmentMap::lookup(size_t n, bool smooth, const Rows& io) const {
-  const float* px = &image_.px[0].x;
+void EnvironmentMap::lookup(size_t n, bool smooth, const Rows& io, const Normals& nrm) const {
   const int w = image_.width, h = image_.height;
-  const bool importance = sampling_ == EnvSampling::Importance && total_ > 0;
+  const bool importance = sampling_ != EnvSampling::Uniform && total_ > 0;
   const bool pdf = io.pdf && importance;  // the texels' pdfs (else a constant, or none)
-  if (smooth) smooth_texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
-  if (smooth && pdf) texels<false, true>(n, io.x, io.y, io.z, px, func_.data(), w, h, pdf_scale_, io.r, io.g, io.b, io.pdf);
-  if (!smooth && pdf) texels<true, true>(n, io.x, io.y, io.z, px, func_.data(), w, h, pdf_scale_, io.r, io.g, io.b, io.pdf);
-  if (!smooth && !pdf) texels<true, false>(n, io.x, io.y, io.z, px, func_.data(), w, h, pdf_scale_, io.r, io.g, io.b, io.pdf);
+  const bool product = pdf && sampling_ == EnvSampling::Product;
+  const TexelTables tb{&image_.px[0].x,   func_.data(),      w,   h,     pdf_scale_, cell_factor_.data(),
+                       cell_of_x_.data(), cell_of_y_.data(), cw_, cells_};
+  if (smooth) smooth_texels(n, io.x, io.y, io.z, tb.px, w, h, io.r, io.g, io.b);
+  // Radiance and pdf in one loop where both are by texel; a smooth lookup's pdf in a loop of its own.
+  auto by_texel = [&](auto radiance, auto with_pdf, auto with_product) {
+    texels<decltype(radiance)::value, decltype(with_pdf)::value, decltype(with_product)::value>(n, io.x, io.y, io.z, tb, nrm.x, nrm.y,
+                                                                                                nrm.z, io.r, io.g, io.b, io.pdf);
+  };
+  using T = std::true_type;
+  using F = std::false_type;
+  if (pdf && product) smooth ? by_texel(F{}, T{}, T{}) : by_texel(T{}, T{}, T{});
+  if (pdf && !product) smooth ? by_texel(F{}, T{}, F{}) : by_texel(T{}, T{}, F{});
+  if (!smooth && !pdf) by_texel(T{}, F{}, F{});
   if (io.pdf && !importance) std::fill(io.pdf, io.pdf + n, sampling_ == EnvSampling::Uniform ? 0.25f * kInvPi : 0.f);
 }
 
-void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Rows& out) const {
+void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Normals& nrm, const Rows& out) const {
   if (sampling_ == EnvSampling::Uniform) {
     for (size_t i = 0; i < n; ++i) {
       const float z = 1.f - 2.f * u1[i], r2 = 1.f - z * z, r = std::sqrt(r2 > 0.f ? r2 : 0.f);
@@ -194,6 +341,10 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Ro
   }
   if (!(total_ > 0)) {
     std::fill(out.pdf, out.pdf + n, 0.f);
+    return;
+  }
+  if (sampling_ == EnvSampling::Product) {
+    sample_product(n, u1, u2, nrm, out);
     return;
   }
   const int w = image_.width, h = image_.height;
@@ -213,6 +364,54 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const Ro
     find_cells(col_cdf_.data(), col_guide_.data(), off, goff, w, kGuide, col_steps_, u2 + i0, m, x, tx);
     sampled_texels(m, x, y, tx, ty, px, func, w, h, scale, out.x + i0, out.y + i0, out.z + i0, out.pdf + i0, out.r + i0, out.g + i0,
                    out.b + i0);
+  }
+}
+
+void EnvironmentMap::sample_product(size_t n, const float* u1, const float* u2, const Normals& nrm, const Rows& out) const {
+  const int w = image_.width, h = image_.height;
+  for (size_t i0 = 0; i0 < n; i0 += kCdfLanes) {
+    const size_t m = std::min(kCdfLanes, n - i0);
+    int k[kCdfLanes], c[kCdfLanes], y[kCdfLanes], x[kCdfLanes];
+    float tc[kCdfLanes], ty[kCdfLanes], tx[kCdfLanes], v[kCdfLanes];
+    uint32_t off[kCdfLanes], goff[kCdfLanes];
+    // The row of cells by u1 and the cell in it by u2, from the CDFs of the normal's bin.
+    for (size_t l = 0; l < m; ++l) {
+      k[l] = normal_bin(nrm.x[i0 + l], nrm.y[i0 + l], nrm.z[i0 + l]);
+      off[l] = uint32_t(k[l]) * uint32_t(ch_ + 1);
+    }
+    find_cells(band_cdf_.data(), band_guide_.data(), off, off, ch_, ch_, band_steps_, u1 + i0, m, y, ty);
+    for (size_t l = 0; l < m; ++l) off[l] = (uint32_t(k[l]) * uint32_t(ch_) + uint32_t(y[l])) * uint32_t(cw_ + 1);
+    find_cells(cell_cdf_.data(), cell_guide_.data(), off, off, cw_, cw_, cell_steps_, u2 + i0, m, x, tx);
+    // The texel row in the cell by u1's place in its row of cells: between the cell's first and
+    // last rows' entries of its column's CDF.
+    for (size_t l = 0; l < m; ++l) {
+      c[l] = y[l] * cw_ + x[l];
+      const float* cdf = seg_cdf_.data() + size_t(x[l]) * size_t(h + 1);
+      const float lo = cdf[cell_y0_[size_t(y[l])]], hi = cdf[cell_y0_[size_t(y[l]) + 1]];
+      v[l] = lo + ty[l] * (hi - lo);
+      tc[l] = tx[l];  // u2's place in the cell, for the column
+      off[l] = uint32_t(x[l]) * uint32_t(h + 1);
+      goff[l] = uint32_t(x[l]) * uint32_t(kGuide + 1);
+    }
+    find_cells(seg_cdf_.data(), seg_guide_.data(), off, goff, h, kGuide, seg_steps_, v, m, y, ty);
+    // The column in the cell's part of that row, by u2.
+    for (size_t l = 0; l < m; ++l) {
+      const int cx = c[l] % cw_, cy = c[l] / cw_;
+      y[l] = std::clamp(y[l], cell_y0_[size_t(cy)], cell_y0_[size_t(cy) + 1] - 1);  // rounding at the cell's edge
+      const float* cdf = col_cdf_.data() + size_t(y[l]) * size_t(w + 1);
+      const float lo = cdf[cell_x0_[size_t(cx)]], hi = cdf[cell_x0_[size_t(cx) + 1]];
+      v[l] = lo + tc[l] * (hi - lo);
+      off[l] = uint32_t(y[l]) * uint32_t(w + 1);
+      goff[l] = uint32_t(y[l]) * uint32_t(kGuide + 1);
+    }
+    find_cells(col_cdf_.data(), col_guide_.data(), off, goff, w, kGuide, col_steps_, v, m, x, tx);
+    for (size_t l = 0; l < m; ++l) {
+      const int cx = c[l] % cw_;
+      x[l] = std::clamp(x[l], cell_x0_[size_t(cx)], cell_x0_[size_t(cx) + 1] - 1);
+    }
+    sampled_texels(m, x, y, tx, ty, &image_.px[0].x, func_.data(), w, h, pdf_scale_, out.x + i0, out.y + i0, out.z + i0, out.pdf + i0,
+                   out.r + i0, out.g + i0, out.b + i0);
+    for (size_t l = 0; l < m; ++l) out.pdf[i0 + l] *= cell_factor_[size_t(k[l]) * size_t(cells_) + size_t(c[l])];
   }
 }
 

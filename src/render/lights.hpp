@@ -245,7 +245,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
   if (u.kind == LightUnit::Kind::environment) {
     float pdf = 0.f;
     Vec3 wi, L;
-    env->sample(u1, u2, wi, pdf, L);
+    env->sample(u1, u2, n, wi, pdf, L);
     return environment_light_sample(wi, L, pdf);
   }
   if (u.kind == LightUnit::Kind::mesh) {

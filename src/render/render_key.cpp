@@ -62,7 +62,7 @@ SettingList image_settings(const RenderSettings& s) {
       {"--area-sampling", s.area_product ? "product" : "uniform"},
       {"--point-falloff", falloffs[int(s.point_falloff)]},
       {"--microfacet-sampling", s.microfacet_sampling == MicrofacetSampling::Visible ? "visible" : "normals"},
-      {"--env-sampling", s.env_sampling == EnvSampling::Importance ? "importance" : "uniform"},
+      {"--env-sampling", env_sampling_name(s.env_sampling)},
       {"--one-sided-emitters", on_off(s.one_sided_emitters)},
       {"--allocate", s.allocate_error ? "error" : "uniform"},
       {"-a", s.adaptive ? std::to_string(s.batch) + " " + num(s.tolerance) : "off"},

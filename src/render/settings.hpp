@@ -38,7 +38,7 @@ struct RenderSettings {
   bool one_sided_emitters = false;                  ///< --one-sided-emitters: OBJ Ke surfaces emit from their front only
   /// -e: the environment map (built by the caller from the file env_map names), or null
   std::shared_ptr<const EnvironmentMap> environment;
-  EnvSampling env_sampling = EnvSampling::Importance;  ///< --env-sampling importance|uniform
+  EnvSampling env_sampling = EnvSampling::Product;  ///< --env-sampling importance|product|uniform
   /// --microfacet-sampling visible|normals: the conductor's sampled normals
   MicrofacetSampling microfacet_sampling = MicrofacetSampling::Visible;
   float lens_radius = 0.f;      ///< -b

@@ -252,7 +252,7 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
   PT_ROWS
   PT_SLOTS
   const EnvironmentMap* env = lights_.env;
-  if (env && e > 0) env_lookups(*env, e);
+  if (env && e > 0) env_lookups(*env, paths, e);
   for (size_t s = 0; s < e; ++s) {
     if (!iAlive[s]) continue;
     iAlive[s] = 0;
@@ -274,16 +274,20 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
 
 /// The environment's radiance and pdf for the misses [0, e), over the batch: camera rays see it
 /// smooth, later rays by texel (a queue holds one depth; a batch of both takes each its own).
-void ShadeBatch::env_lookups(const EnvironmentMap& env, size_t e) {
+void ShadeBatch::env_lookups(const EnvironmentMap& env, const PathQueue& paths, size_t e) {
   PT_ROWS
   PT_SLOTS
 #pragma GCC ivdep
   for (size_t s = 0; s < e; ++s) store3(rEnvX, rEnvY, rEnvZ, s, glm::normalize(Vec3(rDx[s], rDy[s], rDz[s])));
+  // A miss's normal rows hold the shading normal of the vertex its ray left (its pdf under product
+  // sampling is that receiver's).
+  if (env.sampling() == EnvSampling::Product)
+    for (size_t s = 0; s < e; ++s) store3(rNsx, rNsy, rNsz, s, paths.from_normal(iPath[s]));
   const size_t camera = size_t(std::count(iBounce, iBounce + e, 0u));
   // Later rays by texel with the pdf of their MIS weight; camera rays smooth and without one. In a
   // batch of both, the smooth radiance goes through the BSDF sample's rows (of no use to a miss).
   const bool both = camera > 0 && camera < e;
-  if (camera < e) env.lookup(e, false, {rEnvX, rEnvY, rEnvZ, rEnvR, rEnvG, rEnvB, rEnvPdf});
+  if (camera < e) env.lookup(e, false, {rEnvX, rEnvY, rEnvZ, rEnvR, rEnvG, rEnvB, rEnvPdf}, {rNsx, rNsy, rNsz});
   if (camera > 0) env.lookup(e, true, {rEnvX, rEnvY, rEnvZ, both ? rWix : rEnvR, both ? rWiy : rEnvG, both ? rWiz : rEnvB, nullptr});
   for (size_t s = 0; both && s < e; ++s)
     if (iBounce[s] == 0) store3(rEnvR, rEnvG, rEnvB, s, Vec3(rWix[s], rWiy[s], rWiz[s]));

@@ -56,8 +56,10 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
   PT_SLOTS
   auto each = [&](auto sample) { shadows_of(u.samples, kb, b, e, sample); };
   if (u.kind == LightUnit::Kind::environment) {
-    // The map's samples over the batch, then each slot's LightSample from the rows.
-    lights_.env->sample(e - b, u1 + b, u2 + b, {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b});
+    // The map's samples over the batch for the slots' shading normals, then each slot's
+    // LightSample from the rows.
+    lights_.env->sample(e - b, u1 + b, u2 + b, {rNsx + b, rNsy + b, rNsz + b},
+                        {rEnvX + b, rEnvY + b, rEnvZ + b, rEnvR + b, rEnvG + b, rEnvB + b, rEnvPdf + b});
     each([=](size_t s, const Vec3&, const Vec3&) {
       return environment_light_sample(Vec3(rEnvX[s], rEnvY[s], rEnvZ[s]), Vec3(rEnvR[s], rEnvG[s], rEnvB[s]), rEnvPdf[s]);
     });
