@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
   app.add_option("--cache", cache_dir, "where references are kept");
   app.add_option("--only", only, "one strategy by name");
   app.add_option("--env", env_path, "an environment map")->check(CLI::ExistingFile);
-  app.add_option("--set", set, "the strategies compared")->check(CLI::IsMember({"lights", "env", "microfacet"}));
+  app.add_option("--set", set, "the strategies compared")->check(CLI::IsMember({"lights", "env", "microfacet", "caustics"}));
   app.add_flag("--pairs", pairs, "also the per-pixel pairs of fixed sample counts");
   app.add_option("--pair-levels", pair_levels, "pairs 8/4 up to (8<<(K-1))/(4<<(K-1))")->check(CLI::Range(1, 8));
   app.add_option("--filter", filter_name, "pixel filter")->check(CLI::IsMember({"box", "bh"}));
@@ -158,6 +158,12 @@ int main(int argc, char** argv) {
         {"microfacet visible normals", [](RenderSettings& s) { s.microfacet_sampling = MicrofacetSampling::Visible; }},
         {"microfacet D cos normals", [](RenderSettings& s) { s.microfacet_sampling = MicrofacetSampling::Normals; }},
     };
+    const std::vector<Strategy> caustic_strategies = {
+        {"aim at specular spheres 0 (off)", [](RenderSettings& s) { s.guide_specular = 0.f; }},
+        {"aim at specular spheres 0.1", [](RenderSettings& s) { s.guide_specular = 0.1f; }},
+        {"aim at specular spheres 0.25", [](RenderSettings& s) { s.guide_specular = 0.25f; }},
+        {"aim at specular spheres 0.5", [](RenderSettings& s) { s.guide_specular = 0.5f; }},
+    };
     std::vector<Strategy> strategies = {
         {"hemisphere -l 1", [](RenderSettings& s) { s.hemisphere = true; }},
         {"importance -l 1", [](RenderSettings&) {}},
@@ -183,8 +189,10 @@ int main(int argc, char** argv) {
       strategies = env_strategies;
     else if (set == "microfacet")
       strategies = microfacet_strategies;
+    else if (set == "caustics")
+      strategies = caustic_strategies;
     else if (set != "lights")
-      throw InputError("--set: expected lights, env or microfacet, got '" + set + "'");
+      throw InputError("--set: expected lights, env, microfacet or caustics, got '" + set + "'");
     std::vector<Curve> curves;
     std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
     name = name.substr(0, name.find_last_of('.'));

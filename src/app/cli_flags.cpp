@@ -249,6 +249,12 @@ void declare_transport_options(CLI::App& app, FlagValues& r, RenderSettings& s, 
              typed)
       ->type_name("product|uniform")
       ->group(lng);
+  app.add_option("--guide-specular", s.guide_specular,
+                 "the probability that a diffuse bounce aims at a mirror, glass or refraction sphere, for their caustics "
+                 "(default 0.25; 0: off)")
+      ->check(real_in(0, 0.95))
+      ->type_name("Q")
+      ->group(lng);
   add_choice(
       app, "--point-falloff", s.point_falloff,
       Choices<PointFalloff>{{"file", PointFalloff::File}, {"inverse-square", PointFalloff::InverseSquare}, {"none", PointFalloff::None}},

@@ -34,6 +34,9 @@ struct RenderSettings {
   /// --area-sampling product|uniform: area-light points by a bilinear density fitted to the
   /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
   bool area_product = true;
+  /// --guide-specular Q: the probability that a diffuse bounce aims at a mirror, glass or
+  /// refraction sphere (render/guiding.hpp); 0 turns it off
+  float guide_specular = 0.25f;
   PointFalloff point_falloff = PointFalloff::File;  ///< --point-falloff file|inverse-square|none
   bool one_sided_emitters = false;                  ///< --one-sided-emitters: OBJ Ke surfaces emit from their front only
   /// -e: the environment map (built by the caller from the file env_map names), or null

@@ -57,6 +57,15 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
     for (int j = 0; j < lights_.units[u].samples; ++j) ctx_.light_pairs.push_back(LightPair{uint32_t(u), j});
   ctx_.probe_count = int(std::max<size_t>(1, light_count)) * std::max(1, settings_.light_samples);
   ctx_.direct_enabled = scene.features.can_light_sample() || settings_.environment != nullptr;
+  for (size_t i = 0; i < scene.spheres.size() && ctx_.guide.count < kGuideTargets && settings_.guide_specular > 0.f; ++i) {
+    const MaterialKind k = ctx_.materials[scene.spheres.material[i]].kind;
+    if (k != MaterialKind::Mirror && k != MaterialKind::Glass && k != MaterialKind::Refraction) continue;
+    GuideTargets& g = ctx_.guide;
+    g.cx[g.count] = scene.spheres.cx[i], g.cy[g.count] = scene.spheres.cy[i], g.cz[g.count] = scene.spheres.cz[i];
+    g.r[g.count] = scene.spheres.r[i];
+    ++g.count;
+  }
+  ctx_.guide.q = ctx_.guide.count > 0 ? settings_.guide_specular : 0.f;
   find_facing_away();
 }
 

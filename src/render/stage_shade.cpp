@@ -386,9 +386,22 @@ void ShadeBatch::bsdf_samples() {
     delta[s] = bs.delta;
   };
   const size_t de = begin_[kDiffuse + 1];
+  if (ctx_.guide.q > 0.f) {
+    // Aimed at the specular spheres or by the cosine, by a third number (render/guiding.hpp).
+    draw1(kSlotBsdf2, b, de, rU3);
+    const GuideTargets guide = ctx_.guide;
 #pragma GCC ivdep
-  for (size_t s = b; s < de; ++s)
-    store(s, diffuse_sample(Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), sample_cosine_hemisphere(rU[s], rV[s]), Vec3(rNsx[s], rNsy[s], rNsz[s])));
+    for (size_t s = b; s < de; ++s) {
+      const Vec3 ns(rNsx[s], rNsy[s], rNsz[s]);
+      BsdfSample bs;
+      guided_diffuse_sample(guide_cones(guide, Vec3(rPx[s], rPy[s], rPz[s]), ns), Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), ns, rU[s], rV[s],
+                            rU3[s], bs.wi, bs.weight, bs.pdf, bs.valid);
+      store(s, bs);
+    }
+  } else
+#pragma GCC ivdep
+    for (size_t s = b; s < de; ++s)
+      store(s, diffuse_sample(Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), sample_cosine_hemisphere(rU[s], rV[s]), Vec3(rNsx[s], rNsy[s], rNsz[s])));
   microfacet_samples(de, begin_[kMirror], store);
   for (size_t s = begin_[kMirror]; s < e; ++s) {
     if (!iCanContinue[s]) continue;

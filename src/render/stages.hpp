@@ -5,6 +5,7 @@
 #include "core/counters.hpp"
 #include "render/bsdf.hpp"
 #include "render/film.hpp"
+#include "render/guiding.hpp"
 #include "render/lights.hpp"
 #include "render/queues.hpp"
 #include "render/settings.hpp"
@@ -106,6 +107,7 @@ struct StageContext {
   std::vector<LightPair> light_pairs;  ///< a vertex's next-event samples, unit by unit
   int probe_count = 1;                 ///< -H: hemisphere samples per shading point
   bool direct_enabled = true;          ///< false when nothing can be light-sampled
+  GuideTargets guide;                  ///< the spheres diffuse bounces aim at (--guide-specular)
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
