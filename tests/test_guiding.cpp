@@ -80,8 +80,7 @@ TEST_CASE("guiding: the mixture's pdf integrates to one and its samples follow i
     CHECK(pdf == doctest::Approx(guided_pdf(c, n, wi)).epsilon(1e-6));
     CHECK(weight.x == doctest::Approx(0.5f * wi.z / (kPi * pdf)).epsilon(1e-5));
     cosine += wi.z / kPi / pdf;
-    for (int j = 0; j < 2; ++j)
-      cone[j] += (wi.x * c.ax[j] + wi.y * c.ay[j] + wi.z * c.az[j] >= c.cos_max[j]) ? 1.0 / pdf : 0.0;
+    for (int j = 0; j < 2; ++j) cone[j] += (wi.x * c.ax[j] + wi.y * c.ay[j] + wi.z * c.az[j] >= c.cos_max[j]) ? 1.0 / pdf : 0.0;
     quadrant[(wi.x > 0 ? 1 : 0) + (wi.y > 0 ? 2 : 0)] += 1.0 / pdf;
   }
   MESSAGE(invalid << " of " << N << " samples below the horizon");

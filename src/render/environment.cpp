@@ -22,15 +22,17 @@ constexpr float kEdge = 0x1p-10f;
 // with where it would not with size_t; the constructor keeps 3 w h within int.
 
 /// What the texel loops read of the map: its texels, density and size, and for product sampling
-/// the cells' factors for the receivers' normal bins (null otherwise).
+/// the cells' factors for the receivers' normal bins (null otherwise). The loops take the
+/// pointers as __restrict parameters of a function that is not inlined: g++ ignores __restrict on
+/// a struct's members, and loses it where it inlines the function.
 struct TexelTables {
-  const float* __restrict px;
-  const float* __restrict func;
+  const float* px;
+  const float* func;
   int w, h;
   float scale;
-  const float* __restrict factor;  ///< bins x cells, or null
-  const int* __restrict cell_of_x;
-  const int* __restrict cell_of_y;
+  const float* factor;  ///< bins x cells, or null
+  const int* cell_of_x;
+  const int* cell_of_y;
   int cw, cells;
 };
 
@@ -38,10 +40,12 @@ struct TexelTables {
 /// pdf there (with Pdf), func * scale / sin(theta), 0 at the poles, times the cell's factor for
 /// the normal's bin (with Product): one texel lookup for all.
 template <bool Radiance, bool Pdf, bool Product>
-void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz, const TexelTables tb,
-            const float* __restrict nx, const float* __restrict ny, const float* __restrict nz, float* __restrict r, float* __restrict g,
-            float* __restrict b, float* __restrict pdf) {
-  const int w = tb.w, h = tb.h;
+__attribute__((noinline)) void texels_of(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz,
+                                         const float* __restrict px, const float* __restrict func, const float* __restrict factor,
+                                         const int* __restrict cell_of_x, const int* __restrict cell_of_y, int w, int h, float scale,
+                                         int cw, int cells, const float* __restrict nx, const float* __restrict ny,
+                                         const float* __restrict nz, float* __restrict r, float* __restrict g, float* __restrict b,
+                                         float* __restrict pdf) {
   for (size_t i = 0; i < n; ++i) {
     const Vec3 d(dx[i], dy[i], dz[i]);
     const Vec2 uv = env_direction_to_uv(d);
@@ -49,18 +53,24 @@ void texels(size_t n, const float* __restrict dx, const float* __restrict dy, co
     const int x = xi > w - 1 ? w - 1 : xi, y = yi > h - 1 ? h - 1 : yi;
     const int t = y * w + x;
     if constexpr (Radiance) {
-      r[i] = tb.px[3 * t];
-      g[i] = tb.px[3 * t + 1];
-      b[i] = tb.px[3 * t + 2];
+      r[i] = px[3 * t];
+      g[i] = px[3 * t + 1];
+      b[i] = px[3 * t + 2];
     }
     if constexpr (Pdf) {
       const float s = std::sqrt((1.f - d.y) * (1.f + d.y));  // sin(theta); NaN for |y| > 1, then 0
-      float p = s > 0.f ? tb.func[t] * tb.scale / s : 0.f;
-      if constexpr (Product)
-        p *= tb.factor[EnvironmentMap::normal_bin(nx[i], ny[i], nz[i]) * tb.cells + tb.cell_of_y[y] * tb.cw + tb.cell_of_x[x]];
+      float p = s > 0.f ? func[t] * scale / s : 0.f;
+      if constexpr (Product) p *= factor[EnvironmentMap::normal_bin(nx[i], ny[i], nz[i]) * cells + cell_of_y[y] * cw + cell_of_x[x]];
       pdf[i] = p;
     }
   }
+}
+
+template <bool Radiance, bool Pdf, bool Product>
+void texels(size_t n, const float* dx, const float* dy, const float* dz, const TexelTables& tb, const float* nx, const float* ny,
+            const float* nz, float* r, float* g, float* b, float* pdf) {
+  texels_of<Radiance, Pdf, Product>(n, dx, dy, dz, tb.px, tb.func, tb.factor, tb.cell_of_x, tb.cell_of_y, tb.w, tb.h, tb.scale, tb.cw,
+                                    tb.cells, nx, ny, nz, r, g, b, pdf);
 }
 
 /// Bilinear between texel centres, wrapping in phi.
@@ -368,50 +378,59 @@ void EnvironmentMap::sample(size_t n, const float* u1, const float* u2, const No
 }
 
 void EnvironmentMap::sample_product(size_t n, const float* u1, const float* u2, const Normals& nrm, const Rows& out) const {
-  const int w = image_.width, h = image_.height;
+  const int w = image_.width, h = image_.height, cw = cw_, ch = ch_, cells = cells_;
+  // The tables as local __restrict pointers, so that the lane loops vectorize (int indices).
+  const float* __restrict seg = seg_cdf_.data();
+  const float* __restrict cols = col_cdf_.data();
+  const float* __restrict factor = cell_factor_.data();
+  const int* __restrict x0 = cell_x0_.data();
+  const int* __restrict y0 = cell_y0_.data();
+  const float* __restrict nx = nrm.x;
+  const float* __restrict ny = nrm.y;
+  const float* __restrict nz = nrm.z;
   for (size_t i0 = 0; i0 < n; i0 += kCdfLanes) {
     const size_t m = std::min(kCdfLanes, n - i0);
-    int k[kCdfLanes], c[kCdfLanes], y[kCdfLanes], x[kCdfLanes];
-    float tc[kCdfLanes], ty[kCdfLanes], tx[kCdfLanes], v[kCdfLanes];
+    int k[kCdfLanes], cx[kCdfLanes], cy[kCdfLanes], y[kCdfLanes], x[kCdfLanes];
+    float tu[kCdfLanes], ty[kCdfLanes], tx[kCdfLanes], v[kCdfLanes];
     uint32_t off[kCdfLanes], goff[kCdfLanes];
     // The row of cells by u1 and the cell in it by u2, from the CDFs of the normal's bin.
     for (size_t l = 0; l < m; ++l) {
-      k[l] = normal_bin(nrm.x[i0 + l], nrm.y[i0 + l], nrm.z[i0 + l]);
-      off[l] = uint32_t(k[l]) * uint32_t(ch_ + 1);
+      k[l] = normal_bin(nx[i0 + l], ny[i0 + l], nz[i0 + l]);
+      off[l] = uint32_t(k[l] * (ch + 1));
     }
-    find_cells(band_cdf_.data(), band_guide_.data(), off, off, ch_, ch_, band_steps_, u1 + i0, m, y, ty);
-    for (size_t l = 0; l < m; ++l) off[l] = (uint32_t(k[l]) * uint32_t(ch_) + uint32_t(y[l])) * uint32_t(cw_ + 1);
-    find_cells(cell_cdf_.data(), cell_guide_.data(), off, off, cw_, cw_, cell_steps_, u2 + i0, m, x, tx);
+    find_cells(band_cdf_.data(), band_guide_.data(), off, off, ch, ch, band_steps_, u1 + i0, m, cy, ty);
+    for (size_t l = 0; l < m; ++l) off[l] = uint32_t((k[l] * ch + cy[l]) * (cw + 1));
+    find_cells(cell_cdf_.data(), cell_guide_.data(), off, off, cw, cw, cell_steps_, u2 + i0, m, cx, tu);
     // The texel row in the cell by u1's place in its row of cells: between the cell's first and
     // last rows' entries of its column's CDF.
     for (size_t l = 0; l < m; ++l) {
-      c[l] = y[l] * cw_ + x[l];
-      const float* cdf = seg_cdf_.data() + size_t(x[l]) * size_t(h + 1);
-      const float lo = cdf[cell_y0_[size_t(y[l])]], hi = cdf[cell_y0_[size_t(y[l]) + 1]];
+      const int base = cx[l] * (h + 1);
+      const float lo = seg[base + y0[cy[l]]], hi = seg[base + y0[cy[l] + 1]];
       v[l] = lo + ty[l] * (hi - lo);
-      tc[l] = tx[l];  // u2's place in the cell, for the column
-      off[l] = uint32_t(x[l]) * uint32_t(h + 1);
-      goff[l] = uint32_t(x[l]) * uint32_t(kGuide + 1);
+      off[l] = uint32_t(base);
+      goff[l] = uint32_t(cx[l] * (kGuide + 1));
     }
     find_cells(seg_cdf_.data(), seg_guide_.data(), off, goff, h, kGuide, seg_steps_, v, m, y, ty);
-    // The column in the cell's part of that row, by u2.
+    // The column in the cell's part of that row, by u2's place in the cell.
     for (size_t l = 0; l < m; ++l) {
-      const int cx = c[l] % cw_, cy = c[l] / cw_;
-      y[l] = std::clamp(y[l], cell_y0_[size_t(cy)], cell_y0_[size_t(cy) + 1] - 1);  // rounding at the cell's edge
-      const float* cdf = col_cdf_.data() + size_t(y[l]) * size_t(w + 1);
-      const float lo = cdf[cell_x0_[size_t(cx)]], hi = cdf[cell_x0_[size_t(cx) + 1]];
-      v[l] = lo + tc[l] * (hi - lo);
-      off[l] = uint32_t(y[l]) * uint32_t(w + 1);
-      goff[l] = uint32_t(y[l]) * uint32_t(kGuide + 1);
+      const int first = y0[cy[l]], last = y0[cy[l] + 1] - 1;
+      const int yl = y[l] < first ? first : (y[l] > last ? last : y[l]);  // rounding at the cell's edge
+      y[l] = yl;
+      const int base = yl * (w + 1);
+      const float lo = cols[base + x0[cx[l]]], hi = cols[base + x0[cx[l] + 1]];
+      v[l] = lo + tu[l] * (hi - lo);
+      off[l] = uint32_t(base);
+      goff[l] = uint32_t(yl * (kGuide + 1));
     }
     find_cells(col_cdf_.data(), col_guide_.data(), off, goff, w, kGuide, col_steps_, v, m, x, tx);
     for (size_t l = 0; l < m; ++l) {
-      const int cx = c[l] % cw_;
-      x[l] = std::clamp(x[l], cell_x0_[size_t(cx)], cell_x0_[size_t(cx) + 1] - 1);
+      const int first = x0[cx[l]], last = x0[cx[l] + 1] - 1;
+      x[l] = x[l] < first ? first : (x[l] > last ? last : x[l]);
     }
     sampled_texels(m, x, y, tx, ty, &image_.px[0].x, func_.data(), w, h, pdf_scale_, out.x + i0, out.y + i0, out.z + i0, out.pdf + i0,
                    out.r + i0, out.g + i0, out.b + i0);
-    for (size_t l = 0; l < m; ++l) out.pdf[i0 + l] *= cell_factor_[size_t(k[l]) * size_t(cells_) + size_t(c[l])];
+    float* __restrict pdf = out.pdf + i0;
+    for (size_t l = 0; l < m; ++l) pdf[l] *= factor[k[l] * cells + cy[l] * cw + cx[l]];
   }
 }
 

@@ -24,10 +24,10 @@ struct GuideTargets {
 /// The targets' cones seen from point p above shading normal n.
 struct GuideCones {
   float ax[kGuideTargets], ay[kGuideTargets], az[kGuideTargets];  ///< unit axes
-  float cos_max[kGuideTargets];  ///< cosine of the half-angle (above 1 for a target not aimed at)
-  float cdf[kGuideTargets];      ///< cumulative choice probabilities
-  float density = 0.f;           ///< the pdf of aiming at a cone, per cone a direction lies in: 1 / total solid angle
-  float q = 0.f;                 ///< the probability of aiming here (0 where no target can be aimed at)
+  float cos_max[kGuideTargets];                                   ///< cosine of the half-angle (above 1 for a target not aimed at)
+  float cdf[kGuideTargets];                                       ///< cumulative choice probabilities
+  float density = 0.f;  ///< the pdf of aiming at a cone, per cone a direction lies in: 1 / total solid angle
+  float q = 0.f;        ///< the probability of aiming here (0 where no target can be aimed at)
 };
 
 /// Branch-free. A target is aimed at when p is outside it and its cone reaches above n's horizon.
