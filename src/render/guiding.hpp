@@ -71,7 +71,7 @@ PT_FORCEINLINE float guided_pdf(const GuideCones& c, const Vec3& n, const Vec3& 
 }
 
 /// The diffuse lobe's guided sample: u3 < q aims at a cone (u3 / q picks it, (u1, u2) the
-/// direction in it), else (u1, u2) draw the cosine. The weight is albedo cos / (pi pdf).
+/// direction in it), else (u1, u2) draw the cosine as sample_cosine_hemisphere does. The weight is albedo cos / (pi pdf).
 PT_FORCEINLINE void guided_diffuse_sample(const GuideCones& c, const Vec3& albedo, const Vec3& n, float u1, float u2, float u3, Vec3& wi,
                                           Vec3& weight, float& pdf, bool& valid) {
   const bool aim = u3 < c.q;
@@ -85,15 +85,17 @@ PT_FORCEINLINE void guided_diffuse_sample(const GuideCones& c, const Vec3& albed
     axis = select3(past, Vec3(c.ax[k], c.ay[k], c.az[k]), axis);
     cm = past ? c.cos_max[k] : cm;
   }
-  // In the cone: cos theta uniform in [cos_max, 1], kept a hair inside its edge so that
-  // guided_pdf counts the cone the direction was drawn in.
+  // Both draws share phi = 2 pi u2 (as sample_cosine_hemisphere draws it) and one frame: the
+  // cone's axis or the normal. In the cone cos theta is uniform in [cos_max, 1] by u1, kept a hair
+  // inside its edge so that guided_pdf counts the cone the direction was drawn in.
   cm = cm < 1.f ? cm : 1.f;
-  const float ct = 1.f - u2 * (1.f - cm) * (1.f - 0x1p-12f), st = std::sqrt(std::max(0.f, 1.f - ct * ct));
   float sp, cp;
-  sincos_2pi(u1, sp, cp);
-  const Vec3 cone = to_world(Vec3(st * cp, st * sp, ct), axis);
-  const Vec3 cosine = to_world(sample_cosine_hemisphere(u1, u2), n);
-  wi = select3(aim, cone, cosine);
+  sincos_2pi(u2, sp, cp);
+  const float ct_cone = 1.f - u1 * (1.f - cm) * (1.f - 0x1p-12f);
+  const float z2 = 1.f - u1;
+  const float ct = aim ? ct_cone : std::sqrt(z2 > 0.f ? z2 : 0.f);
+  const float st = aim ? std::sqrt(std::max(0.f, 1.f - ct_cone * ct_cone)) : std::sqrt(u1);
+  wi = to_world(Vec3(st * cp, st * sp, ct), select3(aim, axis, n));
   pdf = guided_pdf(c, n, wi);
   const float cos = glm::dot(wi, n);
   valid = (cos > 0.f) & (pdf > 0.f);
