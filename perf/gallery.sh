@@ -2,7 +2,7 @@
 # Renders the 23 CS184 scenes with the commands docs/gallery.md lists (800x600, the course's
 # frame, 2 threads) into docs/gallery/NAME.jpg, and writes docs/gallery.md with each command and
 # the render time the stats JSON reports. Run from the repository root after `make build`:
-#   bash perf/gallery.sh            (about 10 minutes on the project's 2-core machine)
+#   bash perf/gallery.sh            (about a minute on the project's 2-core machine)
 set -euo pipefail
 S=../shared/scenes/cs184
 E=../shared/envmaps
@@ -53,6 +53,8 @@ done
 
 cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')
 commit=$(git rev-parse --short HEAD)
+# The sections after the table (the BVH figures) are written by hand: kept as they are.
+sed -n '/^## /,$p' docs/gallery.md >"$tmp/after.md" 2>/dev/null || true
 {
   echo "# Gallery: the 23 CS184 scenes"
   echo
@@ -65,5 +67,9 @@ commit=$(git rev-parse --short HEAD)
   echo "| image | scene, command, time |"
   echo "|---|---|"
   printf '%s' "$rows"
+  if [ -s "$tmp/after.md" ]; then
+    echo
+    cat "$tmp/after.md"
+  fi
 } >docs/gallery.md
 echo "wrote docs/gallery.md ($total s of rendering)"

@@ -93,6 +93,21 @@ TEST_CASE("-o takes 0 or 1 only") {
   CHECK(ok.run("-o 0 -m 2 " + kScene).exit_code == 0);
 }
 
+TEST_CASE("--guide-specular takes a probability in [0, 0.95], --env-sampling its three names") {
+  for (const char* v : {"2", "-0.1", "0.96"}) {
+    CAPTURE(v);
+    Case c;
+    refused(c, c.run(std::string("--guide-specular ") + v + " " + kScene),
+            {"--guide-specular: " + std::string(v) + " is out of range [0, 0.95]"});
+  }
+  Case c;
+  refused(c, c.run("--guide-specular nan " + kScene), {"--guide-specular: expected a number, got 'nan'"});
+  Case c2;
+  refused(c2, c2.run("--env-sampling cosine " + kScene), {"--env-sampling: expected importance, product or uniform, got 'cosine'"});
+  Case ok;
+  CHECK(ok.run("--guide-specular 0 " + kScene).exit_code == 0);
+}
+
 TEST_CASE("an output whose extension names no format written is refused before the render") {
   for (const char* name : {"out.bmp", "out", "out.tiff"}) {
     CAPTURE(name);
