@@ -364,3 +364,37 @@ TEST_CASE("environment: the batch lookups and samples give each entry's one-dire
     }
   }
 }
+
+TEST_CASE("environment product sampling on maps of fewer texels than cells: 1 x 1, 3 x 2 and 1 x 64") {
+  // The cells shrink to the texels (min(32, w) x min(16, h)); every sample is a texel's, with the
+  // pdf the lookup gives, and the pdf still integrates to 1 over the sphere.
+  for (const auto& [w, h] : {std::pair{1, 1}, {3, 2}, {1, 64}}) {
+    CAPTURE(w);
+    CAPTURE(h);
+    RgbImage img(w, h);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) img.at(x, y) = Vec3(1.f + float(x) + 0.25f * float(y));
+    const EnvironmentMap env(img, EnvSampling::Product);
+    for (const Vec3& n : {Vec3(0, 1, 0), Vec3(0, -1, 0), glm::normalize(Vec3(1, 0.3f, -2))}) {
+      Pcg32 rng(3, 5);
+      int valid = 0, mismatched = 0;
+      double estimate = 0;  // E[1 / pdf] over the samples above n's horizon
+      const int N = 20000;
+      for (int i = 0; i < N; ++i) {
+        Vec3 wi, L;
+        float pdf;
+        if (!env.sample(float(rng.next() >> 8) * 0x1p-24f, float(rng.next() >> 8) * 0x1p-24f, n, wi, pdf, L)) continue;
+        ++valid;
+        REQUIRE(std::isfinite(pdf));
+        // The round trip through the direction loses digits of sin(theta) near a pole, where the
+        // pdf goes as 1 / sin(theta) (as for the map's own sampling).
+        mismatched += std::fabs(env.pdf(wi, n) / pdf - 1.f) > 1e-3f;
+        estimate += glm::dot(wi, n) > 0.f ? 1.0 / pdf : 0.0;
+      }
+      CHECK(valid > N / 2);
+      CHECK(mismatched < N / 100);
+      // Over the upper hemisphere of n, where the bound keeps every cell: 2 pi.
+      CHECK(estimate / N == doctest::Approx(2 * M_PI).epsilon(0.03));
+    }
+  }
+}
