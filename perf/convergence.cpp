@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
   app.add_option("--cache", cache_dir, "where references are kept");
   app.add_option("--only", only, "one strategy by name");
   app.add_option("--env", env_path, "an environment map")->check(CLI::ExistingFile);
-  app.add_option("--set", set, "the strategies compared")->check(CLI::IsMember({"lights", "env", "microfacet", "caustics"}));
+  app.add_option("--set", set, "the strategies compared")->check(CLI::IsMember({"lights", "env", "microfacet", "caustics", "ambient"}));
   app.add_flag("--pairs", pairs, "also the per-pixel pairs of fixed sample counts");
   app.add_option("--pair-levels", pair_levels, "pairs 8/4 up to (8<<(K-1))/(4<<(K-1))")->check(CLI::Range(1, 8));
   app.add_option("--filter", filter_name, "pixel filter")->check(CLI::IsMember({"box", "bh"}));
@@ -164,6 +164,10 @@ int main(int argc, char** argv) {
         {"aim at specular spheres 0.25", [](RenderSettings& s) { s.guide_specular = 0.25f; }},
         {"aim at specular spheres 0.5", [](RenderSettings& s) { s.guide_specular = 0.5f; }},
     };
+    const std::vector<Strategy> ambient_strategies = {
+        {"ambient around the receiver's normal", [](RenderSettings& s) { s.ambient_receiver = true; }},
+        {"ambient around +Y", [](RenderSettings& s) { s.ambient_receiver = false; }},
+    };
     std::vector<Strategy> strategies = {
         {"hemisphere -l 1", [](RenderSettings& s) { s.hemisphere = true; }},
         {"importance -l 1", [](RenderSettings&) {}},
@@ -191,8 +195,10 @@ int main(int argc, char** argv) {
       strategies = microfacet_strategies;
     else if (set == "caustics")
       strategies = caustic_strategies;
+    else if (set == "ambient")
+      strategies = ambient_strategies;
     else if (set != "lights")
-      throw InputError("--set: expected lights, env, microfacet or caustics, got '" + set + "'");
+      throw InputError("--set: expected lights, env, microfacet, caustics or ambient, got '" + set + "'");
     std::vector<Curve> curves;
     std::string name = scene_path.substr(scene_path.find_last_of('/') + 1);
     name = name.substr(0, name.find_last_of('.'));
@@ -200,6 +206,7 @@ int main(int argc, char** argv) {
       std::string e = env_path.substr(env_path.find_last_of('/') + 1);
       name += "_" + e.substr(0, e.find_last_of('.'));
     }
+    if (set != "lights") name += "_" + set;  // SCENE[_MAP][_SET]: one file per scene, map and set
     std::ofstream csv(out_dir + "/" + name + "_convergence.csv");
     csv << "strategy,seconds,spp,rays,relmse,converged_fraction\n";
     for (auto& strat : strategies) {

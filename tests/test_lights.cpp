@@ -65,6 +65,38 @@ TEST_CASE("light sampling: irradiance under a square light equals the closed for
   }
 }
 
+TEST_CASE("ambient light sampling: irradiance pi L (1 + n_y) / 2 for any receiver, with less noise around its normal") {
+  // Uniform radiance L over the +Y hemisphere: a receiver of normal n gets L times the projected
+  // solid angle of the sky above its horizon, pi (1 + n_y) / 2.
+  const float L = 2.f;
+  Scene s;
+  s.source = "ambient";
+  Light light;
+  light.kind = LightKind::Ambient;
+  light.radiance = Vec3(L);
+  s.lights.push_back(light);
+  for (const Vec3& n : {Vec3(0, 1, 0), glm::normalize(Vec3(1, 0.2f, 0)), Vec3(0, 0, 1), glm::normalize(Vec3(0.3f, -0.8f, 0.2f))}) {
+    const double closed = L * M_PI * (1 + n.y) / 2;
+    double se[2];
+    for (int receiver = 0; receiver < 2; ++receiver) {
+      LightSet ls = LightSet::build(s, 1);
+      ls.ambient_receiver = receiver != 0;
+      const double mean = light_irradiance(s, ls, Vec3(0.f), n, 200000, 4, se[receiver]);
+      CAPTURE(receiver);
+      CAPTURE(n.y);
+      CHECK(std::fabs(mean - closed) < 5 * se[receiver] + 1e-6 * closed);
+      // Every sample's pdf is the one MIS reads for its direction.
+      for (float u : {0.1f, 0.37f, 0.8f}) {
+        const LightSample smp = ls.sample(s, ls.units[0], Vec3(0.f), n, u, 1.f - u, 0.5f);
+        if (smp.valid) CHECK(ls.ambient_pdf(smp.wi, n) == doctest::Approx(smp.pdf));
+        if (smp.valid) CHECK(smp.wi.y > 0.f);
+      }
+    }
+    MESSAGE("n_y " << n.y << ": standard error around +Y " << se[0] << ", around the normal " << se[1]);
+    if (n.y < 0.99f) CHECK(se[1] < se[0]);
+  }
+}
+
 TEST_CASE("product area-light sampling: unbiased where the light is near, grazing or half below the horizon, and less noisy") {
   // The integrand E = int L cos_s cos_l / d^2 dA over the light, computed by a 2048^2 midpoint sum
   // in double, against 200k product samples; and the product estimate's standard error against

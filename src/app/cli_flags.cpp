@@ -249,6 +249,12 @@ void declare_transport_options(CLI::App& app, FlagValues& r, RenderSettings& s, 
              typed)
       ->type_name("product|uniform")
       ->group(lng);
+  add_choice(app, "--ambient-sampling", s.ambient_receiver, Choices<bool>{{"receiver", true}, {"sky", false}},
+             "the ambient light's samples: cosine-weighted around the receiver's normal, folded into the sky (default), or "
+             "around +Y",
+             typed)
+      ->type_name("receiver|sky")
+      ->group(lng);
   app.add_option("--guide-specular", s.guide_specular,
                  "the probability that a diffuse bounce aims at a mirror, glass or refraction sphere, for their caustics "
                  "(default 0.25; 0: off)")

@@ -32,6 +32,16 @@ struct LightSample {
   bool delta = false;  ///< point/directional: one sample is exact
 };
 
+/// Solid-angle pdf of the ambient light's samples for direction d (unit) at a receiver of normal
+/// n. Sky (receiver false): cosine-weighted around +Y, cos_y / pi. Receiver: cosine-weighted
+/// around n and folded into the sky (a direction below y = 0 mirrored above it), so its density
+/// at d is the cosine lobe's at d and at d's mirror image: (max(0, d.n) + max(0, d'.n)) / pi.
+PT_FORCEINLINE float ambient_light_pdf(bool receiver, const Vec3& d, const Vec3& n) {
+  const float c = glm::dot(d, n), cm = d.x * n.x - d.y * n.y + d.z * n.z;
+  const float folded = ((c > 0.f ? c : 0.f) + (cm > 0.f ? cm : 0.f)) * kInvPi;
+  return d.y > 0.f ? (receiver ? folded : d.y * kInvPi) : 0.f;
+}
+
 /// What one shading point samples `samples` times: a light of the list, the emissive triangles
 /// as one mesh light (by power), or the environment map.
 struct LightUnit {
@@ -53,6 +63,7 @@ struct LightSet {
   std::vector<int32_t> tri_light;     ///< triangle -> index into mesh_tris, or -1
   int samples_per_light = 1;          ///< -l: next-event samples per area, mesh and ambient light
   bool product_area_sampling = true;  ///< area lights: bilinear product density (false: uniform in area)
+  bool ambient_receiver = true;       ///< the ambient light: around the receiver's normal (false: around +Y)
   bool has_ambient = false;
   Vec3 ambient{0.f};
   const EnvironmentMap* env = nullptr;  ///< -e: sampled as one unit of samples_per_light samples
@@ -76,8 +87,8 @@ struct LightSet {
   /// t with cosine cos_l to its geometric normal (0 if the triangle is no light, or one-sided and
   /// seen from behind).
   float mesh_light_pdf(uint32_t tri, float area, float t, float cos_l) const;
-  /// Solid-angle pdf of ambient sampling for direction d.
-  float ambient_pdf(const Vec3& d) const { return d.y > 0.f ? d.y * kInvPi : 0.f; }
+  /// Solid-angle pdf of ambient sampling for direction d from a receiver of normal n.
+  float ambient_pdf(const Vec3& d, const Vec3& n) const { return ambient_light_pdf(ambient_receiver, d, n); }
   size_t unit_count() const { return units.size(); }
 };
 
@@ -186,15 +197,18 @@ inline LightSample directional_light_sample(const Light& L) {
   return s;
 }
 
-/// Ambient light L over the +Y hemisphere, cosine-weighted around +Y (pdf = cos_y / pi); branch-free.
-inline LightSample ambient_light_sample(const Light& L, float u1, float u2) {
+/// Ambient light L over the +Y hemisphere, by ambient_light_pdf's density for a receiver of
+/// normal n; branch-free.
+inline LightSample ambient_light_sample(const Light& L, bool receiver, const Vec3& n, float u1, float u2) {
   LightSample s;
   const Vec3 l = sample_cosine_hemisphere(u1, u2);
-  s.wi = Vec3(l.x, l.z, l.y);
+  const Vec3 around_n = to_world(l, n);
+  s.wi = select3(receiver, Vec3(around_n.x, std::fabs(around_n.y), around_n.z), Vec3(l.x, l.z, l.y));
   s.dist = kInf;
-  s.value = L.radiance * (kPi / l.z);
-  s.pdf = l.z * kInvPi;
-  s.valid = l.z > 0.f;
+  s.pdf = ambient_light_pdf(receiver, s.wi, n);
+  // (Around +Y the value is pi / cos_y, as it always was: the same bits.)
+  s.value = L.radiance * (receiver ? (s.pdf > 0.f ? 1.f / s.pdf : 0.f) : kPi / l.z);
+  s.valid = s.pdf > 0.f;
   return s;
 }
 
@@ -257,7 +271,7 @@ inline LightSample LightSet::sample(const Scene& scene, const LightUnit& u, cons
     case LightKind::Area: return area_light_sample(L, p, n, u1, u2, scene.offset_scale, product_area_sampling);
     case LightKind::Point: return point_light_sample(L, p);
     case LightKind::Directional: return directional_light_sample(L);
-    case LightKind::Ambient: return ambient_light_sample(L, u1, u2);
+    case LightKind::Ambient: return ambient_light_sample(L, ambient_receiver, n, u1, u2);
     case LightKind::Triangle: break;
   }
   return LightSample{};

@@ -60,6 +60,7 @@ SettingList image_settings(const RenderSettings& s) {
       {"--sampler", s.sampler == SamplerKind::Sobol ? "sobol" : "random"},
       {"--filter", s.filter == PixelFilter::Box ? "box" : "bh"},
       {"--area-sampling", s.area_product ? "product" : "uniform"},
+      {"--ambient-sampling", s.ambient_receiver ? "receiver" : "sky"},
       {"--guide-specular", num(s.guide_specular)},
       {"--point-falloff", falloffs[int(s.point_falloff)]},
       {"--microfacet-sampling", s.microfacet_sampling == MicrofacetSampling::Visible ? "visible" : "normals"},

@@ -34,6 +34,9 @@ struct RenderSettings {
   /// --area-sampling product|uniform: area-light points by a bilinear density fitted to the
   /// unoccluded integrand (area_light_weights), or uniform in area (the course's)
   bool area_product = true;
+  /// --ambient-sampling receiver|sky: the ambient light's samples cosine-weighted around the
+  /// receiver's normal and folded into the sky, or around +Y (ambient_light_pdf)
+  bool ambient_receiver = true;
   /// --guide-specular Q: the probability that a diffuse bounce aims at a mirror, glass or
   /// refraction sphere (render/guiding.hpp); 0 turns it off
   float guide_specular = 0.25f;

@@ -25,6 +25,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   lights_ =
       LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get(), settings_.one_sided_emitters);
   lights_.product_area_sampling = settings_.area_product;
+  lights_.ambient_receiver = settings_.ambient_receiver;
   collect_seconds_ = seconds_since(t0);
 
   const auto t1 = std::chrono::steady_clock::now();

@@ -266,7 +266,7 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
       paths.add_radiance(p, beta * Vec3(rEnvR[s], rEnvG[s], rEnvB[s]) * w);
     }
     if (sees && lights_.has_ambient && rd.y > 0.f) {
-      const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lights_.ambient_pdf(glm::normalize(rd)));
+      const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lights_.ambient_pdf(glm::normalize(rd), paths.from_normal(p)));
       paths.add_radiance(p, beta * lights_.ambient * w);
     }
   }

@@ -88,7 +88,11 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
       break;
     case LightKind::Point: each([=](size_t, const Vec3& p, const Vec3&) { return point_light_sample(L, p); }); break;
     case LightKind::Directional: each([=](size_t, const Vec3&, const Vec3&) { return directional_light_sample(L); }); break;
-    case LightKind::Ambient: each([=](size_t s, const Vec3&, const Vec3&) { return ambient_light_sample(L, u1[s], u2[s]); }); break;
+    case LightKind::Ambient: {
+      const bool receiver = lights_.ambient_receiver;
+      each([=](size_t s, const Vec3&, const Vec3& ns) { return ambient_light_sample(L, receiver, ns, u1[s], u2[s]); });
+      break;
+    }
     case LightKind::Triangle: break;  // never a light-list unit: emissive triangles are the mesh light
   }
 }
