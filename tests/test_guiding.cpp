@@ -69,11 +69,11 @@ TEST_CASE("guiding: the mixture's pdf integrates to one and its samples follow i
   int invalid = 0;
   const Vec3 albedo(0.5f);
   for (int i = 0; i < N; ++i) {
-    Vec3 wi, weight;
-    float pdf;
-    bool valid;
-    guided_diffuse_sample(c, albedo, n, u(), u(), u(), wi, weight, pdf, valid);
-    if (!valid) {
+    const float u1 = u(), u2 = u(), u3 = u();  // (in this order: arguments' order is unspecified)
+    const BsdfSample bs = guided_diffuse_sample(c, albedo, n, u1, u2, u3);
+    const Vec3 wi = bs.wi, weight = bs.weight;
+    const float pdf = bs.pdf;
+    if (!bs.valid) {
       ++invalid;
       continue;
     }

@@ -21,31 +21,16 @@ constexpr float kEdge = 0x1p-10f;
 // vectorize a gather beside a store it cannot prove apart) and index in int, which it gathers
 // with where it would not with size_t; the constructor keeps 3 w h within int.
 
-/// What the texel loops read of the map: its texels, density and size, and for product sampling
-/// the cells' factors for the receivers' normal bins (null otherwise). The loops take the
-/// pointers as __restrict parameters of a function that is not inlined: g++ ignores __restrict on
-/// a struct's members, and loses it where it inlines the function.
-struct TexelTables {
-  const float* px;
-  const float* func;
-  int w, h;
-  float scale;
-  const float* factor;  ///< bins x cells, or null
-  const int* cell_of_x;
-  const int* cell_of_y;
-  int cw, cells;
-};
-
 /// The texel radiance of each direction (with Radiance) and the importance density's solid-angle
 /// pdf there (with Pdf), func * scale / sin(theta), 0 at the poles, times the cell's factor for
-/// the normal's bin (with Product): one texel lookup for all.
+/// the normal's bin (with Product): one texel lookup for all. Not inlined, so that g++ keeps its
+/// __restrict parameters (it drops them where it inlines the loop into a caller).
 template <bool Radiance, bool Pdf, bool Product>
-__attribute__((noinline)) void texels_of(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz,
-                                         const float* __restrict px, const float* __restrict func, const float* __restrict factor,
-                                         const int* __restrict cell_of_x, const int* __restrict cell_of_y, int w, int h, float scale,
-                                         int cw, int cells, const float* __restrict nx, const float* __restrict ny,
-                                         const float* __restrict nz, float* __restrict r, float* __restrict g, float* __restrict b,
-                                         float* __restrict pdf) {
+__attribute__((noinline)) void texels(size_t n, const float* __restrict dx, const float* __restrict dy, const float* __restrict dz,
+                                      const float* __restrict px, const float* __restrict func, const float* __restrict factor,
+                                      const int* __restrict cell_of_x, const int* __restrict cell_of_y, int w, int h, float scale, int cw,
+                                      int cells, const float* __restrict nx, const float* __restrict ny, const float* __restrict nz,
+                                      float* __restrict r, float* __restrict g, float* __restrict b, float* __restrict pdf) {
   for (size_t i = 0; i < n; ++i) {
     const Vec3 d(dx[i], dy[i], dz[i]);
     const Vec2 uv = env_direction_to_uv(d);
@@ -64,13 +49,6 @@ __attribute__((noinline)) void texels_of(size_t n, const float* __restrict dx, c
       pdf[i] = p;
     }
   }
-}
-
-template <bool Radiance, bool Pdf, bool Product>
-void texels(size_t n, const float* dx, const float* dy, const float* dz, const TexelTables& tb, const float* nx, const float* ny,
-            const float* nz, float* r, float* g, float* b, float* pdf) {
-  texels_of<Radiance, Pdf, Product>(n, dx, dy, dz, tb.px, tb.func, tb.factor, tb.cell_of_x, tb.cell_of_y, tb.w, tb.h, tb.scale, tb.cw,
-                                    tb.cells, nx, ny, nz, r, g, b, pdf);
 }
 
 /// Bilinear between texel centres, wrapping in phi.
@@ -132,7 +110,6 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
     throw std::invalid_argument("environment map of " + std::to_string(w) + " x " + std::to_string(h) + " texels: expected 1 to " +
                                 std::to_string(std::numeric_limits<int>::max() / 3) + " texels");
   func_.assign(size_t(w) * size_t(h), 0.f);
-  row_sum_.assign(size_t(h), 0.f);
   col_cdf_.assign(size_t(h) * size_t(w + 1), 0.f);
   std::vector<float> row_cdf(size_t(h) + 1, 0.f);
   glm::dvec3 mean(0.0);
@@ -150,14 +127,11 @@ EnvironmentMap::EnvironmentMap(RgbImage image, EnvSampling sampling) : image_(st
       mean += glm::dvec3(L) * double(s);
       weight += s;
     }
-    row_sum_[size_t(y)] = float(acc);
-    for (int x = 1; x <= w; ++x) cdf[x] = acc > 0 ? float(cdf[x] / acc) : float(x) / float(w);
-    cdf[w] = 1.f;
+    normalize_cdf(cdf, w, acc);
     total_ += acc;
     row_cdf[size_t(y) + 1] = float(total_);
   }
-  for (int y = 1; y <= h; ++y) row_cdf[size_t(y)] = total_ > 0 ? float(row_cdf[size_t(y)] / total_) : float(y) / float(h);
-  row_cdf[size_t(h)] = 1.f;
+  normalize_cdf(row_cdf.data(), h, total_);
   rows_ = GuidedCdf(std::move(row_cdf));
   col_guide_.resize(size_t(h) * (kGuide + 1));
   for (int y = 0; y < h; ++y)
@@ -229,8 +203,7 @@ void EnvironmentMap::build_product() {
       cdf[y + 1] = float(acc);
       cell_sum[size_t(cell_of_y_[size_t(y)] * cw_ + cx)] += seg;
     }
-    for (int y = 1; y <= h; ++y) cdf[y] = acc > 0 ? float(cdf[y] / acc) : float(y) / float(h);
-    cdf[h] = 1.f;
+    normalize_cdf(cdf, h, acc);
     seg_steps_ = std::max(seg_steps_, build_guide(cdf, h, kGuide, &seg_guide_[size_t(cx) * (kGuide + 1)]));
   }
   // The cells' and the bins' centres and angular radii.
@@ -250,7 +223,6 @@ void EnvironmentMap::build_product() {
   cell_cdf_.assign(size_t(nb) * size_t(ch_) * size_t(cw_ + 1), 0.f);
   cell_guide_.resize(cell_cdf_.size());
   cell_factor_.assign(size_t(nb) * size_t(cells_), 0.f);
-  std::vector<double> weight(static_cast<size_t>(cells_));
   for (int k = 0; k < nb; ++k) {
     const float step = 1.f / float(kNormalBins);
     const float u0 = float(k % kNormalBins) * step, v0 = float(k / kNormalBins) * step;
@@ -268,19 +240,16 @@ void EnvironmentMap::build_product() {
         const float gap = std::acos(std::clamp(glm::dot(n, cell_dir[c]), -1.f, 1.f)) - n_rad - cell_rad[c];
         const float bound = gap <= 0.f ? 1.f : (gap >= 0.5f * kPi ? 0.f : std::cos(gap));
         cell_factor_[size_t(k) * size_t(cells_) + c] = bound;
-        weight[c] = cell_sum[c] * double(bound);
-        acc += weight[c];
+        acc += cell_sum[c] * double(bound);
         row[cx + 1] = float(acc);
       }
-      for (int cx = 1; cx <= cw_; ++cx) row[cx] = acc > 0 ? float(row[cx] / acc) : float(cx) / float(cw_);
-      row[cw_] = 1.f;
+      normalize_cdf(row, cw_, acc);
       cell_steps_ =
           std::max(cell_steps_, build_guide(row, cw_, cw_, &cell_guide_[(size_t(k) * size_t(ch_) + size_t(cy)) * size_t(cw_ + 1)]));
       total += acc;
       bands[cy + 1] = float(total);
     }
-    for (int cy = 1; cy <= ch_; ++cy) bands[cy] = total > 0 ? float(bands[cy] / total) : float(cy) / float(ch_);
-    bands[ch_] = 1.f;
+    normalize_cdf(bands, ch_, total);
     band_steps_ = std::max(band_steps_, build_guide(bands, ch_, ch_, &band_guide_[size_t(k) * size_t(ch_ + 1)]));
     // The pdf's factor: the cell's probability over its share of the map.
     for (int c = 0; c < cells_; ++c) {
@@ -319,13 +288,13 @@ void EnvironmentMap::lookup(size_t n, bool smooth, const Rows& io, const Normals
   const bool importance = sampling_ != EnvSampling::Uniform && total_ > 0;
   const bool pdf = io.pdf && importance;  // the texels' pdfs (else a constant, or none)
   const bool product = pdf && sampling_ == EnvSampling::Product;
-  const TexelTables tb{&image_.px[0].x,   func_.data(),      w,   h,     pdf_scale_, cell_factor_.data(),
-                       cell_of_x_.data(), cell_of_y_.data(), cw_, cells_};
-  if (smooth) smooth_texels(n, io.x, io.y, io.z, tb.px, w, h, io.r, io.g, io.b);
+  const float* px = &image_.px[0].x;
+  if (smooth) smooth_texels(n, io.x, io.y, io.z, px, w, h, io.r, io.g, io.b);
   // Radiance and pdf in one loop where both are by texel; a smooth lookup's pdf in a loop of its own.
   auto by_texel = [&](auto radiance, auto with_pdf, auto with_product) {
-    texels<decltype(radiance)::value, decltype(with_pdf)::value, decltype(with_product)::value>(n, io.x, io.y, io.z, tb, nrm.x, nrm.y,
-                                                                                                nrm.z, io.r, io.g, io.b, io.pdf);
+    texels<decltype(radiance)::value, decltype(with_pdf)::value, decltype(with_product)::value>(
+        n, io.x, io.y, io.z, px, func_.data(), cell_factor_.data(), cell_of_x_.data(), cell_of_y_.data(), w, h, pdf_scale_, cw_, cells_,
+        nrm.x, nrm.y, nrm.z, io.r, io.g, io.b, io.pdf);
   };
   using T = std::true_type;
   using F = std::false_type;

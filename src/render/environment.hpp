@@ -98,7 +98,6 @@ class EnvironmentMap {
   int col_steps_ = 0;                ///< halvings that narrow any row's guide range to one cell
   float pdf_scale_ = 0.f;            ///< w h / total / (2 pi^2): pdf = func * pdf_scale_ / sin(theta)
   std::vector<float> func_;          ///< luminance * sin(theta) per texel
-  std::vector<float> row_sum_;       ///< sum of func_ over each row
   double total_ = 0;                 ///< sum of func_
   Vec3 mean_{0.f};
 

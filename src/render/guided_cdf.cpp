@@ -26,6 +26,11 @@ int find_cell(const float* cdf, int n, const uint32_t* guide, int G, float u, fl
   return i;
 }
 
+void normalize_cdf(float* cdf, int n, double total) {
+  for (int i = 1; i <= n; ++i) cdf[i] = total > 0 ? float(double(cdf[i]) / total) : float(i) / float(n);
+  cdf[n] = 1.f;
+}
+
 /// guide[g] for g in [0, G]: the last cell i with cdf[i] <= g / G. Returns the halvings that
 /// narrow the widest search range [guide[g], guide[g + 1] + 1) to one entry.
 int build_guide(const float* cdf, int n, int G, uint32_t* guide) {

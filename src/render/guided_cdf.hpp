@@ -13,6 +13,9 @@ namespace pt {
 /// Lanes find_cells takes at once.
 inline constexpr size_t kCdfLanes = 16;
 
+/// Running sums cdf[1, n] of n cells (cdf[0] = 0) divided by their total, or steps of 1 / n where
+/// the total is 0 (no cell has weight); cdf[n] = 1 exactly.
+void normalize_cdf(float* cdf, int n, double total);
 /// guide[g] for g in [0, G] over the CDF cdf[0, n] (n cells); returns the halvings that narrow
 /// the widest search range [guide[g], guide[g + 1] + 1) to one entry.
 int build_guide(const float* cdf, int n, int G, uint32_t* guide);

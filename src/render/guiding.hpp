@@ -8,6 +8,7 @@
 // one-sample mixture of the two (Veach 1997, section 9.2.4), and it is what the throughput and
 // every MIS weight that reads the BSDF's pdf use, so the estimate stays unbiased.
 #include "core/math.hpp"
+#include "render/bsdf.hpp"
 #include "render/sampling.hpp"
 
 namespace pt {
@@ -66,14 +67,12 @@ PT_FORCEINLINE float guided_pdf(const GuideCones& c, const Vec3& n, const Vec3& 
   float in = 0.f;
 #pragma GCC unroll 4
   for (int j = 0; j < kGuideTargets; ++j) in += (wi.x * c.ax[j] + wi.y * c.ay[j] + wi.z * c.az[j] >= c.cos_max[j]) ? 1.f : 0.f;
-  const float cos = glm::dot(wi, n);
-  return (1.f - c.q) * (cos > 0.f ? cos * kInvPi : 0.f) + c.q * c.density * in;
+  return (1.f - c.q) * cosine_hemisphere_pdf(glm::dot(wi, n)) + c.q * c.density * in;
 }
 
 /// The diffuse lobe's guided sample: u3 < q aims at a cone (u3 / q picks it, (u1, u2) the
 /// direction in it), else (u1, u2) draw the cosine as sample_cosine_hemisphere does. The weight is albedo cos / (pi pdf).
-PT_FORCEINLINE void guided_diffuse_sample(const GuideCones& c, const Vec3& albedo, const Vec3& n, float u1, float u2, float u3, Vec3& wi,
-                                          Vec3& weight, float& pdf, bool& valid) {
+PT_FORCEINLINE BsdfSample guided_diffuse_sample(const GuideCones& c, const Vec3& albedo, const Vec3& n, float u1, float u2, float u3) {
   const bool aim = u3 < c.q;
   const float pick = c.q > 0.f ? u3 / c.q : 0.f;
   // The first cone whose cumulative probability exceeds pick (by selects: no indexed loads).
@@ -95,11 +94,13 @@ PT_FORCEINLINE void guided_diffuse_sample(const GuideCones& c, const Vec3& albed
   const float z2 = 1.f - u1;
   const float ct = aim ? ct_cone : std::sqrt(z2 > 0.f ? z2 : 0.f);
   const float st = aim ? std::sqrt(std::max(0.f, 1.f - ct_cone * ct_cone)) : std::sqrt(u1);
-  wi = to_world(Vec3(st * cp, st * sp, ct), select3(aim, axis, n));
-  pdf = guided_pdf(c, n, wi);
-  const float cos = glm::dot(wi, n);
-  valid = (cos > 0.f) & (pdf > 0.f);
-  weight = albedo * (valid ? cos * kInvPi / pdf : 0.f);
+  BsdfSample bs;
+  bs.wi = to_world(Vec3(st * cp, st * sp, ct), select3(aim, axis, n));
+  bs.pdf = guided_pdf(c, n, bs.wi);
+  const float cos = glm::dot(bs.wi, n);
+  bs.valid = (cos > 0.f) & (bs.pdf > 0.f);
+  bs.weight = albedo * (bs.valid ? cos * kInvPi / bs.pdf : 0.f);
+  return bs;
 }
 
 }  // namespace pt

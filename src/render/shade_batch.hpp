@@ -169,7 +169,7 @@ class ShadeBatch {
   void gather_corners(size_t b, size_t e);
   void lights_in_front(PathQueue& paths, size_t m);
   void misses(PathQueue& paths, size_t e);
-  void env_lookups(const EnvironmentMap& env, const PathQueue& paths, size_t e);
+  void env_lookups(const EnvironmentMap& env, size_t e);
   void surfaces(size_t b, size_t e);
   template <bool AnySphere>
   void surfaces_of(size_t b, size_t e, bool smooth);

@@ -252,7 +252,10 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
   PT_ROWS
   PT_SLOTS
   const EnvironmentMap* env = lights_.env;
-  if (env && e > 0) env_lookups(*env, paths, e);
+  // A miss's normal rows hold the shading normal of the vertex its ray left: the environment's
+  // product pdf and the ambient light's are that receiver's.
+  for (size_t s = 0; s < e; ++s) store3(rNsx, rNsy, rNsz, s, paths.from_normal(iPath[s]));
+  if (env && e > 0) env_lookups(*env, e);
   for (size_t s = 0; s < e; ++s) {
     if (!iAlive[s]) continue;
     iAlive[s] = 0;
@@ -266,7 +269,8 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
       paths.add_radiance(p, beta * Vec3(rEnvR[s], rEnvG[s], rEnvB[s]) * w);
     }
     if (sees && lights_.has_ambient && rd.y > 0.f) {
-      const float w = spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lights_.ambient_pdf(glm::normalize(rd), paths.from_normal(p)));
+      const float w =
+          spec ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lights_.ambient_pdf(glm::normalize(rd), Vec3(rNsx[s], rNsy[s], rNsz[s])));
       paths.add_radiance(p, beta * lights_.ambient * w);
     }
   }
@@ -274,15 +278,11 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
 
 /// The environment's radiance and pdf for the misses [0, e), over the batch: camera rays see it
 /// smooth, later rays by texel (a queue holds one depth; a batch of both takes each its own).
-void ShadeBatch::env_lookups(const EnvironmentMap& env, const PathQueue& paths, size_t e) {
+void ShadeBatch::env_lookups(const EnvironmentMap& env, size_t e) {
   PT_ROWS
   PT_SLOTS
 #pragma GCC ivdep
   for (size_t s = 0; s < e; ++s) store3(rEnvX, rEnvY, rEnvZ, s, glm::normalize(Vec3(rDx[s], rDy[s], rDz[s])));
-  // A miss's normal rows hold the shading normal of the vertex its ray left (its pdf under product
-  // sampling is that receiver's).
-  if (env.sampling() == EnvSampling::Product)
-    for (size_t s = 0; s < e; ++s) store3(rNsx, rNsy, rNsz, s, paths.from_normal(iPath[s]));
   const size_t camera = size_t(std::count(iBounce, iBounce + e, 0u));
   // Later rays by texel with the pdf of their MIS weight; camera rays smooth and without one. In a
   // batch of both, the smooth radiance goes through the BSDF sample's rows (of no use to a miss).
@@ -393,10 +393,8 @@ void ShadeBatch::bsdf_samples() {
 #pragma GCC ivdep
     for (size_t s = b; s < de; ++s) {
       const Vec3 ns(rNsx[s], rNsy[s], rNsz[s]);
-      BsdfSample bs;
-      guided_diffuse_sample(guide_cones(guide, Vec3(rPx[s], rPy[s], rPz[s]), ns), Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), ns, rU[s], rV[s],
-                            rU3[s], bs.wi, bs.weight, bs.pdf, bs.valid);
-      store(s, bs);
+      store(s, guided_diffuse_sample(guide_cones(guide, Vec3(rPx[s], rPy[s], rPz[s]), ns), Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), ns, rU[s],
+                                     rV[s], rU3[s]));
     }
   } else
 #pragma GCC ivdep

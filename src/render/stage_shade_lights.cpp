@@ -3,6 +3,8 @@
 // class), and the shadow rays in queue order. The rest of the batch is in render/stage_shade.cpp.
 #include "render/shade_batch.hpp"
 
+#include <type_traits>
+
 namespace pt {
 
 /// Light samples [k0, k1) of every light-sampling slot (or -H probes), into the block's rows.
@@ -113,27 +115,28 @@ void ShadeBatch::shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn
     out.store(s, (can_light[s] != 0) & sh.ok & any_positive(sh.contrib), sh.ray.d, sh.ray.tmax, sh.contrib);
   };
   const size_t md = std::min(e, begin_[kMicrofacet]);
-  if (ctx_.guide.q > 0.f) {
-    // The BSDF's pdf of the light's direction is the guided mixture's (render/guiding.hpp).
-    const GuideTargets guide = ctx_.guide;
-#pragma GCC ivdep
-    for (size_t s = b; s < md; ++s) {
-      const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
-      const LightSample ls = sample(s, p, ns);
-      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
-                                   diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s])), guided_pdf(guide_cones(guide, p, ns), ns, ls.wi), samples,
-                                   mis & (cont[s] != 0)));
-    }
-  } else
+  // The diffuse range: the BSDF's pdf of the light's direction is cos / pi, or the guided
+  // mixture's where diffuse bounces aim at the specular spheres (render/guiding.hpp).
+  const GuideTargets guide = ctx_.guide;
+  auto diffuse = [&](auto guided) {
   // The rows are distinct arrays of one scratch; g++ cannot prove it.
 #pragma GCC ivdep
     for (size_t s = b; s < md; ++s) {
       const Vec3 p(rPx[s], rPy[s], rPz[s]), ng(rNgx[s], rNgy[s], rNgz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
-      const LightShadow sh =
-          light_sample_shadow(sample(s, p, ns), Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
-                              diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s])), samples, mis & (cont[s] != 0));
-      store(s, sh);
+      const LightSample ls = sample(s, p, ns);
+      float pdf;
+      if constexpr (decltype(guided)::value)
+        pdf = guided_pdf(guide_cones(guide, p, ns), ns, ls.wi);
+      else
+        pdf = glm::dot(ns, ls.wi) * kInvPi;
+      store(s, light_sample_shadow(ls, Vec3(rSox[s], rSoy[s], rSoz[s]), ng, ns, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]),
+                                   diffuse_f(Vec3(rAlbR[s], rAlbG[s], rAlbB[s])), pdf, samples, mis & (cont[s] != 0)));
     }
+  };
+  if (guide.q > 0.f)
+    diffuse(std::true_type{});
+  else
+    diffuse(std::false_type{});
   // The microfacet range: the lobes from their rows, whose f and pdf are branch-free; this loop
   // vectorizes too.
   const MicrofacetSampling mode = settings_.microfacet_sampling;
