@@ -138,13 +138,25 @@ void Renderer::trace_paths(Film& film, TraceCounters& c, WavefrontQueues& q) con
   ShadowQueue& shadows = q.shadows;
   bool camera = true;
   while (!rays.empty()) {
+    hits.clear();
+    hits.reserve_slots(rays.size());
+    next.clear();
+    shadows.clear();
+    // Each chunk is intersected one chunk ahead of its shading, so that the memory its hits'
+    // triangles are read from arrives while the next chunk is traced.
+    const size_t n = rays.size();
+    auto chunk = [&](size_t i0) { return std::min(kRayChunk, n - i0); };
     {
       StageTimer tm(c, TraceCounters::kIntersect);
-      intersect_stage(ctx_, rays, hits, camera, c);
+      intersect_chunk(ctx_, rays, 0, chunk(0), hits, camera, c);
     }
-    {
+    for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
+      if (i0 + kRayChunk < n) {
+        StageTimer tm(c, TraceCounters::kIntersect);
+        intersect_chunk(ctx_, rays, i0 + kRayChunk, chunk(i0 + kRayChunk), hits, camera, c);
+      }
       StageTimer tm(c, TraceCounters::kShade);
-      shade_stage(ctx_, rays, hits, paths, next, shadows);
+      shade_chunk(ctx_, rays, hits, paths, i0, chunk(i0), next, shadows);
     }
     if (!shadows.empty()) {
       StageTimer tm(c, TraceCounters::kShadow);

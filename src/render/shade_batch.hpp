@@ -53,7 +53,7 @@ enum FloatRow : uint32_t { PT_SHADE_FLOAT_ROWS(PT_ROW_ENUM) kFloatRows };
 #define PT_SHADE_SLOT_ROWS(X)                                                                                     \
   X(uint32_t, Entry) X(uint32_t, Path) X(uint32_t, Pixel) X(uint32_t, Sample) X(uint32_t, Bounce)                  \
   /* the PixelSampler's fields */ X(uint64_t, Key) X(uint32_t, Seed) X(uint32_t, RevIndex)                          \
-  X(uint32_t, Material) X(uint32_t, Prim) X(uint32_t, Vi0) X(uint32_t, Vi1) X(uint32_t, Vi2) X(uint8_t, Specular) \
+  X(uint32_t, Material) X(uint32_t, Prim) X(uint8_t, Specular) \
   X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) X(uint8_t, Lit) X(uint8_t, CanLight)    \
   X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk) \
   /* the mesh light's triangle */ X(int32_t, Cell)

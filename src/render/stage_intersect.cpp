@@ -5,9 +5,17 @@ namespace pt {
 void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays, TraceCounters& c) {
   hits.clear();
   hits.reserve_slots(rays.size());
+  for (size_t i0 = 0; i0 < rays.size(); i0 += kRayChunk)
+    intersect_chunk(ctx, rays, i0, std::min(kRayChunk, rays.size() - i0), hits, camera_rays, c);
+}
+
+void intersect_chunk(const StageContext& ctx, const RayQueue& rays, size_t i0, size_t m, HitQueue& hits, bool camera_rays,
+                     TraceCounters& c) {
   // Camera rays of neighbouring pixels and samples are coherent: packets (unless --packets off).
   // Bounce rays go to the tree's incoherent kernel (streams or one ray at a time).
-  for_each_ray_chunk(rays, [&](size_t, size_t m, const Ray* r) {
+  Ray r[kRayChunk];
+  gather_rays(rays, i0, m, r);
+  {
     Hit h[kRayChunk];
     if (!camera_rays) {
       ctx.tree.closest_many(r, m, h, c);
@@ -19,8 +27,8 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
     }
     // Reserved above: the answers go straight into the rows (no capacity check per hit, and the
     // rows' pointers loaded once).
-    const size_t k0 = hits.count;
-    hits.count += m;
+    const size_t k0 = i0;
+    hits.count = std::max(hits.count, i0 + m);
     float* __restrict t = hits.t.data() + k0;
     uint32_t* __restrict prim = hits.prim.data() + k0;
     float* __restrict b1 = hits.b1.data() + k0;
@@ -31,7 +39,17 @@ void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hi
       b1[j] = h[j].b1;
       b2[j] = h[j].b2;
     }
-  });
+  }
+  // The hit triangles' records, for the shade stage that reads them next.
+  const TriangleCorners* corners = ctx.tri_corners.data();
+  const TriangleNormals* normals = ctx.tri_normals.empty() ? nullptr : ctx.tri_normals.data();
+  const uint32_t* prim = hits.prim.data() + i0;
+  for (size_t j = 0; j < m; ++j) {
+    const uint32_t p = prim[j];
+    if (p == kNoHit || PrimId{p}.is_sphere()) continue;
+    __builtin_prefetch(corners + p);
+    if (normals) __builtin_prefetch(normals + p);
+  }
 }
 
 }  // namespace pt

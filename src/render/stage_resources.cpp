@@ -48,6 +48,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   accel_->set_stream_mode(settings_.streams);
   if (camera_only_) camera_accel_ = std::make_unique<Accel>(scene, camera_bvh_, Accel::Kernels::specialized, search);
   ctx_.scene = &scene_;
+  build_triangle_records();
   ctx_.tree = TreeQueries(accel_.get());
   ctx_.camera_only = camera_accel_.get();
   ctx_.lights = &lights_;
@@ -68,6 +69,23 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
   }
   ctx_.guide.q = ctx_.guide.count > 0 ? settings_.guide_specular : 0.f;
   find_facing_away();
+}
+
+void StageResources::build_triangle_records() {
+  const TriangleSoA& t = scene_.tris;
+  ctx_.tri_corners.resize(t.size());
+  if (t.has_normals()) ctx_.tri_normals.resize(t.size());
+  for (size_t k = 0; k < t.size(); ++k) {
+    const uint32_t v[3] = {t.i0[k], t.i1[k], t.i2[k]};
+    TriangleCorners& c = ctx_.tri_corners[k];
+    c.material = t.material[k];
+    for (int j = 0; j < 3; ++j) {
+      c.p[3 * j] = t.px[v[j]], c.p[3 * j + 1] = t.py[v[j]], c.p[3 * j + 2] = t.pz[v[j]];
+      if (!t.has_normals()) continue;
+      float* n = ctx_.tri_normals[k].n + 3 * j;
+      n[0] = t.nx[v[j]], n[1] = t.ny[v[j]], n[2] = t.nz[v[j]];
+    }
+  }
 }
 
 void StageResources::find_facing_away() {

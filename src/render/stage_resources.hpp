@@ -52,6 +52,7 @@ class StageResources {
   size_t camera_only_ = 0;
   std::vector<uint32_t> facing_away_;
   void find_facing_away();
+  void build_triangle_records();
   double collect_seconds_ = 0, build_seconds_ = 0;
 };
 

@@ -35,7 +35,8 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   const Scene& scene = *ctx_.scene;
   // The rows as local pointers: the byte stores would otherwise reload every vector's data.
   const uint32_t* __restrict prims = hits.prim.data() + i0;
-  const uint32_t* __restrict tri_material = scene.tris.material.data();
+  const TriangleCorners* __restrict corners = ctx_.tri_corners.data();
+  const TriangleNormals* __restrict normals = ctx_.tri_normals.empty() ? nullptr : ctx_.tri_normals.data();
   const uint32_t* __restrict sphere_material = scene.spheres.material.data();
   const ShadingMaterial* __restrict materials = ctx_.materials.data();
   uint32_t* __restrict entry_material = sc_.entry_material.data();
@@ -46,7 +47,13 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
     ShadeClass c = kMiss;
     if (prim != kNoHit) {
       const PrimId id{prim};
-      const uint32_t mat = id.is_sphere() ? sphere_material[id.index()] : tri_material[prim];
+      uint32_t mat;
+      if (id.is_sphere())
+        mat = sphere_material[id.index()];
+      else {
+        mat = corners[prim].material;
+        if (normals) __builtin_prefetch(normals + prim);
+      }
       c = shade_class(materials[mat].kind);
       entry_material[j] = mat;
     }
@@ -64,49 +71,45 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   }
 }
 
-/// Rays, hits, path state and primitives into the slots (scalar loads).
+namespace {
+
+/// dst[s] = src[index[s]] for s in [0, m): a vectorized gather. Not inlined, so that g++ keeps
+/// the parameters' __restrict (it drops a local pointer's for gathers).
+template <class T>
+[[gnu::noinline]] void gather_row(const uint32_t* __restrict index, const T* __restrict src, T* __restrict dst, int m) {
+  for (int s = 0; s < m; ++s) dst[s] = src[int(index[s])];
+}
+
+}  // namespace
+
+/// Rays, hits, path state and primitives into the slots: row by row where the entry or the path
+/// picks the element, then the rules and materials in one scalar loop.
 void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m) {
-  const Scene& scene = *ctx_.scene;
-  const TriangleSoA& tris = scene.tris;
-  const SphereSoA& spheres = scene.spheres;
+  const SphereSoA& spheres = ctx_.scene->spheres;
   PT_ROWS
   PT_SLOTS
+  const int n = int(m);
+  const std::pair<const float*, float*> by_entry[] = {{rays.ox.data(), rOx}, {rays.oy.data(), rOy}, {rays.oz.data(), rOz},
+                                                      {rays.dx.data(), rDx}, {rays.dy.data(), rDy}, {rays.dz.data(), rDz},
+                                                      {hits.t.data(), rT},   {hits.b1.data(), rB1}, {hits.b2.data(), rB2}};
+  for (const auto& [src, dst] : by_entry) gather_row(iEntry, src + i0, dst, n);
+  gather_row(iEntry, rays.path.data() + i0, iPath, n);
+  gather_row(iEntry, hits.prim.data() + i0, iPrim, n);
+  gather_row(iEntry, sc_.entry_material.data(), iMaterial, n);
+  for (const auto& [src, dst] :
+       {std::pair<const float*, float*>{paths.beta_r.data(), rBetaR}, {paths.beta_g.data(), rBetaG}, {paths.beta_b.data(), rBetaB}})
+    gather_row(iPath, src, dst, n);
+  gather_row(iPath, paths.pixel.data(), iPixel, n);
+  gather_row(iPath, paths.sample.data(), iSample, n);
   const size_t hits_begin = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
-  DepthRules rules;
-  // The queues' and the scene's rows as local pointers, the emitter count in a local: the byte
-  // stores would otherwise reload every vector's data and the count.
-  const float* __restrict ox = rays.ox.data(), * __restrict oy = rays.oy.data(), * __restrict oz = rays.oz.data();
-  const float* __restrict dx = rays.dx.data(), * __restrict dy = rays.dy.data(), * __restrict dz = rays.dz.data();
-  const uint32_t* __restrict ray_path = rays.path.data();
-  const float* __restrict hit_t = hits.t.data(), * __restrict hit_b1 = hits.b1.data(), * __restrict hit_b2 = hits.b2.data();
-  const uint32_t* __restrict hit_prim = hits.prim.data();
-  const float* __restrict beta_r = paths.beta_r.data(), * __restrict beta_g = paths.beta_g.data(), * __restrict beta_b = paths.beta_b.data();
-  const uint32_t* __restrict pixel = paths.pixel.data(), * __restrict sample = paths.sample.data();
   const uint16_t* __restrict path_depth = paths.depth.data();
   const uint8_t* __restrict path_specular = paths.specular.data();
-  const uint32_t* __restrict ti0 = tris.i0.data(), * __restrict ti1 = tris.i1.data(), * __restrict ti2 = tris.i2.data();
-  const uint32_t* __restrict entry_material = sc_.entry_material.data();
   const ShadingMaterial* __restrict materials = ctx_.materials.data();
   uint32_t* __restrict emitters = sc_.emitters.data();
   size_t n_emitters = 0;
+  DepthRules rules;
   for (size_t s = 0; s < m; ++s) {
-    const size_t i = i0 + iEntry[s];
-    const uint32_t p = ray_path[i];
-    iPath[s] = p;
-    rOx[s] = ox[i];
-    rOy[s] = oy[i];
-    rOz[s] = oz[i];
-    rDx[s] = dx[i];
-    rDy[s] = dy[i];
-    rDz[s] = dz[i];
-    rT[s] = hit_t[i];
-    rB1[s] = hit_b1[i];
-    rB2[s] = hit_b2[i];
-    rBetaR[s] = beta_r[p];
-    rBetaG[s] = beta_g[p];
-    rBetaB[s] = beta_b[p];
-    iPixel[s] = pixel[p];
-    iSample[s] = sample[p];
+    const uint32_t p = iPath[s];
     const int depth = path_depth[p];
     iBounce[s] = uint32_t(depth);
     if (depth != rules.depth) rules = DepthRules(ctx_, depth);
@@ -119,27 +122,18 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
     const bool hit = s >= hits_begin;
     iCanLight[s] = hit & (s < lights_end) & rules.light;
     iCanContinue[s] = hit & (s < delta_end) & (s >= lights_end ? rules.continue_delta : rules.continue_diffuse);
-    const uint32_t prim = hit_prim[i];
-    iPrim[s] = prim;
+    const uint32_t prim = iPrim[s];
     const bool sphere = prim != kNoHit && PrimId{prim}.is_sphere();
     iSphere[s] = sphere;
-    iVi0[s] = iVi1[s] = iVi2[s] = 0;
-    uint32_t mat = 0;
     if (sphere) {
       const uint32_t k = PrimId{prim}.index();
-      mat = entry_material[iEntry[s]];
       rAx[s] = spheres.cx[k];
       rAy[s] = spheres.cy[k];
       rAz[s] = spheres.cz[k];
       rRad[s] = spheres.r[k];
-    } else if (prim != kNoHit) {
-      mat = entry_material[iEntry[s]];
-      iVi0[s] = ti0[prim];
-      iVi1[s] = ti1[prim];
-      iVi2[s] = ti2[prim];
     }
-    iMaterial[s] = mat;
-    const ShadingMaterial& M = materials[mat];
+    if (prim == kNoHit) iMaterial[s] = 0;
+    const ShadingMaterial& M = materials[iMaterial[s]];
     store3(rAlbR, rAlbG, rAlbB, s, M.albedo);
     if (prim != kNoHit && M.emissive()) emitters[n_emitters++] = uint32_t(s);
   }
@@ -177,32 +171,30 @@ void ShadeBatch::samplers(size_t m) {
     for (size_t s = 0; s < m; ++s) iKey[s] = sample_key(render_seed, pixel[s], sample[s]);
 }
 
-/// The hit triangles' corners and vertex normals, in loops of their own: their loads do not wait
-/// on one another, so their cache misses overlap.
+/// The hit triangles' corners and vertex normals from their records (StageContext::tri_corners,
+/// tri_normals), row by row.
 void ShadeBatch::gather_corners(size_t b, size_t e) {
   PT_SLOTS
-  const TriangleSoA& tris = ctx_.scene->tris;
   float* R[kFloatRows];
   for (uint32_t r = 0; r < kFloatRows; ++r) R[r] = row(r);
-  const uint32_t* vi[3] = {iVi0, iVi1, iVi2};
   const uint8_t* __restrict sphere = iSphere;
-  // Rows first, first + 1, first + 2 of corner c: x, y, z of its vertex (corners, then normals).
-  auto copy = [&](const float* x, const float* y, const float* z, uint32_t first) {
-    for (size_t s = b; s < e; ++s) {
-      if (sphere[s]) continue;
-      for (int c = 0; c < 3; ++c) {
-        const uint32_t v = vi[c][s];
-        R[first + 3 * c][s] = x[v];
-        R[first + 1 + 3 * c][s] = y[v];
-        R[first + 2 + 3 * c][s] = z[v];
-      }
-    }
-  };
-  copy(tris.px.data(), tris.py.data(), tris.pz.data(), kRAx);
-  if (tris.has_normals())
-    copy(tris.nx.data(), tris.ny.data(), tris.nz.data(), kRNax);
-  else
+  const uint32_t* __restrict prim = iPrim;
+  const TriangleCorners* __restrict corners = ctx_.tri_corners.data();
+  for (size_t s = b; s < e; ++s) {
+    if (sphere[s]) continue;
+    const float* p = corners[prim[s]].p;
+    for (uint32_t k = 0; k < 9; ++k) R[kRAx + k][s] = p[k];
+  }
+  if (ctx_.tri_normals.empty()) {
     for (uint32_t r = kRNax; r <= kRNcz; ++r) std::fill(R[r] + b, R[r] + e, 0.f);
+    return;
+  }
+  const TriangleNormals* __restrict normals = ctx_.tri_normals.data();
+  for (size_t s = b; s < e; ++s) {
+    if (sphere[s]) continue;
+    const float* n = normals[prim[s]].n;
+    for (uint32_t k = 0; k < 9; ++k) R[kRNax + k][s] = n[k];
+  }
 }
 
 /// The light-list rectangles are not in the BVH: a ray that sees emitters and meets one before
@@ -481,7 +473,7 @@ void ShadeBatch::continuations(size_t b, size_t e) {
   }
 }
 
-/// The continuations in queue order: each path advanced, its ray queued.
+/// The continuations: each path advanced, its ray queued.
 void ShadeBatch::push_continuations(PathQueue& paths, size_t m, RayQueue& q) {
   PT_ROWS
   PT_SLOTS
@@ -491,9 +483,10 @@ void ShadeBatch::push_continuations(PathQueue& paths, size_t m, RayQueue& q) {
   float* tmax = q.tmax.data();
   uint32_t* path = q.path.data();
   const size_t b = begin_[kDiffuse], e = begin_[kEmitterOnly];
-  for (size_t j = 0; j < m; ++j) {
-    const size_t s = sc_.slot_of[j];
-    if (s < b || s >= e || !iNextOk[s]) continue;
+  // In slot order: the next stages take each ray on its own, so a queue's order changes no
+  // path's sums.
+  for (size_t s = b; s < e; ++s) {
+    if (!iNextOk[s]) continue;
     const uint32_t p = iPath[s];
     paths.advance(p, Vec3(rNbR[s], rNbG[s], rNbB[s]), rNpdf[s], iBsDelta[s] != 0, Vec3(rNsx[s], rNsy[s], rNsz[s]));
     ox[n] = rNox[s];
@@ -513,10 +506,15 @@ void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& 
                  ShadowQueue& shadows) {
   next.clear();
   shadows.clear();
+  const size_t n = rays.size();
+  for (size_t i0 = 0; i0 < n; i0 += kRayChunk) shade_chunk(ctx, rays, hits, paths, i0, std::min(kRayChunk, n - i0), next, shadows);
+}
+
+void shade_chunk(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next,
+                 ShadowQueue& shadows) {
   thread_local ShadeScratch scratch;
   ShadeBatch batch(ctx, scratch);
-  const size_t n = rays.size();
-  for (size_t i0 = 0; i0 < n; i0 += kRayChunk) batch.shade(rays, hits, paths, i0, std::min(kRayChunk, n - i0), next, shadows);
+  batch.shade(rays, hits, paths, i0, m, next, shadows);
 }
 
 }  // namespace pt

@@ -175,7 +175,7 @@ void ShadeBatch::probes(size_t kb, size_t b, size_t e) {
   }
 }
 
-/// The block's shadow rays, entry by entry in queue order, each entry's in sample order.
+/// The block's shadow rays, sample by sample, each sample's in slot order.
 void ShadeBatch::push_shadows(size_t nk, size_t m, ShadowQueue& q) {
   PT_ROWS
   PT_SLOTS
@@ -184,25 +184,30 @@ void ShadeBatch::push_shadows(size_t nk, size_t m, ShadowQueue& q) {
   float *ox = q.ox.data(), *oy = q.oy.data(), *oz = q.oz.data(), *dx = q.dx.data(), *dy = q.dy.data(), *dz = q.dz.data();
   float *tmax = q.tmax.data(), *cr = q.cr.data(), *cg = q.cg.data(), *cb = q.cb.data();
   uint32_t* path = q.path.data();
-  // Branch-free appends (every entry written, the count advanced by whether it is kept): which
-  // light samples pass is not predictable.
-  for (size_t j = 0; j < m; ++j) {
-    const size_t s = sc_.slot_of[j];
-    if (!iCanLight[s]) continue;
-    for (size_t kb = 0; kb < nk; ++kb) {
-      const float* l = sc_.light_rows.data() + kb * kLRows * kRayChunk + s;
+  // Sample by sample, then slot by slot: a path's samples stay in their order (the shadow stage
+  // adds them to its radiance in queue order), and neighbouring pixels' rays toward one light
+  // sample stay together. Branch-free appends (every entry written, the count advanced by
+  // whether it is kept): which light samples pass is not predictable.
+  const size_t b = begin_[kDiffuse], e = begin_[kMirror];
+  const uint8_t* __restrict can = iCanLight;
+  const uint32_t* __restrict path_row = iPath;
+  for (size_t kb = 0; kb < nk; ++kb) {
+    const float* __restrict ldx = lrow(kb, kLDx), * __restrict ldy = lrow(kb, kLDy), * __restrict ldz = lrow(kb, kLDz);
+    const float* __restrict lt = lrow(kb, kLTmax), * __restrict lr = lrow(kb, kLCr), * __restrict lg = lrow(kb, kLCg), * __restrict lb = lrow(kb, kLCb);
+    const uint8_t* __restrict ok = sc_.light_ok.data() + kb * kRayChunk;
+    for (size_t s = b; s < e; ++s) {
       ox[n] = rSox[s];
       oy[n] = rSoy[s];
       oz[n] = rSoz[s];
-      dx[n] = l[kLDx * kRayChunk];
-      dy[n] = l[kLDy * kRayChunk];
-      dz[n] = l[kLDz * kRayChunk];
-      tmax[n] = l[kLTmax * kRayChunk];
-      cr[n] = l[kLCr * kRayChunk];
-      cg[n] = l[kLCg * kRayChunk];
-      cb[n] = l[kLCb * kRayChunk];
-      path[n] = iPath[s];
-      n += sc_.light_ok[kb * kRayChunk + s];
+      dx[n] = ldx[s];
+      dy[n] = ldy[s];
+      dz[n] = ldz[s];
+      tmax[n] = lt[s];
+      cr[n] = lr[s];
+      cg[n] = lg[s];
+      cb[n] = lb[s];
+      path[n] = path_row[s];
+      n += size_t(can[s] & ok[s]);
     }
   }
   q.count = n;

@@ -96,10 +96,23 @@ struct LightPair {
 };
 
 /// Read-only state shared by the stages of one render.
+/// A triangle's corners and material in one cache line, and its vertex normals in another: the
+/// shade stage reads a hit's triangle from one or two lines, where the scene's arrays take three
+/// index, nine position and nine normal loads from up to 21 lines.
+struct alignas(64) TriangleCorners {
+  float p[9];  ///< x, y, z of corners 0, 1, 2
+  uint32_t material;
+};
+struct alignas(64) TriangleNormals {
+  float n[9];  ///< x, y, z of the vertex normals of corners 0, 1, 2
+};
+
 struct StageContext {
   const Scene* scene = nullptr;
-  TreeQueries tree;                    ///< everything secondary rays can hit
-  const Accel* camera_only = nullptr;  ///< camera-only emitters (CS184 light quads); may be null
+  std::vector<TriangleCorners> tri_corners;  ///< per scene triangle
+  std::vector<TriangleNormals> tri_normals;  ///< per scene triangle; empty without vertex normals
+  TreeQueries tree;                          ///< everything secondary rays can hit
+  const Accel* camera_only = nullptr;        ///< camera-only emitters (CS184 light quads); may be null
   const LightSet* lights = nullptr;
   const Camera* camera = nullptr;
   const RenderSettings* settings = nullptr;
@@ -236,9 +249,16 @@ void generate_stage(const StageContext& ctx, const std::vector<uint32_t>& pixels
 /// intersect: closest hit of every queued ray. camera_rays selects the counter and adds the
 /// camera-only emitters.
 void intersect_stage(const StageContext& ctx, const RayQueue& rays, HitQueue& hits, bool camera_rays, TraceCounters& c);
+/// The chunk [i0, i0 + m) of intersect_stage (m <= kRayChunk): hits rows [i0, i0 + m), which
+/// must have room.
+void intersect_chunk(const StageContext& ctx, const RayQueue& rays, size_t i0, size_t m, HitQueue& hits, bool camera_rays,
+                     TraceCounters& c);
 
 /// shade: emission, next-event (shadow queue) and the BSDF-sampled continuation (next queue).
 void shade_stage(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths, RayQueue& next,
+                 ShadowQueue& shadows);
+/// The chunk [i0, i0 + m) of shade_stage (m <= kRayChunk), appending to next and shadows.
+void shade_chunk(const StageContext& ctx, const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m, RayQueue& next,
                  ShadowQueue& shadows);
 
 /// shadow: any-hit for light samples (adds the contribution when unoccluded); with -H, closest
