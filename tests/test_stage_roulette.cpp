@@ -9,7 +9,7 @@
 using namespace pt;
 
 namespace {
-void fill(PathQueue& paths, RayQueue& rays, size_t n, float beta, uint16_t depth) {
+void fill(PathQueue& paths, RayQueue& rays, size_t n, float beta, uint32_t depth) {
   paths.clear();
   rays.clear();
   for (size_t k = 0; k < n; ++k) {
@@ -49,23 +49,43 @@ TEST_CASE("roulette keeps the expected throughput over 1e6 paths (throughput and
   }
 }
 
-TEST_CASE("roulette compaction keeps exactly the survivors, in order") {
+namespace {
+void check_compaction(SamplerKind kind);
+}
+
+TEST_CASE("roulette compaction keeps exactly the survivors, in order (both samplers)") {
+  for (SamplerKind kind : {SamplerKind::Sobol, SamplerKind::Random}) check_compaction(kind);
+}
+
+namespace {
+void check_compaction(SamplerKind kind) {
   Scene scene = load_dae(test::source_path("scenes/cornell_spheres.dae"));
   RenderSettings s = test::small_settings(32, 32, 1);
+  s.sampler = kind;
   StageResources r(scene, s);
   PathQueue paths;
   RayQueue rays;
   fill(paths, rays, 5000, 0.2f, 6);
-  // Expected survivors from the same rule, path by path.
-  PathQueue copy = paths;
+  // Expected survivors from the rule written out path by path: survive when the path's roulette
+  // number is below q, and then carry beta / q.
   std::vector<uint32_t> expect;
-  for (size_t i = 0; i < rays.size(); ++i)
-    if (roulette_survives(r.context(), rays.path[i], copy)) expect.push_back(rays.path[i]);
+  std::vector<float> expect_beta(paths.size(), 0.f);
+  for (size_t i = 0; i < rays.size(); ++i) {
+    const uint32_t p = rays.path[i];
+    const float q = survival_probability(s, paths.depth[p], paths.beta(p));
+    const PixelSampler rng = PixelSampler::make(s.sampler, s.seed, paths.pixel[p], paths.sample[p]);
+    if (q < 1.f && rng.get1(paths.depth[p], kSlotRoulette) >= q) continue;
+    expect.push_back(p);
+    expect_beta[p] = paths.beta_r[p] / q;
+  }
+  CHECK(expect.size() > 100);
+  CHECK(expect.size() < 4900);
   roulette_stage(r.context(), rays, paths);
   REQUIRE(rays.size() == expect.size());
   for (size_t i = 0; i < rays.size(); ++i) {
     CHECK(rays.path[i] == expect[i]);
     CHECK(rays.ray(i).o.x == float(expect[i]));  // the ray moved with its path
+    CHECK(paths.beta_r[expect[i]] == expect_beta[expect[i]]);
   }
   // Before the minimum depth nothing is terminated.
   fill(paths, rays, 1000, 0.01f, 1);
@@ -78,3 +98,4 @@ TEST_CASE("roulette compaction keeps exactly the survivors, in order") {
   roulette_stage(r2.context(), rays, paths);
   CHECK(rays.size() == 1000);
 }
+}  // namespace

@@ -111,6 +111,10 @@ struct PixelSampler {
   static float to_unit(uint32_t x) { return float(x >> 8) * 0x1p-24f; }
   PT_FORCEINLINE float get1(uint32_t bounce, uint32_t slot) const {
     if (kind == SamplerKind::Random) return rand_at(key, bounce, slot);
+    return sobol1(bounce, slot);
+  }
+  /// get1 of a Sobol sampler.
+  PT_FORCEINLINE float sobol1(uint32_t bounce, uint32_t slot) const {
     const uint32_t ds = dim_seed(bounce, slot);
     // Sobol dimension 0 is the van der Corput radical inverse: reversed, it is the index itself.
     return to_unit(reverse_bits32(laine_karras(shuffled(ds), ds * 0x2c1b3c6du + 1u)));
@@ -155,6 +159,13 @@ inline void sobol_get2_many(uint64_t render_seed, const uint32_t* __restrict pix
   const SobolDim1Tables& T = sobol_dim1_tables();
   for (size_t i = 0; i < n; ++i)
     PixelSampler::make(SamplerKind::Sobol, render_seed, pixel[i], sample[i]).sobol_pair(T, bounce[i], slot, u[i], v[i]);
+}
+
+/// PixelSampler::get1(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
+/// render seed, in a loop g++ vectorizes.
+inline void sobol_get1_many(uint64_t render_seed, const uint32_t* __restrict pixel, const uint32_t* __restrict sample,
+                            const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u) {
+  for (size_t i = 0; i < n; ++i) u[i] = PixelSampler::make(SamplerKind::Sobol, render_seed, pixel[i], sample[i]).sobol1(bounce[i], slot);
 }
 
 /// O'Neill's PCG32 (XSH-RR), as RAYS.md specifies it for the benchmark ray sets.

@@ -236,7 +236,8 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
             const Vec3 add = trace_shadow_entry(ctx_, shadows.ray(i), shadows.contrib(i), c);
             if (any_positive(add)) one.add_radiance(0, add);
           }
-          if (next.empty() || !roulette_survives(ctx_, 0, one)) break;
+          if (!next.empty()) roulette_stage(ctx_, next, one);
+          if (next.empty()) break;
           std::swap(ray, next);
           camera = false;
         }

@@ -74,7 +74,7 @@ struct HitQueue {
 // clang-format off
 #define PT_PATH_FIELDS(X)                                                            \
   X(float, beta_r) X(float, beta_g) X(float, beta_b) X(float, L_r) X(float, L_g) X(float, L_b) \
-  X(uint32_t, pixel) X(uint32_t, sample) X(uint16_t, depth) X(uint8_t, specular) X(float, bsdf_pdf)     \
+  X(uint32_t, pixel) X(uint32_t, sample) X(uint32_t, depth) X(uint8_t, specular) X(float, bsdf_pdf)     \
   X(float, from_nx) X(float, from_ny) X(float, from_nz)
 // clang-format on
 struct PathQueue {
@@ -108,7 +108,7 @@ struct PathQueue {
   /// lobe, specular) and the shading normal it leaves from (MIS against area lights it finds).
   void advance(size_t i, const Vec3& new_beta, float pdf, bool delta, const Vec3& from) {
     set_beta(i, new_beta);
-    depth[i] = uint16_t(depth[i] + 1);
+    depth[i] = depth[i] + 1;
     specular[i] = delta ? 1 : 0;
     bsdf_pdf[i] = pdf;
     set_from_normal(i, from);

@@ -102,7 +102,7 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
   gather_row(iPath, paths.pixel.data(), iPixel, n);
   gather_row(iPath, paths.sample.data(), iSample, n);
   const size_t hits_begin = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
-  const uint16_t* __restrict path_depth = paths.depth.data();
+  const uint32_t* __restrict path_depth = paths.depth.data();
   const uint8_t* __restrict path_specular = paths.specular.data();
   const ShadingMaterial* __restrict materials = ctx_.materials.data();
   uint32_t* __restrict emitters = sc_.emitters.data();

@@ -146,19 +146,6 @@ inline Vec3 trace_shadow_entry(const StageContext& ctx, const Ray& r, const Vec3
   return ctx.tree.occluded(r, c) ? Vec3(0.f) : contrib;
 }
 
-/// Russian roulette for path p about to trace its continuation; false: the path ends here.
-inline bool roulette_survives(const StageContext& ctx, uint32_t p, PathQueue& paths) {
-  const RenderSettings& settings = *ctx.settings;
-  const int depth = paths.depth[p];
-  const Vec3 beta = paths.beta(p);
-  const float q = survival_probability(settings, depth, beta);
-  if (q >= 1.f) return true;
-  const PixelSampler rng = PixelSampler::make(settings.sampler, settings.seed, paths.pixel[p], paths.sample[p]);
-  if (rng.get1(uint32_t(depth), kSlotRoulette) >= q) return false;
-  paths.set_beta(p, beta / q);
-  return true;
-}
-
 /// Pinhole camera ray through pixel (x, y) at the offset (jx, jy) in [0,1)^2 drawn for it, warped
 /// by the pixel filter (bh: Blackman-Harris); inline and branch-free for a known filter, so the
 /// generate stage's batch vectorizes it.
