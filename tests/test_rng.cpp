@@ -83,3 +83,42 @@ TEST_CASE("sobol_get2_many draws PixelSampler::get2's numbers for a batch") {
     }
   }
 }
+
+TEST_CASE("sobol_get1_many draws PixelSampler::get1's numbers for a batch") {
+  Pcg32 g(11, 5);
+  constexpr size_t n = 300;
+  std::vector<uint32_t> pixel(n), sample(n), bounce(n);
+  for (size_t i = 0; i < n; ++i) {
+    pixel[i] = g.next() % 1000000u;
+    sample[i] = g.next() % 5000u;
+    bounce[i] = g.next() % 12u;
+  }
+  std::vector<float> u(n);
+  sobol_get1_many(99, pixel.data(), sample.data(), bounce.data(), 7, n, u.data());
+  size_t differ = 0;
+  for (size_t i = 0; i < n; ++i) differ += PixelSampler::make(SamplerKind::Sobol, 99, pixel[i], sample[i]).get1(bounce[i], 7) != u[i];
+  CHECK(differ == 0);
+}
+
+TEST_CASE("the second Sobol dimension is the XOR of its direction numbers") {
+  // v_0 = 2^31, v_k = v_{k-1} ^ (v_{k-1} >> 1) (the x+1 polynomial); the value of index i is the
+  // XOR of v_k over the set bits k of i, which sobol_dim1_reversed returns bit-reversed.
+  uint32_t v[32];
+  v[0] = 0x80000000u;
+  for (int k = 1; k < 32; ++k) v[k] = v[k - 1] ^ (v[k - 1] >> 1);
+  auto direct = [&](uint32_t i) {
+    uint32_t x = 0;
+    for (int k = 0; k < 32; ++k)
+      if (i >> k & 1u) x ^= v[k];
+    return reverse_bits32(x);
+  };
+  Pcg32 g(5, 9);
+  size_t differ = 0;
+  for (uint32_t i = 0; i < 70000; ++i) differ += sobol_dim1_reversed(i) != direct(i);
+  for (int k = 0; k < 100000; ++k) {
+    const uint32_t i = g.next();
+    differ += sobol_dim1_reversed(i) != direct(i);
+  }
+  for (uint32_t i : {0xffffffffu, 0x80000000u, 0x7fffffffu, 0xaaaaaaaau}) differ += sobol_dim1_reversed(i) != direct(i);
+  CHECK(differ == 0);
+}

@@ -57,31 +57,20 @@ inline uint32_t laine_karras(uint32_t x, uint32_t seed) {
 }
 inline uint32_t owen_scramble(uint32_t x, uint32_t seed) { return reverse_bits32(laine_karras(reverse_bits32(x), seed)); }
 
-/// The second Sobol dimension (the x+1 polynomial: direction numbers v_k = v_{k-1} ^ (v_{k-1} >> 1)),
-/// bit-reversed (the domain the scrambler works in), as 4 byte tables: 4 lookups per index.
-struct SobolDim1Tables {
-  uint32_t t[4][256];
-  SobolDim1Tables() {
-    uint32_t v[32];
-    v[0] = 0x80000000u;
-    for (int k = 1; k < 32; ++k) v[k] = v[k - 1] ^ (v[k - 1] >> 1);
-    for (int b = 0; b < 4; ++b)
-      for (uint32_t byte = 0; byte < 256; ++byte) {
-        uint32_t x = 0;
-        for (int bit = 0; bit < 8; ++bit)
-          if (byte >> bit & 1u) x ^= v[8 * b + bit];
-        t[b][byte] = reverse_bits32(x);
-      }
-  }
-};
-inline const SobolDim1Tables& sobol_dim1_tables() {
-  static const SobolDim1Tables tables;
-  return tables;
+/// The second Sobol dimension (the x+1 polynomial: direction numbers v_k = v_{k-1} ^ (v_{k-1} >> 1),
+/// v_0 = 2^31), bit-reversed (the domain the scrambler works in). Bit 31 - m of v_k is C(k, m) mod 2,
+/// which is 1 exactly when the bits of m are a subset of those of k (Lucas), so bit m of the
+/// reversed value is the XOR of the index's bits k over the supersets k of m: a superset-sum
+/// transform over the 5-bit positions, one shift-and-mask step per position bit, with no table.
+inline uint32_t sobol_dim1_reversed(uint32_t index) {
+  uint32_t x = index;
+  x ^= (x >> 1) & 0x55555555u;
+  x ^= (x >> 2) & 0x33333333u;
+  x ^= (x >> 4) & 0x0f0f0f0fu;
+  x ^= (x >> 8) & 0x00ff00ffu;
+  x ^= (x >> 16) & 0x0000ffffu;
+  return x;
 }
-inline uint32_t sobol_dim1_reversed(const SobolDim1Tables& T, uint32_t index) {
-  return T.t[0][index & 255u] ^ T.t[1][(index >> 8) & 255u] ^ T.t[2][(index >> 16) & 255u] ^ T.t[3][index >> 24];
-}
-inline uint32_t sobol_dim1_reversed(uint32_t index) { return sobol_dim1_reversed(sobol_dim1_tables(), index); }
 
 enum class SamplerKind : uint8_t { Sobol, Random };
 
@@ -125,15 +114,14 @@ struct PixelSampler {
       v = rand_at(key, bounce, slot + 1);
       return;
     }
-    sobol_pair(sobol_dim1_tables(), bounce, slot, u, v);
+    sobol_pair(bounce, slot, u, v);
   }
-  /// get2 of a Sobol sampler, with the second dimension's tables given (loops over many samplers
-  /// look them up once).
-  PT_FORCEINLINE void sobol_pair(const SobolDim1Tables& T, uint32_t bounce, uint32_t slot, float& u, float& v) const {
+  /// get2 of a Sobol sampler.
+  PT_FORCEINLINE void sobol_pair(uint32_t bounce, uint32_t slot, float& u, float& v) const {
     const uint32_t ds = dim_seed(bounce, slot);
     const uint32_t i = shuffled(ds);
     u = to_unit(reverse_bits32(laine_karras(i, ds * 0x2c1b3c6du + 1u)));
-    v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(T, i), ds * 0x297a2d39u + 3u)));
+    v = to_unit(reverse_bits32(laine_karras(sobol_dim1_reversed(i), ds * 0x297a2d39u + 3u)));
   }
 };
 
@@ -141,24 +129,21 @@ struct PixelSampler {
 /// fields (made once for all of a vertex's pairs), in a loop g++ vectorizes.
 inline void sobol_get2_many(const uint32_t* __restrict seed, const uint32_t* __restrict rev_index, const uint32_t* __restrict bounce,
                             uint32_t slot, size_t n, float* __restrict u, float* __restrict v) {
-  const SobolDim1Tables& T = sobol_dim1_tables();
   for (size_t i = 0; i < n; ++i) {
     PixelSampler ps;
     ps.seed = seed[i];
     ps.rev_index = rev_index[i];
-    ps.sobol_pair(T, bounce[i], slot, u[i], v[i]);
+    ps.sobol_pair(bounce[i], slot, u[i], v[i]);
   }
 }
 
 /// PixelSampler::get2(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
-/// render seed, for the shade and generate stages' batches: the sampler itself (sobol_pair, tables
-/// looked up once), in a loop g++ vectorizes (integer multiplies, shifts, the table lookups as
-/// gathers).
+/// render seed, for the shade and generate stages' batches: the sampler itself (sobol_pair), in a
+/// loop g++ vectorizes (integer multiplies, shifts and masks).
 inline void sobol_get2_many(uint64_t render_seed, const uint32_t* __restrict pixel, const uint32_t* __restrict sample,
                             const uint32_t* __restrict bounce, uint32_t slot, size_t n, float* __restrict u, float* __restrict v) {
-  const SobolDim1Tables& T = sobol_dim1_tables();
   for (size_t i = 0; i < n; ++i)
-    PixelSampler::make(SamplerKind::Sobol, render_seed, pixel[i], sample[i]).sobol_pair(T, bounce[i], slot, u[i], v[i]);
+    PixelSampler::make(SamplerKind::Sobol, render_seed, pixel[i], sample[i]).sobol_pair(bounce[i], slot, u[i], v[i]);
 }
 
 /// PixelSampler::get1(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
