@@ -87,13 +87,45 @@ inline BsdfEval eval_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& 
 }
 
 /// Unpolarized Fresnel reflectance of a smooth dielectric; cos_i > 0 on the side of eta_i.
+/// Branch-free (1 under total internal reflection), so the shade stage's loops vectorize it.
 inline float fresnel_dielectric(float cos_i, float eta) {
   float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
-  if (sin2_t >= 1.f) return 1.f;
-  float cos_t = std::sqrt(std::fmax(0.f, 1.f - sin2_t));
+  float cos_t = std::sqrt(max_ignoring_nan(0.f, 1.f - sin2_t));
   float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
   float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-  return 0.5f * (rs * rs + rp * rp);
+  return sin2_t >= 1.f ? 1.f : 0.5f * (rs * rs + rp * rp);
+}
+
+/// The mirror's sample: wo reflected about n, weighted by the reflectance.
+inline BsdfSample mirror_sample(const Vec3& reflectance, const Vec3& wo, const Vec3& n) {
+  BsdfSample s;
+  s.wi = 2.f * glm::dot(wo, n) * n - wo;
+  s.weight = reflectance;
+  s.delta = s.valid = true;
+  return s;
+}
+
+/// A smooth dielectric's sample: Glass reflects with probability F (u3 < F, weight reflectance)
+/// and refracts otherwise (weight transmittance / eta^2); Refraction refracts unless the light is
+/// totally reflected (weight 1). ior is eta_t / eta_i seen from the front; branch-free (both
+/// directions made, one kept), so the shade stage's loops vectorize it.
+template <bool Glass>
+inline BsdfSample dielectric_sample(const Vec3& reflectance, const Vec3& transmittance, float ior, const Vec3& wo, const Vec3& n,
+                                    bool front, float u3) {
+  BsdfSample s;
+  const float eta = front ? ior : 1.f / ior;  // eta_t / eta_i
+  const float cos_i = glm::dot(wo, n);
+  const float F = fresnel_dielectric(cos_i, eta);
+  const bool reflect = Glass ? (u3 < F) : (F >= 1.f);
+  const Vec3 r = 2.f * cos_i * n - wo;
+  const float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
+  const float cos_t = std::sqrt(max_ignoring_nan(0.f, 1.f - sin2_t));
+  const Vec3 t = glm::normalize(-wo / eta + (cos_i / eta - cos_t) * n);
+  s.wi = select3(reflect, r, t);
+  // Radiance scales by 1/eta^2 across the interface (Veach 1997, 5.2).
+  s.weight = select3(reflect, Glass ? reflectance : Vec3(1.f), transmittance / (eta * eta));
+  s.delta = s.valid = true;
+  return s;
 }
 
 /// The diffuse lobe's sample for the cosine-weighted local direction l (sample_cosine_hemisphere);
@@ -123,31 +155,9 @@ inline BsdfSample sample_bsdf(const ShadingMaterial& m, const Vec3& wo, const Ve
       return s;
     }
     case MaterialKind::Emission: return s;
-    case MaterialKind::Mirror: {
-      s.wi = 2.f * glm::dot(wo, n) * n - wo;
-      s.weight = m.reflectance;
-      s.delta = s.valid = true;
-      return s;
-    }
-    case MaterialKind::Glass:
-    case MaterialKind::Refraction: {
-      float eta = front ? m.ior : 1.f / m.ior;  // eta_t / eta_i
-      float cos_i = glm::dot(wo, n);
-      float F = fresnel_dielectric(cos_i, eta);
-      bool reflect_only = m.kind == MaterialKind::Glass ? (u3 < F) : (F >= 1.f);
-      if (reflect_only) {
-        s.wi = 2.f * cos_i * n - wo;
-        s.weight = m.kind == MaterialKind::Glass ? m.reflectance : Vec3(1.f);
-      } else {
-        float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
-        float cos_t = std::sqrt(std::fmax(0.f, 1.f - sin2_t));
-        s.wi = glm::normalize(-wo / eta + (cos_i / eta - cos_t) * n);
-        // Radiance scales by 1/eta^2 across the interface (Veach 1997, 5.2).
-        s.weight = m.transmittance / (eta * eta);
-      }
-      s.delta = s.valid = true;
-      return s;
-    }
+    case MaterialKind::Mirror: return mirror_sample(m.reflectance, wo, n);
+    case MaterialKind::Glass: return dielectric_sample<true>(m.reflectance, m.transmittance, m.ior, wo, n, front, u3);
+    case MaterialKind::Refraction: return dielectric_sample<false>(m.reflectance, m.transmittance, m.ior, wo, n, front, u3);
   }
   return s;
 }

@@ -40,6 +40,8 @@ inline ShadeClass shade_class(MaterialKind k) {
   /* the area light in front */ X(Lt) /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
   X(EnvG) X(EnvB) X(EnvPdf)                                                                                       \
   /* a microfacet lobe */ X(MfAlpha) X(MfEtaR) X(MfEtaG) X(MfEtaB) X(MfKR) X(MfKG) X(MfKB)                       \
+  /* a mirror's or dielectric's reflectance, transmittance, ior */ X(ReflR) X(ReflG) X(ReflB) X(TransR)       \
+  X(TransG) X(TransB) X(Ior)                                                                                     \
   /* the BSDF's numbers and sample */ X(U) X(V) X(U3) X(Wix) X(Wiy) X(Wiz) X(WtR) X(WtG) X(WtB) X(BsPdf)          \
   /* continuation */ X(Nox) X(Noy) X(Noz) X(NbR) X(NbG) X(NbB) X(Npdf)
 // clang-format on
@@ -165,6 +167,7 @@ class ShadeBatch {
   void classify(const HitQueue& hits, size_t i0, size_t m);
   void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m);
   void lobes(size_t b, size_t e);
+  void delta_lobes(size_t b, size_t e);
   void samplers(size_t m);
   void gather_corners(size_t b, size_t e);
   void lights_in_front(PathQueue& paths, size_t m);
@@ -177,6 +180,8 @@ class ShadeBatch {
   void bsdf_samples();
   template <class Store>
   void microfacet_samples(size_t b, size_t e, Store store);
+  template <class Store>
+  void delta_samples(Store store);
   void continuations(size_t b, size_t e);
   void light_block(size_t k0, size_t k1);
   void area_weights(const Light& L, size_t b, size_t e);

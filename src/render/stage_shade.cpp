@@ -5,6 +5,7 @@
 #include "render/shade_batch.hpp"
 
 #include <algorithm>
+#include <type_traits>
 
 namespace pt {
 
@@ -141,6 +142,7 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
   gather_corners(begin_[kDiffuse], m);
   samplers(m);
   lobes(begin_[kMicrofacet], begin_[kMirror]);
+  delta_lobes(begin_[kMirror], begin_[kEmitterOnly]);
 }
 
 /// The microfacet range's lobes into their rows (g++ gathers no fields of the materials).
@@ -151,6 +153,17 @@ void ShadeBatch::lobes(size_t b, size_t e) {
     rMfAlpha[s] = lobe.alpha;
     store3(rMfEtaR, rMfEtaG, rMfEtaB, s, lobe.eta);
     store3(rMfKR, rMfKG, rMfKB, s, lobe.k);
+  }
+}
+
+/// The mirror, glass and refraction ranges' reflectance, transmittance and ior into their rows.
+void ShadeBatch::delta_lobes(size_t b, size_t e) {
+  PT_ROWS
+  for (size_t s = b; s < e; ++s) {
+    const ShadingMaterial& m = material(s);
+    store3(rReflR, rReflG, rReflB, s, m.reflectance);
+    store3(rTransR, rTransG, rTransB, s, m.transmittance);
+    rIor[s] = m.ior;
   }
 }
 
@@ -393,11 +406,29 @@ void ShadeBatch::bsdf_samples() {
     for (size_t s = b; s < de; ++s)
       store(s, diffuse_sample(Vec3(rAlbR[s], rAlbG[s], rAlbB[s]), sample_cosine_hemisphere(rU[s], rV[s]), Vec3(rNsx[s], rNsy[s], rNsz[s])));
   microfacet_samples(de, begin_[kMirror], store);
-  for (size_t s = begin_[kMirror]; s < e; ++s) {
-    if (!iCanContinue[s]) continue;
-    const Vec3 wo(rWox[s], rWoy[s], rWoz[s]), ns(rNsx[s], rNsy[s], rNsz[s]);
-    store(s, sample_bsdf(material(s), wo, ns, iFront[s] != 0, rU[s], rV[s], rU3[s]));
-  }
+  delta_samples(store);
+}
+
+/// The mirror, glass and refraction ranges' samples, a loop per kind over its rows (each
+/// vectorizes). Slots that do not continue compute samples never read.
+template <class Store>
+void ShadeBatch::delta_samples(Store store) {
+  PT_ROWS
+  PT_SLOTS
+  const uint8_t* __restrict front = iFront;
+  const size_t mb = begin_[kMirror], me = begin_[kGlass];
+#pragma GCC ivdep
+  for (size_t s = mb; s < me; ++s)
+    store(s, mirror_sample(Vec3(rReflR[s], rReflG[s], rReflB[s]), Vec3(rWox[s], rWoy[s], rWoz[s]), Vec3(rNsx[s], rNsy[s], rNsz[s])));
+  auto dielectric = [&](auto glass, size_t b, size_t e) {
+#pragma GCC ivdep
+    for (size_t s = b; s < e; ++s)
+      store(s, dielectric_sample<decltype(glass)::value>(Vec3(rReflR[s], rReflG[s], rReflB[s]), Vec3(rTransR[s], rTransG[s], rTransB[s]),
+                                                         rIor[s], Vec3(rWox[s], rWoy[s], rWoz[s]), Vec3(rNsx[s], rNsy[s], rNsz[s]),
+                                                         front[s] != 0, rU3[s]));
+  };
+  dielectric(std::true_type{}, begin_[kGlass], begin_[kRefraction]);
+  dielectric(std::false_type{}, begin_[kRefraction], begin_[kEmitterOnly]);
 }
 
 /// The microfacet slots' BSDF samples [b, e), lanes at a time: the local views, the normals
