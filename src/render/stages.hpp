@@ -172,8 +172,9 @@ inline Hit trace_closest(const StageContext& ctx, const Ray& r, bool camera_ray,
 
 /// Rays per chunk in every stage: the generate and shade stages' SoA batches, and what the intersect
 /// and shadow stages hand to a kernel at once (packets split a chunk into Accel::kPacketRays,
-/// streams keep Accel::kStreamSlots of it in flight).
-inline constexpr size_t kRayChunk = 256;
+/// streams keep Accel::kStreamSlots of it in flight). 512 renders 3-5% faster than 256 on the
+/// Cornell boxes, 1024 no faster than 512, 128 6-9% slower (perf/README.md, shade stage).
+inline constexpr size_t kRayChunk = 512;
 
 /// Rays [i, i + m) of a SoA queue (RayQueue, ShadowQueue) as Ray structs (tmin 0): four at a time
 /// by 4x4 transposes, (ox, oy, oz, dx) into each ray's first 16 bytes and (dy, dz, tmin, tmax) into
