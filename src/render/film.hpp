@@ -70,6 +70,27 @@ struct Film {
     sum_y[p] += y;
     sum_y2[p] += y * y;
   }
+  /// Samples L[0, count) of pixel p in order: the sums add() makes sample by sample, held in
+  /// registers over the run instead of a load and store of each sum per sample.
+  void add_run(uint32_t p, const Vec3* L, size_t count) {
+    double r = sum_r[p], g = sum_g[p], b = sum_b[p];
+    for (size_t k = 0; k < count; ++k) r += L[k].x, g += L[k].y, b += L[k].z;
+    sum_r[p] = r, sum_g[p] = g, sum_b[p] = b;
+    n[p] += uint32_t(count);
+    if (rgb_moments) {
+      double r2 = sum_r2[p], g2 = sum_g2[p], b2 = sum_b2[p];
+      for (size_t k = 0; k < count; ++k) r2 += double(L[k].x) * L[k].x, g2 += double(L[k].y) * L[k].y, b2 += double(L[k].z) * L[k].z;
+      sum_r2[p] = r2, sum_g2[p] = g2, sum_b2[p] = b2;
+    }
+    if (!moments) return;
+    double y = sum_y[p], y2 = sum_y2[p];
+    for (size_t k = 0; k < count; ++k) {
+      const double l = luminance(L[k]);
+      y += l;
+      y2 += l * l;
+    }
+    sum_y[p] = y, sum_y2[p] = y2;
+  }
   Vec3 mean(uint32_t p) const {
     if (n[p] == 0) return Vec3(0.f);
     double inv = 1.0 / n[p];

@@ -3,6 +3,7 @@
 // arrays can never drift apart (STYLE.md).
 #include "core/math.hpp"
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -94,15 +95,20 @@ struct PathQueue {
   /// path starts; returns its index.
   size_t start(uint32_t px, uint32_t s) {
     const size_t i = grow_one();
-    beta_r[i] = beta_g[i] = beta_b[i] = 1.f;
-    L_r[i] = L_g[i] = L_b[i] = 0.f;
+    reset(i, 1);
     pixel[i] = px;
     sample[i] = s;
-    depth[i] = 0;
-    specular[i] = 0;
-    bsdf_pdf[i] = 0.f;
-    from_nx[i] = from_ny[i] = from_nz[i] = 0.f;
     return i;
+  }
+  /// Paths [i0, i0 + n) at their start (every field but pixel and sample): throughput 1, no
+  /// radiance, depth 0, no bounce yet.
+  void reset(size_t i0, size_t n) {
+    const size_t i1 = i0 + n;
+    for (float* v : {beta_r.data(), beta_g.data(), beta_b.data()}) std::fill(v + i0, v + i1, 1.f);
+    for (float* v : {L_r.data(), L_g.data(), L_b.data(), bsdf_pdf.data(), from_nx.data(), from_ny.data(), from_nz.data()})
+      std::fill(v + i0, v + i1, 0.f);
+    std::fill(depth.data() + i0, depth.data() + i1, 0u);
+    std::fill(specular.data() + i0, specular.data() + i1, uint8_t(0));
   }
   /// Path i takes a BSDF sample: its new throughput, the sample's solid-angle pdf (0 for a delta
   /// lobe, specular) and the shading normal it leaves from (MIS against area lights it finds).

@@ -3,7 +3,22 @@
 namespace pt {
 
 void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c) {
-  for (size_t i = 0; i < paths.size(); ++i) accumulate_sample(film, paths.pixel[i], paths.radiance(i), c);
+  // Run by run of one pixel's paths (the queue is pixel-major): a run's finite samples in order,
+  // as accumulate_sample adds them one at a time; a non-finite sample is dropped and counted.
+  Vec3 run[64];
+  const size_t n = paths.size();
+  for (size_t i = 0; i < n;) {
+    const uint32_t p = paths.pixel[i];
+    size_t k = 0;
+    for (; i < n && paths.pixel[i] == p && k < 64; ++i) {
+      const Vec3 L = paths.radiance(i);
+      if (all_finite(L))
+        run[k++] = L;
+      else
+        ++c.nonfinite_samples;
+    }
+    film.add_run(p, run, k);
+  }
 }
 
 }  // namespace pt

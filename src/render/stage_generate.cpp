@@ -29,9 +29,17 @@ size_t start_paths(const std::vector<uint32_t>& pixels, First first, Count count
   for (size_t k = 0; k < pixels.size(); ++k) total += count(k);
   paths.reserve_slots(total);
   rays.reserve_slots(total);
+  paths.count = total;
+  paths.reset(0, total);
+  uint32_t* __restrict pixel = paths.pixel.data();
+  uint32_t* __restrict sample = paths.sample.data();
+  size_t i = 0;
   for (size_t k = 0; k < pixels.size(); ++k) {
-    const uint32_t s0 = first(k), s1 = s0 + count(k);
-    for (uint32_t s = s0; s < s1; ++s) paths.start(pixels[k], s);
+    const uint32_t s0 = first(k), n = count(k), px = pixels[k];
+    for (uint32_t j = 0; j < n; ++j, ++i) {
+      pixel[i] = px;
+      sample[i] = s0 + j;
+    }
   }
   return total;
 }
