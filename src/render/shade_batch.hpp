@@ -74,7 +74,6 @@ struct ShadeScratch {
 #define PT_SLOT_VECTOR(type, name) std::vector<type> name = std::vector<type>(kRayChunk);
   PT_SHADE_SLOT_ROWS(PT_SLOT_VECTOR)
 #undef PT_SLOT_VECTOR
-  std::vector<uint32_t> slot_of = std::vector<uint32_t>(kRayChunk);  ///< chunk entry -> slot
   std::vector<uint8_t> cls = std::vector<uint8_t>(kRayChunk);
   std::vector<uint32_t> entry_material = std::vector<uint32_t>(kRayChunk);  ///< chunk entry -> its hit's material
   std::vector<uint32_t> emitters = std::vector<uint32_t>(kRayChunk);

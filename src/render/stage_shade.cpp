@@ -66,9 +66,7 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   size_t next[kClasses];
   std::copy(begin_, begin_ + kClasses, next);
   for (size_t j = 0; j < m; ++j) {
-    const size_t s = next[sc_.cls[j]]++;
-    sc_.slot_of[j] = uint32_t(s);
-    iEntry[s] = uint32_t(j);
+    iEntry[next[sc_.cls[j]]++] = uint32_t(j);
   }
 }
 
