@@ -73,18 +73,15 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
 
 void StageResources::build_triangle_records() {
   const TriangleSoA& t = scene_.tris;
-  ctx_.tri_corners.resize(t.size());
-  if (t.has_normals()) ctx_.tri_normals.resize(t.size());
-  for (size_t k = 0; k < t.size(); ++k) {
-    const uint32_t v[3] = {t.i0[k], t.i1[k], t.i2[k]};
-    TriangleCorners& c = ctx_.tri_corners[k];
-    c.material = t.material[k];
-    for (int j = 0; j < 3; ++j) {
-      c.p[3 * j] = t.px[v[j]], c.p[3 * j + 1] = t.py[v[j]], c.p[3 * j + 2] = t.pz[v[j]];
-      if (!t.has_normals()) continue;
-      float* n = ctx_.tri_normals[k].n + 3 * j;
-      n[0] = t.nx[v[j]], n[1] = t.ny[v[j]], n[2] = t.nz[v[j]];
-    }
+  ctx_.tri_index.resize(t.size());
+  for (size_t k = 0; k < t.size(); ++k) ctx_.tri_index[k] = TriangleIndex{{t.i0[k], t.i1[k], t.i2[k]}, t.material[k]};
+  const uint32_t f = t.has_normals() ? 6 : 3;
+  ctx_.vertex_floats = f;
+  ctx_.shading_vertices.resize(t.vertex_count() * f);
+  for (size_t v = 0; v < t.vertex_count(); ++v) {
+    float* out = ctx_.shading_vertices.data() + v * f;
+    out[0] = t.px[v], out[1] = t.py[v], out[2] = t.pz[v];
+    if (f == 6) out[3] = t.nx[v], out[4] = t.ny[v], out[5] = t.nz[v];
   }
 }
 

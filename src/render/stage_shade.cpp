@@ -36,8 +36,7 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   const Scene& scene = *ctx_.scene;
   // The rows as local pointers: the byte stores would otherwise reload every vector's data.
   const uint32_t* __restrict prims = hits.prim.data() + i0;
-  const TriangleCorners* __restrict corners = ctx_.tri_corners.data();
-  const TriangleNormals* __restrict normals = ctx_.tri_normals.empty() ? nullptr : ctx_.tri_normals.data();
+  const TriangleIndex* __restrict index = ctx_.tri_index.data();
   const uint32_t* __restrict sphere_material = scene.spheres.material.data();
   const ShadingMaterial* __restrict materials = ctx_.materials.data();
   uint32_t* __restrict entry_material = sc_.entry_material.data();
@@ -52,8 +51,7 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
       if (id.is_sphere())
         mat = sphere_material[id.index()];
       else {
-        mat = corners[prim].material;
-        if (normals) __builtin_prefetch(normals + prim);
+        mat = index[prim].material;
       }
       c = shade_class(materials[mat].kind);
       entry_material[j] = mat;
@@ -182,30 +180,28 @@ void ShadeBatch::samplers(size_t m) {
     for (size_t s = 0; s < m; ++s) iKey[s] = sample_key(render_seed, pixel[s], sample[s]);
 }
 
-/// The hit triangles' corners and vertex normals from their records (StageContext::tri_corners,
-/// tri_normals), row by row.
+/// The hit triangles' corners and vertex normals from their records (StageContext::tri_index,
+/// shading_vertices), row by row.
 void ShadeBatch::gather_corners(size_t b, size_t e) {
   PT_SLOTS
   float* R[kFloatRows];
   for (uint32_t r = 0; r < kFloatRows; ++r) R[r] = row(r);
   const uint8_t* __restrict sphere = iSphere;
   const uint32_t* __restrict prim = iPrim;
-  const TriangleCorners* __restrict corners = ctx_.tri_corners.data();
+  const TriangleIndex* __restrict index = ctx_.tri_index.data();
+  const float* __restrict vertices = ctx_.shading_vertices.data();
+  const bool normals = ctx_.vertex_floats == 6;
   for (size_t s = b; s < e; ++s) {
     if (sphere[s]) continue;
-    const float* p = corners[prim[s]].p;
-    for (uint32_t k = 0; k < 9; ++k) R[kRAx + k][s] = p[k];
+    const TriangleIndex& t = index[prim[s]];
+    for (uint32_t c = 0; c < 3; ++c) {
+      const float* v = vertices + size_t(t.v[c]) * (normals ? 6 : 3);
+      R[kRAx + 3 * c][s] = v[0], R[kRAx + 3 * c + 1][s] = v[1], R[kRAx + 3 * c + 2][s] = v[2];
+      if (normals) R[kRNax + 3 * c][s] = v[3], R[kRNax + 3 * c + 1][s] = v[4], R[kRNax + 3 * c + 2][s] = v[5];
+    }
   }
-  if (ctx_.tri_normals.empty()) {
+  if (!normals)
     for (uint32_t r = kRNax; r <= kRNcz; ++r) std::fill(R[r] + b, R[r] + e, 0.f);
-    return;
-  }
-  const TriangleNormals* __restrict normals = ctx_.tri_normals.data();
-  for (size_t s = b; s < e; ++s) {
-    if (sphere[s]) continue;
-    const float* n = normals[prim[s]].n;
-    for (uint32_t k = 0; k < 9; ++k) R[kRNax + k][s] = n[k];
-  }
 }
 
 /// The light-list rectangles are not in the BVH: a ray that sees emitters and meets one before

@@ -96,23 +96,22 @@ struct LightPair {
 };
 
 /// Read-only state shared by the stages of one render.
-/// A triangle's corners and material in one cache line, and its vertex normals in another: the
-/// shade stage reads a hit's triangle from one or two lines, where the scene's arrays take three
-/// index, nine position and nine normal loads from up to 21 lines.
-struct alignas(64) TriangleCorners {
-  float p[9];  ///< x, y, z of corners 0, 1, 2
+/// A triangle's vertex indices and material in 16 bytes, four to a cache line. With the shading
+/// vertices (each vertex's position, and its normal where the mesh has them, as one run of floats)
+/// the shade stage reads a hit's triangle from one line and three runs, where the scene's SoA
+/// arrays take three index, nine position and nine normal loads from up to 21 lines.
+struct alignas(16) TriangleIndex {
+  uint32_t v[3];
   uint32_t material;
-};
-struct alignas(64) TriangleNormals {
-  float n[9];  ///< x, y, z of the vertex normals of corners 0, 1, 2
 };
 
 struct StageContext {
   const Scene* scene = nullptr;
-  std::vector<TriangleCorners> tri_corners;  ///< per scene triangle
-  std::vector<TriangleNormals> tri_normals;  ///< per scene triangle; empty without vertex normals
-  TreeQueries tree;                          ///< everything secondary rays can hit
-  const Accel* camera_only = nullptr;        ///< camera-only emitters (CS184 light quads); may be null
+  std::vector<TriangleIndex> tri_index;  ///< per scene triangle
+  std::vector<float> shading_vertices;   ///< per scene vertex: x, y, z, then nx, ny, nz when vertex_floats is 6
+  uint32_t vertex_floats = 3;
+  TreeQueries tree;                    ///< everything secondary rays can hit
+  const Accel* camera_only = nullptr;  ///< camera-only emitters (CS184 light quads); may be null
   const LightSet* lights = nullptr;
   const Camera* camera = nullptr;
   const RenderSettings* settings = nullptr;

@@ -1,5 +1,6 @@
 // Robustness, memory: a generated 1e7-triangle mesh builds and renders; bytes per triangle stay
-// within the budget perf/README.md states (BVH <= 80 bytes per triangle, scene + BVH <= 120).
+// within the budget perf/README.md states (BVH <= 80 bytes per triangle, scene + BVH <= 120, the
+// scene counted with the shade stage's triangle and vertex records).
 #include "accel/validate.hpp"
 #include "render_util.hpp"
 #include "test_util.hpp"
@@ -47,7 +48,11 @@ TEST_CASE("a 1e7-triangle mesh builds and renders within the memory budget") {
   Renderer r(s, set);
   RenderOutput out = r.render();
   const double bvh_bytes = double(r.bvh().stats.bytes()) / double(s.tris.size());
-  const double scene_bytes = double(s.tris.vertex_count() * 12 + s.tris.size() * 16) / double(s.tris.size());
+  // The scene's arrays and the shade stage's records of them (StageContext::tri_index,
+  // shading_vertices).
+  const StageContext& ctx = r.resources().context();
+  const double records = double(ctx.tri_index.size() * sizeof(TriangleIndex) + ctx.shading_vertices.size() * sizeof(float));
+  const double scene_bytes = (double(s.tris.vertex_count() * 12 + s.tris.size() * 16) + records) / double(s.tris.size());
   MESSAGE(s.tris.size() << " triangles: build " << r.build_stats().build_seconds << " s, BVH " << bvh_bytes << " bytes/triangle, scene "
                         << scene_bytes << " bytes/triangle, render " << out.stats.render_seconds << " s, mean "
                         << test::image_mean(out.image).mean);
