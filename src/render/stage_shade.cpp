@@ -251,6 +251,11 @@ void ShadeBatch::misses(PathQueue& paths, size_t e) {
   PT_ROWS
   PT_SLOTS
   const EnvironmentMap* env = lights_.env;
+  // Without an environment or an ambient light a miss adds nothing: it ends its path.
+  if (!env && !lights_.has_ambient) {
+    std::fill(iAlive, iAlive + e, uint8_t(0));
+    return;
+  }
   // A miss's normal rows hold the shading normal of the vertex its ray left: the environment's
   // product pdf and the ambient light's are that receiver's.
   for (size_t s = 0; s < e; ++s) store3(rNsx, rNsy, rNsz, s, paths.from_normal(iPath[s]));
