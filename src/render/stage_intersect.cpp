@@ -25,14 +25,13 @@ void intersect_chunk(const StageContext& ctx, const RayQueue& rays, size_t i0, s
     } else {
       for (size_t j = 0; j < m; ++j) h[j] = trace_closest(ctx, r[j], true, c);
     }
-    // Reserved above: the answers go straight into the rows (no capacity check per hit, and the
-    // rows' pointers loaded once).
-    const size_t k0 = i0;
+    // The caller reserved the rows: the answers go straight into them (no capacity check per
+    // hit, and the rows' pointers loaded once).
     hits.count = std::max(hits.count, i0 + m);
-    float* __restrict t = hits.t.data() + k0;
-    uint32_t* __restrict prim = hits.prim.data() + k0;
-    float* __restrict b1 = hits.b1.data() + k0;
-    float* __restrict b2 = hits.b2.data() + k0;
+    float* __restrict t = hits.t.data() + i0;
+    uint32_t* __restrict prim = hits.prim.data() + i0;
+    float* __restrict b1 = hits.b1.data() + i0;
+    float* __restrict b2 = hits.b2.data() + i0;
     for (size_t j = 0; j < m; ++j) {
       t[j] = h[j].t;
       prim[j] = h[j].prim;

@@ -95,7 +95,6 @@ struct LightPair {
   int index = 0;
 };
 
-/// Read-only state shared by the stages of one render.
 /// A triangle's vertex indices and material in 16 bytes, four to a cache line. With the shading
 /// vertices (each vertex's position, and its normal where the mesh has them, as one run of floats)
 /// the shade stage reads a hit's triangle from one line and three runs, where the scene's SoA
@@ -105,6 +104,7 @@ struct alignas(16) TriangleIndex {
   uint32_t material;
 };
 
+/// Read-only state shared by the stages of one render.
 struct StageContext {
   const Scene* scene = nullptr;
   std::vector<TriangleIndex> tri_index;  ///< per scene triangle
