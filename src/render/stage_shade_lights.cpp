@@ -1,6 +1,7 @@
 // shade, its light samples: per block of kLightBlock samples of every light-sampling slot, the
 // numbers, each light kind's samples with the BSDF's value and MIS weight (a loop per kind and
-// class), and the shadow rays in queue order. The rest of the batch is in render/stage_shade.cpp.
+// class), and the shadow rays sample by sample in slot order. The rest of the batch is in
+// render/stage_shade.cpp.
 #include "render/shade_batch.hpp"
 
 #include <type_traits>
