@@ -60,7 +60,7 @@ TEST_CASE("Sobol sampler: 1D dimensions are stratified, pairs and pixels decorre
   CHECK(suv / n - (su / n) * (sv / n) == doctest::Approx(0.0).epsilon(0.005));
 }
 
-TEST_CASE("sobol_get2_many draws PixelSampler::get2's numbers for a batch") {
+TEST_CASE("sobol_get2_many and sobol_get1_many draw PixelSampler::get2's and get1's numbers for a batch") {
   Pcg32 g(7, 3);
   constexpr size_t n = 300;
   std::vector<uint32_t> pixel(n), sample(n), bounce(n);
@@ -71,33 +71,21 @@ TEST_CASE("sobol_get2_many draws PixelSampler::get2's numbers for a batch") {
   }
   for (uint64_t seed : {0ull, 12345ull, 0xfffffffffull}) {
     for (uint32_t slot : {0u, 4u, 8u, 29u}) {
-      std::vector<float> u(n), v(n);
+      std::vector<float> u(n), v(n), w(n);
       sobol_get2_many(seed, pixel.data(), sample.data(), bounce.data(), slot, n, u.data(), v.data());
-      size_t differ = 0;
+      sobol_get1_many(seed, pixel.data(), sample.data(), bounce.data(), slot, n, w.data());
+      size_t differ = 0, differ1 = 0;
       for (size_t i = 0; i < n; ++i) {
+        const PixelSampler ps = PixelSampler::make(SamplerKind::Sobol, seed, pixel[i], sample[i]);
         float a, b;
-        PixelSampler::make(SamplerKind::Sobol, seed, pixel[i], sample[i]).get2(bounce[i], slot, a, b);
+        ps.get2(bounce[i], slot, a, b);
         differ += a != u[i] || b != v[i];
+        differ1 += ps.get1(bounce[i], slot) != w[i];
       }
       CHECK(differ == 0);
+      CHECK(differ1 == 0);
     }
   }
-}
-
-TEST_CASE("sobol_get1_many draws PixelSampler::get1's numbers for a batch") {
-  Pcg32 g(11, 5);
-  constexpr size_t n = 300;
-  std::vector<uint32_t> pixel(n), sample(n), bounce(n);
-  for (size_t i = 0; i < n; ++i) {
-    pixel[i] = g.next() % 1000000u;
-    sample[i] = g.next() % 5000u;
-    bounce[i] = g.next() % 12u;
-  }
-  std::vector<float> u(n);
-  sobol_get1_many(99, pixel.data(), sample.data(), bounce.data(), 7, n, u.data());
-  size_t differ = 0;
-  for (size_t i = 0; i < n; ++i) differ += PixelSampler::make(SamplerKind::Sobol, 99, pixel[i], sample[i]).get1(bounce[i], 7) != u[i];
-  CHECK(differ == 0);
 }
 
 TEST_CASE("the second Sobol dimension is the XOR of its direction numbers") {

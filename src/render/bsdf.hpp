@@ -86,15 +86,25 @@ inline BsdfEval eval_bsdf(const ShadingMaterial& m, const Vec3& wo, const Vec3& 
   return e;
 }
 
-/// Unpolarized Fresnel reflectance of a smooth dielectric; cos_i > 0 on the side of eta_i.
-/// Branch-free (1 under total internal reflection), so the shade stage's loops vectorize it.
-inline float fresnel_dielectric(float cos_i, float eta) {
-  float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
-  float cos_t = std::sqrt(max_ignoring_nan(0.f, 1.f - sin2_t));
-  float rs = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
-  float rp = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
-  return sin2_t >= 1.f ? 1.f : 0.5f * (rs * rs + rp * rp);
+/// The refracted direction's angle for incidence cos_i (> 0 on the side of eta_i) and eta =
+/// eta_t / eta_i: sin^2 and cos of theta_t (cos 0 under total internal reflection).
+struct Refracted {
+  float sin2_t, cos_t;
+  bool total_reflection() const { return sin2_t >= 1.f; }
+};
+inline Refracted refracted(float cos_i, float eta) {
+  const float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
+  return {sin2_t, std::sqrt(max_ignoring_nan(0.f, 1.f - sin2_t))};
 }
+
+/// Unpolarized Fresnel reflectance of a smooth dielectric, given refracted(cos_i, eta).
+/// Branch-free (1 under total internal reflection), so the shade stage's loops vectorize it.
+inline float fresnel_dielectric(float cos_i, float eta, const Refracted& t) {
+  const float rs = (cos_i - eta * t.cos_t) / (cos_i + eta * t.cos_t);
+  const float rp = (eta * cos_i - t.cos_t) / (eta * cos_i + t.cos_t);
+  return t.total_reflection() ? 1.f : 0.5f * (rs * rs + rp * rp);
+}
+inline float fresnel_dielectric(float cos_i, float eta) { return fresnel_dielectric(cos_i, eta, refracted(cos_i, eta)); }
 
 /// The mirror's sample: wo reflected about n, weighted by the reflectance.
 inline BsdfSample mirror_sample(const Vec3& reflectance, const Vec3& wo, const Vec3& n) {
@@ -115,12 +125,11 @@ inline BsdfSample dielectric_sample(const Vec3& reflectance, const Vec3& transmi
   BsdfSample s;
   const float eta = front ? ior : 1.f / ior;  // eta_t / eta_i
   const float cos_i = glm::dot(wo, n);
-  const float F = fresnel_dielectric(cos_i, eta);
+  const Refracted rt = refracted(cos_i, eta);
+  const float F = fresnel_dielectric(cos_i, eta, rt);
   const bool reflect = Glass ? (u3 < F) : (F >= 1.f);
   const Vec3 r = 2.f * cos_i * n - wo;
-  const float sin2_t = (1.f - cos_i * cos_i) / (eta * eta);
-  const float cos_t = std::sqrt(max_ignoring_nan(0.f, 1.f - sin2_t));
-  const Vec3 t = glm::normalize(-wo / eta + (cos_i / eta - cos_t) * n);
+  const Vec3 t = glm::normalize(-wo / eta + (cos_i / eta - rt.cos_t) * n);
   s.wi = select3(reflect, r, t);
   // Radiance scales by 1/eta^2 across the interface (Veach 1997, 5.2).
   s.weight = select3(reflect, Glass ? reflectance : Vec3(1.f), transmittance / (eta * eta));

@@ -55,21 +55,7 @@ struct Film {
   std::array<const std::vector<double>*, kSums> sums() const { return {PT_FILM_SUMS(PT_FILM_ADDRESS)}; }
 #undef PT_FILM_ADDRESS
   size_t pixels() const { return n.size(); }
-  void add(uint32_t p, const Vec3& L) {
-    sum_r[p] += L.x;
-    sum_g[p] += L.y;
-    sum_b[p] += L.z;
-    ++n[p];
-    if (rgb_moments) {
-      sum_r2[p] += double(L.x) * L.x;
-      sum_g2[p] += double(L.y) * L.y;
-      sum_b2[p] += double(L.z) * L.z;
-    }
-    if (!moments) return;
-    double y = luminance(L);
-    sum_y[p] += y;
-    sum_y2[p] += y * y;
-  }
+  void add(uint32_t p, const Vec3& L) { add_run(p, &L, 1); }
   /// Samples L[0, count) of pixel p in order: the sums add() makes sample by sample, held in
   /// registers over the run instead of a load and store of each sum per sample.
   void add_run(uint32_t p, const Vec3* L, size_t count) {

@@ -5,12 +5,13 @@ namespace pt {
 void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c) {
   // Run by run of one pixel's paths (the queue is pixel-major): a run's finite samples in order,
   // as accumulate_sample adds them one at a time; a non-finite sample is dropped and counted.
-  Vec3 run[64];
+  constexpr size_t kRun = 64;  // samples held at once
+  Vec3 run[kRun];
   const size_t n = paths.size();
   for (size_t i = 0; i < n;) {
     const uint32_t p = paths.pixel[i];
     size_t k = 0;
-    for (; i < n && paths.pixel[i] == p && k < 64; ++i) {
+    for (; i < n && paths.pixel[i] == p && k < kRun; ++i) {
       const Vec3 L = paths.radiance(i);
       if (all_finite(L))
         run[k++] = L;

@@ -43,7 +43,7 @@ void intersect_chunk(const StageContext& ctx, const RayQueue& rays, size_t i0, s
   // loads of the records do not wait on one another, so their misses overlap).
   const TriangleIndex* index = ctx.tri_index.data();
   const float* vertices = ctx.shading_vertices.data();
-  const uint32_t vf = ctx.vertex_floats;
+  const uint32_t vf = ctx.vertex_floats();
   const uint32_t* prim = hits.prim.data() + i0;
   for (size_t j = 0; j < m; ++j) {
     const uint32_t p = prim[j];

@@ -75,8 +75,7 @@ void StageResources::build_triangle_records() {
   const TriangleSoA& t = scene_.tris;
   ctx_.tri_index.resize(t.size());
   for (size_t k = 0; k < t.size(); ++k) ctx_.tri_index[k] = TriangleIndex{{t.i0[k], t.i1[k], t.i2[k]}, t.material[k]};
-  const uint32_t f = t.has_normals() ? 6 : 3;
-  ctx_.vertex_floats = f;
+  const uint32_t f = ctx_.vertex_floats();
   ctx_.shading_vertices.resize(t.vertex_count() * f);
   for (size_t v = 0; v < t.vertex_count(); ++v) {
     float* out = ctx_.shading_vertices.data() + v * f;

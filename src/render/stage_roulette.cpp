@@ -12,10 +12,7 @@ void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths) {
   const size_t n = next.size();
   float q[kRayChunk], u[kRayChunk];
   uint32_t pixel[kRayChunk], sample[kRayChunk], depth[kRayChunk];
-  float *ox = next.ox.data(), *oy = next.oy.data(), *oz = next.oz.data(), *dx = next.dx.data(), *dy = next.dy.data(), *dz = next.dz.data(),
-        *tmax = next.tmax.data();
-  uint32_t* path = next.path.data();
-  float *beta_r = paths.beta_r.data(), *beta_g = paths.beta_g.data(), *beta_b = paths.beta_b.data();
+  const uint32_t* path = next.path.data();
   size_t kept = 0;
   for (size_t i0 = 0; i0 < n; i0 += kRayChunk) {
     const size_t m = std::min(kRayChunk, n - i0);
@@ -23,7 +20,7 @@ void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths) {
     for (size_t j = 0; j < m; ++j) {
       const uint32_t p = path[i0 + j];
       depth[j] = paths.depth[p];
-      q[j] = survival_probability(settings, int(depth[j]), Vec3(beta_r[p], beta_g[p], beta_b[p]));
+      q[j] = survival_probability(settings, int(depth[j]), paths.beta(p));
       any |= q[j] < 1.f;
     }
     if (any) {
@@ -43,15 +40,8 @@ void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths) {
       const uint32_t p = path[i];
       const bool plays = q[j] < 1.f;
       const bool survives = !plays || u[j] < q[j];
-      if (plays & survives) {
-        beta_r[p] = beta_r[p] / q[j];
-        beta_g[p] = beta_g[p] / q[j];
-        beta_b[p] = beta_b[p] / q[j];
-      }
-      ox[kept] = ox[i], oy[kept] = oy[i], oz[kept] = oz[i];
-      dx[kept] = dx[i], dy[kept] = dy[i], dz[kept] = dz[i];
-      tmax[kept] = tmax[i];
-      path[kept] = p;
+      if (plays & survives) paths.set_beta(p, paths.beta(p) / q[j]);
+      next.move_element(i, kept);
       kept += survives;
     }
   }

@@ -45,17 +45,13 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   for (size_t j = 0; j < m; ++j) {
     const uint32_t prim = prims[j];
     ShadeClass c = kMiss;
+    uint32_t mat = 0;  // a miss reads material 0's albedo, never used
     if (prim != kNoHit) {
       const PrimId id{prim};
-      uint32_t mat;
-      if (id.is_sphere())
-        mat = sphere_material[id.index()];
-      else {
-        mat = index[prim].material;
-      }
+      mat = id.is_sphere() ? sphere_material[id.index()] : index[prim].material;
       c = shade_class(materials[mat].kind);
-      entry_material[j] = mat;
     }
+    entry_material[j] = mat;
     cls[j] = c;
     ++count[c];
   }
@@ -129,7 +125,6 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
       rAz[s] = spheres.cz[k];
       rRad[s] = spheres.r[k];
     }
-    if (prim == kNoHit) iMaterial[s] = 0;
     const ShadingMaterial& M = materials[iMaterial[s]];
     store3(rAlbR, rAlbG, rAlbB, s, M.albedo);
     if (prim != kNoHit && M.emissive()) emitters[n_emitters++] = uint32_t(s);
@@ -190,12 +185,13 @@ void ShadeBatch::gather_corners(size_t b, size_t e) {
   const uint32_t* __restrict prim = iPrim;
   const TriangleIndex* __restrict index = ctx_.tri_index.data();
   const float* __restrict vertices = ctx_.shading_vertices.data();
-  const bool normals = ctx_.vertex_floats == 6;
+  const uint32_t vf = ctx_.vertex_floats();
+  const bool normals = vf == 6;
   for (size_t s = b; s < e; ++s) {
     if (sphere[s]) continue;
     const TriangleIndex& t = index[prim[s]];
     for (uint32_t c = 0; c < 3; ++c) {
-      const float* v = vertices + size_t(t.v[c]) * (normals ? 6 : 3);
+      const float* v = vertices + size_t(t.v[c]) * vf;
       R[kRAx + 3 * c][s] = v[0], R[kRAx + 3 * c + 1][s] = v[1], R[kRAx + 3 * c + 2][s] = v[2];
       if (normals) R[kRNax + 3 * c][s] = v[3], R[kRNax + 3 * c + 1][s] = v[4], R[kRNax + 3 * c + 2][s] = v[5];
     }

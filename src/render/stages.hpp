@@ -108,10 +108,9 @@ struct alignas(16) TriangleIndex {
 struct StageContext {
   const Scene* scene = nullptr;
   std::vector<TriangleIndex> tri_index;  ///< per scene triangle
-  std::vector<float> shading_vertices;   ///< per scene vertex: x, y, z, then nx, ny, nz when vertex_floats is 6
-  uint32_t vertex_floats = 3;
-  TreeQueries tree;                    ///< everything secondary rays can hit
-  const Accel* camera_only = nullptr;  ///< camera-only emitters (CS184 light quads); may be null
+  std::vector<float> shading_vertices;   ///< per scene vertex: x, y, z, then nx, ny, nz where the mesh has normals
+  TreeQueries tree;                      ///< everything secondary rays can hit
+  const Accel* camera_only = nullptr;    ///< camera-only emitters (CS184 light quads); may be null
   const LightSet* lights = nullptr;
   const Camera* camera = nullptr;
   const RenderSettings* settings = nullptr;
@@ -120,6 +119,8 @@ struct StageContext {
   int probe_count = 1;                 ///< -H: hemisphere samples per shading point
   bool direct_enabled = true;          ///< false when nothing can be light-sampled
   GuideTargets guide;                  ///< the spheres diffuse bounces aim at (--guide-specular)
+  /// Floats per vertex of shading_vertices: 6 with vertex normals, else 3.
+  uint32_t vertex_floats() const { return scene->tris.has_normals() ? 6 : 3; }
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
