@@ -230,6 +230,7 @@ void Renderer::render_tile_path(const Tile& t, uint32_t s0, uint32_t s1, Film& f
           hit.prim[k] = h.prim;
           hit.b1[k] = h.b1;
           hit.b2[k] = h.b2;
+          hit.material[k] = ctx_.material_of(h.prim);
           shade_stage(ctx_, ray, hit, one, next, shadows);
           for (size_t i = 0; i < shadows.size(); ++i) {
             ++c.shadow_rays;

@@ -63,8 +63,9 @@ struct RayQueue {
   }
 };
 
-/// Closest-hit answers, index-parallel to a RayQueue.
-#define PT_HIT_FIELDS(X) X(float, t) X(uint32_t, prim) X(float, b1) X(float, b2)
+/// Closest-hit answers, index-parallel to a RayQueue, with the hit's material (0 for a miss), as
+/// pbrt-v4's intersection kernel hands the material on.
+#define PT_HIT_FIELDS(X) X(float, t) X(uint32_t, prim) X(float, b1) X(float, b2) X(uint32_t, material)
 struct HitQueue {
   PT_QUEUE_BODY(PT_HIT_FIELDS)
 };

@@ -71,11 +71,11 @@ inline constexpr size_t kLightBlock = 16;
 enum LightRow : uint32_t { kLU1, kLU2, kLU3, kLDx, kLDy, kLDz, kLTmax, kLCr, kLCg, kLCb, kLRows };
 
 struct ShadeScratch {
-#define PT_SLOT_VECTOR(type, name) std::vector<type> name = std::vector<type>(kRayChunk);
+// One slot past the chunk: classify's branch-free passes store there.
+#define PT_SLOT_VECTOR(type, name) std::vector<type> name = std::vector<type>(kRayChunk + 1);
   PT_SHADE_SLOT_ROWS(PT_SLOT_VECTOR)
 #undef PT_SLOT_VECTOR
   std::vector<uint8_t> cls = std::vector<uint8_t>(kRayChunk);
-  std::vector<uint32_t> entry_material = std::vector<uint32_t>(kRayChunk);  ///< chunk entry -> its hit's material
   std::vector<uint32_t> emitters = std::vector<uint32_t>(kRayChunk);
   std::vector<float> rows = std::vector<float>(size_t(kFloatRows) * kRayChunk);
   std::vector<float> light_rows = std::vector<float>(kLightBlock * kLRows * kRayChunk);

@@ -39,16 +39,22 @@ void intersect_chunk(const StageContext& ctx, const RayQueue& rays, size_t i0, s
       b2[j] = h[j].b2;
     }
   }
-  // The hit triangles' records and vertices, for the shade stage that reads them next (the
-  // loads of the records do not wait on one another, so their misses overlap).
+  // The hits' materials from the triangles' records, and their vertices prefetched for the
+  // shade stage that reads them next (the loads of the records do not wait on one another, so
+  // their misses overlap).
   const TriangleIndex* index = ctx.tri_index.data();
   const float* vertices = ctx.shading_vertices.data();
   const uint32_t vf = ctx.vertex_floats();
   const uint32_t* prim = hits.prim.data() + i0;
+  uint32_t* material = hits.material.data() + i0;
   for (size_t j = 0; j < m; ++j) {
     const uint32_t p = prim[j];
-    if (p == kNoHit || PrimId{p}.is_sphere()) continue;
+    if (p == kNoHit || PrimId{p}.is_sphere()) {
+      material[j] = ctx.material_of(p);
+      continue;
+    }
     const TriangleIndex& t = index[p];
+    material[j] = t.material;
     for (uint32_t c = 0; c < 3; ++c) __builtin_prefetch(vertices + size_t(t.v[c]) * vf);
   }
 }

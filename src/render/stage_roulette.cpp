@@ -23,6 +23,10 @@ void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths) {
       q[j] = survival_probability(settings, int(depth[j]), paths.beta(p));
       any |= q[j] < 1.f;
     }
+    if (!any && kept == i0) {  // no ray plays and none has ended before: the chunk stays in place
+      kept += m;
+      continue;
+    }
     if (any) {
       for (size_t j = 0; j < m; ++j) {
         pixel[j] = paths.pixel[path[i0 + j]];

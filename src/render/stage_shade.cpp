@@ -30,38 +30,33 @@ void ShadeBatch::shade(const RayQueue& rays, const HitQueue& hits, PathQueue& pa
   push_continuations(paths, m, next);
 }
 
-/// Slots by class: a counting sort of the chunk's entries (stable, so a class keeps queue order).
+/// Slots by class (the hit materials the intersect stage wrote): a stable partition of the chunk's
+/// entries, so a class keeps queue order.
 void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   PT_SLOTS
-  const Scene& scene = *ctx_.scene;
-  // The rows as local pointers: the byte stores would otherwise reload every vector's data.
+  const uint32_t* __restrict material = hits.material.data() + i0;
   const uint32_t* __restrict prims = hits.prim.data() + i0;
-  const TriangleIndex* __restrict index = ctx_.tri_index.data();
-  const uint32_t* __restrict sphere_material = scene.spheres.material.data();
   const ShadingMaterial* __restrict materials = ctx_.materials.data();
-  uint32_t* __restrict entry_material = sc_.entry_material.data();
   uint8_t* __restrict cls = sc_.cls.data();
-  size_t count[kClasses] = {};
+  uint32_t present = 0;  // a bit per class that occurs
   for (size_t j = 0; j < m; ++j) {
-    const uint32_t prim = prims[j];
-    ShadeClass c = kMiss;
-    uint32_t mat = 0;  // a miss reads material 0's albedo, never used
-    if (prim != kNoHit) {
-      const PrimId id{prim};
-      mat = id.is_sphere() ? sphere_material[id.index()] : index[prim].material;
-      c = shade_class(materials[mat].kind);
-    }
-    entry_material[j] = mat;
+    const ShadeClass c = prims[j] == kNoHit ? kMiss : shade_class(materials[material[j]].kind);
     cls[j] = c;
-    ++count[c];
+    present |= 1u << c;
   }
-  begin_[0] = 0;
-  for (size_t c = 0; c < kClasses; ++c) begin_[c + 1] = begin_[c] + count[c];
-  size_t next[kClasses];
-  std::copy(begin_, begin_ + kClasses, next);
-  for (size_t j = 0; j < m; ++j) {
-    iEntry[next[sc_.cls[j]]++] = uint32_t(j);
+  // Each class that occurs by a branch-free pass over the chunk, its position in a register (a
+  // counter per class in memory makes every entry wait on the last one's store).
+  uint32_t* __restrict entry = iEntry;
+  size_t pos = 0;
+  for (uint32_t c = 0; c < kClasses; ++c) {
+    begin_[c] = pos;
+    if (!(present >> c & 1u)) continue;
+    for (size_t j = 0; j < m; ++j) {
+      entry[pos] = uint32_t(j);
+      pos += cls[j] == c;
+    }
   }
+  begin_[kClasses] = pos;
 }
 
 namespace {
@@ -88,7 +83,7 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
   for (const auto& [src, dst] : by_entry) gather_row(iEntry, src + i0, dst, n);
   gather_row(iEntry, rays.path.data() + i0, iPath, n);
   gather_row(iEntry, hits.prim.data() + i0, iPrim, n);
-  gather_row(iEntry, sc_.entry_material.data(), iMaterial, n);
+  gather_row(iEntry, hits.material.data() + i0, iMaterial, n);
   for (const auto& [src, dst] :
        {std::pair<const float*, float*>{paths.beta_r.data(), rBetaR}, {paths.beta_g.data(), rBetaG}, {paths.beta_b.data(), rBetaB}})
     gather_row(iPath, src, dst, n);

@@ -121,6 +121,12 @@ struct StageContext {
   GuideTargets guide;                  ///< the spheres diffuse bounces aim at (--guide-specular)
   /// Floats per vertex of shading_vertices: 6 with vertex normals, else 3.
   uint32_t vertex_floats() const { return scene->tris.has_normals() ? 6 : 3; }
+  /// The material of the primitive a ray hit (0 for a miss: its albedo is read, never used).
+  uint32_t material_of(uint32_t prim) const {
+    if (prim == kNoHit) return 0;
+    const PrimId id{prim};
+    return id.is_sphere() ? scene->spheres.material[id.index()] : tri_index[prim].material;
+  }
 };
 
 /// The rules that decide which bounce's light is recorded (-m, -o, --min-depth): bounce 0 is the
