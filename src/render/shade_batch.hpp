@@ -186,7 +186,7 @@ class ShadeBatch {
   void area_weights(const Light& L, size_t b, size_t e);
   void light_sample(const LightUnit& u, size_t kb, size_t b, size_t e);
   template <class SampleFn>
-  void shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn&& sample);
+  void shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn sample);
   void probes(size_t kb, size_t b, size_t e);
   void push_shadows(size_t nk, size_t m, ShadowQueue& q);
   void push_continuations(PathQueue& paths, size_t m, RayQueue& q);

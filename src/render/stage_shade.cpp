@@ -61,10 +61,12 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
 
 namespace {
 
-/// dst[s] = src[index[s]] for s in [0, m): a vectorized gather. Not inlined, so that g++ keeps
-/// the parameters' __restrict (it drops a local pointer's for gathers).
+/// dst[s] = src[index[s]] for s in [0, m), a load and a store per element: AVX-512's gathers cost
+/// more on Zen (CBbunny's shade share 33.9% -> 33.3% without them). Not inlined, so that the
+/// attribute holds.
 template <class T>
-[[gnu::noinline]] void gather_row(const uint32_t* __restrict index, const T* __restrict src, T* __restrict dst, int m) {
+[[gnu::noinline, gnu::optimize("no-tree-vectorize")]] void gather_row(const uint32_t* __restrict index, const T* __restrict src,
+                                                                      T* __restrict dst, int m) {
   for (int s = 0; s < m; ++s) dst[s] = src[int(index[s])];
 }
 

@@ -102,9 +102,10 @@ void ShadeBatch::light_sample(const LightUnit& u, size_t kb, size_t b, size_t e)
 
 /// light_sample_shadow of each slot's light sample (sample(s, p, ns)) into the block's rows:
 /// the diffuse range with f = albedo / pi, the microfacet range with the lobes of its rows (both
-/// vectorized for most light kinds).
+/// vectorized for most light kinds). `sample` by value: through a reference g++ read the row
+/// pointers it captures once per lane, every row a gather.
 template <class SampleFn>
-void ShadeBatch::shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn&& sample) {
+void ShadeBatch::shadows_of(int samples, size_t kb, size_t b, size_t e, SampleFn sample) {
   const bool mis = mis_enabled(settings_);
   PT_ROWS
   PT_SLOTS
