@@ -5,6 +5,7 @@
 #include "render/shade_batch.hpp"
 
 #include <algorithm>
+#include <array>
 #include <type_traits>
 
 namespace pt {
@@ -61,36 +62,36 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
 
 namespace {
 
-/// dst[s] = src[index[s]] for s in [0, m), a load and a store per element: AVX-512's gathers cost
-/// more on Zen (CBbunny's shade share 33.9% -> 33.3% without them). Not inlined, so that the
-/// attribute holds.
-template <class T>
-[[gnu::noinline, gnu::optimize("no-tree-vectorize")]] void gather_row(const uint32_t* __restrict index, const T* __restrict src,
-                                                                      T* __restrict dst, int m) {
-  for (int s = 0; s < m; ++s) dst[s] = src[int(index[s])];
+/// dst[r][s] = src[r][index[s]] for the N rows r and s in [0, m): one loop, the index read once
+/// per slot, a load and a store per element. Not vectorized: AVX-512's gathers cost more on Zen
+/// (CBbunny's shade share 33.9% -> 33.3% without them, 32.5% -> 32.1% with the rows in one loop).
+/// Not inlined, so that the attribute holds.
+template <class T, size_t N>
+[[gnu::noinline, gnu::optimize("no-tree-vectorize")]] void gather_rows(const uint32_t* __restrict index, const std::array<const T*, N> src,
+                                                                       const std::array<T*, N> dst, int m) {
+  for (int s = 0; s < m; ++s) {
+    const int i = int(index[s]);
+#pragma GCC unroll 16
+    for (size_t r = 0; r < N; ++r) dst[r][s] = src[r][i];
+  }
 }
 
 }  // namespace
 
 /// Rays, hits, path state and primitives into the slots: row by row where the entry or the path
-/// picks the element, then the rules and materials in one scalar loop.
+/// picks the element, then the rules and materials in one loop.
 void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m) {
   const SphereSoA& spheres = ctx_.scene->spheres;
   PT_ROWS
   PT_SLOTS
   const int n = int(m);
-  const std::pair<const float*, float*> by_entry[] = {{rays.ox.data(), rOx}, {rays.oy.data(), rOy}, {rays.oz.data(), rOz},
-                                                      {rays.dx.data(), rDx}, {rays.dy.data(), rDy}, {rays.dz.data(), rDz},
-                                                      {hits.t.data(), rT},   {hits.b1.data(), rB1}, {hits.b2.data(), rB2}};
-  for (const auto& [src, dst] : by_entry) gather_row(iEntry, src + i0, dst, n);
-  gather_row(iEntry, rays.path.data() + i0, iPath, n);
-  gather_row(iEntry, hits.prim.data() + i0, iPrim, n);
-  gather_row(iEntry, hits.material.data() + i0, iMaterial, n);
-  for (const auto& [src, dst] :
-       {std::pair<const float*, float*>{paths.beta_r.data(), rBetaR}, {paths.beta_g.data(), rBetaG}, {paths.beta_b.data(), rBetaB}})
-    gather_row(iPath, src, dst, n);
-  gather_row(iPath, paths.pixel.data(), iPixel, n);
-  gather_row(iPath, paths.sample.data(), iSample, n);
+  gather_rows<float, 9>(iEntry,
+                        {rays.ox.data() + i0, rays.oy.data() + i0, rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0,
+                         rays.dz.data() + i0, hits.t.data() + i0, hits.b1.data() + i0, hits.b2.data() + i0},
+                        {rOx, rOy, rOz, rDx, rDy, rDz, rT, rB1, rB2}, n);
+  gather_rows<uint32_t, 3>(iEntry, {rays.path.data() + i0, hits.prim.data() + i0, hits.material.data() + i0}, {iPath, iPrim, iMaterial}, n);
+  gather_rows<float, 3>(iPath, {paths.beta_r.data(), paths.beta_g.data(), paths.beta_b.data()}, {rBetaR, rBetaG, rBetaB}, n);
+  gather_rows<uint32_t, 2>(iPath, {paths.pixel.data(), paths.sample.data()}, {iPixel, iSample}, n);
   const size_t hits_begin = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
   const uint32_t* __restrict path_depth = paths.depth.data();
   const uint8_t* __restrict path_specular = paths.specular.data();
