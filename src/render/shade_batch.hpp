@@ -169,6 +169,8 @@ class ShadeBatch {
   void delta_lobes(size_t b, size_t e);
   void samplers(size_t m);
   void gather_corners(size_t b, size_t e);
+  template <bool Normals>
+  void gather_corners_of(size_t b, size_t e);
   void lights_in_front(PathQueue& paths, size_t m);
   void misses(PathQueue& paths, size_t e);
   void env_lookups(const EnvironmentMap& env, size_t e);

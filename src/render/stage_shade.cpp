@@ -176,25 +176,33 @@ void ShadeBatch::samplers(size_t m) {
 /// The hit triangles' corners and vertex normals from their records (StageContext::tri_index,
 /// shading_vertices), row by row.
 void ShadeBatch::gather_corners(size_t b, size_t e) {
+  if (ctx_.vertex_floats() == 6)
+    gather_corners_of<true>(b, e);
+  else
+    gather_corners_of<false>(b, e);
+}
+
+template <bool Normals>
+void ShadeBatch::gather_corners_of(size_t b, size_t e) {
   PT_SLOTS
+  constexpr uint32_t vf = Normals ? 6 : 3;
   float* R[kFloatRows];
   for (uint32_t r = 0; r < kFloatRows; ++r) R[r] = row(r);
   const uint8_t* __restrict sphere = iSphere;
   const uint32_t* __restrict prim = iPrim;
   const TriangleIndex* __restrict index = ctx_.tri_index.data();
   const float* __restrict vertices = ctx_.shading_vertices.data();
-  const uint32_t vf = ctx_.vertex_floats();
-  const bool normals = vf == 6;
   for (size_t s = b; s < e; ++s) {
     if (sphere[s]) continue;
     const TriangleIndex& t = index[prim[s]];
+#pragma GCC unroll 3
     for (uint32_t c = 0; c < 3; ++c) {
       const float* v = vertices + size_t(t.v[c]) * vf;
       R[kRAx + 3 * c][s] = v[0], R[kRAx + 3 * c + 1][s] = v[1], R[kRAx + 3 * c + 2][s] = v[2];
-      if (normals) R[kRNax + 3 * c][s] = v[3], R[kRNax + 3 * c + 1][s] = v[4], R[kRNax + 3 * c + 2][s] = v[5];
+      if constexpr (Normals) R[kRNax + 3 * c][s] = v[3], R[kRNax + 3 * c + 1][s] = v[4], R[kRNax + 3 * c + 2][s] = v[5];
     }
   }
-  if (!normals)
+  if constexpr (!Normals)
     for (uint32_t r = kRNax; r <= kRNcz; ++r) std::fill(R[r] + b, R[r] + e, 0.f);
 }
 
