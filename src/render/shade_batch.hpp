@@ -165,6 +165,7 @@ class ShadeBatch {
   // The steps, in the order shade() takes them.
   void classify(const HitQueue& hits, size_t i0, size_t m);
   void gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m);
+  void vertex_flags(const DepthRules& rules, size_t s0, size_t s1);
   void lobes(size_t b, size_t e);
   void delta_lobes(size_t b, size_t e);
   void samplers(size_t m);

@@ -76,10 +76,40 @@ template <class T, size_t N>
   }
 }
 
+/// The materials' albedos of slots [0, m) into three rows (scalar, as gather_rows).
+[[gnu::noinline, gnu::optimize("no-tree-vectorize")]] void gather_albedo(const uint32_t* __restrict material,
+                                                                         const ShadingMaterial* __restrict materials, float* __restrict r,
+                                                                         float* __restrict g, float* __restrict b, int m) {
+  for (int s = 0; s < m; ++s) store3(r, g, b, size_t(s), materials[material[s]].albedo);
+}
+
 }  // namespace
 
+/// The flags of the vertex rules for slots [s0, s1), all of one depth: sees (by the bounce that
+/// made the ray), alive, and by class range whether it takes light samples and continues.
+void ShadeBatch::vertex_flags(const DepthRules& rules, size_t s0, size_t s1) {
+  PT_SLOTS
+  const uint8_t* __restrict specular = iSpecular;
+  uint8_t* __restrict sees = iSees;
+  const uint8_t sees_specular = rules.sees_specular, sees_diffuse = rules.sees_diffuse;
+  for (size_t s = s0; s < s1; ++s) sees[s] = specular[s] != 0 ? sees_specular : sees_diffuse;
+  std::fill(iAlive + s0, iAlive + s1, uint8_t(1));
+  // Misses neither take light samples nor continue; the diffuse and microfacet ranges take light
+  // samples, the mirror, glass and refraction ranges (delta lobes) do not; emitter-only hits end.
+  auto fill = [&](uint8_t* row, size_t b, size_t e, bool v) {
+    b = std::max(b, s0), e = std::min(e, s1);
+    if (b < e) std::fill(row + b, row + e, uint8_t(v));
+  };
+  const size_t hits = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
+  fill(iCanLight, s0, s1, false);
+  fill(iCanLight, hits, lights_end, rules.light);
+  fill(iCanContinue, s0, s1, false);
+  fill(iCanContinue, hits, lights_end, rules.continue_diffuse);
+  fill(iCanContinue, lights_end, delta_end, rules.continue_delta);
+}
+
 /// Rays, hits, path state and primitives into the slots: row by row where the entry or the path
-/// picks the element, then the rules and materials in one loop.
+/// picks the element, then the rules' flags, the spheres and the materials.
 void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQueue& paths, size_t i0, size_t m) {
   const SphereSoA& spheres = ctx_.scene->spheres;
   PT_ROWS
@@ -91,42 +121,37 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
                         {rOx, rOy, rOz, rDx, rDy, rDz, rT, rB1, rB2}, n);
   gather_rows<uint32_t, 3>(iEntry, {rays.path.data() + i0, hits.prim.data() + i0, hits.material.data() + i0}, {iPath, iPrim, iMaterial}, n);
   gather_rows<float, 3>(iPath, {paths.beta_r.data(), paths.beta_g.data(), paths.beta_b.data()}, {rBetaR, rBetaG, rBetaB}, n);
-  gather_rows<uint32_t, 2>(iPath, {paths.pixel.data(), paths.sample.data()}, {iPixel, iSample}, n);
-  const size_t hits_begin = begin_[kDiffuse], lights_end = begin_[kMirror], delta_end = begin_[kEmitterOnly];
-  const uint32_t* __restrict path_depth = paths.depth.data();
-  const uint8_t* __restrict path_specular = paths.specular.data();
-  const ShadingMaterial* __restrict materials = ctx_.materials.data();
-  uint32_t* __restrict emitters = sc_.emitters.data();
-  size_t n_emitters = 0;
-  DepthRules rules;
-  for (size_t s = 0; s < m; ++s) {
-    const uint32_t p = iPath[s];
-    const int depth = path_depth[p];
-    iBounce[s] = uint32_t(depth);
-    if (depth != rules.depth) rules = DepthRules(ctx_, depth);
-    const bool spec = path_specular[p] != 0;
-    iSpecular[s] = spec;
-    iSees[s] = spec ? rules.sees_specular : rules.sees_diffuse;
-    iAlive[s] = 1;
-    // Whether the hit takes light samples (a diffuse or microfacet lobe) and traces a BSDF ray
-    // (mirror, glass and refraction being delta lobes); misses do neither.
-    const bool hit = s >= hits_begin;
-    iCanLight[s] = hit & (s < lights_end) & rules.light;
-    iCanContinue[s] = hit & (s < delta_end) & (s >= lights_end ? rules.continue_delta : rules.continue_diffuse);
-    const uint32_t prim = iPrim[s];
-    const bool sphere = prim != kNoHit && PrimId{prim}.is_sphere();
-    iSphere[s] = sphere;
-    if (sphere) {
-      const uint32_t k = PrimId{prim}.index();
+  gather_rows<uint32_t, 3>(iPath, {paths.pixel.data(), paths.sample.data(), paths.depth.data()}, {iPixel, iSample, iBounce}, n);
+  gather_rows<uint8_t, 1>(iPath, {paths.specular.data()}, {iSpecular}, n);
+  // The vertex rules by runs of one depth (a wavefront queue holds one).
+  for (size_t s0 = 0; s0 < m;) {
+    const uint32_t depth = iBounce[s0];
+    size_t s1 = s0 + 1;
+    while (s1 < m && iBounce[s1] == depth) ++s1;
+    vertex_flags(DepthRules(ctx_, int(depth)), s0, s1);
+    s0 = s1;
+  }
+  const uint32_t* __restrict prim = iPrim;
+  uint8_t* __restrict sphere = iSphere;
+  if (spheres.size() > 0) {
+    for (size_t s = 0; s < m; ++s) sphere[s] = uint8_t((prim[s] != kNoHit) & ((prim[s] & kSphereBit) != 0));
+    for (size_t s = 0; s < m; ++s) {
+      if (!sphere[s]) continue;
+      const uint32_t k = PrimId{prim[s]}.index();
       rAx[s] = spheres.cx[k];
       rAy[s] = spheres.cy[k];
       rAz[s] = spheres.cz[k];
       rRad[s] = spheres.r[k];
     }
-    const ShadingMaterial& M = materials[iMaterial[s]];
-    store3(rAlbR, rAlbG, rAlbB, s, M.albedo);
-    if (prim != kNoHit && M.emissive()) emitters[n_emitters++] = uint32_t(s);
-  }
+  } else
+    std::fill(sphere, sphere + m, uint8_t(0));
+  const ShadingMaterial* __restrict materials = ctx_.materials.data();
+  gather_albedo(iMaterial, materials, rAlbR, rAlbG, rAlbB, n);
+  uint32_t* __restrict emitters = sc_.emitters.data();
+  size_t n_emitters = 0;
+  if (std::any_of(ctx_.materials.begin(), ctx_.materials.end(), [](const ShadingMaterial& M) { return M.emissive(); }))
+    for (size_t s = begin_[kDiffuse]; s < m; ++s)
+      if (materials[iMaterial[s]].emissive()) emitters[n_emitters++] = uint32_t(s);
   emitters_ = n_emitters;
   gather_corners(begin_[kDiffuse], m);
   samplers(m);
