@@ -30,14 +30,15 @@ inline ShadeClass shade_class(MaterialKind k) {
 /// row index kR<name> and, inside the steps' loops, the row pointer r<name> (PT_ROWS).
 // clang-format off
 #define PT_SHADE_FLOAT_ROWS(X)                                                                                   \
-  /* ray, hit, path */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2) X(BetaR) X(BetaG) X(BetaB)            \
+  /* ray, hit, path (O and T where there are spheres) */ X(Ox) X(Oy) X(Oz) X(Dx) X(Dy) X(Dz) X(T) X(B1) X(B2)     \
+  X(BetaR) X(BetaG) X(BetaB) \
   /* triangle corners, or the sphere's centre in A */ X(Ax) X(Ay) X(Az) X(Bx) X(By) X(Bz)     \
   X(Cx) X(Cy) X(Cz) /* vertex normals */ X(Nax) X(Nay) X(Naz) X(Nbx) X(Nby) X(Nbz) X(Ncx) X(Ncy) X(Ncz)          \
   /* sphere radius, albedo */ X(Rad) X(AlbR) X(AlbG) X(AlbB)                                                       \
   /* surface point, two-sided normals, wo */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz)           \
   X(Wox) X(Woy) X(Woz) /* shadow-ray origin */ X(Sox) X(Soy) X(Soz)                                               \
   /* an area light's product-sampling corner weights */ X(W0) X(W1) X(W2) X(W3)                                 \
-  /* the area light in front */ X(Lt) /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
+  /* the area light in front, by entry */ X(Lt) /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
   X(EnvG) X(EnvB) X(EnvPdf)                                                                                       \
   /* a microfacet lobe */ X(MfAlpha) X(MfEtaR) X(MfEtaG) X(MfEtaB) X(MfKR) X(MfKG) X(MfKB)                       \
   /* a mirror's or dielectric's reflectance, transmittance, ior */ X(ReflR) X(ReflG) X(ReflB) X(TransR)       \
@@ -56,7 +57,7 @@ enum FloatRow : uint32_t { PT_SHADE_FLOAT_ROWS(PT_ROW_ENUM) kFloatRows };
   X(uint32_t, Entry) X(uint32_t, Path) X(uint32_t, Pixel) X(uint32_t, Sample) X(uint32_t, Bounce)                  \
   /* the PixelSampler's fields */ X(uint64_t, Key) X(uint32_t, Seed) X(uint32_t, RevIndex)                          \
   X(uint32_t, Material) X(uint32_t, Prim) X(uint8_t, Specular) \
-  X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) X(uint8_t, Lit) X(uint8_t, CanLight)    \
+  X(uint8_t, Sphere) X(uint8_t, Front) X(uint8_t, Sees) X(uint8_t, Alive) /* by entry */ X(uint8_t, Lit) X(uint8_t, CanLight) \
   X(uint8_t, CanContinue) X(uint8_t, BsValid) X(uint8_t, BsDelta) X(uint8_t, NextOk) \
   /* the mesh light's triangle */ X(int32_t, Cell)
 // clang-format on
@@ -172,13 +173,13 @@ class ShadeBatch {
   void gather_corners(size_t b, size_t e);
   template <bool Normals>
   void gather_corners_of(size_t b, size_t e);
-  void lights_in_front(PathQueue& paths, size_t m);
+  void lights_in_front(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m);
   void misses(PathQueue& paths, size_t e);
   void env_lookups(const EnvironmentMap& env, size_t e);
   void surfaces(size_t b, size_t e);
   template <bool AnySphere>
   void surfaces_of(size_t b, size_t e, bool smooth);
-  void emission(PathQueue& paths);
+  void emission(const HitQueue& hits, size_t i0, PathQueue& paths);
   void bsdf_samples();
   template <class Store>
   void microfacet_samples(size_t b, size_t e, Store store);

@@ -14,12 +14,12 @@ void ShadeBatch::shade(const RayQueue& rays, const HitQueue& hits, PathQueue& pa
                        ShadowQueue& shadows) {
   classify(hits, i0, m);
   gather(rays, hits, paths, i0, m);
-  if (!lights_.area_rects.empty()) lights_in_front(paths, m);
+  if (!lights_.area_rects.empty()) lights_in_front(rays, hits, paths, i0, m);
   misses(paths, begin_[kDiffuse]);
   const size_t hb = begin_[kDiffuse];
   if (hb == m) return;
   surfaces(hb, m);
-  emission(paths);
+  emission(hits, i0, paths);
   bsdf_samples();
   continuations(hb, begin_[kEmitterOnly]);
   if (ctx_.direct_enabled && begin_[kDiffuse] < begin_[kMirror])
@@ -115,10 +115,13 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
   PT_ROWS
   PT_SLOTS
   const int n = int(m);
-  gather_rows<float, 9>(iEntry,
-                        {rays.ox.data() + i0, rays.oy.data() + i0, rays.oz.data() + i0, rays.dx.data() + i0, rays.dy.data() + i0,
-                         rays.dz.data() + i0, hits.t.data() + i0, hits.b1.data() + i0, hits.b2.data() + i0},
-                        {rOx, rOy, rOz, rDx, rDy, rDz, rT, rB1, rB2}, n);
+  gather_rows<float, 5>(iEntry, {rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, hits.b1.data() + i0, hits.b2.data() + i0},
+                        {rDx, rDy, rDz, rB1, rB2}, n);
+  // The origin and hit distance only for the spheres' surface points (the light-list rectangles
+  // and emission read them from the queues).
+  if (spheres.size() > 0)
+    gather_rows<float, 4>(iEntry, {rays.ox.data() + i0, rays.oy.data() + i0, rays.oz.data() + i0, hits.t.data() + i0}, {rOx, rOy, rOz, rT},
+                          n);
   gather_rows<uint32_t, 3>(iEntry, {rays.path.data() + i0, hits.prim.data() + i0, hits.material.data() + i0}, {iPath, iPrim, iMaterial}, n);
   gather_rows<float, 3>(iPath, {paths.beta_r.data(), paths.beta_g.data(), paths.beta_b.data()}, {rBetaR, rBetaG, rBetaB}, n);
   gather_rows<uint32_t, 3>(iPath, {paths.pixel.data(), paths.sample.data(), paths.depth.data()}, {iPixel, iSample, iBounce}, n);
@@ -232,41 +235,47 @@ void ShadeBatch::gather_corners_of(size_t b, size_t e) {
 }
 
 /// The light-list rectangles are not in the BVH: a ray that sees emitters and meets one before
-/// its hit (LightSet::hit_area_light, rectangle by rectangle over the batch) ends there.
-void ShadeBatch::lights_in_front(PathQueue& paths, size_t m) {
+/// its hit (LightSet::hit_area_light, rectangle by rectangle over the chunk) ends there. The
+/// tests run over the queue's rows in entry order, so that the slots need no ray origins and hit
+/// distances where no sphere needs them.
+void ShadeBatch::lights_in_front(const RayQueue& rays, const HitQueue& hits, PathQueue& paths, size_t i0, size_t m) {
   PT_ROWS
   PT_SLOTS
-  uint8_t* __restrict lit = iLit;
-  const uint8_t* __restrict sees = iSees;
-  for (size_t s = 0; s < m; ++s) {
-    rLt[s] = iPrim[s] != kNoHit ? rT[s] : kInf;
-    lit[s] = 0;
+  const float* __restrict ox = rays.ox.data() + i0, * __restrict oy = rays.oy.data() + i0, * __restrict oz = rays.oz.data() + i0;
+  const float* __restrict dx = rays.dx.data() + i0, * __restrict dy = rays.dy.data() + i0, * __restrict dz = rays.dz.data() + i0;
+  const float* __restrict t_hit = hits.t.data() + i0;
+  const uint32_t* __restrict prim = hits.prim.data() + i0;
+  float* __restrict lt = rLt;      // by entry: the distance a rectangle must be nearer than
+  uint8_t* __restrict lit = iLit;  // by entry
+  for (size_t j = 0; j < m; ++j) {
+    lt[j] = prim[j] != kNoHit ? t_hit[j] : kInf;
+    lit[j] = 0;
   }
   for (int idx : lights_.area_rects) {
     const Light L = lights_.lights[size_t(idx)];
 #pragma GCC ivdep
-    for (size_t s = 0; s < m; ++s) {
+    for (size_t j = 0; j < m; ++j) {
       Ray r;
-      r.o = Vec3(rOx[s], rOy[s], rOz[s]);
-      r.d = Vec3(rDx[s], rDy[s], rDz[s]);
+      r.o = Vec3(ox[j], oy[j], oz[j]);
+      r.d = Vec3(dx[j], dy[j], dz[j]);
       float t, denom, su, sv;
-      const bool hit = area_light_hit(L, r, rLt[s], t, denom, su, sv);
-      lit[s] = uint8_t(lit[s] | (hit & (sees[s] != 0)));
+      lit[j] = uint8_t(lit[j] | area_light_hit(L, r, lt[j], t, denom, su, sv));
     }
   }
-  // The few rays that found one: its radiance and MIS weight, one by one.
+  // The few slots whose ray found one and sees emitters: its radiance and MIS weight, one by one.
   for (size_t s = 0; s < m; ++s) {
-    if (!lit[s]) continue;
+    const uint32_t j = iEntry[s];
+    if (!lit[j] || !iSees[s]) continue;
     iAlive[s] = iCanLight[s] = iCanContinue[s] = 0;
     const int depth = int(iBounce[s]);
     if (!bounce_recorded(settings_, depth)) continue;
     Ray r;
-    r.o = Vec3(rOx[s], rOy[s], rOz[s]);
+    r.o = Vec3(ox[j], oy[j], oz[j]);
     r.d = Vec3(rDx[s], rDy[s], rDz[s]);
     float t, lpdf = 0.f;
     Vec3 Le(0.f);
     const uint32_t p = iPath[s];
-    lights_.hit_area_light(r, rLt[s], t, Le, &lpdf, paths.from_normal(p));
+    lights_.hit_area_light(r, lt[j], t, Le, &lpdf, paths.from_normal(p));
     const float w = iSpecular[s] ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lpdf);
     paths.add_radiance(p, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * Le * w);
   }
@@ -324,8 +333,8 @@ void ShadeBatch::env_lookups(const EnvironmentMap& env, size_t e) {
     if (iBounce[s] == 0) store3(rEnvR, rEnvG, rEnvB, s, Vec3(rWix[s], rWiy[s], rWiz[s]));
 }
 
-/// Surface points, two-sided normals, wo and the shadow rays' origin of slots [b, e)
-/// (branch-free; slots that are not alive compute values never read).
+/// Surface points, two-sided normals, the shadow rays' origin and (past the diffuse range) wo of
+/// slots [b, e) (branch-free; slots that are not alive compute values never read).
 void ShadeBatch::surfaces(size_t b, size_t e) {
   const bool smooth = ctx_.scene->tris.has_normals();
   if (ctx_.scene->spheres.size() > 0)
@@ -359,20 +368,21 @@ void ShadeBatch::surfaces_of(size_t b, size_t e, bool smooth) {
     bool front;
     Vec3 g, n;
     two_sided_normals(ng, ns, d, front, g, n);
-    const Vec3 wo = -glm::normalize(d);
     const Vec3 so = offset_ray_origin(p, g, scale);
     front_row[s] = front;
     store3(rPx, rPy, rPz, s, p);
     store3(rNgx, rNgy, rNgz, s, g);
     store3(rNsx, rNsy, rNsz, s, n);
-    store3(rWox, rWoy, rWoz, s, wo);
     store3(rSox, rSoy, rSoz, s, so);
   }
+  // wo for the lobes that read it: every class after the diffuse one (a diffuse BSDF does not).
+#pragma GCC ivdep
+  for (size_t s = std::max(b, begin_[kMicrofacet]); s < e; ++s) store3(rWox, rWoy, rWoz, s, -glm::normalize(Vec3(rDx[s], rDy[s], rDz[s])));
 }
 
 /// What emissive surfaces add: camera rays see either side that emits (and camera-only
 /// emitters), later rays a lit side with MIS against the mesh light's samples.
-void ShadeBatch::emission(PathQueue& paths) {
+void ShadeBatch::emission(const HitQueue& hits, size_t i0, PathQueue& paths) {
   PT_ROWS
   PT_SLOTS
   for (size_t k = 0; k < emitters_; ++k) {
@@ -391,7 +401,8 @@ void ShadeBatch::emission(PathQueue& paths) {
       const Vec3 ng = select3(front, g, -g);  // the geometric normal by winding
       const float area = 0.5f * glm::length(glm::cross(bb - a, c - a));
       const float len = glm::length(d);
-      const float lpdf = lights_.mesh_light_pdf(iPrim[s], area, rT[s] * len, -glm::dot(ng, d) / len);
+      const float t = hits.t[i0 + iEntry[s]];
+      const float lpdf = lights_.mesh_light_pdf(iPrim[s], area, t * len, -glm::dot(ng, d) / len);
       // An emitter next-event estimation never samples has lpdf 0: the weight is then 1.
       w = power_heuristic(paths.bsdf_pdf[iPath[s]], n_ * lpdf);
     }
