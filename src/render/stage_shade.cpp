@@ -62,17 +62,22 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
 
 namespace {
 
-/// dst[r][s] = src[r][index[s]] for the N rows r and s in [0, m): one loop, the index read once
-/// per slot, a load and a store per element. Not vectorized: AVX-512's gathers cost more on Zen
-/// (CBbunny's shade share 33.9% -> 33.3% without them, 32.5% -> 32.1% with the rows in one loop).
-/// Not inlined, so that the attribute holds.
-template <class T, size_t N>
-[[gnu::noinline, gnu::optimize("no-tree-vectorize")]] void gather_rows(const uint32_t* __restrict index, const std::array<const T*, N> src,
-                                                                       const std::array<T*, N> dst, int m) {
+/// One row copied by an index: dst[s] = src[index[s]].
+template <class T>
+struct RowCopy {
+  const T* src;
+  T* dst;
+};
+
+/// Every row's copy for s in [0, m): one loop, the index read once per slot, a load and a store
+/// per element. Not vectorized: AVX-512's gathers cost more on Zen (CBbunny's shade share 33.9%
+/// -> 33.3% without them, 32.5% -> 32.1% with the rows in one loop). Not inlined, so that the
+/// attribute holds.
+template <class... T>
+[[gnu::noinline, gnu::optimize("no-tree-vectorize")]] void gather_rows(const uint32_t* __restrict index, int m, RowCopy<T>... rows) {
   for (int s = 0; s < m; ++s) {
     const int i = int(index[s]);
-#pragma GCC unroll 16
-    for (size_t r = 0; r < N; ++r) dst[r][s] = src[r][i];
+    ((rows.dst[s] = rows.src[i]), ...);
   }
 }
 
@@ -115,17 +120,19 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
   PT_ROWS
   PT_SLOTS
   const int n = int(m);
-  gather_rows<float, 5>(iEntry, {rays.dx.data() + i0, rays.dy.data() + i0, rays.dz.data() + i0, hits.b1.data() + i0, hits.b2.data() + i0},
-                        {rDx, rDy, rDz, rB1, rB2}, n);
+  using F = RowCopy<float>;
+  using U = RowCopy<uint32_t>;
+  gather_rows(iEntry, n, F{rays.dx.data() + i0, rDx}, F{rays.dy.data() + i0, rDy}, F{rays.dz.data() + i0, rDz}, F{hits.b1.data() + i0, rB1},
+              F{hits.b2.data() + i0, rB2}, U{rays.path.data() + i0, iPath}, U{hits.prim.data() + i0, iPrim},
+              U{hits.material.data() + i0, iMaterial});
   // The origin and hit distance only for the spheres' surface points (the light-list rectangles
   // and emission read them from the queues).
   if (spheres.size() > 0)
-    gather_rows<float, 4>(iEntry, {rays.ox.data() + i0, rays.oy.data() + i0, rays.oz.data() + i0, hits.t.data() + i0}, {rOx, rOy, rOz, rT},
-                          n);
-  gather_rows<uint32_t, 3>(iEntry, {rays.path.data() + i0, hits.prim.data() + i0, hits.material.data() + i0}, {iPath, iPrim, iMaterial}, n);
-  gather_rows<float, 3>(iPath, {paths.beta_r.data(), paths.beta_g.data(), paths.beta_b.data()}, {rBetaR, rBetaG, rBetaB}, n);
-  gather_rows<uint32_t, 3>(iPath, {paths.pixel.data(), paths.sample.data(), paths.depth.data()}, {iPixel, iSample, iBounce}, n);
-  gather_rows<uint8_t, 1>(iPath, {paths.specular.data()}, {iSpecular}, n);
+    gather_rows(iEntry, n, F{rays.ox.data() + i0, rOx}, F{rays.oy.data() + i0, rOy}, F{rays.oz.data() + i0, rOz},
+                F{hits.t.data() + i0, rT});
+  gather_rows(iPath, n, F{paths.beta_r.data(), rBetaR}, F{paths.beta_g.data(), rBetaG}, F{paths.beta_b.data(), rBetaB},
+              U{paths.pixel.data(), iPixel}, U{paths.sample.data(), iSample}, U{paths.depth.data(), iBounce},
+              RowCopy<uint8_t>{paths.specular.data(), iSpecular});
   // The vertex rules by runs of one depth (a wavefront queue holds one).
   for (size_t s0 = 0; s0 < m;) {
     const uint32_t depth = iBounce[s0];
