@@ -111,11 +111,12 @@ struct PathQueue {
     std::fill(depth.data() + i0, depth.data() + i1, 0u);
     std::fill(specular.data() + i0, specular.data() + i1, uint8_t(0));
   }
-  /// Path i takes a BSDF sample: its new throughput, the sample's solid-angle pdf (0 for a delta
-  /// lobe, specular) and the shading normal it leaves from (MIS against area lights it finds).
-  void advance(size_t i, const Vec3& new_beta, float pdf, bool delta, const Vec3& from) {
+  /// Path i, at depth `bounce`, takes a BSDF sample: its new throughput, the sample's solid-angle
+  /// pdf (0 for a delta lobe, specular) and the shading normal it leaves from (MIS against area
+  /// lights it finds). The caller passes the depth it read: a store, not a reload of the row.
+  void advance(size_t i, uint32_t bounce, const Vec3& new_beta, float pdf, bool delta, const Vec3& from) {
     set_beta(i, new_beta);
-    depth[i] = depth[i] + 1;
+    depth[i] = bounce + 1;
     specular[i] = delta ? 1 : 0;
     bsdf_pdf[i] = pdf;
     set_from_normal(i, from);

@@ -563,7 +563,7 @@ void ShadeBatch::push_continuations(PathQueue& paths, size_t m, RayQueue& q) {
   for (size_t s = b; s < e; ++s) {
     if (!iNextOk[s]) continue;
     const uint32_t p = iPath[s];
-    paths.advance(p, Vec3(rNbR[s], rNbG[s], rNbB[s]), rNpdf[s], iBsDelta[s] != 0, Vec3(rNsx[s], rNsy[s], rNsz[s]));
+    paths.advance(p, iBounce[s], Vec3(rNbR[s], rNbG[s], rNbB[s]), rNpdf[s], iBsDelta[s] != 0, Vec3(rNsx[s], rNsy[s], rNsz[s]));
     ox[n] = rNox[s];
     oy[n] = rNoy[s];
     oz[n] = rNoz[s];
