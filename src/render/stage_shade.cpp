@@ -252,12 +252,11 @@ void ShadeBatch::lights_in_front(const RayQueue& rays, const HitQueue& hits, Pat
   const float* __restrict dx = rays.dx.data() + i0, * __restrict dy = rays.dy.data() + i0, * __restrict dz = rays.dz.data() + i0;
   const float* __restrict t_hit = hits.t.data() + i0;
   const uint32_t* __restrict prim = hits.prim.data() + i0;
-  float* __restrict lt = rLt;      // by entry: the distance a rectangle must be nearer than
+  // The distance a rectangle must be nearer than: the hit's, or none.
+  auto tmax = [=](size_t j) { return prim[j] != kNoHit ? t_hit[j] : kInf; };
   uint8_t* __restrict lit = iLit;  // by entry
-  for (size_t j = 0; j < m; ++j) {
-    lt[j] = prim[j] != kNoHit ? t_hit[j] : kInf;
-    lit[j] = 0;
-  }
+  std::fill(lit, lit + m, uint8_t(0));
+  uint8_t any = 0;
   for (int idx : lights_.area_rects) {
     const Light L = lights_.lights[size_t(idx)];
 #pragma GCC ivdep
@@ -266,9 +265,12 @@ void ShadeBatch::lights_in_front(const RayQueue& rays, const HitQueue& hits, Pat
       r.o = Vec3(ox[j], oy[j], oz[j]);
       r.d = Vec3(dx[j], dy[j], dz[j]);
       float t, denom, su, sv;
-      lit[j] = uint8_t(lit[j] | area_light_hit(L, r, lt[j], t, denom, su, sv));
+      const uint8_t hit = area_light_hit(L, r, tmax(j), t, denom, su, sv);
+      lit[j] = uint8_t(lit[j] | hit);
+      any = uint8_t(any | hit);
     }
   }
+  if (!any) return;
   // The few slots whose ray found one and sees emitters: its radiance and MIS weight, one by one.
   for (size_t s = 0; s < m; ++s) {
     const uint32_t j = iEntry[s];
@@ -282,7 +284,7 @@ void ShadeBatch::lights_in_front(const RayQueue& rays, const HitQueue& hits, Pat
     float t, lpdf = 0.f;
     Vec3 Le(0.f);
     const uint32_t p = iPath[s];
-    lights_.hit_area_light(r, lt[j], t, Le, &lpdf, paths.from_normal(p));
+    lights_.hit_area_light(r, tmax(j), t, Le, &lpdf, paths.from_normal(p));
     const float w = iSpecular[s] ? 1.f : power_heuristic(paths.bsdf_pdf[p], n_ * lpdf);
     paths.add_radiance(p, Vec3(rBetaR[s], rBetaG[s], rBetaB[s]) * Le * w);
   }
