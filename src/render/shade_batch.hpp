@@ -38,7 +38,7 @@ inline ShadeClass shade_class(MaterialKind k) {
   /* surface point, two-sided normals, wo */ X(Px) X(Py) X(Pz) X(Ngx) X(Ngy) X(Ngz) X(Nsx) X(Nsy) X(Nsz)           \
   X(Wox) X(Woy) X(Woz) /* shadow-ray origin */ X(Sox) X(Soy) X(Soz)                                               \
   /* an area light's product-sampling corner weights */ X(W0) X(W1) X(W2) X(W3)                                 \
-  /* the area light in front, by entry */ X(Lt) /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
+  /* an environment lookup or sample */ X(EnvX) X(EnvY) X(EnvZ) X(EnvR)      \
   X(EnvG) X(EnvB) X(EnvPdf)                                                                                       \
   /* a microfacet lobe */ X(MfAlpha) X(MfEtaR) X(MfEtaG) X(MfEtaB) X(MfKR) X(MfKG) X(MfKB)                       \
   /* a mirror's or dielectric's reflectance, transmittance, ior */ X(ReflR) X(ReflG) X(ReflB) X(TransR)       \
