@@ -40,9 +40,12 @@ void ShadeBatch::classify(const HitQueue& hits, size_t i0, size_t m) {
   const ShadingMaterial* __restrict materials = ctx_.materials.data();
   uint8_t* __restrict cls = sc_.cls.data();
   uint32_t present = 0;  // a bit per class that occurs
+  static_assert(kMiss == 0);
   for (size_t j = 0; j < m; ++j) {
-    const ShadeClass c = prims[j] == kNoHit ? kMiss : shade_class(materials[material[j]].kind);
-    cls[j] = c;
+    // Branch-free (misses and hits interleave unpredictably): a miss's material is 0, a valid
+    // read, and its class is masked to kMiss.
+    const uint32_t c = uint32_t(shade_class(materials[material[j]].kind)) * uint32_t(prims[j] != kNoHit);
+    cls[j] = uint8_t(c);
     present |= 1u << c;
   }
   // Each class that occurs by a branch-free pass over the chunk, its position in a register (a
