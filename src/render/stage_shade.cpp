@@ -224,8 +224,11 @@ template <bool Normals>
 void ShadeBatch::gather_corners_of(size_t b, size_t e) {
   PT_SLOTS
   constexpr uint32_t vf = Normals ? 6 : 3;
-  float* R[kFloatRows];
-  for (uint32_t r = 0; r < kFloatRows; ++r) R[r] = row(r);
+  // Every row at a constant offset from one base: a store's address is the base, the slot and a
+  // displacement. A pointer per row (18 of them) did not fit in registers: g++ parked them in
+  // vector registers and moved one out for every store.
+  float* __restrict rows = sc_.rows.data();
+  auto at = [=](uint32_t r, size_t s) -> float& { return rows[size_t(r) * kRayChunk + s]; };
   const uint8_t* __restrict sphere = iSphere;
   const uint32_t* __restrict prim = iPrim;
   const TriangleIndex* __restrict index = ctx_.tri_index.data();
@@ -236,12 +239,12 @@ void ShadeBatch::gather_corners_of(size_t b, size_t e) {
 #pragma GCC unroll 3
     for (uint32_t c = 0; c < 3; ++c) {
       const float* v = vertices + size_t(t.v[c]) * vf;
-      R[kRAx + 3 * c][s] = v[0], R[kRAx + 3 * c + 1][s] = v[1], R[kRAx + 3 * c + 2][s] = v[2];
-      if constexpr (Normals) R[kRNax + 3 * c][s] = v[3], R[kRNax + 3 * c + 1][s] = v[4], R[kRNax + 3 * c + 2][s] = v[5];
+      at(kRAx + 3 * c, s) = v[0], at(kRAx + 3 * c + 1, s) = v[1], at(kRAx + 3 * c + 2, s) = v[2];
+      if constexpr (Normals) at(kRNax + 3 * c, s) = v[3], at(kRNax + 3 * c + 1, s) = v[4], at(kRNax + 3 * c + 2, s) = v[5];
     }
   }
   if constexpr (!Normals)
-    for (uint32_t r = kRNax; r <= kRNcz; ++r) std::fill(R[r] + b, R[r] + e, 0.f);
+    for (uint32_t r = kRNax; r <= kRNcz; ++r) std::fill(row(r) + b, row(r) + e, 0.f);
 }
 
 /// The light-list rectangles are not in the BVH: a ray that sees emitters and meets one before

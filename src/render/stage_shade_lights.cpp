@@ -194,20 +194,22 @@ void ShadeBatch::push_shadows(size_t nk, size_t m, ShadowQueue& q) {
   const uint8_t* __restrict can = iCanLight;
   const uint32_t* __restrict path_row = iPath;
   for (size_t kb = 0; kb < nk; ++kb) {
-    const float* __restrict ldx = lrow(kb, kLDx), * __restrict ldy = lrow(kb, kLDy), * __restrict ldz = lrow(kb, kLDz);
-    const float* __restrict lt = lrow(kb, kLTmax), * __restrict lr = lrow(kb, kLCr), * __restrict lg = lrow(kb, kLCg), * __restrict lb = lrow(kb, kLCb);
+    // The block's rows at constant offsets from one base (as gather_corners' rows): a pointer per
+    // row does not fit in registers beside the queue's eleven.
+    const float* __restrict block = lrow(kb, 0);
+    auto at = [=](uint32_t r, size_t s) { return block[size_t(r) * kRayChunk + s]; };
     const uint8_t* __restrict ok = sc_.light_ok.data() + kb * kRayChunk;
     for (size_t s = b; s < e; ++s) {
       ox[n] = rSox[s];
       oy[n] = rSoy[s];
       oz[n] = rSoz[s];
-      dx[n] = ldx[s];
-      dy[n] = ldy[s];
-      dz[n] = ldz[s];
-      tmax[n] = lt[s];
-      cr[n] = lr[s];
-      cg[n] = lg[s];
-      cb[n] = lb[s];
+      dx[n] = at(kLDx, s);
+      dy[n] = at(kLDy, s);
+      dz[n] = at(kLDz, s);
+      tmax[n] = at(kLTmax, s);
+      cr[n] = at(kLCr, s);
+      cg[n] = at(kLCg, s);
+      cb[n] = at(kLCb, s);
       path[n] = path_row[s];
       n += size_t(can[s] & ok[s]);
     }
