@@ -60,7 +60,7 @@ TEST_CASE("Sobol sampler: 1D dimensions are stratified, pairs and pixels decorre
   CHECK(suv / n - (su / n) * (sv / n) == doctest::Approx(0.0).epsilon(0.005));
 }
 
-TEST_CASE("sobol_get2_many and sobol_get1_many draw PixelSampler::get2's and get1's numbers for a batch") {
+TEST_CASE("sobol_get2_many and sobol_get1_many draw PixelSampler::get2's and get1's numbers for a batch, from the pixel or the fields") {
   Pcg32 g(7, 3);
   constexpr size_t n = 300;
   std::vector<uint32_t> pixel(n), sample(n), bounce(n);
@@ -71,19 +71,30 @@ TEST_CASE("sobol_get2_many and sobol_get1_many draw PixelSampler::get2's and get
   }
   for (uint64_t seed : {0ull, 12345ull, 0xfffffffffull}) {
     for (uint32_t slot : {0u, 4u, 8u, 29u}) {
-      std::vector<float> u(n), v(n), w(n);
+      std::vector<float> u(n), v(n), w(n), su(n), sv(n), sw(n);
       sobol_get2_many(seed, pixel.data(), sample.data(), bounce.data(), slot, n, u.data(), v.data());
       sobol_get1_many(seed, pixel.data(), sample.data(), bounce.data(), slot, n, w.data());
-      size_t differ = 0, differ1 = 0;
+      // The overloads over the samplers' own fields (the shade stage's batches).
+      std::vector<uint32_t> fseed(n), frev(n);
+      for (size_t i = 0; i < n; ++i) {
+        const PixelSampler ps = PixelSampler::make(SamplerKind::Sobol, seed, pixel[i], sample[i]);
+        fseed[i] = ps.seed, frev[i] = ps.rev_index;
+      }
+      sobol_get2_many(fseed.data(), frev.data(), bounce.data(), slot, n, su.data(), sv.data());
+      sobol_get1_many(fseed.data(), frev.data(), bounce.data(), slot, n, sw.data());
+      size_t differ = 0, differ1 = 0, differ_fields = 0;
       for (size_t i = 0; i < n; ++i) {
         const PixelSampler ps = PixelSampler::make(SamplerKind::Sobol, seed, pixel[i], sample[i]);
         float a, b;
         ps.get2(bounce[i], slot, a, b);
+        const float c = ps.get1(bounce[i], slot);
         differ += a != u[i] || b != v[i];
-        differ1 += ps.get1(bounce[i], slot) != w[i];
+        differ1 += c != w[i];
+        differ_fields += a != su[i] || b != sv[i] || c != sw[i];
       }
       CHECK(differ == 0);
       CHECK(differ1 == 0);
+      CHECK(differ_fields == 0);
     }
   }
 }

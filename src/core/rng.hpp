@@ -137,6 +137,18 @@ inline void sobol_get2_many(const uint32_t* __restrict seed, const uint32_t* __r
   }
 }
 
+/// PixelSampler::get1(bounce[i], slot) of n Sobol samplers given by their seed and rev_index
+/// fields, in a loop g++ vectorizes.
+inline void sobol_get1_many(const uint32_t* __restrict seed, const uint32_t* __restrict rev_index, const uint32_t* __restrict bounce,
+                            uint32_t slot, size_t n, float* __restrict u) {
+  for (size_t i = 0; i < n; ++i) {
+    PixelSampler ps;
+    ps.seed = seed[i];
+    ps.rev_index = rev_index[i];
+    u[i] = ps.sobol1(bounce[i], slot);
+  }
+}
+
 /// PixelSampler::get2(bounce[i], slot) of the Sobol samplers of n (pixel, sample) pairs under one
 /// render seed, for the shade and generate stages' batches: the sampler itself (sobol_pair), in a
 /// loop g++ vectorizes (integer multiplies, shifts and masks).

@@ -83,15 +83,13 @@ struct ShadeScratch {
   std::vector<uint8_t> light_ok = std::vector<uint8_t>(kLightBlock * kRayChunk);
 };
 
-/// The vertex rules (render/vertex_rules.hpp) of one depth, which the batch looks up per slot:
-/// a wavefront queue holds one depth, so they are worked out again only where the depth changes.
+/// The vertex rules (render/vertex_rules.hpp) of one depth, worked out once per run of slots of
+/// that depth (a wavefront queue holds one).
 struct DepthRules {
-  int depth = -1;
   bool sees_diffuse = false, sees_specular = false;       ///< sees_emitters after either kind of bounce
   bool light = false;                                     ///< a non-delta hit takes light samples (and the depth cut)
   bool continue_diffuse = false, continue_delta = false;  ///< continues (and the depth cut)
-  DepthRules() = default;
-  DepthRules(const StageContext& ctx, int d) : depth(d) {
+  DepthRules(const StageContext& ctx, int d) {
     const RenderSettings& s = *ctx.settings;
     const bool cut = d + 1 <= s.max_depth;
     sees_diffuse = sees_emitters(s, d, false);
@@ -149,7 +147,8 @@ class ShadeBatch {
   const ShadingMaterial& material(size_t s) const { return ctx_.materials[sc_.Material[s]]; }
   PixelSampler sampler(size_t s) const { return PixelSampler{sc_.Key[s], sc_.Seed[s], sc_.RevIndex[s], settings_.sampler}; }
 
-  /// PixelSampler::get2(bounce, slot) of slots [b, e) into u, v (Sobol: in vectorized batches).
+  /// PixelSampler::get2(bounce, slot) of slots [b, e) into u, v (Sobol: in vectorized batches);
+  /// draw1 the same for get1.
   void draw2(uint32_t slot, size_t b, size_t e, float* u, float* v) {
     PT_SLOTS
     if (b >= e) return;
@@ -160,7 +159,13 @@ class ShadeBatch {
     for (size_t s = b; s < e; ++s) sampler(s).get2(iBounce[s], slot, u[s], v[s]);
   }
   void draw1(uint32_t slot, size_t b, size_t e, float* u) {
-    for (size_t s = b; s < e; ++s) u[s] = sampler(s).get1(sc_.Bounce[s], slot);
+    PT_SLOTS
+    if (b >= e) return;
+    if (settings_.sampler == SamplerKind::Sobol) {
+      sobol_get1_many(iSeed + b, iRevIndex + b, iBounce + b, slot, e - b, u + b);
+      return;
+    }
+    for (size_t s = b; s < e; ++s) u[s] = sampler(s).get1(iBounce[s], slot);
   }
 
   // The steps, in the order shade() takes them.

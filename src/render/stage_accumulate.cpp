@@ -3,8 +3,8 @@
 namespace pt {
 
 void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c) {
-  // Run by run of one pixel's paths (the queue is pixel-major): a run's finite samples in order,
-  // as accumulate_sample adds them one at a time; a non-finite sample is dropped and counted.
+  // Run by run of one pixel's paths (the queue is pixel-major): a run's accepted samples in order,
+  // as accumulate_sample adds them one at a time.
   constexpr size_t kRun = 64;  // samples held at once
   Vec3 run[kRun];
   const size_t n = paths.size();
@@ -13,10 +13,7 @@ void accumulate_stage(const PathQueue& paths, Film& film, TraceCounters& c) {
     size_t k = 0;
     for (; i < n && paths.pixel[i] == p && k < kRun; ++i) {
       const Vec3 L = paths.radiance(i);
-      if (all_finite(L))
-        run[k++] = L;
-      else
-        ++c.nonfinite_samples;
+      if (sample_accepted(L, c)) run[k++] = L;
     }
     film.add_run(p, run, k);
   }

@@ -22,6 +22,7 @@ StageResources::StageResources(const Scene& scene, const RenderSettings& setting
     ctx_.materials.push_back(resolve_material(m, settings.microfacet_sampling));
     ctx_.materials.back().emission_two_sided = m.emission_two_sided && !settings.one_sided_emitters;
   }
+  ctx_.any_emissive = std::any_of(ctx_.materials.begin(), ctx_.materials.end(), [](const ShadingMaterial& M) { return M.emissive(); });
   lights_ =
       LightSet::build(scene, settings_.light_samples, settings_.point_falloff, settings_.environment.get(), settings_.one_sided_emitters);
   lights_.product_area_sampling = settings_.area_product;

@@ -5,7 +5,6 @@
 #include "render/shade_batch.hpp"
 
 #include <algorithm>
-#include <array>
 #include <type_traits>
 
 namespace pt {
@@ -15,14 +14,14 @@ void ShadeBatch::shade(const RayQueue& rays, const HitQueue& hits, PathQueue& pa
   classify(hits, i0, m);
   gather(rays, hits, paths, i0, m);
   if (!lights_.area_rects.empty()) lights_in_front(rays, hits, paths, i0, m);
-  misses(paths, begin_[kDiffuse]);
   const size_t hb = begin_[kDiffuse];
+  misses(paths, hb);
   if (hb == m) return;
   surfaces(hb, m);
   emission(hits, i0, paths);
   bsdf_samples();
   continuations(hb, begin_[kEmitterOnly]);
-  if (ctx_.direct_enabled && begin_[kDiffuse] < begin_[kMirror])
+  if (ctx_.direct_enabled && hb < begin_[kMirror])
     for (size_t k0 = 0; k0 < samples_; k0 += kLightBlock) {
       const size_t k1 = std::min(samples_, k0 + kLightBlock);
       light_block(k0, k1);
@@ -162,7 +161,7 @@ void ShadeBatch::gather(const RayQueue& rays, const HitQueue& hits, const PathQu
   gather_albedo(iMaterial, materials, rAlbR, rAlbG, rAlbB, n);
   uint32_t* __restrict emitters = sc_.emitters.data();
   size_t n_emitters = 0;
-  if (std::any_of(ctx_.materials.begin(), ctx_.materials.end(), [](const ShadingMaterial& M) { return M.emissive(); }))
+  if (ctx_.any_emissive)
     for (size_t s = begin_[kDiffuse]; s < m; ++s)
       if (materials[iMaterial[s]].emissive()) emitters[n_emitters++] = uint32_t(s);
   emitters_ = n_emitters;

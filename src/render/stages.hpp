@@ -118,6 +118,7 @@ struct StageContext {
   std::vector<LightPair> light_pairs;  ///< a vertex's next-event samples, unit by unit
   int probe_count = 1;                 ///< -H: hemisphere samples per shading point
   bool direct_enabled = true;          ///< false when nothing can be light-sampled
+  bool any_emissive = false;           ///< some material emits (the shade stage then lists its emitters)
   GuideTargets guide;                  ///< the spheres diffuse bounces aim at (--guide-specular)
   /// Floats per vertex of shading_vertices: 6 with vertex normals, else 3.
   uint32_t vertex_floats() const { return scene->tris.has_normals() ? 6 : 3; }
@@ -277,13 +278,17 @@ void shadow_stage(const StageContext& ctx, const ShadowQueue& shadows, PathQueue
 /// and compact the queue in place, keeping survivors in order.
 void roulette_stage(const StageContext& ctx, RayQueue& next, PathQueue& paths);
 
-/// One finished path's radiance into its pixel: a non-finite sample is dropped and counted, never
-/// written (accumulate_stage and the per-path loop).
+/// Whether a finished path's radiance goes into its pixel: a non-finite sample is dropped and
+/// counted, never written (accumulate_sample and accumulate_stage).
+inline bool sample_accepted(const Vec3& L, TraceCounters& c) {
+  if (all_finite(L)) return true;
+  ++c.nonfinite_samples;
+  return false;
+}
+
+/// One finished path's radiance into its pixel, if sample_accepted (the per-path loop).
 inline void accumulate_sample(Film& film, uint32_t pixel, const Vec3& L, TraceCounters& c) {
-  if (all_finite(L))
-    film.add(pixel, L);
-  else
-    ++c.nonfinite_samples;
+  if (sample_accepted(L, c)) film.add(pixel, L);
 }
 
 /// Pixel p takes no more samples: it has -s of them, or (-a) it passed the convergence test
